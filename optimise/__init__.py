@@ -1,0 +1,1 @@
+"""Tuning (casadi), certificates and fits (cvxpy): imported as ``srcdob.optimise``."""

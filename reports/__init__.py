@@ -1,0 +1,1 @@
+"""Report building, templates and figures: imported as ``srcdob.reports``."""

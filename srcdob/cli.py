@@ -1,0 +1,73 @@
+"""The ``srcdob`` command line: parses arguments and hands over to one command module.
+
+Each sub-command lives in ``srcdob.commands.<name>`` with ``add_arguments(parser)`` and
+``run(args) -> int``; modules are imported only when their command runs, so ``srcdob verify``
+never pays for casadi or matplotlib.  Exit codes: 0 success, 1 a check failed or a
+specification is infeasible, 2 bad input (one line on stderr, no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from srcdob.errors import CheckFailed, InputError
+
+__all__ = ["COMMANDS", "main"]
+
+# name -> one-line help; the module is srcdob.commands.<name>
+COMMANDS: dict[str, str] = {
+    "derive": "derive the model symbolically and write LaTeX, Markdown and JSON artifacts",
+    "verify": "check every identity exactly and list the paper's errata (exit 1 on failure)",
+    "analyse": "frequency analysis: Bode plots, sensitivities, margins, plant summary",
+    "simulate": "time simulation of the digital controllers (disturbance steps, tracking)",
+    "tune": "tune omega_C and omega_Q over the uncertainty range and write gain tables",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _build_parser(name: str | None) -> tuple[argparse.ArgumentParser, dict[str, object]]:
+    parser = _Parser(prog="srcdob", description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--version", action="version", version="srcdob 0.1.0")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    modules: dict[str, object] = {}
+    for command, help_text in COMMANDS.items():
+        command_parser = sub.add_parser(command, help=help_text, description=help_text)
+        if command == name:  # only the chosen command's module is imported
+            module = importlib.import_module(f"srcdob.commands.{command}")
+            module.add_arguments(command_parser)
+            modules[command] = module
+    return parser, modules
+
+
+def _chosen(argv: Sequence[str]) -> str | None:
+    return next((a for a in argv if a in COMMANDS), None)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    parser, modules = _build_parser(_chosen(args_list))
+    try:
+        args = parser.parse_args(args_list)
+    except SystemExit as stop:
+        return int(stop.code or 0)
+    module = modules[args.command]
+    try:
+        return int(module.run(args))  # type: ignore[attr-defined]
+    except InputError as err:
+        print(f"srcdob {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except CheckFailed as err:
+        print(f"srcdob {args.command}: {err}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,284 @@
+"""Parameter sets: the two-inertia plant, the digital implementation and the study file.
+
+Model convention (reconstructed from eqs. (1), (2), (5) and Table I; see README):
+the elastic element (the timing belt, stiffness ``K`` in N·m/rad) sits on the *motor* side of
+the gear of ratio ``n``; ``θ_M`` is the motor angle, ``θ_L`` the load (joint) angle, and the
+spring torque is ``K (θ_M − n θ_L)``.  Disturbances are load torques that *oppose* the drive
+(the disturbance-observer convention of Ohnishi used by eqs. (16) and (19))::
+
+    J_M θ̈_M + B_M θ̇_M = T_M − d_M − K (θ_M − n θ_L)
+    J_L θ̈_L + B_L θ̇_L = n K (θ_M − n θ_L) − d_L
+
+All values are SI: inertia kg·m², damping N·m·s/rad, stiffness N·m/rad.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from srcdob.errors import InputError
+
+__all__ = [
+    "PLANT_KEYS",
+    "Implementation",
+    "Study",
+    "TwoInertiaParams",
+    "default_study",
+    "knee_params",
+    "load_study",
+    "parse_study",
+]
+
+PLANT_KEYS = ("J_M", "B_M", "J_L", "B_L", "K", "n")
+_POSITIVE = ("J_M", "J_L", "K", "n")
+_NONNEGATIVE = ("B_M", "B_L")
+
+
+def _unknown_key(section: str, key: str, allowed: tuple[str, ...]) -> InputError:
+    close = difflib.get_close_matches(key, allowed, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else f"; allowed: {', '.join(allowed)}"
+    name = f"{section}.{key}" if section else key
+    return InputError(name, key, f"unknown key{hint}")
+
+
+def _number(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InputError(name, value, "must be a number")
+    number = float(value)
+    if not math.isfinite(number):
+        raise InputError(name, value, "must be finite")
+    return number
+
+
+@dataclass(frozen=True)
+class TwoInertiaParams:
+    """Physical parameters of a two-inertia joint (SI units), validated at construction.
+
+    ``J_M``, ``B_M``: motor inertia and viscous damping; ``J_L``, ``B_L``: load inertia and
+    damping; ``K``: motor-side stiffness of the elastic element; ``n``: gear ratio.
+
+    >>> p = TwoInertiaParams(J_M=4e-5, B_M=1e-5, J_L=0.1, B_L=10.0, K=1.05, n=120.0)
+    >>> round(p.rigid_inertia, 9)
+    4.6944e-05
+    >>> TwoInertiaParams(J_M=0.0, B_M=0.0, J_L=1.0, B_L=0.0, K=1.0, n=1.0)
+    Traceback (most recent call last):
+    ...
+    srcdob.errors.InputError: J_M = 0.0: must be > 0
+    """
+
+    J_M: float
+    B_M: float
+    J_L: float
+    B_L: float
+    K: float
+    n: float
+
+    def __post_init__(self) -> None:
+        for name in PLANT_KEYS:
+            value = getattr(self, name)
+            number = _number(name, value)
+            if name in _POSITIVE and number <= 0:
+                raise InputError(name, value, "must be > 0")
+            if name in _NONNEGATIVE and number < 0:
+                raise InputError(name, value, "must be >= 0")
+            object.__setattr__(self, name, number)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, object], section: str = "plant") -> TwoInertiaParams:
+        """Build from a mapping with exactly the keys of :data:`PLANT_KEYS`."""
+        for key in values:
+            if key not in PLANT_KEYS:
+                raise _unknown_key(section, key, PLANT_KEYS)
+        missing = [k for k in PLANT_KEYS if k not in values]
+        if missing:
+            raise InputError(f"{section}.{missing[0]}", None, "missing")
+        try:
+            return cls(**{k: values[k] for k in PLANT_KEYS})  # type: ignore[arg-type]
+        except InputError as err:
+            raise InputError(f"{section}.{err.field}", err.value, err.problem) from None
+
+    def as_dict(self) -> dict[str, float]:
+        return {k: getattr(self, k) for k in PLANT_KEYS}
+
+    def with_values(self, **values: float) -> TwoInertiaParams:
+        """A copy with some parameters changed (validated)."""
+        return replace(self, **values)
+
+    @property
+    def rigid_inertia(self) -> float:
+        """Inertia of the rigid body seen from the motor, J_M + J_L/n² (kg·m²)."""
+        return self.J_M + self.J_L / self.n**2
+
+    @property
+    def rigid_damping(self) -> float:
+        """Damping of the rigid body seen from the motor, B_M + B_L/n² (N·m·s/rad)."""
+        return self.B_M + self.B_L / self.n**2
+
+
+def knee_params() -> TwoInertiaParams:
+    """The knee joint of Table I (the numbers of the table read as SI values)."""
+    return TwoInertiaParams(J_M=4e-5, B_M=1e-5, J_L=0.1, B_L=10.0, K=1.05, n=120.0)
+
+
+@dataclass(frozen=True)
+class Implementation:
+    """How the controller runs on the drive (DESIGN.md, "Default digital implementation").
+
+    ``sample_time`` T_s in s; ``delay_samples``: samples between measuring and applying the
+    torque; ``torque_limit``: motor torque saturation in N·m (``None``: none);
+    ``motor_encoder_counts`` / ``load_encoder_counts``: counts per revolution for encoder
+    quantisation in simulations (``None``: ideal).
+    """
+
+    sample_time: float = 1e-4
+    delay_samples: int = 1
+    torque_limit: float | None = None
+    motor_encoder_counts: int | None = None
+    load_encoder_counts: int | None = None
+
+    def __post_init__(self) -> None:
+        ts = _number("sample_time", self.sample_time)
+        if ts <= 0:
+            raise InputError("sample_time", self.sample_time, "must be > 0")
+        object.__setattr__(self, "sample_time", ts)
+        _integer("delay_samples", self.delay_samples, minimum=0)
+        if self.torque_limit is not None:
+            limit = _number("torque_limit", self.torque_limit)
+            if limit <= 0:
+                raise InputError("torque_limit", self.torque_limit, "must be > 0")
+            object.__setattr__(self, "torque_limit", limit)
+        for name in ("motor_encoder_counts", "load_encoder_counts"):
+            if getattr(self, name) is not None:
+                _integer(name, getattr(self, name), minimum=1)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, object]) -> Implementation:
+        allowed = tuple(f.name for f in fields(cls))
+        for key in values:
+            if key not in allowed:
+                raise _unknown_key("implementation", key, allowed)
+        try:
+            return cls(**values)  # type: ignore[arg-type]
+        except InputError as err:
+            raise InputError(f"implementation.{err.field}", err.value, err.problem) from None
+
+    def as_dict(self) -> dict[str, object]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def _integer(name: str, value: object, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise InputError(name, value, "must be an integer")
+    if value < minimum:
+        raise InputError(name, value, f"must be >= {minimum}")
+
+
+@dataclass(frozen=True)
+class Study:
+    """A design study: nominal plant, uncertainty box, implementation and tuning options.
+
+    ``uncertainty`` maps plant keys to ``(low, high)`` ranges of the *true* plant;
+    ``tuning`` holds the raw ``[tuning]`` table, validated by :mod:`srcdob.optimise`;
+    ``warnings`` lists non-fatal remarks found while loading (e.g. a range that excludes the
+    nominal value).
+    """
+
+    name: str
+    plant: TwoInertiaParams
+    uncertainty: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    implementation: Implementation = field(default_factory=Implementation)
+    tuning: Mapping[str, Any] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise InputError("name", self.name, "must be a non-empty string")
+        notes = list(self.warnings)
+        for key, bounds in self.uncertainty.items():
+            if key not in PLANT_KEYS:
+                raise _unknown_key("uncertainty", key, PLANT_KEYS)
+            lo, hi = bounds
+            if lo > hi:
+                raise InputError(f"uncertainty.{key}", [lo, hi], "low end exceeds high end")
+            for end in (lo, hi):  # each end must itself be a physical plant
+                try:
+                    self.plant.with_values(**{key: end})
+                except InputError as err:
+                    raise InputError(f"uncertainty.{key}", [lo, hi], err.problem) from None
+            nominal = getattr(self.plant, key)
+            if not lo <= nominal <= hi:
+                notes.append(
+                    f"uncertainty.{key} = [{lo:g}, {hi:g}] excludes the nominal value {nominal:g}"
+                )
+        object.__setattr__(self, "warnings", tuple(dict.fromkeys(notes)))
+
+    def range_of(self, key: str) -> tuple[float, float]:
+        """The range of a plant parameter: its uncertainty interval, or the nominal point."""
+        if key in self.uncertainty:
+            return self.uncertainty[key]
+        value = float(getattr(self.plant, key))
+        return (value, value)
+
+
+_TOP_KEYS = ("name", "plant", "uncertainty", "implementation", "tuning")
+
+
+def _range(name: str, value: object) -> tuple[float, float]:
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise InputError(name, value, "must be a range [low, high]")
+    return (_number(name, value[0]), _number(name, value[1]))
+
+
+def parse_study(data: Mapping[str, Any]) -> Study:
+    """Validate a study given as a mapping (the parsed TOML)."""
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise _unknown_key("", key, _TOP_KEYS)
+    for section in ("plant", "uncertainty", "implementation", "tuning"):
+        if section in data and not isinstance(data[section], Mapping):
+            raise InputError(section, data[section], "must be a table")
+    if "plant" not in data:
+        raise InputError("plant", None, "missing")
+    plant = TwoInertiaParams.from_mapping(data["plant"])
+    uncertainty: dict[str, tuple[float, float]] = {}
+    for key, value in data.get("uncertainty", {}).items():
+        if key not in PLANT_KEYS:
+            raise _unknown_key("uncertainty", key, PLANT_KEYS)
+        uncertainty[key] = _range(f"uncertainty.{key}", value)
+    return Study(
+        name=data.get("name", "study"),
+        plant=plant,
+        uncertainty=uncertainty,
+        implementation=Implementation.from_mapping(data.get("implementation", {})),
+        tuning=dict(data.get("tuning", {})),
+    )
+
+
+def load_study(path: str | Path | None = None) -> Study:
+    """Load a TOML study file; ``None`` gives the built-in knee study (Table I)."""
+    if path is None:
+        text = resources.files("srcdob").joinpath("data/knee.toml").read_text(encoding="utf-8")
+        source = "built-in knee study"
+    else:
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except OSError as err:
+            raise InputError("--config", str(path), err.strerror or "cannot be read") from None
+        source = str(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError("--config", source, f"not valid TOML ({err})") from None
+    return parse_study(data)
+
+
+def default_study() -> Study:
+    """The built-in default study: the knee of Table I, J_L in [0.5, 3]·J_Ln, 10 kHz, 1 delay."""
+    return load_study(None)

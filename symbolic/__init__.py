@@ -1,0 +1,1 @@
+"""Symbolic derivations (sympy, exact) and identity checks: imported as ``srcdob.symbolic``."""
