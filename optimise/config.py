@@ -1,0 +1,313 @@
+"""The ``[tuning]`` table of a study: constraints, objective and search options of ``srcdob tune``.
+
+Every key is optional; unknown keys are an error with a "did you mean" hint.  The defaults are
+the industry-typical values argued in the docstring of :class:`TuningSpec` (the README quotes
+them).  Example of a study file section::
+
+    [tuning]
+    controller = "src+srcdob"
+    objective = "disturbance"
+    max_Ms = 2.0
+    min_disk_margin = 0.5
+    omega_C_bounds = [31.4, 1257.0]
+
+>>> spec = TuningSpec.from_mapping({"max_Ms": 1.6, "bins": 3})
+>>> spec.max_Ms, spec.bins, spec.controller
+(1.6, 3, 'src+srcdob')
+>>> TuningSpec.from_mapping({"max_ms": 1.6})
+Traceback (most recent call last):
+...
+srcdob.errors.InputError: tuning.max_ms = 'max_ms': unknown key; did you mean 'max_Ms'?
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+from srcdob.errors import InputError
+from srcdob.params import Implementation, Study, _number, _unknown_key
+
+__all__ = [
+    "OBJECTIVES",
+    "TUNABLE_CONTROLLERS",
+    "TuningSpec",
+    "geometric_bins",
+    "geometric_points",
+    "max_decay_rate",
+]
+
+TUNABLE_CONTROLLERS = ("src+srcdob", "pid+dob")
+OBJECTIVES = ("disturbance", "bandwidth", "mix")
+
+_SECTION = "tuning"
+_TWO_PI = 2.0 * math.pi
+
+
+def _count(name: str, value: object, minimum: int) -> int:
+    # TOML gives 4 and 4.0 different types; a count written as 4.0 is a typo worth reporting
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise InputError(name, value, "must be an integer")
+    if value < minimum:
+        raise InputError(name, value, f"must be >= {minimum}")
+    return value
+
+
+def _bounds(name: str, value: object) -> tuple[float, float]:
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise InputError(name, value, "must be a range [low, high] in rad/s")
+    lo, hi = (_number(name, v) for v in value)
+    if lo <= 0 or hi <= 0:
+        raise InputError(name, list(value), "must be > 0 (rad/s)")
+    if lo > hi:
+        raise InputError(name, list(value), "low end exceeds high end")
+    return (lo, hi)
+
+
+def max_decay_rate(sample_time: float, delay_samples: int) -> float:
+    """Largest closed-loop decay rate (1/s) a sampled loop with this timing can be asked for.
+
+    A discrete pole ``z`` decays at ``σ = −ln|z| / T_s``.  With ``d ≥ 1`` samples of
+    computation delay the dominant (rigid-body) mode is that of a gain ``g`` acting through the
+    delay on an integrating plant, ``z^d (z − 1) + g = 0``; its spectral radius is smallest,
+    ``d/(d + 1)``, at the double root reached for ``g = d^d/(d + 1)^(d+1)`` — so no such gain
+    makes that mode decay faster than ``ln(1 + 1/d)/T_s`` (6931 1/s at 10 kHz with one sample of
+    delay).  Without delay the bound is the Nyquist rate ``π/T_s`` (a pole radius of
+    ``e^{−π} ≈ 0.04``: the mode is gone within one sample, faster than the sampler can show).
+    This is a necessary condition only; the tuner reports a value below it that the
+    constraints cannot meet as infeasible.
+
+    >>> round(max_decay_rate(1e-4, 1), 3)
+    6931.472
+    >>> round(max_decay_rate(1e-4, 0), 3)
+    31415.927
+    """
+    if delay_samples <= 0:
+        return math.pi / sample_time
+    return min(math.pi, math.log1p(1.0 / delay_samples)) / sample_time
+
+
+def geometric_points(lo: float, hi: float, count: int) -> list[float]:
+    """``count`` points spaced geometrically from ``lo`` to ``hi`` (both ends exact).
+
+    >>> geometric_points(1.0, 4.0, 3)
+    [1.0, 2.0, 4.0]
+    """
+    _check_geometric(lo, hi, count, minimum=1)
+    if lo == hi:
+        return [float(lo)] * count
+    if count == 1:  # the geometric centre stands for the whole range
+        return [math.sqrt(lo * hi)]
+    ratio = math.log(hi / lo)
+    inner = [lo * math.exp(ratio * k / (count - 1)) for k in range(1, count - 1)]
+    return [float(lo), *inner, float(hi)]
+
+
+def geometric_bins(lo: float, hi: float, count: int) -> list[tuple[float, float]]:
+    """Split ``[lo, hi]`` into ``count`` adjacent bins of equal ratio ``hi_k/lo_k``.
+
+    Geometric bins because the plant's resonance moves with ``1/√J_L``: equal ratios give
+    bins of similar difficulty.  Neighbouring bins share their edge exactly.
+
+    >>> [(round(a, 6), round(b, 6)) for a, b in geometric_bins(0.05, 0.2, 2)]
+    [(0.05, 0.1), (0.1, 0.2)]
+    """
+    _check_geometric(lo, hi, count, minimum=1)
+    ratio = math.log(hi / lo)
+    edges = [lo * math.exp(ratio * k / count) for k in range(count + 1)]
+    edges[0], edges[-1] = float(lo), float(hi)
+    return list(itertools.pairwise(edges))
+
+
+def _check_geometric(lo: float, hi: float, count: int, minimum: int) -> None:
+    lo = _number("low", lo)
+    hi = _number("high", hi)
+    if lo <= 0:
+        raise InputError("low", lo, "must be > 0 for geometric spacing")
+    if lo > hi:
+        raise InputError("range", [lo, hi], "low end exceeds high end")
+    _count("count", count, minimum)
+
+
+@dataclass(frozen=True)
+class TuningSpec:
+    """Validated ``[tuning]`` options (every value SI; angles of margins in degrees).
+
+    Defaults and why (Åström & Hägglund, *Advanced PID Control*, 2006, ch. 4 and 7, for the
+    robustness numbers; the knee of Table I for the plant-dependent ones):
+
+    * ``controller = "src+srcdob"``: the paper's method; ``"pid+dob"`` tunes the baseline.
+    * ``objective = "disturbance"`` (MIGO spirit: best load-disturbance rejection the
+      robustness constraints allow): the worst case over the range of
+      ``∫₀^horizon θ_L(t)² dt`` after a unit step of the load-side torque ``d_L``, plus
+      ``motor_weight`` times the same for a unit step of the motor-side torque ``d_M``.
+      ``"bandwidth"``: maximise ``½(ln ω_C + ln ω_Q)`` (the largest gains the constraints
+      allow).  ``"mix"``: minimise ``(1 − w)·ln J_disturbance − w·½(ln ω_C + ln ω_Q)`` with
+      ``w = mix_weight``; logarithms make the mix free of units and reference values.
+    * ``motor_weight = None`` means ``1/n²``: a motor-side torque acts on the load like ``n``
+      times a load-side one (nominally ``d̂ = Q(d_M + d_L/n)``), so its squared error is about
+      ``n²`` larger; ``1/n²`` counts both disturbances in the same load-referred units.
+    * ``mix_weight = 0.5``: an even split, in ``[0, 1]``.
+    * ``horizon = 1.0`` s: five time constants of the slowest mode the decay constraint
+      allows (``5/min_decay_rate``), so transients are inside the window.  A finite horizon is
+      needed because PID+DOB feeds back only ``θ_M`` and keeps a steady-state load error under
+      a load step: its infinite-horizon integral diverges, the finite one stays comparable.
+    * ``max_Ms = 2.0``: the upper end of the usual 1.2–2.0 range; it guarantees gain margin
+      ``≥ Ms/(Ms − 1) = 6 dB`` and phase margin ``≥ 2 arcsin(1/(2 Ms)) ≈ 29°``.
+    * ``min_disk_margin = 0.5`` (symmetric disk margin α = 1/‖S − ½‖∞): tolerates
+      simultaneous gain changes in ``[0.6, 1.67]`` (±4.4 dB) and phase changes of ±28°;
+      ``Ms ≤ 2`` alone only implies α ≥ 0.4.
+    * ``min_gain_margin_dB = 6``, ``min_phase_margin_deg = 30``: the classical textbook minima
+      (one-at-a-time margins, consistent with ``Ms ≤ 2``).
+    * ``min_decay_rate = 5`` 1/s: every closed-loop mode's envelope falls by ``e`` within
+      0.2 s; rules out marginal modes that stability alone would pass.  SRC cancels the
+      resonance from its apparent plant instead of damping it, so the plant's own resonance
+      stays a closed-loop mode: on the knee it decays at 42.6 1/s at ``J_Ln`` and 11.0 1/s at
+      ``3 J_Ln``; 5 1/s keeps the default study feasible while flagging an undamped plant.
+      Must be below :func:`max_decay_rate` of the study's implementation.
+    * ``min_damping = 0.02``: the smallest closed-loop damping ratio.  The knee's own
+      resonance has ζ = 0.101 at ``J_Ln`` but 0.040 at ``3 J_Ln``, and SRC keeps that pair, so
+      the common 0.05–0.1 requirement would make the default study infeasible by
+      construction; 0.02 (about 8 cycles of ringing per factor ``e``) still flags modes that
+      are practically undamped.
+    * ``omega_C_bounds = [2π·5, 2π·200]`` rad/s: 200 Hz keeps the feedback 50× below the
+      10 kHz sampling (the 20–40× rule of thumb for sampled loops, with margin for the one
+      sample of delay); 5 Hz is slower than any useful joint servo.  Contains the paper's
+      50π, 100π (SRC) and 60π (PID) rad/s.
+    * ``omega_Q_bounds = [2π·10, 2π·1500]`` rad/s: at 1.5 kHz the backward-difference
+      velocity already lags by ``ω T_s/2 = 27°`` and the Q pole is ``exp(−ω_Q T_s) = 0.39``;
+      beyond that the observer acts mostly on sampling artefacts.  Contains the paper's
+      600·2π (SRCDOB) and 25·2π (DOB) rad/s.  Both bounds must lie below the Nyquist
+      frequency ``π/T_s``.
+    * ``bins = 4``: the schedule's geometric J_L bins (the issue's default).
+    * ``grid_points = 9``: plant samples over each range, geometric; over the knee's 6:1
+      range neighbours differ by 25 % in J_L (the worst case is refined between them).
+    * ``multistart = 6``: starting points of the NLP, against local optima.
+    * ``b_mn_zero = True``: design with ``B_Mn = 0`` (section III-C), i.e. ``β = 0``.
+    """
+
+    controller: str = "src+srcdob"
+    objective: str = "disturbance"
+    motor_weight: float | None = None
+    mix_weight: float = 0.5
+    horizon: float = 1.0
+    max_Ms: float = 2.0
+    min_disk_margin: float = 0.5
+    min_gain_margin_dB: float = 6.0
+    min_phase_margin_deg: float = 30.0
+    min_decay_rate: float = 5.0
+    min_damping: float = 0.02
+    omega_C_bounds: tuple[float, float] = (_TWO_PI * 5.0, _TWO_PI * 200.0)
+    omega_Q_bounds: tuple[float, float] = (_TWO_PI * 10.0, _TWO_PI * 1500.0)
+    bins: int = 4
+    grid_points: int = 9
+    multistart: int = 6
+    b_mn_zero: bool = True
+
+    def __post_init__(self) -> None:
+        self._check_names()
+        self._check_numbers()
+        for name in ("omega_C_bounds", "omega_Q_bounds"):
+            object.__setattr__(self, name, _bounds(name, getattr(self, name)))
+        _count("bins", self.bins, 1)
+        _count("grid_points", self.grid_points, 2)
+        _count("multistart", self.multistart, 1)
+        if not isinstance(self.b_mn_zero, bool):
+            raise InputError("b_mn_zero", self.b_mn_zero, "must be true or false")
+
+    def _check_names(self) -> None:
+        for name, allowed in (("controller", TUNABLE_CONTROLLERS), ("objective", OBJECTIVES)):
+            value = getattr(self, name)
+            if value not in allowed:
+                raise InputError(name, value, f"must be one of {', '.join(allowed)}")
+
+    def _check_numbers(self) -> None:
+        # (name, lowest allowed, lowest is allowed?, highest, highest is allowed?, why)
+        limits: tuple[tuple[str, float, bool, float, bool, str], ...] = (
+            ("mix_weight", 0.0, True, 1.0, True, "a weight in [0, 1]"),
+            ("horizon", 0.0, False, math.inf, False, "a duration > 0 s"),
+            # ‖S‖∞ ≥ 1 whenever L is strictly proper (S(∞) = 1), and = 1 only for L ≡ 0
+            ("max_Ms", 1.0, False, math.inf, False, "> 1 (Ms = ‖S‖∞ ≥ 1 always)"),
+            # S(∞) = 1 gives ‖S − ½‖∞ ≥ ½, so α ≤ 2
+            ("min_disk_margin", 0.0, True, 2.0, False, "in [0, 2) (α ≤ 2 always)"),
+            ("min_gain_margin_dB", 0.0, True, math.inf, False, ">= 0 dB"),
+            ("min_phase_margin_deg", 0.0, True, 180.0, False, "in [0, 180) degrees"),
+            # zero would admit marginally stable modes, which the tool must never certify
+            ("min_decay_rate", 0.0, False, math.inf, False, "> 0 1/s"),
+            ("min_damping", 0.0, True, 1.0, False, "a damping ratio in [0, 1)"),
+        )
+        for name, lo, lo_ok, hi, hi_ok, why in limits:
+            raw = getattr(self, name)
+            value = _number(name, raw)
+            if value < lo or (value == lo and not lo_ok) or value > hi or (
+                value == hi and not hi_ok
+            ):
+                raise InputError(name, raw, f"must be {why}")
+            object.__setattr__(self, name, value)
+        if self.motor_weight is not None:
+            weight = _number("motor_weight", self.motor_weight)
+            if weight < 0:
+                raise InputError("motor_weight", self.motor_weight, "must be >= 0")
+            object.__setattr__(self, "motor_weight", weight)
+
+    @classmethod
+    def from_mapping(
+        cls, mapping: Mapping[str, Any], implementation: Implementation | None = None
+    ) -> TuningSpec:
+        """Validate a raw ``[tuning]`` table; with ``implementation``, also against its timing.
+
+        Errors name ``tuning.<key>`` and the value.
+        """
+        allowed = tuple(f.name for f in fields(cls))
+        for key in mapping:
+            if key not in allowed:
+                raise _unknown_key(_SECTION, key, allowed)
+        try:
+            spec = cls(**mapping)
+            if implementation is not None:
+                spec._check_timing(implementation)
+        except InputError as err:
+            raise InputError(f"{_SECTION}.{err.field}", err.value, err.problem) from None
+        return spec
+
+    @classmethod
+    def from_study(cls, study: Study) -> TuningSpec:
+        """The study's ``[tuning]`` table, checked against its implementation's sample time."""
+        return cls.from_mapping(study.tuning, study.implementation)
+
+    def _check_timing(self, implementation: Implementation) -> None:
+        ts = implementation.sample_time
+        limit = max_decay_rate(ts, implementation.delay_samples)
+        if self.min_decay_rate >= limit:
+            raise InputError(
+                "min_decay_rate",
+                self.min_decay_rate,
+                f"must be < {limit:.6g} 1/s, the fastest decay a loop sampled every {ts:g} s "
+                f"with {implementation.delay_samples} sample(s) of delay permits",
+            )
+        if self.horizon < 10 * ts:  # an integral over fewer samples says nothing about a mode
+            raise InputError("horizon", self.horizon, f"must be >= 10 sample times ({10 * ts:g} s)")
+        nyquist = math.pi / ts
+        for name in ("omega_C_bounds", "omega_Q_bounds"):
+            lo, hi = getattr(self, name)
+            if hi >= nyquist:
+                raise InputError(
+                    name,
+                    [lo, hi],
+                    f"must stay below the Nyquist frequency π/T_s = {nyquist:.6g} rad/s",
+                )
+
+    def effective_motor_weight(self, n: float) -> float:
+        """``motor_weight``, or ``1/n²`` (load-referred units) when it is not given."""
+        return 1.0 / n**2 if self.motor_weight is None else self.motor_weight
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain values for output files (bounds as lists, ``None`` kept)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = list(value) if isinstance(value, tuple) else value
+        return out
