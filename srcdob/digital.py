@@ -1,0 +1,256 @@
+"""The controllers as LTI systems: the digital implementation of DESIGN.md and the ideal loop.
+
+Digital (``impl`` given, ``dt = T_s``; inputs ``[r, theta_M, theta_L]``, the sampled encoder
+angles): velocities by backward difference ``ω̂[k] = (θ[k] − θ[k−1])/T_s``; the integrators of the
+SRC error (eq. (12)) and of the PID by forward Euler ``I[k+1] = I[k] + T_s e[k]``; the PID
+derivative by backward difference of its error; the Q filter (eq. (21)) exact for a held input,
+``z[k+1] = a z[k] + (1 − a) v[k]``, ``a = exp(−ω_Q T_s)``; the observer in velocity form
+``d̂ = Q(T_M + ω_Q p) − ω_Q p`` with ``p = θ̇_SRC`` of eq. (14) (SRCDOB) or ``p = J_t ω̂_M``
+(DOB), ``T_M`` being the torque the controller computes at the same sample.
+The computation delay is *not* part of :func:`controller_ss` unless ``include_delay=True``;
+:mod:`srcdob.loops` adds it between the controller and the ZOH.
+
+Ideal (``impl=None``, continuous time): inputs ``[r, theta_M, theta_L, omega_M, omega_L,
+r_dot]`` (true velocities and the reference derivative ``r_dot`` that the PID derivative of
+the error needs; feed ``r_dot = ṙ``, or 0 for derivative-on-measurement), exact integrators,
+no delay.
+
+Outputs: ``T_M``; with ``extra_outputs=True`` also ``e_SRC`` (the PID's error: ``e_SRC`` of
+eq. (12), or ``e_M`` for the PID types) and ``d_hat`` (observer types).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import scipy.signal
+
+from srcdob.controllers import SRCDOB, Controller
+from srcdob.errors import InputError
+from srcdob.params import Implementation
+from srcdob.plant import StateSpace
+
+__all__ = [
+    "CONTINUOUS_INPUTS",
+    "DIGITAL_INPUTS",
+    "controller_ss",
+    "difference_equations",
+]
+
+DIGITAL_INPUTS = ("r", "theta_M", "theta_L")
+CONTINUOUS_INPUTS = ("r", "theta_M", "theta_L", "omega_M", "omega_L", "r_dot")
+
+
+class _Builder:
+    """Linear signals as coefficient vectors over ``[states; inputs]``."""
+
+    def __init__(self, states: list[str], inputs: tuple[str, ...]) -> None:
+        self.states, self.inputs = states, inputs
+        self.size = len(states) + len(inputs)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        names = [*self.states, *self.inputs]
+        vector = np.zeros(self.size)
+        vector[names.index(name)] = 1.0
+        return vector
+
+    def zero(self) -> np.ndarray:
+        return np.zeros(self.size)
+
+    def build(
+        self, updates: dict[str, np.ndarray], outputs: dict[str, np.ndarray], dt: float | None
+    ) -> StateSpace:
+        nx = len(self.states)
+        rows = np.array([updates[name] for name in self.states]).reshape(nx, self.size)
+        out = np.array(list(outputs.values())).reshape(len(outputs), self.size)
+        return StateSpace(
+            rows[:, :nx], rows[:, nx:], out[:, :nx], out[:, nx:], dt,
+            self.inputs, tuple(outputs), tuple(self.states),
+        )
+
+
+def _uses(ctrl: Controller) -> tuple[bool, bool, bool]:
+    """Which optional states the controller needs: (I_M, I_L, observer)."""
+    beta = ctrl.beta or 0.0
+    delta = ctrl.delta or 0.0
+    # an integrator whose output is weighted by 0 would be a closed-loop pole at s = 0 / z = 1
+    return beta != 0.0, delta != 0.0, ctrl.omega_Q is not None
+
+
+def _state_names(ctrl: Controller, digital: bool) -> list[str]:
+    use_IM, use_IL, observer = _uses(ctrl)
+    states: list[str] = []
+    if digital and observer:
+        states.append("theta_M_prev")
+        if isinstance(ctrl, SRCDOB):
+            states.append("theta_L_prev")
+    states += ["I_M"] * use_IM + ["I_L"] * use_IL + ["I_e"]
+    if digital:
+        states.append("e_prev")
+    if observer:
+        states.append("z")
+    return states
+
+
+def controller_ss(
+    ctrl: Controller, impl: Implementation | None, extra_outputs: bool = False,
+    include_delay: bool = False,
+) -> StateSpace:
+    """The controller as an LTI system (see the module docstring for inputs and outputs).
+
+    ``include_delay`` (digital only) appends ``impl.delay_samples`` delay states so that ``T_M``
+    is the torque applied to the ZOH at sample k (computed at k − delay).
+    """
+    digital = impl is not None
+    states = _state_names(ctrl, digital)
+    b = _Builder(states, DIGITAL_INPUTS if digital else CONTINUOUS_INPUTS)
+    n = ctrl.nominal.n
+    use_IM, use_IL, observer = _uses(ctrl)
+    Ts = impl.sample_time if impl is not None else 0.0
+    if digital:
+        omega_M = (b["theta_M"] - b["theta_M_prev"]) / Ts if observer else b.zero()
+        omega_L = (b["theta_L"] - b["theta_L_prev"]) / Ts if "theta_L_prev" in states else b.zero()
+    else:
+        omega_M, omega_L = b["omega_M"], b["omega_L"]
+    e_M = n * b["r"] - b["theta_M"]
+    e_L = b["r"] - b["theta_L"]
+    I_M = b["I_M"] if use_IM else b.zero()
+    I_L = b["I_L"] if use_IL else b.zero()
+    if ctrl.alpha is not None:  # SRC error (eq. (12)) and SRC momentum θ̇_SRC (eq. (14))
+        alpha, beta, gamma, delta = ctrl.alpha, ctrl.beta or 0.0, ctrl.gamma or 0.0, ctrl.delta or 0.0
+        e = alpha * e_M + gamma * e_L + beta * I_M + delta * I_L
+        p = alpha * omega_M + beta * b["theta_M"] + gamma * omega_L + delta * b["theta_L"]
+        if not digital:
+            de_M, de_L = n * b["r_dot"] - omega_M, b["r_dot"] - omega_L
+            de = alpha * de_M + gamma * de_L + beta * e_M + delta * e_L
+    else:  # PID on the motor error; conventional DOB momentum J_t ω_M
+        e = e_M
+        p = ctrl.nominal.rigid_inertia * omega_M
+        if not digital:
+            de = n * b["r_dot"] - omega_M
+    if digital:
+        de = (e - b["e_prev"]) / Ts
+    T_fb = ctrl.kp * e + ctrl.ki * b["I_e"] + ctrl.kd * de
+    updates: dict[str, np.ndarray] = {}
+    if observer:
+        omega_Q = float(ctrl.omega_Q)  # type: ignore[arg-type]
+        d_hat = b["z"] - omega_Q * p  # velocity form of eq. (16)
+        T = T_fb + d_hat
+        v = T + omega_Q * p
+        if digital:
+            a = math.exp(-omega_Q * Ts)
+            updates["z"] = a * b["z"] + (1 - a) * v
+        else:
+            updates["z"] = omega_Q * (v - b["z"])
+    else:
+        T = T_fb
+    step = (lambda x, dx: x + Ts * dx) if digital else (lambda _x, dx: dx)
+    if use_IM:
+        updates["I_M"] = step(b["I_M"], e_M)
+    if use_IL:
+        updates["I_L"] = step(b["I_L"], e_L)
+    updates["I_e"] = step(b["I_e"], e)
+    if digital:
+        updates["e_prev"] = e
+        updates["theta_M_prev"] = b["theta_M"]
+        updates["theta_L_prev"] = b["theta_L"]
+    outputs = {"T_M": T}
+    if extra_outputs:
+        outputs["e_SRC"] = e
+        if observer:
+            outputs["d_hat"] = d_hat
+    sys = b.build(updates, outputs, impl.sample_time if impl is not None else None)
+    if include_delay:
+        if impl is None:
+            raise InputError("include_delay", include_delay, "needs a digital implementation")
+        sys = _delay_output(sys, impl.delay_samples)
+    return sys
+
+
+def _delay_output(sys: StateSpace, samples: int) -> StateSpace:
+    """Delay the first output (``T_M``) by ``samples`` samples (a shift register)."""
+    if samples == 0:
+        return sys
+    nx, nu = sys.B.shape
+    N = nx + samples
+    A = np.zeros((N, N))
+    B = np.zeros((N, nu))
+    A[:nx, :nx], B[:nx] = sys.A, sys.B
+    A[nx, :nx], B[nx] = sys.C[0], sys.D[0]  # w_1[k+1] = T_M[k]
+    for i in range(1, samples):
+        A[nx + i, nx + i - 1] = 1.0
+    C = np.hstack([sys.C, np.zeros((sys.C.shape[0], samples))])
+    D = sys.D.copy()
+    C[0] = 0.0
+    C[0, N - 1] = 1.0
+    D[0] = 0.0
+    names = tuple(f"T_M_delay{i + 1}" for i in range(samples))
+    return StateSpace(A, B, C, D, sys.dt, sys.inputs, sys.outputs, sys.states + names)
+
+
+def _tf(b: list[float], a: list[float], x: str, y: str) -> dict[str, Any]:
+    return {"input": x, "output": y, "b": [float(c) for c in b], "a": [float(c) for c in a]}
+
+
+def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, Any]:
+    """Every block of the digital controller as ``y = (b(z⁻¹)/a(z⁻¹)) x`` (JSON-ready).
+
+    ``blocks`` maps a block name to ``{"input", "output", "b", "a"}`` with coefficient lists in
+    powers of ``z⁻¹`` (``a[0] = 1``). Signals: ``e_M = n r − θ_M``, ``e_L = r − θ_L``;
+    ``e_SRC = α e_M + γ e_L + β I_M + δ I_L`` (eq. (12)) or ``e_M`` (PID types);
+    ``T' = C_FB e_SRC``; observer: ``p`` from ``momentum_weights`` (eq. (14); ``omega_*_hat`` are
+    the velocity estimates), ``v = T_M + ω_Q p``, ``z = Q v``, ``d_hat = z − ω_Q p``,
+    ``T_M = T' + d_hat``. ``controller`` gives the overall transfers from each input to ``T_M``
+    (delay excluded; ``delay_samples`` says how many samples later the torque is applied).
+    """
+    if not isinstance(impl, Implementation):
+        raise InputError("impl", impl, "a digital implementation is required")
+    Ts = impl.sample_time
+    use_IM, use_IL, observer = _uses(ctrl)
+    integrator = ([0.0, Ts], [1.0, -1.0])  # forward Euler: I[k] = I[k−1] + T_s e[k−1]
+    difference = ([1.0 / Ts, -1.0 / Ts], [1.0])  # backward difference
+    blocks: dict[str, Any] = {}
+    if observer:
+        blocks["omega_M_hat"] = _tf(*difference, "theta_M", "omega_M_hat")
+        if isinstance(ctrl, SRCDOB):
+            blocks["omega_L_hat"] = _tf(*difference, "theta_L", "omega_L_hat")
+    if use_IM:
+        blocks["I_M"] = _tf(*integrator, "e_M", "I_M")
+    if use_IL:
+        blocks["I_L"] = _tf(*integrator, "e_L", "I_L")
+    kp, ki, kd = ctrl.kp, ctrl.ki, ctrl.kd
+    # kp + ki T_s z⁻¹/(1 − z⁻¹) + kd (1 − z⁻¹)/T_s over the common denominator 1 − z⁻¹
+    blocks["C_FB"] = _tf(
+        [kp + kd / Ts, -kp + ki * Ts - 2 * kd / Ts, kd / Ts], [1.0, -1.0], "e_SRC", "T_fb"
+    )
+    result: dict[str, Any] = {
+        "controller_name": ctrl.name,
+        "sample_time": Ts,
+        "delay_samples": impl.delay_samples,
+        "n": ctrl.nominal.n,
+        "error_weights": (
+            {"e_M": ctrl.alpha, "e_L": ctrl.gamma, "I_M": ctrl.beta, "I_L": ctrl.delta}
+            if ctrl.alpha is not None else {"e_M": 1.0}
+        ),
+        "blocks": blocks,
+    }
+    if observer:
+        omega_Q = float(ctrl.omega_Q)  # type: ignore[arg-type]
+        a = math.exp(-omega_Q * Ts)
+        blocks["Q"] = _tf([0.0, 1.0 - a], [1.0, -a], "v", "z")
+        result["omega_Q"] = omega_Q
+        result["momentum_weights"] = (
+            {"omega_M_hat": ctrl.alpha, "theta_M": ctrl.beta, "omega_L_hat": ctrl.gamma,
+             "theta_L": ctrl.delta}
+            if isinstance(ctrl, SRCDOB) else {"omega_M_hat": ctrl.nominal.rigid_inertia}
+        )
+    sys = controller_ss(ctrl, impl)
+    overall = {}
+    for j, name in enumerate(sys.inputs):
+        num, den = scipy.signal.ss2tf(sys.A, sys.B, sys.C, sys.D, input=j)
+        # same-degree numerator and denominator in z read directly as polynomials in z⁻¹
+        overall[name] = _tf(list(num[0]), list(den), name, "T_M")
+    result["controller"] = overall
+    return result
