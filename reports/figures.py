@@ -1,0 +1,175 @@
+"""Matplotlib figures of the analysis and simulations (Figs. 4, 8–14); functions return Figures.
+
+Figures are built on the object-oriented API with the Agg canvas (never shown) and saved with
+fixed metadata so that reruns are byte-identical (:func:`figure_bytes`).  Colours follow the
+curve's group (controller or plant); continuous-time responses are dashed, digital ones solid.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from typing import Any
+
+import matplotlib as mpl
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from srcdob.analysis import BodeSet
+from srcdob.errors import InputError
+from srcdob.simulate import SimulationResult
+
+__all__ = [
+    "FORMATS",
+    "bode_figure",
+    "figure_bytes",
+    "time_response_figure",
+    "tracking_error_figure",
+    "tracking_figure",
+]
+
+FORMATS = ("png", "svg", "pdf")
+
+_COLOURS = {
+    "src+srcdob": "tab:red",
+    "src+srcdob (conclusion)": "tab:orange",
+    "pid+dob": "tab:blue",
+    "src": "tab:purple",
+    "pid": "tab:cyan",
+    "nominal": "black",
+    "plant": "tab:green",
+    "true": "tab:green",
+}
+_FALLBACK = ("tab:brown", "tab:pink", "tab:olive", "tab:gray")
+_METADATA: dict[str, dict[str, None]] = {
+    "png": {"Software": None},
+    "pdf": {"Creator": None, "Producer": None, "CreationDate": None},
+    "svg": {"Date": None},
+}
+
+
+def _colour(group: str, seen: list[str]) -> str:
+    if group in _COLOURS:
+        return _COLOURS[group]
+    if group not in seen:
+        seen.append(group)
+    return _FALLBACK[seen.index(group) % len(_FALLBACK)]
+
+
+def _figure(rows: int, height: float) -> tuple[Figure, list[Axes]]:
+    fig = Figure(figsize=(7.0, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = [fig.add_subplot(rows, 1, i + 1) for i in range(rows)]
+    return fig, axes
+
+
+def bode_figure(data: BodeSet, hz: bool = True) -> Figure:
+    """Magnitude (dB) and phase (deg) of every curve of ``data`` against frequency.
+
+    One line per curve on each axis; dashed for continuous, solid for digital.  Curves whose
+    magnitude is below −300 dB (numerical zero) are clipped from the magnitude axis range.
+    """
+    if not data.curves:
+        raise InputError("curves", data.key, "nothing to plot")
+    fig, (ax_mag, ax_ph) = _figure(2, 5.6)
+    seen: list[str] = []
+    lows = []
+    for c in data.curves:
+        x = c.hz if hz else c.omega
+        style = {"color": _colour(c.group, seen), "linestyle": "-" if c.discrete else "--",
+                 "linewidth": 1.4 if c.discrete else 1.1}
+        mag = c.magnitude_db
+        ax_mag.semilogx(x, mag, label=c.label, **style)
+        ax_ph.semilogx(x, c.phase_deg, label=c.label, **style)
+        finite = mag[np.isfinite(mag) & (mag > -300)]
+        if finite.size:
+            lows.append(float(finite.min()))
+    if lows:
+        top = max(float(np.max(c.magnitude_db[np.isfinite(c.magnitude_db)])) for c in data.curves)
+        ax_mag.set_ylim(max(min(lows), top - 200) - 5, top + 10)
+    ax_mag.set_title(data.title)
+    ax_mag.set_ylabel(f"|{data.quantity}| [dB]")
+    ax_ph.set_ylabel("phase [deg]")
+    ax_ph.set_xlabel("frequency [Hz]" if hz else "frequency [rad/s]")
+    for ax in (ax_mag, ax_ph):
+        ax.grid(True, which="both", alpha=0.3)
+    ax_mag.legend(fontsize=7, loc="best")
+    return fig
+
+
+def _results_style(results: Sequence[SimulationResult]) -> list[dict[str, Any]]:
+    seen: list[str] = []
+    styles: list[dict[str, Any]] = []
+    for res in results:
+        continuous = res.controller.endswith("(continuous)")
+        group = res.controller.removesuffix(" (continuous)")
+        styles.append({"color": _colour(group, seen), "linestyle": "--" if continuous else "-",
+                       "linewidth": 1.1 if continuous else 1.4, "label": res.controller})
+    return styles
+
+
+def _check(results: Sequence[SimulationResult]) -> None:
+    if not results:
+        raise InputError("results", len(results), "nothing to plot")
+
+
+def time_response_figure(results: Sequence[SimulationResult], title: str) -> Figure:
+    """Figs. 11, 12: load angle θ_L (mrad) and applied motor torque T_M against time."""
+    _check(results)
+    fig, (ax_th, ax_T) = _figure(2, 5.2)
+    for res, style in zip(results, _results_style(results), strict=True):
+        ax_th.plot(res.t, 1e3 * res.theta_L, **style)
+        ax_T.plot(res.t, res.T_M, **style)
+    ax_th.set_title(title)
+    ax_th.set_ylabel("load angle θ_L [mrad]")
+    ax_T.set_ylabel("motor torque T_M [N·m]")
+    ax_T.set_xlabel("time [s]")
+    for ax in (ax_th, ax_T):
+        ax.grid(True, alpha=0.3)
+    ax_th.legend(fontsize=8, loc="best")
+    return fig
+
+
+def tracking_figure(results: Sequence[SimulationResult], title: str) -> Figure:
+    """Fig. 13: the reference θ_L^ref and each controller's load angle θ_L (rad)."""
+    _check(results)
+    fig, (ax,) = _figure(1, 3.8)
+    first = results[0]
+    ax.plot(first.t, first.r, color="black", linewidth=2.4, alpha=0.35,
+            label="reference θ_L^ref")
+    for res, style in zip(results, _results_style(results), strict=True):
+        ax.plot(res.t, res.theta_L, **style)
+    ax.set_title(title)
+    ax.set_ylabel("load angle [rad]")
+    ax.set_xlabel("time [s]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return fig
+
+
+def tracking_error_figure(results: Sequence[SimulationResult], title: str) -> Figure:
+    """Fig. 14: the load-angle error ``θ_L^ref − θ_L`` (mrad), RMS in the legend."""
+    _check(results)
+    fig, (ax,) = _figure(1, 3.8)
+    for res, style in zip(results, _results_style(results), strict=True):
+        label = f"{res.controller} (RMS {1e3 * res.rms_error:.3g} mrad)"
+        ax.plot(res.t, 1e3 * res.e_L, **{**style, "label": label})
+    ax.set_title(title)
+    ax.set_ylabel("error θ_L^ref − θ_L [mrad]")
+    ax.set_xlabel("time [s]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return fig
+
+
+def figure_bytes(fig: Figure, fmt: str) -> bytes:
+    """The figure as PNG, SVG or PDF bytes, identical on every run (fixed metadata and salt)."""
+    if fmt not in FORMATS:
+        raise InputError("format", fmt, f"choose from {', '.join(FORMATS)}")
+    buffer = io.BytesIO()
+    # SVG element ids are hashed from a salt; fixing it makes reruns byte-identical
+    with mpl.rc_context({"svg.hashsalt": "srcdob", "svg.fonttype": "path"}):
+        fig.savefig(buffer, format=fmt, dpi=120, metadata=_METADATA[fmt])
+    return buffer.getvalue()

@@ -1,0 +1,375 @@
+"""Time simulation of a digital controller on the two-inertia plant (Figs. 11–14).
+
+The controller runs at the sample time ``T_s`` on sampled encoder angles; the torque it computes
+at sample ``k`` is applied through a zero-order hold after ``delay_samples`` samples; the plant
+between samples is the exact ZOH discretisation, so the plant state is exact at the sample
+instants (DESIGN.md, "Default digital implementation").  Disturbances and the reference are
+sampled and held like the torque (exact for the step scenarios, whose steps fall on samples).
+
+Two paths give the same answer when there is no nonlinearity (tested):
+
+* linear: the closed loop of :func:`srcdob.loops.closed_loop` stepped as one state space;
+* nonlinear (``impl.torque_limit``, ``impl.motor_encoder_counts``, ``impl.load_encoder_counts``):
+  the controller's difference equations (:func:`srcdob.digital.controller_ss`) and the ZOH plant
+  stepped sample by sample, with saturation of the computed torque and quantisation of the
+  measured angles in the loop.
+
+:func:`simulate_continuous` runs the ideal continuous-time loop (true derivatives, no delay) for
+comparison.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from srcdob.controllers import Controller
+from srcdob.digital import controller_ss
+from srcdob.errors import InputError
+from srcdob.loops import closed_loop
+from srcdob.params import Implementation, TwoInertiaParams
+from srcdob.plant import StateSpace, plant_ss, zoh
+from srcdob.trajectory import Trajectory, hip_reaction_torque, knee_step_trajectory
+
+__all__ = [
+    "SCENARIO_NAMES",
+    "Scenario",
+    "SimulationResult",
+    "builtin_scenario",
+    "simulate",
+    "simulate_continuous",
+    "trajectory_scenario",
+]
+
+FloatArray = NDArray[np.float64]
+
+SCENARIO_NAMES = ("motor-step", "load-step", "tracking")
+
+# the part of a run averaged for the steady-state error (the last 10 %)
+_STEADY_FRACTION = 0.1
+
+
+def _frozen(values: object, name: str, size: int | None = None) -> FloatArray:
+    array = np.array(values, dtype=float, copy=True)
+    if array.ndim != 1:
+        raise InputError(name, array.shape, "must be one-dimensional")
+    if size is not None and array.size != size:
+        raise InputError(name, array.size, f"length must equal that of t ({size})")
+    if not np.all(np.isfinite(array)):
+        raise InputError(name, "non-finite entries", "must be finite")
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """Exogenous signals on a uniform time grid: reference ``r`` (load angle, rad) and the
+    opposing disturbance torques ``d_M``, ``d_L`` (N·m), each held over a sample."""
+
+    name: str
+    t: FloatArray
+    r: FloatArray
+    d_M: FloatArray
+    d_L: FloatArray
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        t = _frozen(self.t, "t")
+        if t.size < 2:
+            raise InputError("t", t.size, "needs at least two samples")
+        object.__setattr__(self, "t", t)
+        for name in ("r", "d_M", "d_L"):
+            object.__setattr__(self, name, _frozen(getattr(self, name), name, t.size))
+
+    @property
+    def sample_time(self) -> float:
+        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+    def check_sample_time(self, sample_time: float) -> None:
+        if abs(self.sample_time - sample_time) > 1e-6 * sample_time:
+            raise InputError(
+                f"scenario {self.name!r} sample interval",
+                self.sample_time,
+                f"differs from the controller's sample time {sample_time:g} s",
+            )
+
+
+def _step(t: FloatArray, at: float, size: float) -> FloatArray:
+    # a half-sample margin so a step "at 0.5 s" starts exactly on the sample at 0.5 s
+    dt = t[1] - t[0]
+    return np.where(t >= at - 0.5 * dt, size, 0.0)
+
+
+def builtin_scenario(name: str, sample_time: float, duration: float | None = None) -> Scenario:
+    """A built-in scenario of section V at sample time ``T_s``.
+
+    * ``"motor-step"`` (Fig. 11): reference 0, motor-side step disturbance ``d_M`` = 1 N·m at
+      0.5 s; 2 s.
+    * ``"load-step"`` (Fig. 12): reference 0, load-side step ``d_L`` = 120 N·m at 0.5 s (the
+      ankle's 1 N·m through its 120:1 gear); 2 s.
+    * ``"tracking"`` (Figs. 13, 14): the synthetic knee step cycle of
+      :func:`srcdob.trajectory.knee_step_trajectory` with the hip's reaction torque
+      :func:`srcdob.trajectory.hip_reaction_torque` as ``d_L``; 4.5 s.
+    """
+    if name not in SCENARIO_NAMES:
+        raise InputError("scenario", name, f"unknown; choose from {', '.join(SCENARIO_NAMES)}")
+    if name == "tracking":
+        traj = knee_step_trajectory(sample_time, duration or 4.5)
+        return Scenario(
+            name, traj.t, traj.theta_L_ref, np.zeros(traj.t.size), hip_reaction_torque(traj.t),
+            "synthetic knee step cycle with the hip's reaction torque on the load",
+        )
+    span = duration or 2.0
+    t = np.arange(round(span / sample_time) + 1, dtype=float) * sample_time
+    zero = np.zeros(t.size)
+    if name == "motor-step":
+        return Scenario(name, t, zero, _step(t, 0.5, 1.0), zero, "d_M = 1 N·m step at 0.5 s")
+    return Scenario(name, t, zero, zero, _step(t, 0.5, 120.0), "d_L = 120 N·m step at 0.5 s")
+
+
+def trajectory_scenario(trajectory: Trajectory, name: str = "tracking") -> Scenario:
+    """A tracking scenario from a user's trajectory (no disturbance); time starts at its t[0]."""
+    zero = np.zeros(trajectory.t.size)
+    return Scenario(
+        name, trajectory.t, trajectory.theta_L_ref, zero, zero,
+        f"trajectory from {trajectory.source}" if trajectory.source else "user trajectory",
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Sampled signals of one run (at the sample instants) and summary numbers.
+
+    ``T_M`` is the torque applied over ``[t_k, t_{k+1})`` (after delay and saturation).  The
+    summary is on the load-angle error ``e_L = r − θ_L`` (rad): ``steady_state_error`` its mean
+    over the last 10 % of the run, ``rms_error`` its RMS over the run, ``peak_error`` its
+    largest magnitude.
+    """
+
+    scenario: str
+    controller: str
+    t: FloatArray
+    theta_M: FloatArray
+    theta_L: FloatArray
+    omega_M: FloatArray
+    omega_L: FloatArray
+    T_M: FloatArray
+    r: FloatArray
+    d_M: FloatArray
+    d_L: FloatArray
+    steady_state_error: float = field(init=False)
+    rms_error: float = field(init=False)
+    peak_error: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        t = _frozen(self.t, "t")
+        object.__setattr__(self, "t", t)
+        for name in ("theta_M", "theta_L", "omega_M", "omega_L", "T_M", "r", "d_M", "d_L"):
+            object.__setattr__(self, name, _frozen(getattr(self, name), name, t.size))
+        e = self.e_L
+        tail = max(1, math.ceil(_STEADY_FRACTION * e.size))
+        object.__setattr__(self, "steady_state_error", float(np.mean(e[-tail:])))
+        object.__setattr__(self, "rms_error", float(np.sqrt(np.mean(e**2))))
+        object.__setattr__(self, "peak_error", float(np.max(np.abs(e))))
+
+    @property
+    def e_L(self) -> FloatArray:
+        """Load-angle tracking error ``r − θ_L`` (rad)."""
+        return np.asarray(self.r - self.theta_L, dtype=float)
+
+    def summary(self) -> dict[str, float | str]:
+        return {
+            "scenario": self.scenario,
+            "controller": self.controller,
+            "steady_state_error": self.steady_state_error,
+            "rms_error": self.rms_error,
+            "peak_error": self.peak_error,
+        }
+
+    def columns(self) -> dict[str, FloatArray]:
+        """The signals by name, in CSV column order."""
+        names = ("t", "r", "theta_L", "theta_M", "omega_L", "omega_M", "T_M", "d_M", "d_L")
+        return {name: getattr(self, name) for name in names}
+
+
+def _discrete_sample(sys_A: FloatArray, sys_B: FloatArray, U: FloatArray) -> FloatArray:
+    """States ``x[0..N−1]`` of ``x[k+1] = A x[k] + B u[k]`` from ``x[0] = 0`` (rows of ``U``)."""
+    N, nx = U.shape[0], sys_A.shape[0]
+    X = np.zeros((N, nx))
+    W = U @ sys_B.T  # all input contributions at once; the loop is one mat-vec per step
+    AT = np.ascontiguousarray(sys_A.T)
+    x = np.zeros(nx)
+    for k in range(N - 1):
+        x = x @ AT + W[k]
+        X[k + 1] = x
+    return X
+
+
+def _result(
+    scenario: Scenario, controller: str, *, theta_M: FloatArray, theta_L: FloatArray,
+    omega_M: FloatArray, omega_L: FloatArray, T_M: FloatArray,
+) -> SimulationResult:
+    return SimulationResult(
+        scenario=scenario.name, controller=controller, t=scenario.t, theta_M=theta_M,
+        theta_L=theta_L, omega_M=omega_M, omega_L=omega_L, T_M=T_M, r=scenario.r,
+        d_M=scenario.d_M, d_L=scenario.d_L,
+    )
+
+
+def _outputs_result(scenario: Scenario, name: str, y: dict[str, FloatArray]) -> SimulationResult:
+    return _result(
+        scenario, name, theta_M=y["theta_M"], theta_L=y["theta_L"], omega_M=y["omega_M"],
+        omega_L=y["omega_L"], T_M=y["T_M"],
+    )
+
+
+def _quantiser(counts: int | None) -> float:
+    """Angle resolution ``2π / counts`` (rad), 0 for an ideal encoder."""
+    return 0.0 if counts is None else 2.0 * math.pi / counts
+
+
+def _step_loop(
+    plant_d: StateSpace,
+    controller_d: StateSpace,
+    *,
+    delay: int,
+    scenario: Scenario,
+    torque_limit: float | None,
+    q_M: float,
+    q_L: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Step the ZOH plant and the controller's difference equations sample by sample.
+
+    Returns the plant states ``X`` (N × 4, at the samples), the computed torque and the
+    applied torque.  Saturation acts on the computed torque (what the drive accepts); the
+    controller's own states see the unsaturated command (no anti-windup).  Encoders truncate
+    towards −∞ to whole counts (``θ_q = q·floor(θ/q)``).
+    """
+    N = scenario.t.size
+    Ap, Bp = plant_d.A, plant_d.B  # plant inputs [T_M, d_M, d_L]; states [θ_M, ω_M, θ_L, ω_L]
+    Ac, Bc, Cc, Dc = controller_d.A, controller_d.B, controller_d.C, controller_d.D
+    npl, nc = Ap.shape[0], Ac.shape[0]
+    # One augmented vector w = [x_plant; x_controller; θ_M,q; θ_L,q; T_applied]: the three
+    # signals that pass through a nonlinearity are written into their slots each step, so a
+    # step costs one dot product (the torque) and one mat-vec (the update) -- numpy's per-call
+    # overhead, not arithmetic, is what limits a loop over 20,000 small steps.
+    n = npl + nc
+    M = np.zeros((n, n + 3))
+    M[:npl, :npl] = Ap
+    M[:npl, n + 2] = Bp[:, 0]
+    M[npl:, npl:n] = Ac
+    M[npl:, n : n + 2] = Bc[:, 1:3]
+    c = np.zeros(n + 3)
+    c[npl:n] = Cc[0]
+    c[n : n + 2] = Dc[0, 1:3]
+    # exogenous parts for all samples at once (vectorised)
+    W = np.zeros((N, n))
+    W[:, :npl] = np.column_stack([scenario.d_M, scenario.d_L]) @ Bp[:, 1:].T
+    W[:, npl:] = np.outer(scenario.r, Bc[:, 0])
+    ur = (scenario.r * Dc[0, 0]).tolist()
+    limit = math.inf if torque_limit is None else torque_limit
+    floor = math.floor
+    Z = np.zeros((N, n))
+    computed = [0.0] * N
+    applied = [0.0] * N
+    pending = [0.0] * delay  # torques computed but not yet applied (FIFO ring)
+    w = np.zeros(n + 3)
+    iM, iL, iT = n, n + 1, n + 2
+    for k in range(N):
+        th_M = float(w[0])
+        th_L = float(w[2])
+        if q_M:
+            th_M = q_M * floor(th_M / q_M)
+        if q_L:
+            th_L = q_L * floor(th_L / q_L)
+        w[iM] = th_M
+        w[iL] = th_L
+        T = float(c @ w) + ur[k]
+        T = min(max(T, -limit), limit)
+        computed[k] = T
+        if delay:
+            slot = k % delay
+            T, pending[slot] = pending[slot], T
+        applied[k] = T
+        w[iT] = T
+        Z[k] = w[:n]
+        w[:n] = M @ w + W[k]
+    X = Z[:, :npl]
+    return X, np.array(computed), np.array(applied)
+
+
+def _is_nonlinear(impl: Implementation) -> bool:
+    return (
+        impl.torque_limit is not None
+        or impl.motor_encoder_counts is not None
+        or impl.load_encoder_counts is not None
+    )
+
+
+def _linear_run(system: StateSpace, scenario: Scenario) -> dict[str, FloatArray]:
+    """Outputs of a (discretised) closed loop with inputs [r, d_M, d_L] held over each sample."""
+    signals = [scenario.r, scenario.d_M, scenario.d_L]
+    names = ["r", "d_M", "d_L"]
+    if "r_dot" in system.inputs:  # the ideal loop's PID derivative needs the reference rate
+        signals.append(np.gradient(scenario.r, scenario.t))
+        names.append("r_dot")
+    U = np.column_stack(signals)
+    order = [system.inputs.index(name) for name in names]
+    B, D = system.B[:, order], system.D[:, order]
+    X = _discrete_sample(system.A, B, U)
+    Y = X @ system.C.T + U @ D.T
+    return {name: Y[:, i] for i, name in enumerate(system.outputs)}
+
+
+def simulate(
+    ctrl: Controller,
+    plant: TwoInertiaParams,
+    impl: Implementation,
+    scenario: Scenario,
+    *,
+    label: str | None = None,
+    step_by_step: bool | None = None,
+) -> SimulationResult:
+    """Run the digital controller ``ctrl`` on the (true) plant ``plant`` through ``scenario``.
+
+    Without nonlinearities in ``impl`` the closed-loop state space is stepped (fast path);
+    with a torque limit or encoder quantisation the controller's difference equations and the
+    ZOH plant are stepped sample by sample.  ``step_by_step`` forces one path (``None``: by
+    ``impl``; ``False`` with nonlinearities is an error).  ``label`` names the controller in
+    the result (default ``ctrl.name``).
+    """
+    scenario.check_sample_time(impl.sample_time)
+    name = label if label is not None else ctrl.name
+    nonlinear = _is_nonlinear(impl)
+    if step_by_step is False and nonlinear:
+        raise InputError("step_by_step", step_by_step, "saturation/quantisation need steps")
+    if not (nonlinear or step_by_step):
+        loop = closed_loop(ctrl, plant, impl)
+        y = _linear_run(loop.system, scenario)
+        return _outputs_result(scenario, name, y)
+    plant_d = zoh(plant_ss(plant), impl.sample_time)
+    controller_d = controller_ss(ctrl, impl)
+    X, _, applied = _step_loop(
+        plant_d, controller_d, delay=impl.delay_samples, scenario=scenario,
+        torque_limit=impl.torque_limit, q_M=_quantiser(impl.motor_encoder_counts),
+        q_L=_quantiser(impl.load_encoder_counts),
+    )
+    return _result(
+        scenario, name, theta_M=X[:, 0], theta_L=X[:, 2], omega_M=X[:, 1], omega_L=X[:, 3],
+        T_M=applied,
+    )
+
+
+def simulate_continuous(
+    ctrl: Controller, plant: TwoInertiaParams, scenario: Scenario, *, label: str | None = None
+) -> SimulationResult:
+    """The ideal continuous-time loop (true velocities and derivatives, no delay) on the
+    scenario's grid, exogenous signals held between samples (exact ZOH of the closed loop)."""
+    loop = closed_loop(ctrl, plant, None)
+    system = zoh(loop.system, scenario.sample_time)
+    y = _linear_run(system, scenario)
+    name = label if label is not None else f"{ctrl.name} (continuous)"
+    return _outputs_result(scenario, name, y)
