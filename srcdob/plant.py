@@ -151,14 +151,17 @@ class StateSpace:
         """Eigenvalues of ``A`` (s-plane or z-plane according to ``dt``)."""
         return np.asarray(np.linalg.eigvals(self.A), dtype=complex)
 
-    def is_stable(self) -> bool:
-        """Asymptotic stability: all poles in the open left half plane / open unit disk."""
+    def is_stable(self, tol: float | None = None) -> bool:
+        """Asymptotic stability: all poles in the open left half plane / open unit disk,
+        by a margin ``tol`` (default ``1e-12 ‖A‖_F``, the eigenvalues' rounding level, so that
+        a pole that is exactly at s = 0 / z = 1 in theory never counts as stable)."""
         poles = self.poles()
         if poles.size == 0:
             return True
+        margin = 1e-12 * max(float(np.linalg.norm(self.A)), 1.0) if tol is None else tol
         if self.dt is None:
-            return bool(np.all(poles.real < 0))
-        return bool(np.all(np.abs(poles) < 1))
+            return bool(np.all(poles.real < -margin))
+        return bool(np.all(np.abs(poles) < 1 - margin))
 
 
 def plant_matrices(p: TwoInertiaParams) -> tuple[FloatArray, FloatArray, FloatArray]:
