@@ -1,0 +1,98 @@
+"""``srcdob analyse``: Bode plots (Figs. 4, 8, 9, 10), compliances, margins and the plant summary."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from srcdob.analysis import (
+    BodeSet,
+    compliances,
+    plant_bode,
+    plant_summary,
+    psrc_bode,
+    sensitivities,
+)
+from srcdob.commands import add_config, add_out, study_from_args
+from srcdob.controllers import controller_gains
+from srcdob.commands.simulate import (
+    add_controller_arguments,
+    controllers_from_args,
+    figure_files,
+    true_plant_from_args,
+)
+from srcdob.io import StagedOutput, staged_output
+from srcdob.margins import margins
+
+__all__ = ["add_arguments", "run"]
+
+_CSV_COLUMNS = (
+    "curve", "discrete", "f_Hz", "omega_rad_s", "magnitude_dB", "phase_deg", "re", "im",
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_config(parser)
+    add_out(parser)
+    add_controller_arguments(parser)
+
+
+def _bode_csv(data: BodeSet) -> str:
+    lines = [",".join(_CSV_COLUMNS)]
+    for row in data.rows():
+        lines.append(",".join(
+            str(row[c]) if isinstance(row[c], str | int) else f"{row[c]:.12g}"
+            for c in _CSV_COLUMNS
+        ))
+    return "\n".join(lines) + "\n"
+
+
+def _write(stage: StagedOutput, data: BodeSet) -> None:
+    from srcdob.reports.figures import bode_figure
+
+    stage.write_text(f"{data.key}.csv", _bode_csv(data))
+    figure_files(stage, data.key, bode_figure(data))
+
+
+def run(args: argparse.Namespace) -> int:
+    study = study_from_args(args)
+    impl = study.implementation
+    ctrls = controllers_from_args(args, study.plant)
+    true = true_plant_from_args(args, study.plant)
+    nominal_summary = plant_summary(study.plant, "nominal")
+    true_summary = plant_summary(true, f"true (J_L = {args.true_JL_factor:g} J_Ln)")
+    sets = [
+        plant_bode(study.plant, impl, true),
+        psrc_bode(ctrls["src+srcdob"], true, impl),
+        *sensitivities(ctrls, true, impl),
+        *compliances(ctrls, true, impl),
+    ]
+    loop_margins: dict[str, Any] = {}
+    for name, ctrl in ctrls.items():
+        loop_margins[name] = {
+            "digital": margins(ctrl, true, impl).as_dict(),
+            "continuous": margins(ctrl, true, None).as_dict(),
+        }
+    summary = {
+        "study": study.name,
+        "plant": nominal_summary.as_dict(),
+        "true_plant": {"parameters": true.as_dict(), **true_summary.as_dict()},
+        "implementation": impl.as_dict(),
+        "controllers": {name: controller_gains(c) for name, c in ctrls.items()},
+        "margins": loop_margins,
+        "figures": [data.key for data in sets],
+    }
+    with staged_output(args.out) as stage:
+        for data in sets:
+            _write(stage, data)
+        stage.write_json("summary.json", summary)
+    print(nominal_summary.table())
+    print(true_summary.table())
+    for name, m in loop_margins.items():
+        d = m["digital"]
+        print(
+            f"{name:12} digital margins on the true plant: stable={d['stable']}, "
+            f"GM={d['gain_margin_dB']:.2f} dB, PM={d['phase_margin_deg']:.1f} deg, "
+            f"disk={d['disk_margin']:.3f}, Ms={d['Ms']:.3f}"
+        )
+    return 0
