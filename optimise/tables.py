@@ -19,7 +19,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from srcdob.controllers import CONTROLLER_NAMES
+from srcdob.controllers import CONTROLLER_NAMES, Controller, make_controller
 from srcdob.errors import InputError
 from srcdob.io import dumps_json
 from srcdob.params import PLANT_KEYS, Implementation, TwoInertiaParams
@@ -29,6 +29,7 @@ __all__ = [
     "GainRow",
     "GainTable",
     "from_json",
+    "gain_fields",
     "to_c_header",
     "to_csv",
     "to_json",
@@ -88,7 +89,10 @@ class DifferenceEquation:
 class GainRow:
     """One tuned design and its worst-case robustness over the load-inertia range it covers.
 
-    ``omega_C``, ``omega_Q``: feedback root (section IV) and Q-filter cut-off (eq. (21)), rad/s;
+    ``nominal_J_L``: the load inertia the controller is designed with (the table's plant gives
+    the other nominal values); ``b_mn_zero``: the ``B_Mn = 0`` design of section III-C (``None``
+    for the PID types); ``omega_C``, ``omega_Q``: feedback root (section IV) and Q-filter
+    cut-off (eq. (21)), rad/s;
     ``alpha``…``delta``: SRC parameters of eq. (11) (``None`` for the PID types); ``kp``,
     ``ki``, ``kd``: ``C_FB`` gains; ``q_pole = exp(−ω_Q T_s)`` and ``q_gain = 1 − q_pole`` of the
     exactly discretised Q filter ``z[k+1] = a z[k] + (1 − a) v[k]`` (``None`` without an
@@ -101,6 +105,8 @@ class GainRow:
     """
 
     J_L_range: tuple[float, float]
+    nominal_J_L: float
+    b_mn_zero: bool | None
     omega_C: float
     omega_Q: float | None
     alpha: float | None
@@ -138,10 +144,13 @@ class GainRow:
         if lo <= 0 or lo > hi:
             raise InputError("J_L_range", [lo, hi], "must satisfy 0 < low <= high")
         object.__setattr__(self, "J_L_range", (lo, hi))
-        for name in ("omega_C", "kp", "ki", "kd"):
+        for name in ("nominal_J_L", "omega_C", "kp", "ki", "kd"):
             object.__setattr__(self, name, _float(name, getattr(self, name)))
-        if self.omega_C <= 0:
-            raise InputError("omega_C", self.omega_C, "must be > 0")
+        for name in ("nominal_J_L", "omega_C"):
+            if getattr(self, name) <= 0:
+                raise InputError(name, getattr(self, name), "must be > 0")
+        if self.b_mn_zero is not None and not isinstance(self.b_mn_zero, bool):
+            raise InputError("b_mn_zero", self.b_mn_zero, "must be true, false or null")
         for name in (*_SRC_PARAMS, *_OBSERVER_PARAMS):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, _float(name, getattr(self, name)))
@@ -227,6 +236,29 @@ def _where_of(name: str) -> str:
     return f"{name.removesuffix('_dB').removesuffix('_deg')}_J_L"
 
 
+def gain_fields(ctrl: Controller, sample_time: float) -> dict[str, Any]:
+    """The design part of a :class:`GainRow` for a controller (margins are the tuner's).
+
+    ``q_pole = exp(−ω_Q T_s)``: the exactly discretised Q filter of DESIGN.md.
+    """
+    pole = None if ctrl.omega_Q is None else math.exp(-ctrl.omega_Q * sample_time)
+    return {
+        "nominal_J_L": ctrl.nominal.J_L,
+        "b_mn_zero": getattr(ctrl, "b_mn_zero", None),
+        "omega_C": ctrl.omega_C,
+        "omega_Q": ctrl.omega_Q,
+        "alpha": ctrl.alpha,
+        "beta": ctrl.beta,
+        "gamma": ctrl.gamma,
+        "delta": ctrl.delta,
+        "kp": ctrl.kp,
+        "ki": ctrl.ki,
+        "kd": ctrl.kd,
+        "q_pole": pole,
+        "q_gain": None if pole is None else 1.0 - pole,
+    }
+
+
 def _check_meta(meta: object) -> dict[str, Any]:
     if not isinstance(meta, Mapping) or not all(isinstance(k, str) for k in meta):
         raise InputError("meta", meta, "must be a table with string keys")
@@ -298,8 +330,17 @@ class GainTable:
             out[key] = (lo, hi)
         return out
 
+    def controller_of(self, row: GainRow) -> Controller:
+        """The controller a row describes, rebuilt from its design values (eq. (11), sec. IV)."""
+        nominal = self.plant.with_values(J_L=row.nominal_J_L)
+        return make_controller(self.controller, nominal, row.omega_C, row.omega_Q,
+                               b_mn_zero=bool(row.b_mn_zero))
+
     def _check_row(self, row: GainRow) -> None:
         src = self.controller in _SRC_TYPES
+        if (row.b_mn_zero is None) == src:
+            need = "true or false" if src else "None (no SRC error)"
+            raise InputError("b_mn_zero", row.b_mn_zero, f"must be {need} for {self.controller}")
         for name in _SRC_PARAMS:
             if (getattr(row, name) is None) == src:
                 need = "given" if src else "None (no SRC error)"
@@ -312,6 +353,13 @@ class GainTable:
             pole = math.exp(-row.omega_Q * self.implementation.sample_time)
             if not math.isclose(row.q_pole, pole, rel_tol=_REL):
                 raise InputError("q_pole", row.q_pole, f"must equal exp(-omega_Q T_s) = {pole!r}")
+        # the gains must be the formulas' values for the design point, so that a reader of
+        # gains.json can rebuild the controller from nominal_J_L, omega_C, omega_Q alone
+        design = gain_fields(self.controller_of(row), self.implementation.sample_time)
+        for name in (*_SRC_PARAMS, "kp", "ki", "kd"):
+            got, want = getattr(row, name), design[name]
+            if got is not None and not math.isclose(got, want, rel_tol=_REL):
+                raise InputError(name, got, f"must equal {want!r} (the design formula)")
         lo, hi = self.uncertainty.get("J_L", (self.plant.J_L, self.plant.J_L))
         slack = 1e-9 * hi
         if row.J_L_range[0] < lo - slack or row.J_L_range[1] > hi + slack:
@@ -351,6 +399,8 @@ class _Column:
 _COLUMNS = (
     _Column("J_L_lo", "J_L low", r"$J_{L,\mathrm{lo}}$", "inertia", "low end of the J_L range"),
     _Column("J_L_hi", "J_L high", r"$J_{L,\mathrm{hi}}$", "inertia", "high end of the J_L range"),
+    _Column("nominal_J_L", "J_Ln", r"$J_{Ln}$", "inertia", "design (nominal) load inertia"),
+    _Column("b_mn_zero", "B_Mn = 0", r"$B_{Mn}=0$", "bool", "designed with B_Mn = 0 (1 = yes)"),
     _Column("omega_C", "ω_C", r"$\omega_C$", "rad/s", "triple root of C_FB (section IV)"),
     _Column("omega_Q", "ω_Q", r"$\omega_Q$", "rad/s", "Q-filter cut-off, eq. (21)"),
     _Column("alpha", "α", r"$\alpha$", "inertia", "SRC alpha = J_Mn, eq. (11)"),
@@ -382,8 +432,8 @@ _COLUMNS = (
     _Column("binding", "binding", "binding", "text", "constraint active at the optimum"),
     _Column("binding_J_L", "at J_L", r"at $J_L$", "inertia", "J_L where it binds"),
 )
-_GAIN_KEYS = ("omega_C", "omega_Q", "alpha", "beta", "gamma", "delta", "kp", "ki", "kd",
-              "q_pole")
+_GAIN_KEYS = ("nominal_J_L", "omega_C", "omega_Q", "alpha", "beta", "gamma", "delta", "kp", "ki",
+              "kd", "q_pole")
 _ROBUST_KEYS = ("stable", "worst_disk_margin", "worst_Ms", "worst_gain_margin_dB",
                 "worst_phase_margin_deg", "worst_decay_rate", "worst_damping", "binding",
                 "objective")

@@ -20,6 +20,7 @@ from srcdob.optimise.tables import (
     GainRow,
     GainTable,
     from_json,
+    gain_fields,
     to_c_header,
     to_csv,
     to_json,
@@ -60,7 +61,8 @@ def _row(controller: str, J_L_range: tuple[float, float], omega_C: float,
     kp, ki, kd = pid_gains(omega_C, J)
     a = None if omega_Q is None else math.exp(-omega_Q * TS)
     values: dict[str, Any] = {
-        "J_L_range": J_L_range, "omega_C": omega_C, "omega_Q": omega_Q,
+        "J_L_range": J_L_range, "nominal_J_L": J_Ln, "b_mn_zero": True if src else None,
+        "omega_C": omega_C, "omega_Q": omega_Q,
         "alpha": PLANT.J_M if src else None, "beta": 0.0 if src else None,
         "gamma": J_Ln / PLANT.n if src else None, "delta": PLANT.B_L / PLANT.n if src else None,
         "kp": kp, "ki": ki, "kd": kd, "q_pole": a, "q_gain": None if a is None else 1 - a,
@@ -279,7 +281,7 @@ BAD_TABLES = [
     ("q_pole for other Ts", {"implementation": Implementation(sample_time=2e-4)}, "rows[0].q_pole"),
     ("no rows", {"rows": ()}, "rows"),
     ("meta not JSON", {"meta": {"x": object()}}, "meta"),
-    ("src params for pid", {"controller": "pid+dob"}, "rows[0].alpha"),
+    ("src design for pid", {"controller": "pid+dob"}, "rows[0].b_mn_zero"),
     ("observer for src", {"controller": "src"}, "rows[0].omega_Q"),
 ]
 
@@ -290,6 +292,36 @@ def test_bad_table_is_named(changes: dict[str, Any], field: str) -> None:
     with pytest.raises(InputError) as err:
         replace(_table(), **changes)
     assert err.value.field == field
+
+
+@pytest.mark.parametrize(
+    ("changes", "field"),
+    [({"kp": 1.0}, "kp"), ({"gamma": 0.1 / 120}, "gamma"), ({"beta": 1e-5}, "beta"),
+     ({"alpha": None}, "alpha"), ({"nominal_J_L": 0.2}, "gamma")],
+    ids=["kp", "gamma of another J_Ln", "beta with B_Mn = 0", "missing alpha", "other J_Ln"],
+)
+def test_gains_must_match_the_design_formulas(changes: dict[str, Any], field: str) -> None:
+    table = _table()
+    with pytest.raises(InputError) as err:
+        replace(table, rows=(replace(table.rows[0], **changes),))
+    assert err.value.field == f"rows[0].{field}"
+
+
+def test_pid_row_with_src_parameters_is_refused() -> None:
+    table = _table("pid+dob")
+    with pytest.raises(InputError) as err:
+        replace(table, rows=(replace(table.rows[0], alpha=4e-5),))
+    assert err.value.field == "rows[0].alpha"
+
+
+@CONTROLLERS
+def test_controller_of_rebuilds_the_row(controller: str) -> None:
+    table = from_json(to_json(_table(controller)))
+    for row in table.rows:
+        ctrl = table.controller_of(row)
+        assert ctrl.name == controller
+        fields = gain_fields(ctrl, table.implementation.sample_time)
+        assert replace(row, **fields) == row  # nothing changes: the row is the design
 
 
 def test_rows_must_share_blocks() -> None:
