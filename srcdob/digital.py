@@ -203,7 +203,9 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
     ``T' = C_FB e_SRC``; observer: ``p`` from ``momentum_weights`` (eq. (14); ``omega_*_hat`` are
     the velocity estimates), ``v = T_M + ω_Q p``, ``z = Q v``, ``d_hat = z − ω_Q p``,
     ``T_M = T' + d_hat``. ``controller`` gives the overall transfers from each input to ``T_M``
-    (delay excluded; ``delay_samples`` says how many samples later the torque is applied).
+    (delay excluded; ``delay_samples`` says how many samples later the torque is applied);
+    these overall polynomials have several roots at ``z = 1`` and are ill-conditioned (about
+    1e-5 relative in a simulation), so implement the blocks, not the overall transfers.
     """
     if not isinstance(impl, Implementation):
         raise InputError("impl", impl, "a digital implementation is required")

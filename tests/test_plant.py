@@ -125,13 +125,13 @@ def test_zoh_rejects_bad_sample_time() -> None:
 @pytest.mark.parametrize("p", [SLOW, FAST, KNEE], ids=["0.2Hz", "600Hz", "knee"])
 def test_grid_resolves_the_resonance_peak(p: TwoInertiaParams) -> None:
     grid = frequency_grid(p)
-    fine = np.geomspace(antiresonance(p) / 1.3, resonance(p) * 1.3, 200_000)
-    peak = np.max(np.abs(_P_MM(p, 1j * fine)))
-    dip = np.min(np.abs(_P_MM(p, 1j * fine)))
-    on_grid = np.abs(_P_MM(p, 1j * grid))
-    assert_allclose(np.max(on_grid[grid > antiresonance(p)]), peak, rtol=0.02)
-    band = (grid > antiresonance(p) / 1.3) & (grid < resonance(p))
-    assert_allclose(np.min(on_grid[band]), dip, rtol=0.02)
+    lo, hi = antiresonance(p) / 1.3, resonance(p) * 1.3
+    fine = np.geomspace(lo, hi, 200_000)
+    exact = np.abs(_P_MM(p, 1j * fine))
+    band = (grid >= lo) & (grid <= hi)
+    on_grid = np.abs(_P_MM(p, 1j * grid[band]))
+    assert_allclose(np.max(on_grid), np.max(exact), rtol=0.02)  # resonance peak
+    assert_allclose(np.min(on_grid), np.min(exact), rtol=0.02)  # anti-resonance dip
     assert grid[0] < antiresonance(p) / 500
     assert grid[-1] > resonance(p) * 50
 
