@@ -32,6 +32,7 @@ from srcdob.errors import InputError
 from srcdob.params import Implementation, Study, _number, _unknown_key
 
 __all__ = [
+    "CONSTRAINTS",
     "OBJECTIVES",
     "TUNABLE_CONTROLLERS",
     "TuningSpec",
@@ -42,6 +43,17 @@ __all__ = [
 
 TUNABLE_CONTROLLERS = ("src+srcdob", "pid+dob")
 OBJECTIVES = ("disturbance", "bandwidth", "mix")
+
+# constraint key -> (the gain-table field holding its worst case over a range, sense); the
+# names are also what a gain row's ``binding`` says, besides "omega_C_bounds.hi" etc. and "none"
+CONSTRAINTS: dict[str, tuple[str, str]] = {
+    "max_Ms": ("worst_Ms", "<="),
+    "min_disk_margin": ("worst_disk_margin", ">="),
+    "min_gain_margin_dB": ("worst_gain_margin_dB", ">="),
+    "min_phase_margin_deg": ("worst_phase_margin_deg", ">="),
+    "min_decay_rate": ("worst_decay_rate", ">="),
+    "min_damping": ("worst_damping", ">="),
+}
 
 _SECTION = "tuning"
 _TWO_PI = 2.0 * math.pi
@@ -303,6 +315,28 @@ class TuningSpec:
     def effective_motor_weight(self, n: float) -> float:
         """``motor_weight``, or ``1/n²`` (load-referred units) when it is not given."""
         return 1.0 / n**2 if self.motor_weight is None else self.motor_weight
+
+    def violated(self, worst: Mapping[str, Any], rtol: float = 1e-9) -> list[str]:
+        """The constraints that worst-case values break (keys as in :data:`CONSTRAINTS`).
+
+        ``worst`` maps the gain-table fields (``worst_Ms`` …) to values; a missing or nan
+        value counts as broken, since nothing then shows the constraint holds.  ``rtol``
+        forgives rounding at an active constraint.
+
+        >>> TuningSpec().violated({"worst_Ms": 2.1, "worst_disk_margin": 0.6,
+        ...     "worst_gain_margin_dB": float("inf"), "worst_phase_margin_deg": 40.0,
+        ...     "worst_decay_rate": 11.0, "worst_damping": 0.04})
+        ['max_Ms']
+        """
+        broken = []
+        for name, (key, sense) in CONSTRAINTS.items():
+            limit = getattr(self, name)
+            value = worst.get(key)
+            missing = not isinstance(value, int | float) or math.isnan(value)
+            if missing or (value > limit * (1 + rtol) if sense == "<=" else
+                           value < limit - rtol * abs(limit)):
+                broken.append(name)
+        return broken
 
     def as_dict(self) -> dict[str, Any]:
         """Plain values for output files (bounds as lists, ``None`` kept)."""

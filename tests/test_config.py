@@ -180,6 +180,25 @@ def test_as_dict_reads_back() -> None:
     assert TuningSpec.from_mapping(data) == spec
 
 
+MEETS = {"worst_Ms": 1.9, "worst_disk_margin": 0.55, "worst_gain_margin_dB": math.inf,
+         "worst_phase_margin_deg": 35.0, "worst_decay_rate": 11.0, "worst_damping": 0.04}
+
+
+@pytest.mark.parametrize(
+    ("changes", "broken"),
+    [({}, []), ({"worst_Ms": 2.0 * (1 + 1e-12)}, []), ({"worst_Ms": 2.01}, ["max_Ms"]),
+     ({"worst_disk_margin": 0.49}, ["min_disk_margin"]),
+     ({"worst_gain_margin_dB": 5.9}, ["min_gain_margin_dB"]),
+     ({"worst_phase_margin_deg": 29.0}, ["min_phase_margin_deg"]),
+     ({"worst_decay_rate": 4.0, "worst_damping": 0.01}, ["min_decay_rate", "min_damping"]),
+     ({"worst_Ms": math.nan}, ["max_Ms"])],
+    ids=["all met", "Ms at limit", "Ms", "disk", "gain", "phase", "decay and damping", "nan"],
+)
+def test_violated_lists_the_broken_constraints(changes: dict[str, float],
+                                               broken: list[str]) -> None:
+    assert TuningSpec().violated({**MEETS, **changes}) == broken
+
+
 def test_geometric_bins_of_the_knee_range() -> None:
     bins = geometric_bins(0.05, 0.3, 4)
     ratios = [hi / lo for lo, hi in bins]
