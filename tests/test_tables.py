@@ -355,3 +355,12 @@ def test_from_json_names_the_bad_field(edit: Any, field: str) -> None:
 def test_from_json_rejects_non_json() -> None:
     with pytest.raises(InputError, match="not valid JSON"):
         from_json("{rows: ")
+
+
+def test_c_header_refuses_colliding_block_names() -> None:
+    table = _table()
+    blocks = {"q filter": DifferenceEquation(b=(1.0,), a=(1.0,)),
+              "q-filter": DifferenceEquation(b=(1.0,), a=(1.0,))}
+    rows = tuple(replace(row, difference_equations=blocks) for row in table.rows)
+    with pytest.raises(InputError, match="C identifiers"):
+        to_c_header(replace(table, rows=rows))
