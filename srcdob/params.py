@@ -34,6 +34,7 @@ __all__ = [
     "knee_params",
     "load_study",
     "parse_study",
+    "unknown_key",
 ]
 
 PLANT_KEYS = ("J_M", "B_M", "J_L", "B_L", "K", "n")
@@ -41,8 +42,22 @@ _POSITIVE = ("J_M", "J_L", "K", "n")
 _NONNEGATIVE = ("B_M", "B_L")
 
 
-def _unknown_key(section: str, key: str, allowed: tuple[str, ...]) -> InputError:
-    close = difflib.get_close_matches(key, allowed, n=1)
+def _suggest(key: str, allowed: tuple[str, ...]) -> str | None:
+    """The allowed key a misspelt ``key`` most likely meant (case and '_' ignored first)."""
+    def norm(k: str) -> str:
+        return k.lower().replace("_", "").replace("-", "")
+
+    exact = [k for k in allowed if norm(k) == norm(key)]
+    if exact:
+        return exact[0]
+    by_norm = {norm(k): k for k in allowed}
+    close = difflib.get_close_matches(norm(key), list(by_norm), n=1, cutoff=0.6)
+    return by_norm[close[0]] if close else None
+
+
+def unknown_key(section: str, key: str, allowed: tuple[str, ...]) -> InputError:
+    """The error for a key not in ``allowed``, with a "did you mean" suggestion."""
+    close = [c for c in (_suggest(key, allowed),) if c]
     hint = f"; did you mean {close[0]!r}?" if close else f"; allowed: {', '.join(allowed)}"
     name = f"{section}.{key}" if section else key
     return InputError(name, key, f"unknown key{hint}")
@@ -95,7 +110,7 @@ class TwoInertiaParams:
         """Build from a mapping with exactly the keys of :data:`PLANT_KEYS`."""
         for key in values:
             if key not in PLANT_KEYS:
-                raise _unknown_key(section, key, PLANT_KEYS)
+                raise unknown_key(section, key, PLANT_KEYS)
         missing = [k for k in PLANT_KEYS if k not in values]
         if missing:
             raise InputError(f"{section}.{missing[0]}", None, "missing")
@@ -163,7 +178,7 @@ class Implementation:
         allowed = tuple(f.name for f in fields(cls))
         for key in values:
             if key not in allowed:
-                raise _unknown_key("implementation", key, allowed)
+                raise unknown_key("implementation", key, allowed)
         try:
             return cls(**values)  # type: ignore[arg-type]
         except InputError as err:
@@ -203,7 +218,7 @@ class Study:
         notes = list(self.warnings)
         for key, bounds in self.uncertainty.items():
             if key not in PLANT_KEYS:
-                raise _unknown_key("uncertainty", key, PLANT_KEYS)
+                raise unknown_key("uncertainty", key, PLANT_KEYS)
             lo, hi = bounds
             if lo > hi:
                 raise InputError(f"uncertainty.{key}", [lo, hi], "low end exceeds high end")
@@ -240,7 +255,7 @@ def parse_study(data: Mapping[str, Any]) -> Study:
     """Validate a study given as a mapping (the parsed TOML)."""
     for key in data:
         if key not in _TOP_KEYS:
-            raise _unknown_key("", key, _TOP_KEYS)
+            raise unknown_key("", key, _TOP_KEYS)
     for section in ("plant", "uncertainty", "implementation", "tuning"):
         if section in data and not isinstance(data[section], Mapping):
             raise InputError(section, data[section], "must be a table")
@@ -250,7 +265,7 @@ def parse_study(data: Mapping[str, Any]) -> Study:
     uncertainty: dict[str, tuple[float, float]] = {}
     for key, value in data.get("uncertainty", {}).items():
         if key not in PLANT_KEYS:
-            raise _unknown_key("uncertainty", key, PLANT_KEYS)
+            raise unknown_key("uncertainty", key, PLANT_KEYS)
         uncertainty[key] = _range(f"uncertainty.{key}", value)
     return Study(
         name=data.get("name", "study"),
@@ -282,3 +297,6 @@ def load_study(path: str | Path | None = None) -> Study:
 def default_study() -> Study:
     """The built-in default study: the knee of Table I, J_L in [0.5, 3]·J_Ln, 10 kHz, 1 delay."""
     return load_study(None)
+
+
+_unknown_key = unknown_key  # deprecated private name, kept for optimise.config until it moves
