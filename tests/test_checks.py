@@ -1,0 +1,48 @@
+"""Every identity of the derivation holds, and a broken identity is reported as failing."""
+
+from __future__ import annotations
+
+import pytest
+
+from srcdob.symbolic import checks
+from srcdob.symbolic.model import gen
+from srcdob.symbolic.src import SRCParameters
+
+ALL = checks.run_checks()
+
+
+@pytest.mark.parametrize("check", ALL, ids=[c.id for c in ALL])
+def test_check_holds(check: checks.Check) -> None:
+    assert check.holds, check.detail
+
+
+def test_ids_unique_and_equations_are_strings() -> None:
+    assert len({c.id for c in ALL}) == len(ALL)
+    assert all(isinstance(e, str) for c in ALL for e in c.equations)
+
+
+def test_cancellation_10_through_20_covered() -> None:
+    covered = {e for c in ALL for e in c.equations}
+    assert {"10", "17", "19", "20", "III-C"} <= covered
+
+
+def _wrong_parameters(b_mn_zero: bool = False) -> SRCParameters:
+    # γ without the gear ratio: the resonance is no longer cancelled
+    n = gen("n")
+    return SRCParameters(gen("J_Mn"), gen("B_Mn"), gen("J_Ln"), gen("B_Ln") / n)
+
+
+def test_a_wrong_identity_fails(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(checks, "design_parameters", _wrong_parameters)
+    failing = {c.id for c in checks.run_checks() if not c.holds}
+    assert {"src-plant-nominal", "src-robust-to-K", "srcdob-nominal"} <= failing
+
+
+def test_verify_exits_1_when_a_check_fails(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from srcdob.cli import main
+
+    monkeypatch.setattr(checks, "design_parameters", _wrong_parameters)
+    assert main(["verify"]) == 1
+    assert "src-plant-nominal" in capsys.readouterr().out

@@ -1,0 +1,70 @@
+"""The CLI: verify, derive, exit codes and bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from srcdob.cli import main
+
+
+def test_verify_table(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["verify"]) == 0
+    out = capsys.readouterr().out
+    assert "checks hold" in out
+    assert "17         wrong" in out
+
+
+def test_verify_json_shape(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["verify", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data) == {"checks", "errata"}
+    for c in data["checks"]:
+        assert {"id", "equations", "claim", "holds"} <= set(c)
+        assert all(isinstance(e, str) for e in c["equations"])
+        assert c["holds"] is True
+    for e in data["errata"]:
+        assert {"equation", "status", "note", "derived"} <= set(e)
+        assert e["status"] in {"holds", "convention", "wrong"}
+
+
+def test_derive_is_byte_identical(tmp_path: Path) -> None:
+    assert main(["derive", "--out", str(tmp_path / "a")]) == 0
+    assert main(["derive", "--out", str(tmp_path / "b")]) == 0
+    names = sorted(p.name for p in (tmp_path / "a").iterdir())
+    assert names == ["derivation.json", "derivation.md", "derivation.tex"]
+    for name in names:
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    data = json.loads((tmp_path / "a" / "derivation.json").read_text())
+    assert {e["name"] for e in data["expressions"]} >= {"P_MM", "P_SRCn", "alpha"}
+    assert round(data["study"]["f_r_Hz"], 1) == 67.0
+
+
+@pytest.mark.parametrize(
+    ("toml", "fragment"),
+    [
+        ("[plant]\nJ_M=-1\nB_M=0\nJ_L=1\nB_L=0\nK=1\nn=1\n", "plant.J_M = -1: must be > 0"),
+        ('name = "x"\n[plant]\nJ_M=1\nB_M=0\nJ_L=1\nB_L=0\nK=1\nn=1\nJl=2\n', "did you mean 'J_L'"),
+        ("[plant\n", "not valid TOML"),
+    ],
+    ids=["negative-inertia", "unknown-key", "bad-toml"],
+)
+def test_bad_config_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], toml: str, fragment: str
+) -> None:
+    config = tmp_path / "study.toml"
+    config.write_text(toml)
+    out = tmp_path / "out"
+    assert main(["derive", "--config", str(config), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert fragment in err
+    assert len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err
+    assert not out.exists()
+
+
+def test_unknown_command_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["frobnicate"]) == 2
+    assert "invalid choice" in capsys.readouterr().err

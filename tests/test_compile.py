@@ -1,0 +1,111 @@
+"""The symbolic-to-numeric bridge: sympy, numpy, casadi and an independent state-space model agree."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from srcdob.symbolic.compile import compile_tf, compiled_model, to_casadi
+
+MODEL = compiled_model()
+
+
+def _log(lo: float, hi: float) -> st.SearchStrategy[float]:
+    return st.floats(math.log10(lo), math.log10(hi)).map(lambda x: 10.0**x)
+
+
+PLANT = st.fixed_dictionaries(
+    {
+        "J_M": _log(1e-6, 1e-2),
+        "B_M": st.one_of(st.just(0.0), _log(1e-7, 1e-3)),
+        "J_L": _log(1e-3, 10.0),
+        "B_L": st.one_of(st.just(0.0), _log(1e-3, 50.0)),
+        "K": _log(0.05, 100.0),
+        "n": st.floats(1.0, 200.0),
+    }
+)
+NOMINAL = st.fixed_dictionaries(
+    {"J_Mn": _log(1e-6, 1e-2), "B_Mn": _log(1e-7, 1e-3), "J_Ln": _log(1e-3, 10.0),
+     "B_Ln": _log(1e-3, 50.0), "omega_Q": _log(10.0, 1e4)}
+)  # fmt: skip
+OMEGA = _log(0.1, 1e4)
+
+
+def _state_space(p: dict[str, float], omega: float) -> np.ndarray:
+    """Independent model: x = (θ_M, ω_M, θ_L, ω_L), inputs (T_M, τ_L) with τ_L acting on the load."""
+    J_M, B_M, J_L, B_L, K, n = (p[k] for k in ("J_M", "B_M", "J_L", "B_L", "K", "n"))
+    A = np.array(
+        [
+            [0, 1, 0, 0],
+            [-K / J_M, -B_M / J_M, n * K / J_M, 0],
+            [0, 0, 0, 1],
+            [n * K / J_L, 0, -(n**2) * K / J_L, -B_L / J_L],
+        ]
+    )
+    B = np.array([[0, 0], [1 / J_M, 0], [0, 0], [0, 1 / J_L]])
+    C = np.array([[1, 0, 0, 0], [0, 0, 1, 0]])
+    return C @ np.linalg.solve(1j * omega * np.eye(4) - A, B)  # rows θ_M, θ_L; cols T_M, τ_L
+
+
+def _all_ways(name: str, values: dict[str, float], omega: float) -> list[complex]:
+    tf = MODEL[name]
+    args = {k: values[k] for k in tf.params}
+    numpy_value = complex(tf(1j * omega, **args))
+    re, im = tf.casadi(omega, *(args[k] for k in tf.params))
+    casadi_value = complex(float(re), float(im))
+    subs = {sp.Symbol(k): v for k, v in args.items()} | {sp.Symbol("s"): sp.I * omega}
+    sympy_value = complex(sp.N(tf.expr.subs(subs), 30))
+    return [numpy_value, casadi_value, sympy_value]
+
+
+@settings(max_examples=30, deadline=None)
+@given(p=PLANT, omega=OMEGA)
+def test_plant_tfs_agree(p: dict[str, float], omega: float) -> None:
+    H = _state_space(p, omega)
+    reference = {"P_MM": H[0, 0], "P_LM": H[1, 0], "P_ML": H[0, 1], "P_LL": H[1, 1]}
+    for name, want in reference.items():
+        for got in _all_ways(name, p, omega):
+            assert abs(got - want) <= 1e-7 * abs(want), name
+
+
+@settings(max_examples=20, deadline=None)
+@given(p=PLANT, nominal=NOMINAL, omega=OMEGA, b_mn_zero=st.booleans())
+def test_src_plant_and_nominalisation_agree(
+    p: dict[str, float], nominal: dict[str, float], omega: float, b_mn_zero: bool
+) -> None:
+    values = p | nominal
+    H = _state_space(p, omega)
+    s = 1j * omega
+    beta = 0.0 if b_mn_zero else nominal["B_Mn"]
+    a = nominal["J_Mn"] * s + beta
+    g = (nominal["J_Ln"] * s + nominal["B_Ln"]) / p["n"]
+    p_src = (a * H[0, 0] + g * H[1, 0]) / s  # eq. (13) from the state-space responses
+    Q = nominal["omega_Q"] / (s + nominal["omega_Q"])
+    p_dob = s * p_src / (1 - Q + Q * s**2 * p_src)  # eq. (20) with the SRCDOB closed
+    suffix = "_bmn0" if b_mn_zero else ""
+    for name, want in ((f"P_SRC{suffix}", p_src), (f"P_SRCDOB{suffix}", p_dob)):
+        for got in _all_ways(name, values, omega):
+            assert abs(got - want) <= 1e-6 * abs(want), name
+
+
+def test_numpy_broadcasts_over_frequency() -> None:
+    tf = MODEL["P_MM"]
+    omega = np.logspace(0, 3, 7)
+    values = {"J_M": 4e-5, "B_M": 1e-5, "J_L": 0.1, "B_L": 10.0, "K": 1.05, "n": 120.0}
+    vector = tf(1j * omega, **values)
+    assert vector.shape == (7,)
+    np.testing.assert_allclose(vector[3], tf(1j * omega[3], **values), rtol=1e-14)
+
+
+def test_compile_from_expression_and_bad_expression() -> None:
+    s, a = sp.symbols("s a")
+    tf = compile_tf("lag", a / (s + a))
+    assert tf.params == ("a",)
+    assert abs(tf(1j * 2.0, a=2.0) - 2 / (2j + 2)) < 1e-15
+    with pytest.raises(TypeError, match="cannot translate"):
+        to_casadi(sp.sin(a), {a: 1.0})

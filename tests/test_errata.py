@@ -1,0 +1,43 @@
+"""The paper's printed equations against the derivation."""
+
+from __future__ import annotations
+
+import pytest
+
+from srcdob.symbolic.errata import errata
+
+FOUND = {e.equation: e for e in errata()}
+
+EXPECTED = {
+    "1": "holds", "2": "holds", "3": "wrong", "4": "wrong", "5": "holds", "6": "convention",
+    "7": "holds", "8": "holds", "10": "holds", "11": "holds", "14": "holds", "16": "holds",
+    "17": "wrong", "19": "holds", "20": "holds",
+    "II-B": "wrong", "IV, VI": "wrong", "V-B": "wrong", "III-A": "wrong",
+}  # fmt: skip
+
+
+@pytest.mark.parametrize(("equation", "status"), EXPECTED.items(), ids=list(EXPECTED))
+def test_status(equation: str, status: str) -> None:
+    assert FOUND[equation].status == status, FOUND[equation].note
+
+
+def test_every_printed_equation_is_listed() -> None:
+    assert {str(i) for i in range(1, 22)} <= set(FOUND)
+
+
+def test_wrong_entries_give_the_derived_form() -> None:
+    for e in FOUND.values():
+        assert e.printed and e.derived
+        if e.status == "wrong" and e.equation.isdigit():
+            assert e.printed != e.derived
+
+
+def test_erratum_17_names_the_differing_terms() -> None:
+    note = FOUND["17"].note
+    assert "T_M, d_M, d_L terms differ" in note
+    assert "verified correction: True" in note
+
+
+def test_resonance_numbers_from_table_one() -> None:
+    note = FOUND["II-B"].note
+    assert "67.0 Hz" in note and "61.9 Hz" in note
