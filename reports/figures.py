@@ -16,8 +16,9 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
-from srcdob.analysis import BodeSet
+from srcdob.analysis import BodeSet, Curve, FloatArray
 from srcdob.errors import InputError
 from srcdob.simulate import SimulationResult
 
@@ -59,42 +60,65 @@ def _colour(group: str, seen: list[str]) -> str:
 
 
 def _figure(rows: int, height: float) -> tuple[Figure, list[Axes]]:
-    fig = Figure(figsize=(7.0, height), layout="constrained")
+    # fixed margins: a layout engine would re-measure every tick label on each save (slow)
+    fig = Figure(figsize=(7.0, height))
     FigureCanvasAgg(fig)
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.93, bottom=0.1, hspace=0.25)
     axes = [fig.add_subplot(rows, 1, i + 1) for i in range(rows)]
     return fig, axes
 
 
-def bode_figure(data: BodeSet, hz: bool = True) -> Figure:
+def _phase(c: Curve) -> FloatArray:
+    """Unwrapped phase; one that starts at +180° (angle's branch for a negative real) is
+    shown from −180°, like a double integrator's."""
+    phase = c.phase_deg
+    if phase.size and phase[0] > 179.999:
+        phase = phase - 360.0
+    return phase
+
+
+def _log_ticks(ax: Axes) -> None:
+    # plain labels (0.01, 1, 100): mathtext labels such as 10^{-2} cost most of a save
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+
+
+def bode_figure(
+    data: BodeSet, hz: bool = True, xlim: tuple[float, float] | None = None
+) -> Figure:
     """Magnitude (dB) and phase (deg) of every curve of ``data`` against frequency.
 
-    One line per curve on each axis; dashed for continuous, solid for digital.  Curves whose
-    magnitude is below −300 dB (numerical zero) are clipped from the magnitude axis range.
+    One line per curve on each axis; dashed for continuous, solid for digital.  The magnitude
+    axis spans at most 200 dB below the largest value; ``xlim`` (in the x unit) zooms.
     """
     if not data.curves:
         raise InputError("curves", data.key, "nothing to plot")
     fig, (ax_mag, ax_ph) = _figure(2, 5.6)
     seen: list[str] = []
-    lows = []
+    shown: list[FloatArray] = []
     for c in data.curves:
         x = c.hz if hz else c.omega
         style = {"color": _colour(c.group, seen), "linestyle": "-" if c.discrete else "--",
                  "linewidth": 1.4 if c.discrete else 1.1}
         mag = c.magnitude_db
         ax_mag.semilogx(x, mag, label=c.label, **style)
-        ax_ph.semilogx(x, c.phase_deg, label=c.label, **style)
-        finite = mag[np.isfinite(mag) & (mag > -300)]
-        if finite.size:
-            lows.append(float(finite.min()))
-    if lows:
-        top = max(float(np.max(c.magnitude_db[np.isfinite(c.magnitude_db)])) for c in data.curves)
-        ax_mag.set_ylim(max(min(lows), top - 200) - 5, top + 10)
+        ax_ph.semilogx(x, _phase(c), label=c.label, **style)
+        inside = np.isfinite(mag) if xlim is None else np.isfinite(mag) & (x >= xlim[0]) & (
+            x <= xlim[1])
+        shown.append(mag[inside])
+    values = np.concatenate(shown)
+    if values.size:
+        top = float(values.max())
+        ax_mag.set_ylim(max(float(values.min()), top - 200) - 5, top + 10)
     ax_mag.set_title(data.title)
     ax_mag.set_ylabel(f"|{data.quantity}| [dB]")
     ax_ph.set_ylabel("phase [deg]")
     ax_ph.set_xlabel("frequency [Hz]" if hz else "frequency [rad/s]")
     for ax in (ax_mag, ax_ph):
-        ax.grid(True, which="both", alpha=0.3)
+        _log_ticks(ax)
+        if xlim is not None:
+            ax.set_xlim(*xlim)
+        ax.grid(True, which="major", alpha=0.35)
+        ax.grid(True, which="minor", alpha=0.12)
     ax_mag.legend(fontsize=7, loc="best")
     return fig
 

@@ -11,7 +11,13 @@ Definitions (section IV-B; disturbances oppose the drive, see :mod:`srcdob.param
   the load ``u_L = n K (θ_M − n θ_L) − d_L`` (spring torque through the gear minus the
   disturbance), sign-normalised, ``S_L = −u_L/d_L``.  It is 1 above the bandwidth (the
   disturbance meets only the load inertia) and small where the drive, through the spring,
-  cancels ``d_L``; it is not ``1/(1 + L)`` of any loop broken at the plant input.
+  cancels ``d_L``; it is not ``1/(1 + L)`` of any loop broken at the plant input.  Since
+  ``u_L = J_L θ̈_L + B_L θ̇_L``, ``S_L = −(J_L s² + B_L s)·θ_L/d_L``: a controller that leaves a
+  steady load-angle error (PID + DOB) has ``S_L ∝ s`` at low frequency, one with integral
+  action on ``e_L`` (SRC + SRCDOB, B_Mn = 0) ``S_L ∝ s²``.  The *digital* ``S_L`` is read at the
+  sample instants just after the held ``d_L`` has stepped while the spring torque follows
+  continuously; this half-sample mismatch gives a floor ``|S_L| ≈ ω T_s/2`` at low frequency
+  that is a property of sampling the signals, not of the controller.
 * compliances: ``θ_L/d_M``, ``θ_L/d_L``, ``θ_M/d_M`` (rad/(N·m)), signed as simulated.
 
 Digital responses (``impl`` given) are those of the sampled loop (ZOH plant, sampled
@@ -28,7 +34,7 @@ from numpy.typing import NDArray
 
 from srcdob.controllers import Controller
 from srcdob.errors import InputError
-from srcdob.loops import closed_loop
+from srcdob.loops import closed_loop, loop_transfer
 from srcdob.params import Implementation, TwoInertiaParams
 from srcdob.plant import (
     StateSpace,
@@ -180,7 +186,8 @@ def psrc_bode(ctrl: Controller, true: TwoInertiaParams, impl: Implementation | N
     alpha, beta, gamma, delta, omega_Q = _srcdob_parts(ctrl)
     w_c, w_d = _grids(true, impl)
     sys = plant_ss(true).select(["T_M"], ["theta_M", "theta_L"])
-    curves = [Curve("1/s² (nominal)", w_c, np.asarray(-1.0 / w_c**2, dtype=complex), "nominal", False)]
+    double_integrator = np.asarray(-1.0 / w_c**2, dtype=complex)  # 1/s² at s = jω
+    curves = [Curve("1/s² (nominal)", w_c, double_integrator, "nominal", False)]
     for variant in _variants(impl):
         if variant is None:
             w = w_c
@@ -229,10 +236,11 @@ def sensitivities(
     for label, ctrl in ctrls.items():
         for variant in _variants(impl):
             w = w_d if variant is not None else w_c
-            H = _loop_response(
-                ctrl, true, variant, w, inputs=["d_M", "d_L"], outputs=["u_M", "u_L"]
-            )
-            S_M, S_L = -H[0, 0], -H[1, 1]  # sign-normalised: 1 where the loop does nothing
+            # S_M = 1/(1 + L): d_M enters where the loop is broken, and 1/(1 + L) keeps full
+            # relative accuracy where |S_M| is tiny (−u_M/d_M = 1 − T_M/d_M cancels to rounding)
+            L = loop_transfer(ctrl, true, variant).freqresp(w)[0, 0]
+            S_M = 1.0 / (1.0 + L)
+            S_L = -_loop_response(ctrl, true, variant, w, inputs=["d_L"], outputs=["u_L"])[0, 0]
             tag = f"{label} ({_suffix(variant)})"
             s_m.append(Curve(tag, w, S_M, label, variant is not None))
             s_l.append(Curve(tag, w, S_L, label, variant is not None))

@@ -1,4 +1,4 @@
-"""``srcdob analyse``: Bode plots (Figs. 4, 8, 9, 10), compliances, margins and the plant summary."""
+"""``srcdob analyse``: Bode plots (Figs. 4, 8, 9, 10), compliances, margins, plant summary."""
 
 from __future__ import annotations
 
@@ -14,15 +14,18 @@ from srcdob.analysis import (
     sensitivities,
 )
 from srcdob.commands import add_config, add_out, study_from_args
-from srcdob.controllers import controller_gains
 from srcdob.commands.simulate import (
     add_controller_arguments,
+    add_formats_argument,
     controllers_from_args,
     figure_files,
+    formats_from_args,
     true_plant_from_args,
 )
+from srcdob.controllers import controller_gains
 from srcdob.io import StagedOutput, staged_output
 from srcdob.margins import margins
+from srcdob.reports.figures import bode_figure
 
 __all__ = ["add_arguments", "run"]
 
@@ -35,6 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_config(parser)
     add_out(parser)
     add_controller_arguments(parser)
+    add_formats_argument(parser)
 
 
 def _bode_csv(data: BodeSet) -> str:
@@ -47,11 +51,12 @@ def _bode_csv(data: BodeSet) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _write(stage: StagedOutput, data: BodeSet) -> None:
-    from srcdob.reports.figures import bode_figure
-
+def _write(
+    stage: StagedOutput, data: BodeSet, formats: tuple[str, ...],
+    xlim: tuple[float, float] | None = None,
+) -> None:
     stage.write_text(f"{data.key}.csv", _bode_csv(data))
-    figure_files(stage, data.key, bode_figure(data))
+    figure_files(stage, data.key, bode_figure(data, xlim=xlim), formats)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     impl = study.implementation
     ctrls = controllers_from_args(args, study.plant)
     true = true_plant_from_args(args, study.plant)
+    formats = formats_from_args(args)
     nominal_summary = plant_summary(study.plant, "nominal")
     true_summary = plant_summary(true, f"true (J_L = {args.true_JL_factor:g} J_Ln)")
     sets = [
@@ -84,7 +90,9 @@ def run(args: argparse.Namespace) -> int:
     }
     with staged_output(args.out) as stage:
         for data in sets:
-            _write(stage, data)
+            # Fig. 8's curves differ only around the resonance and above: zoom there
+            zoom = (1.0, 0.5 / impl.sample_time) if data.key == "fig08_psrc" else None
+            _write(stage, data, formats, zoom)
         stage.write_json("summary.json", summary)
     print(nominal_summary.table())
     print(true_summary.table())

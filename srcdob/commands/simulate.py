@@ -18,6 +18,12 @@ from srcdob.controllers import Controller, controller_gains, make_controller
 from srcdob.errors import InputError
 from srcdob.io import StagedOutput, staged_output
 from srcdob.params import Implementation, Study, TwoInertiaParams
+from srcdob.reports.figures import (
+    figure_bytes,
+    time_response_figure,
+    tracking_error_figure,
+    tracking_figure,
+)
 from srcdob.simulate import (
     SCENARIO_NAMES,
     Scenario,
@@ -32,9 +38,11 @@ from srcdob.trajectory import load_trajectory_csv
 __all__ = [
     "add_arguments",
     "add_controller_arguments",
+    "add_formats_argument",
     "controllers_from_args",
     "csv_text",
     "figure_files",
+    "formats_from_args",
     "run",
     "slug",
     "true_plant_from_args",
@@ -76,7 +84,9 @@ def add_controller_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def controllers_from_args(args: argparse.Namespace, nominal: TwoInertiaParams) -> dict[str, Controller]:
+def controllers_from_args(
+    args: argparse.Namespace, nominal: TwoInertiaParams
+) -> dict[str, Controller]:
     """The two controllers compared in the paper, keyed by name, from the command line."""
     values: dict[str, dict[str, float]] = {"src+srcdob": {}, "pid+dob": {}}
     for flag, ctrl, param, _ in _CONTROLLER_FLAGS:
@@ -109,11 +119,25 @@ def csv_text(columns: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def figure_files(stage: StagedOutput, stem: str, fig: Any) -> None:
-    """Stage a figure as PNG, SVG and PDF."""
-    from srcdob.reports.figures import FORMATS, figure_bytes
+def add_formats_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--formats", default="png,svg,pdf", metavar="LIST",
+        help="figure formats, comma-separated from png, svg, pdf (default: all three)",
+    )
 
-    for fmt in FORMATS:
+
+def formats_from_args(args: argparse.Namespace) -> tuple[str, ...]:
+    allowed = ("png", "svg", "pdf")
+    chosen = tuple(dict.fromkeys(f.strip().lower() for f in args.formats.split(",") if f.strip()))
+    bad = [f for f in chosen if f not in allowed]
+    if bad or not chosen:
+        raise InputError("--formats", args.formats, f"choose from {', '.join(allowed)}")
+    return chosen
+
+
+def figure_files(stage: StagedOutput, stem: str, fig: Any, formats: tuple[str, ...]) -> None:
+    """Stage a figure in each of ``formats``."""
+    for fmt in formats:
         stage.write_bytes(f"{stem}.{fmt}", figure_bytes(fig, fmt))
 
 
@@ -138,6 +162,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="load encoder counts per revolution (default: ideal)")
     parser.add_argument("--with-continuous", action="store_true",
                         help="also run the ideal continuous-time loops (dashed lines)")
+    add_formats_argument(parser)
 
 
 def _implementation(args: argparse.Namespace, study: Study) -> Implementation:
@@ -171,20 +196,17 @@ def _scenarios(args: argparse.Namespace, impl: Implementation) -> list[Scenario]
     return scenarios
 
 
-def _figures(stage: StagedOutput, scenario: Scenario, results: list[SimulationResult]) -> None:
-    from srcdob.reports.figures import (
-        time_response_figure,
-        tracking_error_figure,
-        tracking_figure,
-    )
-
+def _figures(
+    stage: StagedOutput, scenario: Scenario, results: list[SimulationResult],
+    formats: tuple[str, ...],
+) -> None:
     stem, title = _FIGURES[scenario.name]
     if scenario.name == "tracking":
-        figure_files(stage, stem, tracking_figure(results, title))
+        figure_files(stage, stem, tracking_figure(results, title), formats)
         figure_files(stage, "fig14_tracking_error",
-                     tracking_error_figure(results, "Tracking error (Fig. 14)"))
+                     tracking_error_figure(results, "Tracking error (Fig. 14)"), formats)
     else:
-        figure_files(stage, stem, time_response_figure(results, title))
+        figure_files(stage, stem, time_response_figure(results, title), formats)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -193,6 +215,7 @@ def run(args: argparse.Namespace) -> int:
     ctrls = controllers_from_args(args, study.plant)
     true = true_plant_from_args(args, study.plant)
     scenarios = _scenarios(args, impl)
+    formats = formats_from_args(args)
     summary: dict[str, Any] = {
         "study": study.name,
         "true_plant": true.as_dict(),
@@ -214,6 +237,6 @@ def run(args: argparse.Namespace) -> int:
                 summary["runs"].append({**res.summary(), "description": scenario.description})
                 print(f"{scenario.name:12}{res.controller:28}{res.steady_state_error:14.4e}"
                       f"{res.rms_error:12.4e}{res.peak_error:12.4e}")
-            _figures(stage, scenario, results)
+            _figures(stage, scenario, results, formats)
         stage.write_json("simulation.json", summary)
     return 0
