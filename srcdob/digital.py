@@ -71,22 +71,23 @@ class _Builder:
         )
 
 
-def _uses(ctrl: Controller) -> tuple[bool, bool, bool]:
-    """Which optional states the controller needs: (I_M, I_L, observer)."""
-    beta = ctrl.beta or 0.0
-    delta = ctrl.delta or 0.0
-    # an integrator whose output is weighted by 0 would be a closed-loop pole at s = 0 / z = 1
-    return beta != 0.0, delta != 0.0, ctrl.omega_Q is not None
+def _uses(ctrl: Controller) -> tuple[bool, bool]:
+    """Which optional states the controller needs: (the SRC integrator, the observer).
+
+    The integral terms of eq. (12), ``(β e_M + δ e_L)/s``, share one integrator ``I_SRC``:
+    two integrators would leave the combination ``δ I_M − β I_L`` unobservable, a spurious
+    closed-loop pole at s = 0; with β = δ = 0 there is none."""
+    return bool(ctrl.beta or ctrl.delta), ctrl.omega_Q is not None
 
 
 def _state_names(ctrl: Controller, digital: bool) -> list[str]:
-    use_IM, use_IL, observer = _uses(ctrl)
+    use_I, observer = _uses(ctrl)
     states: list[str] = []
     if digital and observer:
         states.append("theta_M_prev")
         if isinstance(ctrl, SRCDOB):
             states.append("theta_L_prev")
-    states += ["I_M"] * use_IM + ["I_L"] * use_IL + ["I_e"]
+    states += ["I_SRC"] * use_I + ["I_e"]
     if digital:
         states.append("e_prev")
     if observer:
@@ -107,7 +108,7 @@ def controller_ss(
     states = _state_names(ctrl, digital)
     b = _Builder(states, DIGITAL_INPUTS if digital else CONTINUOUS_INPUTS)
     n = ctrl.nominal.n
-    use_IM, use_IL, observer = _uses(ctrl)
+    use_I, observer = _uses(ctrl)
     Ts = impl.sample_time if impl is not None else 0.0
     if digital:
         omega_M = (b["theta_M"] - b["theta_M_prev"]) / Ts if observer else b.zero()
@@ -116,11 +117,11 @@ def controller_ss(
         omega_M, omega_L = b["omega_M"], b["omega_L"]
     e_M = n * b["r"] - b["theta_M"]
     e_L = b["r"] - b["theta_L"]
-    I_M = b["I_M"] if use_IM else b.zero()
-    I_L = b["I_L"] if use_IL else b.zero()
+    I_SRC = b["I_SRC"] if use_I else b.zero()
     if ctrl.alpha is not None:  # SRC error (eq. (12)) and SRC momentum θ̇_SRC (eq. (14))
         alpha, beta, gamma, delta = ctrl.alpha, ctrl.beta or 0.0, ctrl.gamma or 0.0, ctrl.delta or 0.0
-        e = alpha * e_M + gamma * e_L + beta * I_M + delta * I_L
+        e = alpha * e_M + gamma * e_L + I_SRC
+        e_I = beta * e_M + delta * e_L
         p = alpha * omega_M + beta * b["theta_M"] + gamma * omega_L + delta * b["theta_L"]
         if not digital:
             de_M, de_L = n * b["r_dot"] - omega_M, b["r_dot"] - omega_L
@@ -147,10 +148,8 @@ def controller_ss(
     else:
         T = T_fb
     step = (lambda x, dx: x + Ts * dx) if digital else (lambda _x, dx: dx)
-    if use_IM:
-        updates["I_M"] = step(b["I_M"], e_M)
-    if use_IL:
-        updates["I_L"] = step(b["I_L"], e_L)
+    if use_I:
+        updates["I_SRC"] = step(b["I_SRC"], e_I)
     updates["I_e"] = step(b["I_e"], e)
     if digital:
         updates["e_prev"] = e
@@ -199,7 +198,8 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
 
     ``blocks`` maps a block name to ``{"input", "output", "b", "a"}`` with coefficient lists in
     powers of ``z⁻¹`` (``a[0] = 1``). Signals: ``e_M = n r − θ_M``, ``e_L = r − θ_L``;
-    ``e_SRC = α e_M + γ e_L + β I_M + δ I_L`` (eq. (12)) or ``e_M`` (PID types);
+    ``e_SRC = α e_M + γ e_L + I_SRC`` with ``I_SRC`` the integral of ``e_I = β e_M + δ e_L``
+    (eq. (12)), or ``e_SRC = e_M`` (PID types);
     ``T' = C_FB e_SRC``; observer: ``p`` from ``momentum_weights`` (eq. (14); ``omega_*_hat`` are
     the velocity estimates), ``v = T_M + ω_Q p``, ``z = Q v``, ``d_hat = z − ω_Q p``,
     ``T_M = T' + d_hat``. ``controller`` gives the overall transfers from each input to ``T_M``
@@ -210,7 +210,7 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
     if not isinstance(impl, Implementation):
         raise InputError("impl", impl, "a digital implementation is required")
     Ts = impl.sample_time
-    use_IM, use_IL, observer = _uses(ctrl)
+    use_I, observer = _uses(ctrl)
     integrator = ([0.0, Ts], [1.0, -1.0])  # forward Euler: I[k] = I[k−1] + T_s e[k−1]
     difference = ([1.0 / Ts, -1.0 / Ts], [1.0])  # backward difference
     blocks: dict[str, Any] = {}
@@ -218,10 +218,8 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
         blocks["omega_M_hat"] = _tf(*difference, "theta_M", "omega_M_hat")
         if isinstance(ctrl, SRCDOB):
             blocks["omega_L_hat"] = _tf(*difference, "theta_L", "omega_L_hat")
-    if use_IM:
-        blocks["I_M"] = _tf(*integrator, "e_M", "I_M")
-    if use_IL:
-        blocks["I_L"] = _tf(*integrator, "e_L", "I_L")
+    if use_I:
+        blocks["I_SRC"] = _tf(*integrator, "e_I", "I_SRC")
     kp, ki, kd = ctrl.kp, ctrl.ki, ctrl.kd
     # kp + ki T_s z⁻¹/(1 − z⁻¹) + kd (1 − z⁻¹)/T_s over the common denominator 1 − z⁻¹
     blocks["C_FB"] = _tf(
@@ -233,8 +231,11 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
         "delay_samples": impl.delay_samples,
         "n": ctrl.nominal.n,
         "error_weights": (
-            {"e_M": ctrl.alpha, "e_L": ctrl.gamma, "I_M": ctrl.beta, "I_L": ctrl.delta}
+            {"e_M": ctrl.alpha, "e_L": ctrl.gamma, "I_SRC": 1.0 if use_I else 0.0}
             if ctrl.alpha is not None else {"e_M": 1.0}
+        ),
+        "integrator_weights": (
+            {"e_M": ctrl.beta, "e_L": ctrl.delta} if use_I else {}
         ),
         "blocks": blocks,
     }

@@ -153,12 +153,17 @@ class StateSpace:
 
     def is_stable(self, tol: float | None = None) -> bool:
         """Asymptotic stability: all poles in the open left half plane / open unit disk,
-        by a margin ``tol`` (default ``1e-12 ‖A‖_F``, the eigenvalues' rounding level, so that
-        a pole that is exactly at s = 0 / z = 1 in theory never counts as stable)."""
+        by a margin ``tol`` (default ``1e-12 ‖A_b‖_F`` with ``A_b`` the balanced ``A``: above the
+        eigenvalues' rounding level, so that a pole that is exactly at s = 0 / z = 1 in theory
+        never counts as stable)."""
         poles = self.poles()
         if poles.size == 0:
             return True
-        margin = 1e-12 * max(float(np.linalg.norm(self.A)), 1.0) if tol is None else tol
+        if tol is None:
+            balanced, _ = scipy.linalg.matrix_balance(self.A, permute=False)
+            margin = 1e-12 * max(float(np.linalg.norm(balanced)), 1.0)
+        else:
+            margin = tol
         if self.dt is None:
             return bool(np.all(poles.real < -margin))
         return bool(np.all(np.abs(poles) < 1 - margin))

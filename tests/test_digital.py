@@ -59,10 +59,11 @@ def _run_blocks(eqs: dict[str, Any], r: np.ndarray, th_M: np.ndarray, th_L: np.n
     for k in range(r.size):
         e_M, e_L = n * r[k] - th_M[k], r[k] - th_L[k]
         sig = {"e_M": e_M, "e_L": e_L, "theta_M": th_M[k], "theta_L": th_L[k]}
-        for name in ("I_M", "I_L", "omega_M_hat", "omega_L_hat"):
+        sig["e_I"] = sum(w * sig[name] for name, w in eqs["integrator_weights"].items())
+        for name in ("I_SRC", "omega_M_hat", "omega_L_hat"):
             if name in blocks:
                 sig[name] = blocks[name].step(sig[eqs["blocks"][name]["input"]])
-        e = sum(w * sig.get(name, 0.0) for name, w in weights.items() if w is not None)
+        e = sum(w * sig.get(name, 0.0) for name, w in weights.items())
         torque = blocks["C_FB"].step(e)
         if "Q" in blocks:
             p = sum(w * sig[name] for name, w in eqs["momentum_weights"].items())
@@ -109,8 +110,9 @@ def test_block_coefficients() -> None:
     assert_allclose(blocks["Q"]["b"], [0.0, 1 - a], rtol=1e-15)
     assert_allclose(blocks["Q"]["a"], [1.0, -a], rtol=1e-15)
     assert_allclose(blocks["omega_M_hat"]["b"], [1e4, -1e4], rtol=1e-12)
-    assert_allclose(blocks["I_L"]["b"], [0.0, 1e-4], rtol=1e-15)
-    assert "I_M" not in blocks  # β = 0 in the B_Mn = 0 design: no integrator that does nothing
+    assert_allclose(blocks["I_SRC"]["b"], [0.0, 1e-4], rtol=1e-15)
+    weights = difference_equations(ctrl, IMPL)["integrator_weights"]
+    assert weights == {"e_M": 0.0, "e_L": ctrl.delta}  # β = 0: the B_Mn = 0 design
     assert "omega_L_hat" not in difference_equations(CONTROLLERS["pid+dob"], IMPL)["blocks"]
 
 
