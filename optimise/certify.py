@@ -1,0 +1,527 @@
+"""Robust-stability certificates over a range of J_L by common quadratic Lyapunov functions (cvxpy).
+
+Continuous loop (``impl=None``): with the plant state ``(θ_M, ω_M, θ_L, ω_L)`` of
+:func:`srcdob.plant.plant_ss` the closed-loop matrix is affine in each of ``1/J_L``, ``K``,
+``B_L``, ``1/J_M``, ``B_M`` separately (multi-affine; the controller does not depend on the true
+plant). For a fixed ``P`` the matrix ``AᵀP + PA + 2λP`` is then multi-affine too, its largest
+eigenvalue is convex along every coordinate, so its maximum over the parameter box is at a vertex:
+an LMI at the vertices proves quadratic stability with decay rate λ on the whole box.
+
+Digital loop (``impl`` given, only ``J_L`` uncertain): the ZOH plant ``exp(X(θ) T_s)`` is not
+affine in ``θ = 1/J_L``. The range of θ is cut into cells; on a cell with centre ``θ_c`` the loop
+matrix is exactly ``A(θ) = A(θ_c) + E Δ G`` (``E`` injects into the plant states, ``G`` reads the
+plant states and the applied torque) with ``‖Δ‖₂ ≤ r̄ = (h/2) ‖X₁‖ exp(max μ(X))`` (derivative of
+the matrix exponential, ``μ`` the logarithmic norm, convex in θ so maximal at the cell ends).
+The S-procedure turns "``A(θ)ᵀPA(θ) ≼ ρ²P`` for every ``‖Δ‖ ≤ r̄``" into one LMI per cell (exact
+for a full-block Δ). A common ``P`` over all cells proves stability with ``|z| ≤ ρ``, i.e. decay
+rate ``−ln ρ / T_s``, for every ``J_L`` in the range, not only at the cell centres.
+
+Both: a diagonal similarity (balancing) scales the state and the matrices are normalised before
+the LMI, because the knee's numbers span many decades; the solver's ``P`` is re-checked in
+float64 by eigenvalues (that check, not the solver status, is the proof). When the LMI over the
+whole range fails, the range is bisected (in ``1/J_L``) up to a depth limit and each piece is
+certified on its own; the verdict says plainly what is and what is not proven.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from srcdob.controllers import Controller
+from srcdob.errors import InputError
+from srcdob.loops import closed_loop
+from srcdob.params import Implementation, Study, TwoInertiaParams
+from srcdob.plant import PLANT_STATES, plant_matrices
+
+__all__ = [
+    "DEFAULT_SOLVER",
+    "Certificate",
+    "Piece",
+    "certify",
+    "continuous_problem",
+    "family_matrices",
+    "vertex_plants",
+]
+
+DEFAULT_SOLVER = "CLARABEL"
+_MARGIN = 1e-7  # strictness of the LMIs in normalised units (the float64 re-check is stricter)
+_REL_ROUNDING = 1e-10  # eigenvalue rounding allowance of the re-check, relative to the norms
+FloatArray = NDArray[np.float64]
+
+_CONTINUOUS_ASSUMPTIONS = (
+    "Ideal continuous-time loop (true velocities, exact integrators, no delay). The true plant "
+    "ranges over the box of the study's uncertainty (J_L and any of K, B_L, J_M, B_M), n fixed; "
+    "the closed-loop matrix is multi-affine in (1/J_L, K, B_L, 1/J_M, B_M), so an LMI at the box "
+    "vertices covers the whole box (checked numerically at the midpoint). Proven: a common "
+    "quadratic Lyapunov function V = xᵀPx with dV/dt ≤ −2λV for every plant in each certified "
+    "interval (time-invariant parameters, and also arbitrarily time-varying ones)."
+)
+_DIGITAL_ASSUMPTIONS = (
+    "Digital loop of DESIGN.md (ZOH plant, backward-difference velocities, forward-Euler "
+    "integrators, exact Q, the stated delay); only J_L uncertain, other parameters nominal. "
+    "The range of 1/J_L is cut into cells; within a cell the loop matrix differs from the one at "
+    "the cell centre by E Δ G with ‖Δ‖₂ bounded by the derivative of the matrix exponential "
+    "(log-norm bound, 1e-9 relative safety for rounding); the S-procedure makes the LMI hold for "
+    "every such Δ. Proven: a common P with A(θ)ᵀPA(θ) ≼ ρ²P for every J_L in each certified "
+    "interval, hence Schur stability with |z| ≤ ρ (decay rate −ln ρ / T_s)."
+)
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One interval ``[J_L_lo, J_L_hi]`` and what is proven on it: ``proven``, the certified
+    ``decay_rate`` in 1/s (``None`` if not proven), the condition number of ``P`` in the scaled
+    coordinates, the solver ``status`` of the deciding solve."""
+
+    J_L_lo: float
+    J_L_hi: float
+    proven: bool
+    decay_rate: float | None
+    condition_number: float | None
+    status: str
+
+    def __post_init__(self) -> None:
+        if not (0 < self.J_L_lo <= self.J_L_hi and math.isfinite(self.J_L_hi)):
+            raise InputError("J_L_lo", (self.J_L_lo, self.J_L_hi), "must be 0 < lo <= hi")
+        if self.proven and self.decay_rate is None:
+            raise InputError("decay_rate", None, "a proven piece needs its decay rate")
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The result of :func:`certify`.
+
+    ``method`` names the test, ``assumptions`` says what the proof rests on, ``proven`` is true
+    when the whole range is covered by certified pieces, ``verdict`` says in words what is and is
+    not proven. ``decay_rate`` (1/s) is the smallest certified decay rate over the pieces (when
+    ``proven``), ``condition_number`` the largest condition number of a certified ``P`` (scaled
+    coordinates), ``pieces`` the intervals tried at their final depth, ``grid_stable`` whether the
+    loop is stable by eigenvalues at the ``grid_points`` sample values of J_L.
+    """
+
+    method: str
+    controller: str
+    J_L_range: tuple[float, float]
+    assumptions: str
+    proven: bool
+    verdict: str
+    solver: str
+    status: str
+    decay_rate: float | None
+    condition_number: float | None
+    pieces: tuple[Piece, ...]
+    grid_stable: bool
+    grid_points: int
+
+    def __post_init__(self) -> None:
+        if self.method not in ("continuous", "digital"):
+            raise InputError("method", self.method, "must be 'continuous' or 'digital'")
+        if not self.pieces:
+            raise InputError("pieces", self.pieces, "must not be empty")
+        if self.proven != all(piece.proven for piece in self.pieces):
+            raise InputError("proven", self.proven, "must say whether every piece is proven")
+        if self.proven and self.decay_rate is None:
+            raise InputError("decay_rate", None, "a proven certificate needs its decay rate")
+
+    @property
+    def intervals(self) -> tuple[tuple[float, float], ...]:
+        """The certified J_L intervals (merged where they touch)."""
+        merged: list[list[float]] = []
+        for piece in self.pieces:
+            if not piece.proven:
+                continue
+            if merged and math.isclose(merged[-1][1], piece.J_L_lo, rel_tol=1e-12):
+                merged[-1][1] = piece.J_L_hi
+            else:
+                merged.append([piece.J_L_lo, piece.J_L_hi])
+        return tuple((lo, hi) for lo, hi in merged)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "method": self.method, "controller": self.controller,
+            "J_L_range": list(self.J_L_range), "assumptions": self.assumptions,
+            "proven": self.proven, "verdict": self.verdict, "solver": self.solver,
+            "status": self.status, "decay_rate": self.decay_rate,
+            "condition_number": self.condition_number,
+            "intervals": [list(i) for i in self.intervals],
+            "pieces": [vars(piece) for piece in self.pieces],
+            "grid_stable": self.grid_stable, "grid_points": self.grid_points,
+        }
+
+
+# ---------------------------------------------------------------------------------------------
+# the parameter family
+
+
+_AFFINE_KEYS = ("J_L", "K", "B_L", "J_M", "B_M")
+
+
+def vertex_plants(study: Study, J_L_range: tuple[float, float]) -> list[TwoInertiaParams]:
+    """The true plants at the vertices of the uncertainty box, with J_L over ``J_L_range``
+    (``1/J_L`` and ``1/J_M`` have the same vertices as J_L and J_M)."""
+    if "n" in study.uncertainty and study.range_of("n")[0] != study.range_of("n")[1]:
+        raise InputError("uncertainty.n", study.uncertainty["n"], "certificates need n fixed")
+    ranges = {key: study.range_of(key) for key in _AFFINE_KEYS}
+    ranges["J_L"] = J_L_range
+    plants: list[dict[str, float]] = [{}]
+    for key, (lo, hi) in ranges.items():
+        ends = (lo,) if lo == hi else (lo, hi)
+        plants = [{**v, key: end} for v in plants for end in ends]
+    return [study.plant.with_values(**v) for v in plants]
+
+
+def family_matrices(
+    ctrl: Controller, plants: Sequence[TwoInertiaParams], impl: Implementation | None
+) -> list[FloatArray]:
+    """Closed-loop ``A`` of ``ctrl`` around each plant (state of :func:`srcdob.loops.closed_loop`)."""
+    return [np.asarray(closed_loop(ctrl, p, impl).system.A) for p in plants]
+
+
+def _balance(matrices: Sequence[FloatArray]) -> FloatArray:
+    """Diagonal scaling ``t`` (powers of 2) balancing the sum of ``|A_i|``: ``T A T⁻¹`` with
+    ``T = diag(t)`` has rows and columns of comparable norms."""
+    total = np.sum([np.abs(A) for A in matrices], axis=0)
+    _, (scale, _) = scipy.linalg.matrix_balance(total, permute=False, separate=True)
+    return np.asarray(1.0 / scale, dtype=float)  # matrix_balance returns D with D⁻¹ M D
+
+
+def _sym(M: Any) -> Any:
+    return 0.5 * (M + M.T)
+
+
+# ---------------------------------------------------------------------------------------------
+# continuous time: vertices
+
+
+def continuous_problem(n_states: int, n_vertices: int) -> tuple[Any, dict[str, Any], Any]:
+    """The vertex LMI as a DPP cvxpy problem: parameters ``A0 … A{m−1}`` (normalised, scaled
+    vertex matrices) and ``lam`` (normalised decay rate, ≥ 0); variables ``P`` and ``t``:
+    minimise ``t`` subject to ``I ≼ P ≼ t I`` and ``A_iᵀP + PA_i + 2 lam P ≼ −ε I``."""
+    import cvxpy as cp
+
+    P = cp.Variable((n_states, n_states), symmetric=True, name="P")
+    t = cp.Variable(name="t")
+    lam = cp.Parameter(nonneg=True, name="lam")
+    A = [cp.Parameter((n_states, n_states), name=f"A{i}") for i in range(n_vertices)]
+    eye = np.eye(n_states)
+    constraints = [P >> eye, P << t * eye]
+    constraints += [_sym(Ai.T @ P + P @ Ai + 2 * lam * P) << -_MARGIN * eye for Ai in A]
+    problem = cp.Problem(cp.Minimize(t), constraints)
+    params = {"lam": lam, **{f"A{i}": Ai for i, Ai in enumerate(A)}}
+    return problem, params, P
+
+
+def _solve(problem: Any, solver: str) -> str:
+    import cvxpy as cp
+
+    try:
+        problem.solve(solver=solver)
+    except cp.error.SolverError as err:
+        return f"solver_error: {err}"
+    return str(problem.status)
+
+
+def _continuous_check(matrices: Sequence[FloatArray], P: FloatArray, lam: float) -> bool:
+    """The proof: ``P ≻ 0`` and ``A_iᵀP + PA_i + 2λP ≺ 0`` at every vertex, in float64."""
+    if np.linalg.eigvalsh(P).min() <= 0:
+        return False
+    for A in matrices:
+        L = A.T @ P + P @ A + 2 * lam * P
+        bound = _REL_ROUNDING * np.linalg.norm(A, 2) * np.linalg.norm(P, 2)
+        if np.linalg.eigvalsh(_sym(L)).max() >= -bound:
+            return False
+    return True
+
+
+def _continuous_piece(
+    ctrl: Controller, study: Study, lo: float, hi: float, solver: str, bisections: int
+) -> Piece:
+    raw = family_matrices(ctrl, vertex_plants(study, (lo, hi)), None)
+    t = _balance(raw)
+    scaled = [(t[:, None] * A) / t[None, :] for A in raw]
+    nu = max(float(np.linalg.norm(A, 2)) for A in scaled)
+    normal = [A / nu for A in scaled]
+    problem, params, P = continuous_problem(len(t), len(normal))
+    for i, A in enumerate(normal):
+        params[f"A{i}"].value = A
+
+    def attempt(lam: float) -> tuple[str, FloatArray | None]:
+        params["lam"].value = lam
+        status = _solve(problem, solver)
+        if status in ("optimal", "optimal_inaccurate") and P.value is not None:
+            value = np.asarray(_sym(P.value), dtype=float)
+            if _continuous_check(normal, value, lam):
+                return status, value
+            return f"{status} (rejected by the eigenvalue re-check)", None
+        return status, None
+
+    status, best = attempt(0.0)
+    if best is None:
+        return Piece(lo, hi, False, None, None, status)
+    # the decay rate cannot exceed the slowest vertex's eigenvalue decay
+    upper = min(-float(np.linalg.eigvals(A).real.max()) for A in normal)
+    good, bad = 0.0, upper
+    for _ in range(bisections):
+        mid = 0.5 * (good + bad)
+        _, value = attempt(mid)
+        if value is None:
+            bad = mid
+        else:
+            good, best = mid, value
+    return Piece(lo, hi, True, good * nu, float(np.linalg.cond(best)), status)
+
+
+# ---------------------------------------------------------------------------------------------
+# digital: cells with a perturbation bound
+
+
+def _augmented(p: TwoInertiaParams, Ts: float) -> FloatArray:
+    """``X = T_s [[A_p, b_T], [0, 0]]`` whose exponential gives the ZOH plant's ``[Φ, Γ_T]``."""
+    A, B, _ = plant_matrices(p)
+    X = np.zeros((5, 5))
+    X[:4, :4], X[:4, 4] = A, B[:, 0]
+    return X * Ts
+
+
+def _lognorm(M: FloatArray) -> float:
+    return float(np.linalg.eigvalsh(_sym(M)).max())
+
+
+@dataclass(frozen=True)
+class _Cell:
+    A: FloatArray  # scaled loop matrix at the cell centre
+    radius: float  # bound on ‖Δ‖₂ over the cell
+
+
+def _digital_cells(
+    ctrl: Controller, study: Study, impl: Implementation, lo: float, hi: float, cells: int
+) -> tuple[list[_Cell], FloatArray, FloatArray]:
+    """Cells of equal width in ``θ = 1/J_L`` over ``[lo, hi]`` (J_L); the scaled ``E``, ``G``."""
+    Ts = impl.sample_time
+    edges = np.linspace(1.0 / hi, 1.0 / lo, cells + 1)
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    loops = [closed_loop(ctrl, study.plant.with_values(J_L=1.0 / c), impl) for c in centres]
+    system = loops[0].system
+    if system.states[:4] != PLANT_STATES:
+        raise InputError("loop states", system.states[:4], f"expected {PLANT_STATES} first")
+    N = system.A.shape[0]
+    E = np.zeros((N, 4))
+    E[:4, :4] = np.eye(4)
+    G = np.zeros((5, N))
+    G[:4, :4] = np.eye(4)
+    G[4] = system.C[system.outputs.index("T_M")]  # the torque applied to the ZOH
+    t = _balance([lp.system.A for lp in loops])
+    X_lo, X_hi = _augmented(study.plant.with_values(J_L=hi), Ts), _augmented(
+        study.plant.with_values(J_L=lo), Ts)
+    X1 = (X_hi - X_lo) / (edges[-1] - edges[0])  # X is affine in θ
+    # scaling of the augmented state (plant states as in the loop, the torque balanced)
+    s_p = t[:4]
+    gamma = np.linalg.norm(s_p * X_hi[:4, 4])
+    g_row = np.linalg.norm(G[4] / t)
+    s_u = math.sqrt(gamma / g_row) if gamma > 0 and g_row > 0 else 1.0
+    s_a = np.append(s_p, s_u)
+    E_s = (t[:, None] * E) / s_p[None, :]
+    G_s = (s_a[:, None] * G) / t[None, :]
+    X1_norm = float(np.linalg.norm((s_a[:, None] * X1) / s_a[None, :], 2))
+    out = []
+    for k, lp in enumerate(loops):
+        mu = max(
+            _lognorm((s_a[:, None] * _augmented(study.plant.with_values(J_L=1.0 / th), Ts))
+                     / s_a[None, :])
+            for th in (edges[k], edges[k + 1])
+        )
+        radius = 0.5 * (edges[k + 1] - edges[k]) * X1_norm * math.exp(mu) * (1 + 1e-9)
+        out.append(_Cell((t[:, None] * lp.system.A) / t[None, :], radius))
+    return out, E_s, G_s
+
+
+def _digital_problem(
+    cells: Sequence[_Cell], E: FloatArray, G: FloatArray
+) -> tuple[Any, Any, Any, list[Any]]:
+    """Common ``P`` with, per cell, the S-procedure LMI of
+    ``(A + EΔG)ᵀP(A + EΔG) ≼ rho2 P − εI`` for all ``‖Δ‖ ≤ r̄``:
+    ``[A E]ᵀ P [A E] + diag(−rho2 P + τ r̄² GᵀG + εI, −τ I) ≼ 0``, τ ≥ 0 (lossless for one
+    full-block Δ). ``rho2`` is the parameter; minimise ``t`` with ``I ≼ P ≼ t I``."""
+    import cvxpy as cp
+
+    N, m = E.shape
+    P = cp.Variable((N, N), symmetric=True, name="P")
+    t = cp.Variable(name="t")
+    rho2 = cp.Parameter(nonneg=True, name="rho2")
+    eye = np.eye(N)
+    constraints = [P >> eye, P << t * eye]
+    taus = []
+    for k, cell in enumerate(cells):
+        tau = cp.Variable(nonneg=True, name=f"tau{k}")
+        taus.append(tau)
+        AE = np.hstack([cell.A, E])
+        top = -rho2 * P + tau * (cell.radius**2) * (G.T @ G) + _MARGIN * eye
+        block = cp.bmat([[top, np.zeros((N, m))], [np.zeros((m, N)), -tau * np.eye(m)]])
+        constraints.append(_sym(AE.T @ P @ AE + block) << 0)
+    return cp.Problem(cp.Minimize(t), constraints), rho2, P, taus
+
+
+def _digital_check(
+    cells: Sequence[_Cell], E: FloatArray, G: FloatArray, P: FloatArray,
+    taus: Sequence[float], rho: float,
+) -> bool:
+    """The proof, in float64: ``P ≻ 0``, ``τ_k ≥ 0`` and every cell's S-procedure matrix
+    negative definite (then ``xᵀ(A + EΔG)ᵀP(A + EΔG)x < ρ² xᵀPx`` for every ``‖Δ‖ ≤ r̄``)."""
+    if np.linalg.eigvalsh(P).min() <= 0:
+        return False
+    N, m = E.shape
+    for cell, tau in zip(cells, taus, strict=True):
+        if tau < 0:
+            return False
+        AE = np.hstack([cell.A, E])
+        M = AE.T @ P @ AE
+        M[:N, :N] += -rho**2 * P + tau * cell.radius**2 * (G.T @ G)
+        M[N:, N:] -= tau * np.eye(m)
+        scale = np.linalg.norm(AE, 2) ** 2 * np.linalg.norm(P, 2) + tau
+        if np.linalg.eigvalsh(_sym(M)).max() >= -_REL_ROUNDING * scale:
+            return False
+    return True
+
+
+def _digital_piece(
+    ctrl: Controller, study: Study, impl: Implementation, lo: float, hi: float,
+    cells: int, solver: str, bisections: int,
+) -> Piece:
+    grid, E, G = _digital_cells(ctrl, study, impl, lo, hi, cells)
+    problem, rho2, P, taus = _digital_problem(grid, E, G)
+
+    def attempt(rho: float) -> tuple[str, FloatArray | None]:
+        rho2.value = rho**2
+        status = _solve(problem, solver)
+        if status in ("optimal", "optimal_inaccurate") and P.value is not None:
+            value = np.asarray(_sym(P.value), dtype=float)
+            tau_values = [float(tau.value) for tau in taus]
+            if _digital_check(grid, E, G, value, tau_values, rho):
+                return status, value
+            return f"{status} (rejected by the eigenvalue re-check)", None
+        return status, None
+
+    status, best = attempt(1.0)
+    if best is None:
+        return Piece(lo, hi, False, None, None, status)
+    # no P can prove a radius below the largest spectral radius at the cell centres
+    good = 1.0
+    bad = max(float(np.abs(np.linalg.eigvals(cell.A)).max()) for cell in grid)
+    for _ in range(bisections):
+        mid = 0.5 * (good + bad)
+        _, value = attempt(mid)
+        if value is None:
+            bad = mid
+        else:
+            good, best = mid, value
+    decay = -math.log(good) / impl.sample_time
+    return Piece(lo, hi, True, decay, float(np.linalg.cond(best)), status)
+
+
+# ---------------------------------------------------------------------------------------------
+# the public entry point
+
+
+def _grid_stability(
+    ctrl: Controller, study: Study, impl: Implementation | None, lo: float, hi: float, points: int
+) -> bool:
+    """Stability by eigenvalues at ``points`` values of J_L (geometric), other parameters at
+    every vertex of their ranges."""
+    values = np.geomspace(lo, hi, points) if hi > lo else np.array([lo])
+    plants = [v for J in values for v in vertex_plants(study, (float(J), float(J)))]
+    return all(closed_loop(ctrl, p, impl).is_stable for p in plants)
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.4g}"
+
+
+def _verdict(
+    pieces: Sequence[Piece], J_L_range: tuple[float, float], grid_ok: bool, points: int,
+    method: str,
+) -> str:
+    lo, hi = J_L_range
+    proven = [p for p in pieces if p.proven]
+    test = ("common quadratic Lyapunov function at the vertices" if method == "continuous"
+            else "common quadratic Lyapunov function over cells with a perturbation bound")
+    grid = (f"stability at the {points} grid points holds by eigenvalues" if grid_ok
+            else f"the loop is UNSTABLE at some of the {points} grid points (eigenvalues)")
+    if len(proven) == len(pieces):
+        rate = min(float(p.decay_rate) for p in proven if p.decay_rate is not None)
+        split = "" if len(pieces) == 1 else f" (in {len(pieces)} separately certified pieces)"
+        return (f"quadratically stable on J_L ∈ [{_fmt(lo)}, {_fmt(hi)}]{split}, "
+                f"decay rate ≥ {_fmt(rate)} 1/s ({method} loop)")
+    if not grid_ok:
+        return (f"NOT stable: {grid}; robust stability over J_L ∈ [{_fmt(lo)}, {_fmt(hi)}] is "
+                "false")
+    covered = ", ".join(f"[{_fmt(p.J_L_lo)}, {_fmt(p.J_L_hi)}]" for p in proven) or "none"
+    return (f"LMI infeasible: the {test} is conservative; {grid}; robust stability over "
+            f"J_L ∈ [{_fmt(lo)}, {_fmt(hi)}] is NOT proven; certified sub-intervals: {covered}")
+
+
+def certify(
+    ctrl: Controller, study: Study, impl: Implementation | None = None, *,
+    J_L_range: tuple[float, float] | None = None, solver: str = DEFAULT_SOLVER,
+    max_depth: int = 4, cells: int = 8, bisections: int = 12, grid_points: int = 41,
+) -> Certificate:
+    """Certify robust stability of ``ctrl`` over the study's J_L range (or ``J_L_range``).
+
+    Continuous loop for ``impl=None`` (vertex LMI), digital loop otherwise (cells of ``1/J_L``
+    with a perturbation bound; only J_L may be uncertain). When the LMI over an interval fails,
+    the interval is halved in ``1/J_L`` up to ``max_depth`` times. ``bisections`` steps refine
+    the certified decay rate. Deterministic for the same inputs and solver.
+    """
+    if not isinstance(study, Study):
+        raise InputError("study", study, "must be a Study")
+    if impl is not None and not isinstance(impl, Implementation):
+        raise InputError("impl", impl, "must be an Implementation or None")
+    lo, hi = J_L_range if J_L_range is not None else study.range_of("J_L")
+    if not (0 < lo <= hi and math.isfinite(hi)):
+        raise InputError("J_L_range", (lo, hi), "must satisfy 0 < low <= high")
+    if solver not in ("CLARABEL", "SCS"):
+        raise InputError("solver", solver, "must be CLARABEL or SCS")
+    for name, value, minimum in (("max_depth", max_depth, 0), ("cells", cells, 1),
+                                 ("bisections", bisections, 0), ("grid_points", grid_points, 2)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise InputError(name, value, f"must be an integer >= {minimum}")
+    if impl is not None:
+        varying = [k for k in study.uncertainty if k != "J_L"
+                   and study.range_of(k)[0] != study.range_of(k)[1]]
+        if varying:
+            raise InputError(f"uncertainty.{varying[0]}", study.uncertainty[varying[0]],
+                             "the digital certificate handles J_L only")
+    method = "continuous" if impl is None else "digital"
+    grid_ok = _grid_stability(ctrl, study, impl, lo, hi, grid_points)
+
+    def piece(a: float, b: float) -> Piece:
+        if impl is None:
+            return _continuous_piece(ctrl, study, a, b, solver, bisections)
+        return _digital_piece(ctrl, study, impl, a, b, cells, solver, bisections)
+
+    def split(a: float, b: float, depth: int) -> list[Piece]:
+        result = piece(a, b)
+        if result.proven or depth >= max_depth or not grid_ok:
+            return [result]
+        middle = 2.0 / (1.0 / a + 1.0 / b)  # the midpoint in 1/J_L
+        return split(a, middle, depth + 1) + split(middle, b, depth + 1)
+
+    pieces = tuple(split(lo, hi, 0))
+    proven = all(p.proven for p in pieces)
+    rates = [p.decay_rate for p in pieces if p.decay_rate is not None]
+    conds = [p.condition_number for p in pieces if p.condition_number is not None]
+    return Certificate(
+        method=method, controller=ctrl.name, J_L_range=(lo, hi),
+        assumptions=_CONTINUOUS_ASSUMPTIONS if impl is None else _DIGITAL_ASSUMPTIONS,
+        proven=proven, verdict=_verdict(pieces, (lo, hi), grid_ok, grid_points, method),
+        solver=solver, status=", ".join(dict.fromkeys(p.status for p in pieces)),
+        decay_rate=min(rates) if proven and rates else None,
+        condition_number=max(conds) if conds else None,
+        pieces=pieces, grid_stable=grid_ok, grid_points=grid_points,
+    )
