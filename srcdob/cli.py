@@ -19,6 +19,7 @@ __all__ = ["COMMANDS", "main"]
 
 # name -> one-line help; the module is srcdob.commands.<name>
 COMMANDS: dict[str, str] = {
+    "run": "the main job: derive, verify, analyse, simulate and tune the study",
     "derive": "derive the model symbolically and write LaTeX, Markdown and JSON artifacts",
     "verify": "check every identity exactly and list the paper's errata (exit 1 on failure)",
     "analyse": "frequency analysis: Bode plots, sensitivities, margins, plant summary",

@@ -55,6 +55,7 @@ def free_parameters() -> SRCParameters:
     return SRCParameters(gen("alpha"), gen("beta"), gen("gamma"), gen("delta"))
 
 
+@cache
 def design_parameters(b_mn_zero: bool = False) -> SRCParameters:
     """Eq. (11) from the nominal values; ``b_mn_zero`` designs with B_Mn = 0 (section III-C)."""
     n = gen("n")
@@ -191,6 +192,7 @@ def _system_rows(
     return [_polynomial_row(row) for row in rows]
 
 
+@cache
 def closed_loop(
     controller: str,
     true: Plant,
@@ -204,6 +206,7 @@ def closed_loop(
     sets T_M = T' + d̂.  With u = T_M − d_M the loop reduces to one scalar equation
     ``T_M (1 − Q + C H_e + Q H_p) = C R r + (C H_e + Q H_p) d_M + (C G_e + Q G_p) d_L``,
     H and G being the responses of the error and observer signals to u and to −d_L.
+    Results are cached (the arguments are immutable and compared by identity).
     """
     s, n = gen("s"), gen("n")
     st = _structure(controller, params)

@@ -1,0 +1,47 @@
+"""``srcdob run``: the main job on a study — derive, verify, analyse, simulate, tune.
+
+Each stage is the sub-command of the same name, writing into its own folder under ``--out``;
+the exit code is the worst of the stages' (2 for bad input stops at once).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from pathlib import Path
+
+from srcdob.commands import add_config
+
+__all__ = ["STAGES", "add_arguments", "run"]
+
+# stage -> extra arguments its sub-command needs besides --config
+STAGES: dict[str, list[str]] = {
+    "verify": [],
+    "derive": ["--out", "{out}/derivation"],
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_config(parser)
+    parser.add_argument("--out", metavar="DIR", default="results",
+                        help="directory to write into (default: results)")  # fmt: skip
+    parser.add_argument("--skip", action="append", default=[], choices=sorted(STAGES),
+                        help="leave out a stage (repeatable)")  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
+    worst = 0
+    for stage, extra in STAGES.items():
+        if stage in args.skip:
+            continue
+        print(f"== srcdob {stage}")
+        module = importlib.import_module(f"srcdob.commands.{stage}")
+        parser = argparse.ArgumentParser(prog=f"srcdob {stage}")
+        module.add_arguments(parser)
+        argv = [a.format(out=Path(args.out).as_posix()) for a in extra]
+        if args.config is not None:
+            argv += ["--config", args.config]
+        code = int(module.run(parser.parse_args(argv)))
+        worst = max(worst, code)
+    print(f"== done: results in {args.out}" + ("" if worst == 0 else f" (exit code {worst})"))
+    return worst
