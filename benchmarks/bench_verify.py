@@ -25,8 +25,11 @@ def main() -> None:
         times.append(time.perf_counter() - start)
         if result.returncode != 0:
             raise SystemExit(f"verify failed with exit code {result.returncode}")
-    print(f"srcdob verify, cold interpreter, {args.runs} runs: median {statistics.median(times):.2f} s "
-          f"(min {min(times):.2f} s, max {max(times):.2f} s)")
+    print(
+        f"srcdob verify, cold interpreter, {args.runs} runs: "
+        f"median {statistics.median(times):.2f} s "
+        f"(min {min(times):.2f} s, max {max(times):.2f} s)"
+    )
 
 
 if __name__ == "__main__":

@@ -44,6 +44,7 @@ _NONNEGATIVE = ("B_M", "B_L")
 
 def _suggest(key: str, allowed: tuple[str, ...]) -> str | None:
     """The allowed key a misspelt ``key`` most likely meant (case and '_' ignored first)."""
+
     def norm(k: str) -> str:
         return k.lower().replace("_", "").replace("-", "")
 

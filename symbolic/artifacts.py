@@ -39,7 +39,7 @@ class DerivedExpression:
     expr: sp.Expr
 
     def latex(self) -> str:
-        return sp.latex(self.expr)
+        return str(sp.latex(self.expr))
 
 
 @dataclass(frozen=True)
@@ -57,41 +57,89 @@ def _expressions() -> list[DerivedExpression]:
         DerivedExpression(name, (eq,), f"{name} from the equations of motion", tf.cancelled())
         for (name, tf), eq in zip(true.items(), ("1", "2", "3", "4"), strict=True)
     ]
-    out.append(DerivedExpression("D_M", ("5",), "common denominator (characteristic polynomial)",
-                                 true.D_M.as_expr()))  # fmt: skip
+    out.append(
+        DerivedExpression(
+            "D_M", ("5",), "common denominator (characteristic polynomial)", true.D_M.as_expr()
+        )
+    )
     for key, value in resonance_frequencies().items():
         out.append(DerivedExpression(key, ("1", "5"), "undamped, from P_MM", value))
     for key in ("alpha", "beta", "gamma", "delta"):
-        out.append(DerivedExpression(key, ("11",), "SRC parameter", getattr(params, key).cancelled()))
-    out.append(DerivedExpression("P_SRCn", ("9", "10"), "nominal SRC plant with (11)",
-                                 src_plant(nominal, params).cancelled()))  # fmt: skip
-    out.append(DerivedExpression("P_SRC", ("13",), "SRC plant on the true plant with (11)",
-                                 src_plant(true, params).cancelled()))  # fmt: skip
+        out.append(
+            DerivedExpression(key, ("11",), "SRC parameter", getattr(params, key).cancelled())
+        )
+    out.append(
+        DerivedExpression(
+            "P_SRCn",
+            ("9", "10"),
+            "nominal SRC plant with (11)",
+            src_plant(nominal, params).cancelled(),
+        )
+    )
+    out.append(
+        DerivedExpression(
+            "P_SRC",
+            ("13",),
+            "SRC plant on the true plant with (11)",
+            src_plant(true, params).cancelled(),
+        )
+    )
     estimate = srcdob_estimate(nominal, params, Q)
     for key, value in estimate.items():
-        out.append(DerivedExpression(f"dhat_SRC/{key} (nominal)", ("19",),
-                                     "SRCDOB estimate without modelling error", value.cancelled()))  # fmt: skip
+        out.append(
+            DerivedExpression(
+                f"dhat_SRC/{key} (nominal)",
+                ("19",),
+                "SRCDOB estimate without modelling error",
+                value.cancelled(),
+            )
+        )
     corrected = corrected_srcdob_estimate(true, params, Q)
     for key, value in corrected.items():
-        out.append(DerivedExpression(f"dhat_SRC/{key}", ("17",),
-                                     "SRCDOB estimate with modelling errors (corrected (17))",
-                                     value.factored_expr()))  # fmt: skip
-    out.append(DerivedExpression("thetadot_SRC/T_M'", ("20",), "plant nominalised by the SRCDOB",
-                                 srcdob_nominalised_plant(true, params, Q).cancelled()))  # fmt: skip
+        out.append(
+            DerivedExpression(
+                f"dhat_SRC/{key}",
+                ("17",),
+                "SRCDOB estimate with modelling errors (corrected (17))",
+                value.factored_expr(),
+            )
+        )
+    out.append(
+        DerivedExpression(
+            "thetadot_SRC/T_M'",
+            ("20",),
+            "plant nominalised by the SRCDOB",
+            srcdob_nominalised_plant(true, params, Q).cancelled(),
+        )
+    )
     for b_mn_zero in (True, False):
         loop = closed_loop("src", true, design_parameters(b_mn_zero))
         value = final_value(loop.tf("e_L", "d_L"))
         label = "B_Mn = 0" if b_mn_zero else "B_Mn != 0"
-        out.append(DerivedExpression(f"e_L(inf)/d_L, SRC+SRCDOB, {label}", ("III-C",),
-                                     "final load-angle error per unit load step",
-                                     sp.oo if value is None else value.cancelled()))  # fmt: skip
+        out.append(
+            DerivedExpression(
+                f"e_L(inf)/d_L, SRC+SRCDOB, {label}",
+                ("III-C",),
+                "final load-angle error per unit load step",
+                sp.oo if value is None else value.cancelled(),
+            )
+        )
     pid_loop = closed_loop("pid", true, None)
     value = final_value(pid_loop.tf("e_L", "d_L"))
-    out.append(DerivedExpression("e_L(inf)/d_L, PID+DOB", ("V-B",),
-                                 "final load-angle error per unit load step",
-                                 sp.oo if value is None else value.cancelled()))  # fmt: skip
+    out.append(
+        DerivedExpression(
+            "e_L(inf)/d_L, PID+DOB",
+            ("V-B",),
+            "final load-angle error per unit load step",
+            sp.oo if value is None else value.cancelled(),
+        )
+    )
     for key, value in pid_multiple_root_gains().items():
-        out.append(DerivedExpression(key, ("IV",), "PID gain, three roots at -omega_C for 1/(J s^2)", value))
+        out.append(
+            DerivedExpression(
+                key, ("IV",), "PID gain, three roots at -omega_C for 1/(J s^2)", value
+            )
+        )
     return out
 
 
@@ -105,18 +153,27 @@ def derivation(plant: dict[str, float] | None = None) -> Derivation:
             name = key.replace("_squared", "")
             study[f"{name}_rad_s"] = omega
             study[f"{name.replace('omega', 'f')}_Hz"] = omega / (2 * math.pi)
-        study.update(alpha=plant["J_M"], beta=plant["B_M"], gamma=plant["J_L"] / plant["n"],
-                     delta=plant["B_L"] / plant["n"])  # fmt: skip
+        study.update(
+            alpha=plant["J_M"],
+            beta=plant["B_M"],
+            gamma=plant["J_L"] / plant["n"],
+            delta=plant["B_L"] / plant["n"],
+        )
     return Derivation(tuple(_expressions()), tuple(run_checks()), tuple(errata()), study)
 
 
 def to_json(d: Derivation) -> dict[str, object]:
     return {
         "expressions": [
-            {"name": e.name, "equations": list(e.equations), "description": e.description,
-             "sympy": sp.sstr(e.expr, order="lex"), "latex": e.latex()}
+            {
+                "name": e.name,
+                "equations": list(e.equations),
+                "description": e.description,
+                "sympy": sp.sstr(e.expr, order="lex"),
+                "latex": e.latex(),
+            }
             for e in d.expressions
-        ],  # fmt: skip
+        ],
         "checks": [c.as_dict() for c in d.checks],
         "errata": [e.as_dict() for e in d.errata],
         "study": d.study,
@@ -130,20 +187,34 @@ def _md_escape(text: str) -> str:
 def to_markdown(d: Derivation) -> str:
     lines = ["# srcdob derivation", "", "## Derived expressions", ""]
     for e in d.expressions:
-        lines += [f"**{e.name}** (eq. {', '.join(e.equations)}): {e.description}", "",
-                  f"$$ {e.latex()} $$", ""]  # fmt: skip
+        lines += [
+            f"**{e.name}** (eq. {', '.join(e.equations)}): {e.description}",
+            "",
+            f"$$ {e.latex()} $$",
+            "",
+        ]
     lines += ["## Checks", "", "| id | equations | holds | claim |", "|---|---|---|---|"]
     for c in d.checks:
-        lines.append(f"| {c.id} | {', '.join(c.equations)} | {'yes' if c.holds else 'NO'} | "
-                     f"{_md_escape(c.claim)} |")  # fmt: skip
+        lines.append(
+            f"| {c.id} | {', '.join(c.equations)} | {'yes' if c.holds else 'NO'} | "
+            f"{_md_escape(c.claim)} |"
+        )
     lines += ["", "## Errata", "", "| equation | status | note |", "|---|---|---|"]
     for e in d.errata:
         lines.append(f"| {e.equation} | {e.status} | {_md_escape(e.note)} |")
     lines += ["", "### Printed and derived forms", ""]
     for e in d.errata:
         if e.status != "holds":
-            lines += [f"**({e.equation})** printed:", "", f"$$ {e.printed} $$", "", "derived:", "",
-                      f"$$ {e.derived} $$", ""]  # fmt: skip
+            lines += [
+                f"**({e.equation})** printed:",
+                "",
+                f"$$ {e.printed} $$",
+                "",
+                "derived:",
+                "",
+                f"$$ {e.derived} $$",
+                "",
+            ]
     if d.study:
         lines += ["## The study's numbers", "", "| quantity | value |", "|---|---|"]
         lines += [f"| {k} | {v:.6g} |" for k, v in sorted(d.study.items())]
@@ -151,8 +222,16 @@ def to_markdown(d: Derivation) -> str:
 
 
 def _tex_text(text: str) -> str:
-    for char, repl in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"),
-                       ("#", r"\#"), ("$", r"\$"), ("{", r"\{"), ("}", r"\}")):  # fmt: skip
+    for char, repl in (
+        ("\\", r"\textbackslash{}"),
+        ("&", r"\&"),
+        ("%", r"\%"),
+        ("_", r"\_"),
+        ("#", r"\#"),
+        ("$", r"\$"),
+        ("{", r"\{"),
+        ("}", r"\}"),
+    ):
         text = text.replace(char, repl)
     return text
 
@@ -168,11 +247,20 @@ def to_latex(d: Derivation) -> str:
         r"\subsection*{Derived expressions}",
     ]
     for e in d.expressions:
-        lines += [rf"\paragraph{{{_tex_text(e.name)} (eq.~{', '.join(e.equations)})}}",
-                  _tex_text(e.description), r"\begin{multline*}",
-                  e.latex(), r"\end{multline*}"]  # fmt: skip
-    lines += [r"\subsection*{Errata}", r"\begin{longtable}{llp{10cm}}", r"\toprule",
-              r"equation & status & note \\", r"\midrule"]  # fmt: skip
+        lines += [
+            rf"\paragraph{{{_tex_text(e.name)} (eq.~{', '.join(e.equations)})}}",
+            _tex_text(e.description),
+            r"\begin{multline*}",
+            e.latex(),
+            r"\end{multline*}",
+        ]
+    lines += [
+        r"\subsection*{Errata}",
+        r"\begin{longtable}{llp{10cm}}",
+        r"\toprule",
+        r"equation & status & note \\",
+        r"\midrule",
+    ]
     for e in d.errata:
         lines.append(rf"{_tex_text(e.equation)} & {e.status} & {_tex_text(e.note)} \\")
     lines += [r"\bottomrule", r"\end{longtable}", r"\end{document}"]

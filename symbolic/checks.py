@@ -58,7 +58,9 @@ CheckFunction = Callable[[], tuple[bool, str]]
 CHECKS: list[tuple[str, tuple[str, ...], str, CheckFunction]] = []
 
 
-def _check(id_: str, equations: tuple[str, ...], claim: str) -> Callable[[CheckFunction], CheckFunction]:
+def _check(
+    id_: str, equations: tuple[str, ...], claim: str
+) -> Callable[[CheckFunction], CheckFunction]:
     def register(function: CheckFunction) -> CheckFunction:
         CHECKS.append((id_, equations, claim, function))
         return function
@@ -83,15 +85,22 @@ def _show(value: Ratio | None) -> str:
 
 
 # -- the plant ------------------------------------------------------------------------------
-@_check("plant-solves-eom", ("1", "2", "3", "4", "5"),
-        "P_MM, P_LM, P_ML, P_LL satisfy the equations of motion, with common denominator D_M")  # fmt: skip
+@_check(
+    "plant-solves-eom",
+    ("1", "2", "3", "4", "5"),
+    "P_MM, P_LM, P_ML, P_LL satisfy the equations of motion, with common denominator D_M",
+)
 def _plant_solves_eom() -> tuple[bool, str]:
     p = derive_plant()
     (m11, m12), (m21, m22) = p.M
-    motor = [Ratio.of(m11) * p.P_MM + Ratio.of(m12) * p.P_LM - 1,
-             Ratio.of(m21) * p.P_MM + Ratio.of(m22) * p.P_LM]  # fmt: skip
-    load = [Ratio.of(m11) * p.P_ML + Ratio.of(m12) * p.P_LL,
-            Ratio.of(m21) * p.P_ML + Ratio.of(m22) * p.P_LL - 1]  # fmt: skip
+    motor = [
+        Ratio.of(m11) * p.P_MM + Ratio.of(m12) * p.P_LM - 1,
+        Ratio.of(m21) * p.P_MM + Ratio.of(m22) * p.P_LM,
+    ]
+    load = [
+        Ratio.of(m11) * p.P_ML + Ratio.of(m12) * p.P_LL,
+        Ratio.of(m21) * p.P_ML + Ratio.of(m22) * p.P_LL - 1,
+    ]
     denominators = all(tf.denom == p.D_M for _, tf in p.items())
     return all(r.is_zero() for r in motor + load) and denominators, "M(s)·P = I, exactly"
 
@@ -102,18 +111,24 @@ def _reciprocity() -> tuple[bool, str]:
     return p.P_ML.equals(p.P_LM), f"both equal {p.P_LM.cancelled()}"
 
 
-@_check("resonance", ("1", "5"),
-        "undamped: P_MM has zeros at ±jω_a, ω_a² = n²K/J_L, and poles at 0, 0, ±jω_r, "
-        "ω_r² = K/J_M + n²K/J_L")  # fmt: skip
+@_check(
+    "resonance",
+    ("1", "5"),
+    "undamped: P_MM has zeros at ±jω_a, ω_a² = n²K/J_L, and poles at 0, 0, ±jω_r, "
+    "ω_r² = K/J_M + n²K/J_L",
+)
 def _resonance() -> tuple[bool, str]:
     freqs = resonance_frequencies()
     s = sp.Symbol("s")
-    J_M, J_L, K, n = sp.symbols("J_M J_L K n")
+    J_M, J_L, n = sp.symbols("J_M J_L n")
     p = derive_plant()
     undamped = {sp.Symbol("B_M"): 0, sp.Symbol("B_L"): 0}
-    numer = sp.expand(p.P_MM.numer.as_expr().subs(undamped) - J_L * (s**2 + freqs["omega_a_squared"]))
-    denom = sp.expand(p.D_M.as_expr().subs(undamped)
-                      - J_M * J_L * s**2 * (s**2 + freqs["omega_r_squared"]))  # fmt: skip
+    numer = sp.expand(
+        p.P_MM.numer.as_expr().subs(undamped) - J_L * (s**2 + freqs["omega_a_squared"])
+    )
+    denom = sp.expand(
+        p.D_M.as_expr().subs(undamped) - J_M * J_L * s**2 * (s**2 + freqs["omega_r_squared"])
+    )
     ratio = sp.cancel(freqs["omega_r_squared"] / freqs["omega_a_squared"] - 1 - J_L / (n**2 * J_M))
     return numer == 0 and denom == 0 and ratio == 0, (
         f"ω_a² = {freqs['omega_a_squared']}, ω_r² = {freqs['omega_r_squared']}, "
@@ -122,9 +137,12 @@ def _resonance() -> tuple[bool, str]:
 
 
 # -- SRC ----------------------------------------------------------------------------------------
-@_check("src-parameters-unique", ("10", "11"),
-        "P_SRCn = 1/s² has exactly one solution (α, β, γ, δ), the one of (11), and it does "
-        "not involve K")  # fmt: skip
+@_check(
+    "src-parameters-unique",
+    ("10", "11"),
+    "P_SRCn = 1/s² has exactly one solution (α, β, γ, δ), the one of (11), and it does "
+    "not involve K",
+)
 def _src_unique() -> tuple[bool, str]:
     solution, free = solve_src_parameters()
     J_Mn, B_Mn, J_Ln, B_Ln, n = sp.symbols("J_Mn B_Mn J_Ln B_Ln n")
@@ -140,15 +158,21 @@ def _src_nominal() -> tuple[bool, str]:
     return value.equals(Ratio.of(1) / gen("s") ** 2), f"P_SRCn = {value.cancelled()}"
 
 
-@_check("src-robust-to-K", ("10", "13"),
-        "SRC needs no knowledge of K: with (11) and any true stiffness K, P_SRC = 1/s²")  # fmt: skip
+@_check(
+    "src-robust-to-K",
+    ("10", "13"),
+    "SRC needs no knowledge of K: with (11) and any true stiffness K, P_SRC = 1/s²",
+)
 def _src_k() -> tuple[bool, str]:
     value = src_plant(_nominal_true_K_free(), design_parameters())
     return value.equals(Ratio.of(1) / gen("s") ** 2), "true K free, other values nominal"
 
 
-@_check("theta-src", ("13", "14", "15"),
-        "s·θ_SRC = (αs+β)θ_M + (γs+δ)θ_L with θ_SRC = T_M·P_SRC, for any plant and α…δ")  # fmt: skip
+@_check(
+    "theta-src",
+    ("13", "14", "15"),
+    "s·θ_SRC = (αs+β)θ_M + (γs+δ)θ_L with θ_SRC = T_M·P_SRC, for any plant and α…δ",
+)
 def _theta_src() -> tuple[bool, str]:
     from srcdob.symbolic.src import free_parameters
 
@@ -158,15 +182,22 @@ def _theta_src() -> tuple[bool, str]:
     return lhs.equals(rhs), "per unit T_M"
 
 
-@_check("closed-loop-7", ("7", "8"),
-        "θ_L/θ_L^ref of SRC (θ_M^ref = nθ_L^ref) is (7) for any C_FB; its loop gain is (8)")  # fmt: skip
+@_check(
+    "closed-loop-7",
+    ("7", "8"),
+    "θ_L/θ_L^ref of SRC (θ_M^ref = nθ_L^ref) is (7) for any C_FB; its loop gain is (8)",
+)
 def _g_cn() -> tuple[bool, str]:
     nominal, params = derive_plant(nominal=True), design_parameters()
     C = gen("C_FB")
     loop = closed_loop("src", nominal, params, observer=False, C=C)
     s, n = gen("s"), gen("n")
-    printed = (nominal.P_LM * (n * (params.alpha + params.beta / s) + params.gamma + params.delta / s)
-               * C / (1 + src_plant(nominal, params) * C))  # fmt: skip
+    printed = (
+        nominal.P_LM
+        * (n * (params.alpha + params.beta / s) + params.gamma + params.delta / s)
+        * C
+        / (1 + src_plant(nominal, params) * C)
+    )
     return loop.tf("theta_L", "r").equals(printed), "derived from the loop equations"
 
 
@@ -193,8 +224,11 @@ def corrected_srcdob_estimate(true: Plant, params: SRCParameters, Q: Ratio) -> d
     }
 
 
-@_check("srcdob-general", ("16", "17", "18"),
-        "with modelling errors, d̂_SRC of (16) equals the corrected (17)")  # fmt: skip
+@_check(
+    "srcdob-general",
+    ("16", "17", "18"),
+    "with modelling errors, d̂_SRC of (16) equals the corrected (17)",
+)
 def _srcdob_general() -> tuple[bool, str]:
     true, params, Q = derive_plant(), design_parameters(), q_filter()
     derived = srcdob_estimate(true, params, Q)
@@ -202,8 +236,11 @@ def _srcdob_general() -> tuple[bool, str]:
     return all(derived[k].equals(corrected[k]) for k in derived), "T_M, d_M and d_L terms"
 
 
-@_check("srcdob-nominal", ("16", "19"),
-        "without modelling error, d̂_SRC = Q(d_M + d_L/n): no T_M term and no resonance")  # fmt: skip
+@_check(
+    "srcdob-nominal",
+    ("16", "19"),
+    "without modelling error, d̂_SRC = Q(d_M + d_L/n): no T_M term and no resonance",
+)
 def _srcdob_nominal() -> tuple[bool, str]:
     nominal, Q = derive_plant(nominal=True), q_filter()
     est = srcdob_estimate(nominal, design_parameters(), Q)
@@ -211,9 +248,12 @@ def _srcdob_nominal() -> tuple[bool, str]:
     return holds, f"d_M: {est['d_M'].cancelled()}, d_L: {est['d_L'].cancelled()}"
 
 
-@_check("srcdob-nominalisation", ("20",),
-        "with the SRCDOB closed, θ̇_SRC/T_M' = 1/s = s·P_SRCn for any true plant when Q = 1, "
-        "and it tends to 1/s as ω_Q → ∞")  # fmt: skip
+@_check(
+    "srcdob-nominalisation",
+    ("20",),
+    "with the SRCDOB closed, θ̇_SRC/T_M' = 1/s = s·P_SRCn for any true plant when Q = 1, "
+    "and it tends to 1/s as ω_Q → ∞",
+)
 def _nominalisation() -> tuple[bool, str]:
     true, params = derive_plant(), design_parameters()
     exact = srcdob_nominalised_plant(true, params, Ratio.of(1)).equals(Ratio.of(1) / gen("s"))
@@ -251,21 +291,29 @@ def _fvt_check(b_mn_zero: bool) -> tuple[bool, str]:
     if b_mn_zero:
         return all(zero.values()), text
     # B_Mn ≠ 0: the load step leaves an error, the reference and motor steps do not
-    load_error = all(not zero[(obs, "d_L")] and results[(obs, "d_L")] is not None for obs in (False, True))
+    load_error = all(
+        not zero[(obs, "d_L")] and results[(obs, "d_L")] is not None for obs in (False, True)
+    )
     others = all(zero[(obs, src)] for obs in (False, True) for src in ("r", "d_M"))
     return load_error and others, text
 
 
-@_check("fvt-bmn-zero", ("12", "III-C"),
-        "designed with B_Mn = 0 (true B_M, B_L, J, K arbitrary), SRC and SRC+SRCDOB drive the "
-        "load-angle error to zero after a step reference, a motor-side and a load-side step")  # fmt: skip
+@_check(
+    "fvt-bmn-zero",
+    ("12", "III-C"),
+    "designed with B_Mn = 0 (true B_M, B_L, J, K arbitrary), SRC and SRC+SRCDOB drive the "
+    "load-angle error to zero after a step reference, a motor-side and a load-side step",
+)
 def _fvt_zero() -> tuple[bool, str]:
     return _fvt_check(True)
 
 
-@_check("fvt-bmn-nonzero", ("12", "III-C"),
-        "designed with B_Mn ≠ 0, a load-side step leaves e_L(∞) = B_Mn/(K(B_Ln + n²B_Mn)) per unit "
-        "d_L; step references and motor-side steps still give e_L(∞) = 0")  # fmt: skip
+@_check(
+    "fvt-bmn-nonzero",
+    ("12", "III-C"),
+    "designed with B_Mn ≠ 0, a load-side step leaves e_L(∞) = B_Mn/(K(B_Ln + n²B_Mn)) per unit "
+    "d_L; step references and motor-side steps still give e_L(∞) = 0",
+)
 def _fvt_nonzero() -> tuple[bool, str]:
     holds, text = _fvt_check(False)
     value = _final_e_L("src", False, True, "d_L")
@@ -274,9 +322,12 @@ def _fvt_nonzero() -> tuple[bool, str]:
     return holds and value is not None and value.equals(expected), text
 
 
-@_check("fvt-pid-dob", ("V-B",),
-        "PID(+DOB) feeds back θ_M only: a load-side step leaves e_L(∞) = 1/(n²K) per unit d_L "
-        "(the transmission's deflection); references and motor-side steps give zero")  # fmt: skip
+@_check(
+    "fvt-pid-dob",
+    ("V-B",),
+    "PID(+DOB) feeds back θ_M only: a load-side step leaves e_L(∞) = 1/(n²K) per unit d_L "
+    "(the transmission's deflection); references and motor-side steps give zero",
+)
 def _fvt_pid() -> tuple[bool, str]:
     texts, holds = [], True
     K, n = gen("K"), gen("n")
@@ -292,13 +343,18 @@ def _fvt_pid() -> tuple[bool, str]:
 # -- closed-loop poles: what the cancellation (10) means ----------------------------------------
 def _divides(factor: Ratio, polynomial: Ratio) -> bool:
     s = sp.Symbol("s")
-    _, remainder = sp.div(sp.Poly(polynomial.numer.as_expr(), s), sp.Poly(factor.numer.as_expr(), s))
-    return remainder.is_zero
+    _, remainder = sp.div(
+        sp.Poly(polynomial.numer.as_expr(), s), sp.Poly(factor.numer.as_expr(), s)
+    )
+    return bool(remainder.is_zero)
 
 
-@_check("fixed-modes", ("10", "III-A"),
-        "with exact nominal values the closed-loop characteristic polynomial of SRC(+SRCDOB) is "
-        "(D_Mn/s)·den(1 + C_FB/s²)·(s+ω_Q): the plant's resonance poles stay where they are")  # fmt: skip
+@_check(
+    "fixed-modes",
+    ("10", "III-A"),
+    "with exact nominal values the closed-loop characteristic polynomial of SRC(+SRCDOB) is "
+    "(D_Mn/s)·den(1 + C_FB/s²)·(s+ω_Q): the plant's resonance poles stay where they are",
+)
 def _fixed_modes() -> tuple[bool, str]:
     nominal, s = derive_plant(nominal=True), gen("s")
     plant_part = Ratio.of(nominal.D_M) / s
@@ -313,9 +369,12 @@ def _fixed_modes() -> tuple[bool, str]:
     return holds, "; ".join(texts)
 
 
-@_check("fixed-modes-approximate", ("III-C",),
-        "with the B_Mn = 0 design the resonance factor is a closed-loop factor only when the true "
-        "B_M = 0; the conventional PID+DOB loop moves the resonance")  # fmt: skip
+@_check(
+    "fixed-modes-approximate",
+    ("III-C",),
+    "with the B_Mn = 0 design the resonance factor is a closed-loop factor only when the true "
+    "B_M = 0; the conventional PID+DOB loop moves the resonance",
+)
 def _fixed_modes_approx() -> tuple[bool, str]:
     nominal, s = derive_plant(nominal=True), gen("s")
     resonance = Ratio.of(nominal.D_M) / s
@@ -332,8 +391,9 @@ def _fixed_modes_approx() -> tuple[bool, str]:
     )
 
 
-@_check("pid-placement", ("IV",),
-        "the PID gains place the three closed-loop roots of 1/(J s²) at −ω_C")  # fmt: skip
+@_check(
+    "pid-placement", ("IV",), "the PID gains place the three closed-loop roots of 1/(J s²) at −ω_C"
+)
 def _placement() -> tuple[bool, str]:
     s, omega_C, J = placement_symbols()
     g = pid_multiple_root_gains()

@@ -29,7 +29,7 @@ from srcdob.symbolic.src import (
     srcdob_nominalised_plant,
 )
 
-__all__ = ["Erratum", "TABLE_I", "errata"]
+__all__ = ["TABLE_I", "Erratum", "errata"]
 
 # Table I of the paper, read as SI values (its printed units are wrong)
 TABLE_I = {"J_M": 4e-5, "B_M": 1e-5, "J_L": 0.1, "B_L": 10.0, "K": 1.05, "n": 120.0}
@@ -60,7 +60,7 @@ class Erratum:
 
 
 def _tex(value: Ratio) -> str:
-    return sp.latex(value.cancelled())
+    return str(sp.latex(value.cancelled()))
 
 
 def _status(same: bool, other_convention: bool = False) -> str:
@@ -71,10 +71,18 @@ def _status(same: bool, other_convention: bool = False) -> str:
 def _printed_denominators() -> tuple[Ratio, Ratio]:
     """D_M (5) and D_L (6), as printed."""
     s, J_M, B_M, J_L, B_L, K, n = (gen(k) for k in ("s", "J_M", "B_M", "J_L", "B_L", "K", "n"))
-    D_M = (J_M * J_L * s**4 + (J_M * B_L + J_L * B_M) * s**3
-           + (n**2 * J_M * K + J_L * K + B_M * B_L) * s**2 + (n**2 * B_M * K + B_L * K) * s)  # fmt: skip
-    D_L = (J_M * J_L * s**4 + (J_M * B_L + J_L * B_M) * s**3
-           + (J_M * K + J_L * K / n**2 + B_M * B_L) * s**2 + (B_M * K + B_L * K / n**2) * s)  # fmt: skip
+    D_M = (
+        J_M * J_L * s**4
+        + (J_M * B_L + J_L * B_M) * s**3
+        + (n**2 * J_M * K + J_L * K + B_M * B_L) * s**2
+        + (n**2 * B_M * K + B_L * K) * s
+    )
+    D_L = (
+        J_M * J_L * s**4
+        + (J_M * B_L + J_L * B_M) * s**3
+        + (J_M * K + J_L * K / n**2 + B_M * B_L) * s**2
+        + (B_M * K + B_L * K / n**2) * s
+    )
     return D_M, D_L
 
 
@@ -125,19 +133,31 @@ def _plant_errata() -> list[Erratum]:
         status = "wrong" if eq == "4" else _status(same, other.get(eq, False))
         if eq == "4" and not same:
             notes[eq] = "D_P is undefined, and even read as D_M the equation does not hold"
-        out.append(Erratum(eq, status, notes[eq], tex_printed[eq],
-                           f"{names[eq]} = {_tex(derived[eq])}"))  # fmt: skip
-    out.append(Erratum("5", _status(D_M.equals(derived_D)), "holds: D_M = det of the equations of motion",
-                       sp.latex(D_M.cancelled()), sp.latex(p.D_M.as_expr())))  # fmt: skip
+        out.append(
+            Erratum(eq, status, notes[eq], tex_printed[eq], f"{names[eq]} = {_tex(derived[eq])}")
+        )
+    out.append(
+        Erratum(
+            "5",
+            _status(D_M.equals(derived_D)),
+            "holds: D_M = det of the equations of motion",
+            sp.latex(D_M.cancelled()),
+            sp.latex(p.D_M.as_expr()),
+        )
+    )
     load_side = D_L.equals(load_det)
-    out.append(Erratum(
-        "6", _status(D_L.equals(derived_D), load_side),
-        "D_L is not the denominator of θ_M/d_L or θ_L/d_L (that is D_M). It is D_M with K "
-        "replaced by K/n²: the characteristic polynomial of the other convention, a spring of "
-        "stiffness K on the load side of the gear — which with Table I's K would put the "
-        "resonance near 0.6 Hz, not 60 Hz",
-        sp.latex(D_L.cancelled()), sp.latex(p.D_M.as_expr()),
-    ))  # fmt: skip
+    out.append(
+        Erratum(
+            "6",
+            _status(D_L.equals(derived_D), load_side),
+            "D_L is not the denominator of θ_M/d_L or θ_L/d_L (that is D_M). It is D_M with K "
+            "replaced by K/n²: the characteristic polynomial of the other convention, a spring of "
+            "stiffness K on the load side of the gear — which with Table I's K would put the "
+            "resonance near 0.6 Hz, not 60 Hz",
+            sp.latex(D_L.cancelled()),
+            sp.latex(p.D_M.as_expr()),
+        )
+    )
     return out
 
 
@@ -146,35 +166,63 @@ def _src_errata() -> list[Erratum]:
     C = gen("C_FB")
     loop = closed_loop("src", nominal, params, observer=False, C=C)
     p_src = src_plant(nominal, params)
-    printed_7 = (nominal.P_LM * (n * (params.alpha + params.beta / s) + params.gamma + params.delta / s)
-                 * C / (1 + p_src * C))  # fmt: skip
+    printed_7 = (
+        nominal.P_LM
+        * (n * (params.alpha + params.beta / s) + params.gamma + params.delta / s)
+        * C
+        / (1 + p_src * C)
+    )
     loop_gain = C * p_src  # the return ratio at e_SRC: 1 + L is the loop's determinant
     solution, free = solve_src_parameters()
     out = [
-        Erratum("7", _status(loop.tf("theta_L", "r").equals(printed_7)),
-                "holds with θ_M^ref = n θ_L^ref and T_M = C_FB e_SRC",
-                r"G_{Cn} = \frac{P_{LMn}\{n(\alpha+\beta/s)+(\gamma+\delta/s)\}C_{FB}}{1+P_{SRCn}C_{FB}}",
-                sp.latex(loop.tf("theta_L", "r").cancelled())),
-        Erratum("8", _status(loop_gain.equals(C / s**2)),
-                "holds as the loop gain (return ratio) of the SRC loop, C_FB/s²; it is not a map "
-                "from θ_L^ref to θ_L as the text says",
-                r"G_{On} = P_{SRCn} C_{FB}", sp.latex(loop_gain.cancelled())),
-        Erratum("9", "holds", "definition of the SRC plant",
-                r"P_{SRCn} = P_{MMn}(\alpha+\beta/s) + P_{LMn}(\gamma+\delta/s)",
-                r"P_{SRCn} = P_{MMn}(\alpha+\beta/s) + P_{LMn}(\gamma+\delta/s)"),
-        Erratum("10", _status(p_src.equals(Ratio.of(1) / s**2)), "holds with (11), for any K",
-                r"P_{SRCn} = \frac{1}{s^2}", _tex(p_src)),
-        Erratum("11", _status(free == 0 and sp.cancel(solution["gamma"] - sp.Symbol("J_Ln") / sp.Symbol("n")) == 0),
-                "holds; but the text's 'normally there are an infinite number of solutions' is "
-                "wrong: matching the four coefficients of P_SRCn = 1/s² gives exactly one "
-                "solution, and it does not involve K",
-                r"\alpha = J_{Mn},\ \beta = B_{Mn},\ \gamma = J_{Ln}/n,\ \delta = B_{Ln}/n",
-                ",\\ ".join(f"\\{k} = {sp.latex(v)}" for k, v in solution.items())),
-    ]  # fmt: skip
+        Erratum(
+            "7",
+            _status(loop.tf("theta_L", "r").equals(printed_7)),
+            "holds with θ_M^ref = n θ_L^ref and T_M = C_FB e_SRC",
+            r"G_{Cn} = \frac{P_{LMn}\{n(\alpha+\beta/s)+(\gamma+\delta/s)\}C_{FB}}{1+P_{SRCn}C_{FB}}",
+            sp.latex(loop.tf("theta_L", "r").cancelled()),
+        ),
+        Erratum(
+            "8",
+            _status(loop_gain.equals(C / s**2)),
+            "holds as the loop gain (return ratio) of the SRC loop, C_FB/s²; it is not a map "
+            "from θ_L^ref to θ_L as the text says",
+            r"G_{On} = P_{SRCn} C_{FB}",
+            sp.latex(loop_gain.cancelled()),
+        ),
+        Erratum(
+            "9",
+            "holds",
+            "definition of the SRC plant",
+            r"P_{SRCn} = P_{MMn}(\alpha+\beta/s) + P_{LMn}(\gamma+\delta/s)",
+            r"P_{SRCn} = P_{MMn}(\alpha+\beta/s) + P_{LMn}(\gamma+\delta/s)",
+        ),
+        Erratum(
+            "10",
+            _status(p_src.equals(Ratio.of(1) / s**2)),
+            "holds with (11), for any K",
+            r"P_{SRCn} = \frac{1}{s^2}",
+            _tex(p_src),
+        ),
+        Erratum(
+            "11",
+            _status(
+                free == 0 and sp.cancel(solution["gamma"] - sp.Symbol("J_Ln") / sp.Symbol("n")) == 0
+            ),
+            "holds; but the text's 'normally there are an infinite number of solutions' is "
+            "wrong: matching the four coefficients of P_SRCn = 1/s² gives exactly one "
+            "solution, and it does not involve K",
+            r"\alpha = J_{Mn},\ \beta = B_{Mn},\ \gamma = J_{Ln}/n,\ \delta = B_{Ln}/n",
+            ",\\ ".join(f"\\{k} = {sp.latex(v)}" for k, v in solution.items()),
+        ),
+    ]
     for eq, note, tex in (
         ("12", "definition of e_SRC", r"e_{SRC} = (\alpha+\beta/s)e_M + (\gamma+\delta/s)e_L"),
-        ("13", "definition of P_SRC with the true plant",
-         r"P_{SRC} = P_{MM}(\alpha+\beta/s) + P_{LM}(\gamma+\delta/s)"),
+        (
+            "13",
+            "definition of P_SRC with the true plant",
+            r"P_{SRC} = P_{MM}(\alpha+\beta/s) + P_{LM}(\gamma+\delta/s)",
+        ),
         ("15", "definition of θ_SRC", r"\theta_{SRC} = T_M P_{SRC}"),
         ("18", "definitions of the modelling errors", r"\Delta P_{XY} = P_{XY} - P_{XYn}"),
         ("21", "definition of the Q filter", r"Q = \frac{\omega_Q}{s+\omega_Q}"),
@@ -183,23 +231,39 @@ def _src_errata() -> list[Erratum]:
     free_p, true = design_parameters(), derive_plant()
     lhs = s * src_plant(true, free_p)
     rhs = free_p.motor_gain() * true.P_MM + free_p.load_gain() * true.P_LM
-    out.append(Erratum("14", _status(lhs.equals(rhs)), "holds (with disturbances zero)",
-                       r"\dot\theta_{SRC} = \alpha\dot\theta_M + \beta\theta_M + \gamma\dot\theta_L + \delta\theta_L",
-                       r"s\,\theta_{SRC} = (\alpha s+\beta)\theta_M + (\gamma s+\delta)\theta_L"))  # fmt: skip
+    out.append(
+        Erratum(
+            "14",
+            _status(lhs.equals(rhs)),
+            "holds (with disturbances zero)",
+            r"\dot\theta_{SRC} = \alpha\dot\theta_M + \beta\theta_M + \gamma\dot\theta_L + \delta\theta_L",
+            r"s\,\theta_{SRC} = (\alpha s+\beta)\theta_M + (\gamma s+\delta)\theta_L",
+        )
+    )
     return out
 
 
 def _srcdob_errata() -> list[Erratum]:
-    nominal, true, params, Q, s, n = (derive_plant(True), derive_plant(), design_parameters(),
-                                      q_filter(), gen("s"), gen("n"))  # fmt: skip
+    nominal, true, params, Q, s, n = (
+        derive_plant(True),
+        derive_plant(),
+        design_parameters(),
+        q_filter(),
+        gen("s"),
+        gen("n"),
+    )
     nominal_est = srcdob_estimate(nominal, params, Q)
     holds_16 = nominal_est["d_M"].equals(Q) and nominal_est["d_L"].equals(Q / n)
-    out = [Erratum(
-        "16", _status(holds_16, True),
-        "holds with disturbances that oppose the drive (T_M − d_M), the DOB convention; with "
-        "aiding disturbances (T_M + d_M) it gives −Q(d_M + d_L/n) and would need Q(s θ̇_SRC − T_M)",
-        r"\hat d_{SRC} = Q(T_M - s\dot\theta_{SRC})", r"\hat d_{SRC} = Q(T_M - s\dot\theta_{SRC})",
-    )]  # fmt: skip
+    out = [
+        Erratum(
+            "16",
+            _status(holds_16, True),
+            "holds with disturbances that oppose the drive (T_M − d_M), the DOB convention; with "
+            "aiding disturbances (T_M + d_M) it gives −Q(d_M + d_L/n) and would need Q(s θ̇_SRC − T_M)",
+            r"\hat d_{SRC} = Q(T_M - s\dot\theta_{SRC})",
+            r"\hat d_{SRC} = Q(T_M - s\dot\theta_{SRC})",
+        )
+    ]
     # (17) as printed: note ΔP_ML where ΔP_LM belongs, J_M s where s belongs, no s on the T_M term
     a, g = params.motor_gain(), params.load_gain()
     dMM, dLM = true.P_MM - nominal.P_MM, true.P_LM - nominal.P_LM
@@ -214,32 +278,42 @@ def _srcdob_errata() -> list[Erratum]:
     differing = [k for k in derived if not derived[k].equals(printed[k])]
     corrected = corrected_srcdob_estimate(true, params, Q)
     verified = all(corrected[k].equals(derived[k]) for k in derived)
-    out.append(Erratum(
-        "17", _status(not differing),
-        f"the {', '.join(differing)} terms differ (verified correction: {verified}). Printed: "
-        "the T_M term has the wrong sign and lacks a factor s (it is not dimensionally a torque); "
-        "the d_M term carries J_M s where s belongs; the T_M and d_M terms use ΔP_ML where "
-        "ΔP_LM (the response of θ_L to T_M) belongs; the d_L term uses ΔP_LM for ΔP_ML and "
-        "J_M s for n s",
-        r"\hat d_{SRC} = Q T_M\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{ML}(s\gamma+\delta)\}"
-        r" + Q d_M[1+J_M s\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{ML}(s\gamma+\delta)\}]"
-        r" + Q\frac{d_L}{n}[1+J_M s\{\Delta P_{LM}(s\alpha+\beta)+\Delta P_{LL}(s\gamma+\delta)\}]",
-        r"\hat d_{SRC} = -Q T_M s\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{LM}(s\gamma+\delta)\}"
-        r" + Q d_M[1+s\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{LM}(s\gamma+\delta)\}]"
-        r" + Q\frac{d_L}{n}[1+n s\{\Delta P_{ML}(s\alpha+\beta)+\Delta P_{LL}(s\gamma+\delta)\}]",
-    ))  # fmt: skip
-    out.append(Erratum(
-        "19", _status(holds_16 and nominal_est["T_M"].is_zero()),
-        "holds: no resonance term, so ω_Q may exceed the resonance frequency",
-        r"\hat d_{SRC} = Q(d_M + d_L/n)",
-        f"{_tex(nominal_est['d_M'])}\\,d_M + {_tex(nominal_est['d_L'])}\\,d_L",
-    ))  # fmt: skip
+    out.append(
+        Erratum(
+            "17",
+            _status(not differing),
+            f"the {', '.join(differing)} terms differ (verified correction: {verified}). Printed: "
+            "the T_M term has the wrong sign and lacks a factor s (it is not dimensionally a torque); "
+            "the d_M term carries J_M s where s belongs; the T_M and d_M terms use ΔP_ML where "
+            "ΔP_LM (the response of θ_L to T_M) belongs; the d_L term uses ΔP_LM for ΔP_ML and "
+            "J_M s for n s",
+            r"\hat d_{SRC} = Q T_M\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{ML}(s\gamma+\delta)\}"
+            r" + Q d_M[1+J_M s\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{ML}(s\gamma+\delta)\}]"
+            r" + Q\frac{d_L}{n}[1+J_M s\{\Delta P_{LM}(s\alpha+\beta)+\Delta P_{LL}(s\gamma+\delta)\}]",
+            r"\hat d_{SRC} = -Q T_M s\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{LM}(s\gamma+\delta)\}"
+            r" + Q d_M[1+s\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{LM}(s\gamma+\delta)\}]"
+            r" + Q\frac{d_L}{n}[1+n s\{\Delta P_{ML}(s\alpha+\beta)+\Delta P_{LL}(s\gamma+\delta)\}]",
+        )
+    )
+    out.append(
+        Erratum(
+            "19",
+            _status(holds_16 and nominal_est["T_M"].is_zero()),
+            "holds: no resonance term, so ω_Q may exceed the resonance frequency",
+            r"\hat d_{SRC} = Q(d_M + d_L/n)",
+            f"{_tex(nominal_est['d_M'])}\\,d_M + {_tex(nominal_est['d_L'])}\\,d_L",
+        )
+    )
     exact = srcdob_nominalised_plant(true, params, Ratio.of(1)).equals(Ratio.of(1) / s)
-    out.append(Erratum(
-        "20", _status(exact), "holds in the limit Q → 1 (exactly for Q = 1, any true plant)",
-        r"\frac{\dot\theta_{SRC}}{T_M'} = \frac{1}{s} = P_{SRCn}s",
-        r"\frac{\dot\theta_{SRC}}{T_M'} = \frac{sP_{SRC}}{1-Q+Qs^2P_{SRC}} \to \frac{1}{s}",
-    ))  # fmt: skip
+    out.append(
+        Erratum(
+            "20",
+            _status(exact),
+            "holds in the limit Q → 1 (exactly for Q = 1, any true plant)",
+            r"\frac{\dot\theta_{SRC}}{T_M'} = \frac{1}{s} = P_{SRCn}s",
+            r"\frac{\dot\theta_{SRC}}{T_M'} = \frac{sP_{SRC}}{1-Q+Qs^2P_{SRC}} \to \frac{1}{s}",
+        )
+    )
     return out
 
 
@@ -252,49 +326,77 @@ def _knee_frequencies() -> dict[str, float]:
 def _text_errata() -> list[Erratum]:
     hz = _knee_frequencies()
     f_r, f_a = hz["omega_r_squared"], hz["omega_a_squared"]
-    src_b0 = final_value(closed_loop("src", derive_plant(), design_parameters(True)).tf("e_L", "d_L"))
+    src_b0 = final_value(
+        closed_loop("src", derive_plant(), design_parameters(True)).tf("e_L", "d_L")
+    )
     no_error = src_b0 is not None and src_b0.is_zero()
     _, free = solve_src_parameters()
     near = abs(f_r - 60.0) / 60.0 <= 0.05
     return [
-        Erratum("II-B", _status(near),
-                f"Table I gives an undamped resonance of {f_r:.1f} Hz and anti-resonance of "
-                f"{f_a:.1f} Hz (P_MM); 60 Hz is {abs(f_r - 60) / 60:.0%} below the resonance",
-                r"\text{resonance at 60 Hz}",
-                f"f_r = {f_r:.2f}\\,\\mathrm{{Hz}},\\ f_a = {f_a:.2f}\\,\\mathrm{{Hz}}"),
-        Erratum("Table I", "wrong",
-                "units: J_M, J_L printed in Nm/s² are kg·m²; B_M, B_L printed in Nm/s are "
-                "N·m·s/rad; K printed in N/m is N·m/rad (the motor-side belt stiffness)",
-                r"[\mathrm{Nm/s^2}],\ [\mathrm{Nm/s}],\ [\mathrm{N/m}]",
-                r"[\mathrm{kg\,m^2}],\ [\mathrm{N\,m\,s/rad}],\ [\mathrm{N\,m/rad}]"),
-        Erratum("IV, VI", _status(50 * math.pi == 50 * 2 * math.pi),
-                "section IV places the SRC poles at 50π rad/s (25 Hz), the conclusion at "
-                "50·2π rad/s (50 Hz); srcdob evaluates both readings",
-                r"\omega_C = -50\pi\ \text{(IV)},\quad \omega_C = -50\times2\pi\ \text{(VI)}",
-                r"50\pi \ne 100\pi"),
-        Erratum("IV", "wrong",
-                "the poles are placed at s = −ω_C with ω_C > 0; '−30×2π' gives ω_C the pole's "
-                "sign; also 'section IV-C' does not exist (the experiments are section V)",
-                r"\omega_C = -30\times 2\pi", r"s = -\omega_C,\ \omega_C = 30\times2\pi"),
-        Erratum("III-A", _status(free > 0),
-                "'normally there are an infinite number of solutions': for P_SRCn = 1/s² the "
-                "four coefficient equations have exactly one solution", r"\infty\ \text{solutions}",
-                r"\text{unique: } (\alpha,\beta,\gamma,\delta) = (J_{Mn}, B_{Mn}, J_{Ln}/n, B_{Ln}/n)"),
-        Erratum("V-B", _status(not no_error),
-                "'a steady-state error arises by load side disturbance torque in the control "
-                "system combining SRC and SRCDOB' contradicts section III-C and the final-value "
-                "theorem: designed with B_Mn = 0, e_L(∞) = 0 for a load step",
-                r"e_L(\infty) \ne 0", r"e_L(\infty) = 0\ (B_{Mn} = 0\ \text{design})"),
-    ]  # fmt: skip
+        Erratum(
+            "II-B",
+            _status(near),
+            f"Table I gives an undamped resonance of {f_r:.1f} Hz and anti-resonance of "
+            f"{f_a:.1f} Hz (P_MM); 60 Hz is {abs(f_r - 60) / 60:.0%} below the resonance",
+            r"\text{resonance at 60 Hz}",
+            f"f_r = {f_r:.2f}\\,\\mathrm{{Hz}},\\ f_a = {f_a:.2f}\\,\\mathrm{{Hz}}",
+        ),
+        Erratum(
+            "Table I",
+            "wrong",
+            "units: J_M, J_L printed in Nm/s² are kg·m²; B_M, B_L printed in Nm/s are "
+            "N·m·s/rad; K printed in N/m is N·m/rad (the motor-side belt stiffness)",
+            r"[\mathrm{Nm/s^2}],\ [\mathrm{Nm/s}],\ [\mathrm{N/m}]",
+            r"[\mathrm{kg\,m^2}],\ [\mathrm{N\,m\,s/rad}],\ [\mathrm{N\,m/rad}]",
+        ),
+        Erratum(
+            "IV, VI",
+            _status(50 * math.pi == 50 * 2 * math.pi),
+            "section IV places the SRC poles at 50π rad/s (25 Hz), the conclusion at "
+            "50·2π rad/s (50 Hz); srcdob evaluates both readings",
+            r"\omega_C = -50\pi\ \text{(IV)},\quad \omega_C = -50\times2\pi\ \text{(VI)}",
+            r"50\pi \ne 100\pi",
+        ),
+        Erratum(
+            "IV",
+            "wrong",
+            "the poles are placed at s = −ω_C with ω_C > 0; '−30×2π' gives ω_C the pole's "
+            "sign; also 'section IV-C' does not exist (the experiments are section V)",
+            r"\omega_C = -30\times 2\pi",
+            r"s = -\omega_C,\ \omega_C = 30\times2\pi",
+        ),
+        Erratum(
+            "III-A",
+            _status(free > 0),
+            "'normally there are an infinite number of solutions': for P_SRCn = 1/s² the "
+            "four coefficient equations have exactly one solution",
+            r"\infty\ \text{solutions}",
+            r"\text{unique: } (\alpha,\beta,\gamma,\delta) = (J_{Mn}, B_{Mn}, J_{Ln}/n, B_{Ln}/n)",
+        ),
+        Erratum(
+            "V-B",
+            _status(not no_error),
+            "'a steady-state error arises by load side disturbance torque in the control "
+            "system combining SRC and SRCDOB' contradicts section III-C and the final-value "
+            "theorem: designed with B_Mn = 0, e_L(∞) = 0 for a load step",
+            r"e_L(\infty) \ne 0",
+            r"e_L(\infty) = 0\ (B_{Mn} = 0\ \text{design})",
+        ),
+    ]
 
 
 ERRATA_SOURCES: tuple[Callable[[], list[Erratum]], ...] = (
-    _plant_errata, _src_errata, _srcdob_errata, _text_errata,
-)  # fmt: skip
+    _plant_errata,
+    _src_errata,
+    _srcdob_errata,
+    _text_errata,
+)
 
 
 def _order(erratum: Erratum) -> tuple[int, int, str]:
-    return (0, int(erratum.equation), "") if erratum.equation.isdigit() else (1, 0, erratum.equation)
+    return (
+        (0, int(erratum.equation), "") if erratum.equation.isdigit() else (1, 0, erratum.equation)
+    )
 
 
 def errata() -> list[Erratum]:

@@ -12,8 +12,10 @@ and the disturbances oppose the drive (the DOB convention of eqs. (16), (19))::
 which the paper prints eqs. (3) and (4).
 
 >>> plant = derive_plant()
->>> plant.P_LM.cancelled()
-K*n/(B_L*B_M*s**2 + B_L*J_M*s**3 + B_L*K*s + B_M*J_L*s**3 + B_M*K*n**2*s + J_L*J_M*s**4 + J_L*K*s**2 + J_M*K*n**2*s**2)
+>>> plant.P_LM.numer.as_expr()
+K*n
+>>> plant.P_LM.denom == plant.D_M
+True
 """
 
 from __future__ import annotations

@@ -36,7 +36,9 @@ def pid_multiple_root_gains() -> dict[str, sp.Expr]:
     # closed loop of C = (kd s² + kp s + ki)/s around 1/(J s²): J s³ + kd s² + kp s + ki
     characteristic = sp.Poly(J * s**3 + kd * s**2 + kp * s + ki, s)
     target = sp.Poly(J * (s + omega_C) ** 3, s)
-    equations = [a - b for a, b in zip(characteristic.all_coeffs(), target.all_coeffs(), strict=True)]
+    equations = [
+        a - b for a, b in zip(characteristic.all_coeffs(), target.all_coeffs(), strict=True)
+    ]
     (solution,) = sp.linsolve(equations[1:], [kd, kp, ki])
     assert equations[0] == 0  # leading coefficients agree by construction
     return {"kd": solution[0], "kp": solution[1], "ki": solution[2]}

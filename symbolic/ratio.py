@@ -28,12 +28,28 @@ __all__ = ["GENERATORS", "Ratio", "poly_ring", "ring_gens"]
 # every symbol the derivations use, in one polynomial ring over ℚ (built once)
 GENERATORS = (
     "s",
-    "J_M", "B_M", "J_L", "B_L", "K", "n",          # true plant
-    "J_Mn", "B_Mn", "J_Ln", "B_Ln", "K_n",          # nominal values (design)
-    "alpha", "beta", "gamma", "delta",              # SRC parameters (eq. 11), when left free
-    "omega_Q", "omega_C", "k_p", "k_i", "k_d",      # Q filter (21) and a PID C_FB
-    "C_FB",                                         # an arbitrary feedback controller
-)  # fmt: skip
+    "J_M",
+    "B_M",
+    "J_L",
+    "B_L",
+    "K",
+    "n",  # true plant
+    "J_Mn",
+    "B_Mn",
+    "J_Ln",
+    "B_Ln",
+    "K_n",  # nominal values (design)
+    "alpha",
+    "beta",
+    "gamma",
+    "delta",  # SRC parameters (eq. 11), when left free
+    "omega_Q",
+    "omega_C",
+    "k_p",
+    "k_i",
+    "k_d",  # Q filter (21) and a PID C_FB
+    "C_FB",  # an arbitrary feedback controller
+)
 
 
 @cache

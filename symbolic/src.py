@@ -14,7 +14,7 @@ import sympy as sp
 from sympy.polys.rings import PolyElement
 
 from srcdob.symbolic.model import Plant, derive_plant, gen, polynomial_determinant
-from srcdob.symbolic.ratio import Ratio, poly_ring, ring_gens
+from srcdob.symbolic.ratio import Ratio, poly_ring
 
 __all__ = [
     "LoopResponses",
@@ -167,9 +167,7 @@ def pid() -> Ratio:
     return (gen("k_d") * s**2 + gen("k_p") * s + gen("k_i")) / s
 
 
-def _system_rows(
-    true: Plant, st: _Structure, C: Ratio, observer: bool
-) -> list[list[PolyElement]]:
+def _system_rows(true: Plant, st: _Structure, C: Ratio, observer: bool) -> list[list[PolyElement]]:
     """Polynomial system matrix of the loop; its determinant is the characteristic polynomial.
 
     Signals: θ_M, θ_L, e, T' (output of C_FB), d̂, T_M.  Rows: the two equations of motion,
@@ -202,7 +200,7 @@ def closed_loop(
 ) -> LoopResponses:
     """Continuous closed loop of SRC(+SRCDOB) (``"src"``) or PID(+DOB) (``"pid"``).
 
-    C_FB defaults to a PID with free gains (:func:`pid`); the observer (if any) has Q of eq. (21) and
+    C_FB defaults to a PID with free gains (:func:`pid`); the observer (if any) has Q of (21) and
     sets T_M = T' + d̂.  With u = T_M − d_M the loop reduces to one scalar equation
     ``T_M (1 − Q + C H_e + Q H_p) = C R r + (C H_e + Q H_p) d_M + (C G_e + Q G_p) d_L``,
     H and G being the responses of the error and observer signals to u and to −d_L.

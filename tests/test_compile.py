@@ -1,4 +1,4 @@
-"""The symbolic-to-numeric bridge: sympy, numpy, casadi and an independent state-space model agree."""
+"""The numeric bridge: sympy, numpy, casadi and an independent state-space model agree."""
 
 from __future__ import annotations
 
@@ -30,14 +30,19 @@ PLANT = st.fixed_dictionaries(
     }
 )
 NOMINAL = st.fixed_dictionaries(
-    {"J_Mn": _log(1e-6, 1e-2), "B_Mn": _log(1e-7, 1e-3), "J_Ln": _log(1e-3, 10.0),
-     "B_Ln": _log(1e-3, 50.0), "omega_Q": _log(10.0, 1e4)}
-)  # fmt: skip
+    {
+        "J_Mn": _log(1e-6, 1e-2),
+        "B_Mn": _log(1e-7, 1e-3),
+        "J_Ln": _log(1e-3, 10.0),
+        "B_Ln": _log(1e-3, 50.0),
+        "omega_Q": _log(10.0, 1e4),
+    }
+)
 OMEGA = _log(0.1, 1e4)
 
 
 def _state_space(p: dict[str, float], omega: float) -> np.ndarray:
-    """Independent model: x = (θ_M, ω_M, θ_L, ω_L), inputs (T_M, τ_L) with τ_L acting on the load."""
+    """Independent model: x = (θ_M, ω_M, θ_L, ω_L), inputs T_M and τ_L (acting on the load)."""
     J_M, B_M, J_L, B_L, K, n = (p[k] for k in ("J_M", "B_M", "J_L", "B_L", "K", "n"))
     A = np.array(
         [

@@ -9,11 +9,26 @@ from srcdob.symbolic.errata import errata
 FOUND = {e.equation: e for e in errata()}
 
 EXPECTED = {
-    "1": "holds", "2": "holds", "3": "wrong", "4": "wrong", "5": "holds", "6": "convention",
-    "7": "holds", "8": "holds", "10": "holds", "11": "holds", "14": "holds", "16": "holds",
-    "17": "wrong", "19": "holds", "20": "holds",
-    "II-B": "wrong", "IV, VI": "wrong", "V-B": "wrong", "III-A": "wrong",
-}  # fmt: skip
+    "1": "holds",
+    "2": "holds",
+    "3": "wrong",
+    "4": "wrong",
+    "5": "holds",
+    "6": "convention",
+    "7": "holds",
+    "8": "holds",
+    "10": "holds",
+    "11": "holds",
+    "14": "holds",
+    "16": "holds",
+    "17": "wrong",
+    "19": "holds",
+    "20": "holds",
+    "II-B": "wrong",
+    "IV, VI": "wrong",
+    "V-B": "wrong",
+    "III-A": "wrong",
+}
 
 
 @pytest.mark.parametrize(("equation", "status"), EXPECTED.items(), ids=list(EXPECTED))
@@ -27,7 +42,8 @@ def test_every_printed_equation_is_listed() -> None:
 
 def test_wrong_entries_give_the_derived_form() -> None:
     for e in FOUND.values():
-        assert e.printed and e.derived
+        assert e.printed
+        assert e.derived
         if e.status == "wrong" and e.equation.isdigit():
             assert e.printed != e.derived
 
@@ -40,4 +56,5 @@ def test_erratum_17_names_the_differing_terms() -> None:
 
 def test_resonance_numbers_from_table_one() -> None:
     note = FOUND["II-B"].note
-    assert "67.0 Hz" in note and "61.9 Hz" in note
+    assert "67.0 Hz" in note
+    assert "61.9 Hz" in note

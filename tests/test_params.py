@@ -55,7 +55,7 @@ def test_default_study() -> None:
         ("J_M", True, "J_M = True: must be a number"),
         ("J_M", "4e-5", "J_M = '4e-5': must be a number"),
     ],
-    ids=lambda x: str(x),
+    ids=str,
 )
 def test_bad_plant_values(field: str, value: object, message: str) -> None:
     with pytest.raises(InputError, match="^" + message.replace("(", r"\(")):
@@ -112,7 +112,9 @@ def test_load_study_file(tmp_path: object) -> None:
     from pathlib import Path
 
     path = Path(str(tmp_path)) / "s.toml"
-    path.write_text('name = "hip"\n[plant]\nJ_M = 1e-4\nB_M = 0\nJ_L = 0.5\nB_L = 1\nK = 2\nn = 100\n')
+    path.write_text(
+        'name = "hip"\n[plant]\nJ_M = 1e-4\nB_M = 0\nJ_L = 0.5\nB_L = 1\nK = 2\nn = 100\n'
+    )
     study = load_study(path)
     assert isinstance(study, Study)
     assert study.plant.J_L == 0.5

@@ -13,7 +13,7 @@ def gens() -> tuple[Ratio, ...]:
 
 
 def test_field_axioms(gens: tuple[Ratio, ...]) -> None:
-    s, K, n = gens
+    s, K, _ = gens
     a = s / (s + K)
     b = K / (s + K)
     assert (a + b).equals(1)
@@ -21,7 +21,7 @@ def test_field_axioms(gens: tuple[Ratio, ...]) -> None:
     assert (a - a).is_zero()
     assert ((a + b) ** 2).equals(1)
     assert (1 / a).equals((s + K) / s)
-    assert (a ** -1).equals((s + K) / s)
+    assert (a**-1).equals((s + K) / s)
     assert (2 - a).equals((s + 2 * K) / (s + K))
 
 
