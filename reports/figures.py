@@ -69,10 +69,10 @@ def _figure(rows: int, height: float) -> tuple[Figure, list[Axes]]:
 
 
 def _phase(c: Curve) -> FloatArray:
-    """Unwrapped phase; one that starts at +180° (angle's branch for a negative real) is
-    shown from −180°, like a double integrator's."""
+    """Unwrapped phase, shifted by a turn when it starts above 135° so that a double
+    integrator reads −180° (``angle`` returns +180° for a negative real)."""
     phase = c.phase_deg
-    if phase.size and phase[0] > 179.999:
+    if phase.size and phase[0] > 135.0:
         phase = phase - 360.0
     return phase
 

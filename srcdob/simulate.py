@@ -198,14 +198,15 @@ class SimulationResult:
 def _discrete_sample(sys_A: FloatArray, sys_B: FloatArray, U: FloatArray) -> FloatArray:
     """States ``x[0..N−1]`` of ``x[k+1] = A x[k] + B u[k]`` from ``x[0] = 0`` (rows of ``U``)."""
     N, nx = U.shape[0], sys_A.shape[0]
-    X = np.zeros((N, nx))
-    W = U @ sys_B.T  # all input contributions at once; the loop is one mat-vec per step
-    AT = np.ascontiguousarray(sys_A.T)
-    x = np.zeros(nx)
+    # rows z[k] = [x[k], u[k]]; one dot per step writes x[k+1] in place (numpy's per-call
+    # overhead, not arithmetic, is what a loop over 20,000 small steps pays for)
+    Z = np.zeros((N, nx + U.shape[1]))
+    Z[:, nx:] = U
+    M = np.ascontiguousarray(np.vstack([sys_A.T, sys_B.T]))
+    dot = np.dot
     for k in range(N - 1):
-        x = x @ AT + W[k]
-        X[k + 1] = x
-    return X
+        dot(Z[k], M, out=Z[k + 1, :nx])
+    return np.ascontiguousarray(Z[:, :nx])
 
 
 def _result(
@@ -252,53 +253,51 @@ def _step_loop(
     Ap, Bp = plant_d.A, plant_d.B  # plant inputs [T_M, d_M, d_L]; states [θ_M, ω_M, θ_L, ω_L]
     Ac, Bc, Cc, Dc = controller_d.A, controller_d.B, controller_d.C, controller_d.D
     npl, nc = Ap.shape[0], Ac.shape[0]
-    # One augmented vector w = [x_plant; x_controller; θ_M,q; θ_L,q; T_applied]: the three
-    # signals that pass through a nonlinearity are written into their slots each step, so a
-    # step costs one dot product (the torque) and one mat-vec (the update) -- numpy's per-call
-    # overhead, not arithmetic, is what limits a loop over 20,000 small steps.
     n = npl + nc
-    M = np.zeros((n, n + 3))
-    M[:npl, :npl] = Ap
-    M[:npl, n + 2] = Bp[:, 0]
-    M[npl:, npl:n] = Ac
-    M[npl:, n : n + 2] = Bc[:, 1:3]
-    c = np.zeros(n + 3)
+    # Row k of Z is w[k] = [x_plant; x_controller; θ_M,q; θ_L,q; T_applied; r; d_M; d_L]: the
+    # exogenous columns are filled in advance, the three signals that pass through a
+    # nonlinearity are written into their slots each step, so a step costs one dot product
+    # (the torque) and one dot into the next row (the update).
+    iM, iL, iT, iR = n, n + 1, n + 2, n + 3
+    M = np.zeros((n + 6, n))  # w[k] @ M = [x_plant; x_controller][k + 1]
+    M[:npl, :npl] = Ap.T
+    M[iT, :npl] = Bp[:, 0]
+    M[iR + 1 :, :npl] = Bp[:, 1:].T
+    M[npl:n, npl:] = Ac.T
+    M[iM : iM + 2, npl:] = Bc[:, 1:3].T
+    M[iR, npl:] = Bc[:, 0]
+    c = np.zeros(n + 6)  # w[k] @ c = computed torque
     c[npl:n] = Cc[0]
-    c[n : n + 2] = Dc[0, 1:3]
-    # exogenous parts for all samples at once (vectorised)
-    W = np.zeros((N, n))
-    W[:, :npl] = np.column_stack([scenario.d_M, scenario.d_L]) @ Bp[:, 1:].T
-    W[:, npl:] = np.outer(scenario.r, Bc[:, 0])
-    ur = (scenario.r * Dc[0, 0]).tolist()
+    c[iM : iM + 2] = Dc[0, 1:3]
+    c[iR] = Dc[0, 0]
+    Z = np.zeros((N, n + 6))
+    Z[:, iR], Z[:, iR + 1], Z[:, iR + 2] = scenario.r, scenario.d_M, scenario.d_L
     limit = math.inf if torque_limit is None else torque_limit
-    floor = math.floor
-    Z = np.zeros((N, n))
+    floor, dot = math.floor, np.dot
     computed = [0.0] * N
-    applied = [0.0] * N
     pending = [0.0] * delay  # torques computed but not yet applied (FIFO ring)
-    w = np.zeros(n + 3)
-    iM, iL, iT = n, n + 1, n + 2
     for k in range(N):
-        th_M = float(w[0])
-        th_L = float(w[2])
+        row = Z[k]
+        th_M = row.item(0)
+        th_L = row.item(2)
         if q_M:
-            th_M = q_M * floor(th_M / q_M)
+            row[iM] = q_M * floor(th_M / q_M)
+        else:
+            row[iM] = th_M
         if q_L:
-            th_L = q_L * floor(th_L / q_L)
-        w[iM] = th_M
-        w[iL] = th_L
-        T = float(c @ w) + ur[k]
-        T = min(max(T, -limit), limit)
+            row[iL] = q_L * floor(th_L / q_L)
+        else:
+            row[iL] = th_L
+        T = min(max(float(dot(row, c)), -limit), limit)
         computed[k] = T
         if delay:
             slot = k % delay
             T, pending[slot] = pending[slot], T
-        applied[k] = T
-        w[iT] = T
-        Z[k] = w[:n]
-        w[:n] = M @ w + W[k]
-    X = Z[:, :npl]
-    return X, np.array(computed), np.array(applied)
+        row[iT] = T
+        if k + 1 < N:
+            dot(row, M, out=Z[k + 1, :n])
+    X = np.ascontiguousarray(Z[:, :npl])
+    return X, np.array(computed), np.ascontiguousarray(Z[:, iT])
 
 
 def _is_nonlinear(impl: Implementation) -> bool:
