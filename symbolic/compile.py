@@ -19,9 +19,25 @@ import sympy as sp
 
 from srcdob.symbolic.model import derive_plant
 from srcdob.symbolic.ratio import Ratio
-from srcdob.symbolic.src import design_parameters, q_filter, src_plant, srcdob_nominalised_plant
+from srcdob.symbolic.placement import pid_multiple_root_gains
+from srcdob.symbolic.src import (
+    design_parameters,
+    q_filter,
+    resonance_frequencies,
+    src_plant,
+    srcdob_estimate,
+    srcdob_nominalised_plant,
+)
 
-__all__ = ["CompiledTF", "compile_tf", "compiled_model", "to_casadi"]
+__all__ = [
+    "CompiledScalar",
+    "CompiledTF",
+    "compile_scalar",
+    "compile_tf",
+    "compiled_model",
+    "compiled_scalars",
+    "to_casadi",
+]
 
 
 def to_casadi(expr: sp.Expr, symbols: Mapping[sp.Symbol, Any]) -> Any:
@@ -115,12 +131,53 @@ def compile_tf(name: str, value: Ratio | sp.Expr) -> CompiledTF:
     return CompiledTF(name, params, expr, coefficients, function)
 
 
+@dataclass(frozen=True)
+class CompiledScalar:
+    """A derived scalar expression (no s), compiled to numpy and to a casadi Function."""
+
+    name: str
+    params: tuple[str, ...]
+    expr: sp.Expr
+    numpy: Callable[..., Any]
+    casadi: ca.Function
+
+    def __call__(self, **values: Any) -> Any:
+        return self.numpy(*(values[p] for p in self.params))
+
+
+def compile_scalar(name: str, expr: sp.Expr) -> CompiledScalar:
+    """Compile an expression free of s (a gain, a frequency, a parameter formula)."""
+    symbols = sorted(expr.free_symbols, key=lambda x: x.name)
+    sx = {x: ca.SX.sym(x.name) for x in symbols}
+    params = tuple(x.name for x in symbols)
+    function = ca.Function(
+        name, [sx[x] for x in symbols], [to_casadi(expr, sx)], list(params), [name]
+    )
+    return CompiledScalar(name, params, expr, sp.lambdify(symbols, expr, "numpy"), function)
+
+
+@cache
+def compiled_scalars() -> dict[str, CompiledScalar]:
+    """The derived scalars, compiled once: the SRC parameters (11), the squared anti-resonance
+    and resonance frequencies, and the PID gains of the multiple-root placement (section IV)."""
+    params = design_parameters()
+    exprs: dict[str, sp.Expr] = {
+        key: getattr(params, key).cancelled() for key in ("alpha", "beta", "gamma", "delta")
+    }
+    exprs.update(resonance_frequencies())
+    exprs.update(pid_multiple_root_gains())
+    return {name: compile_scalar(name, expr) for name, expr in exprs.items()}
+
+
 @cache
 def compiled_model() -> dict[str, CompiledTF]:
     """The derived transfer functions, compiled once: the plant (1)–(4), the SRC plant (13)
-    with (11) (true and nominal parameters) and the plant nominalised by the SRCDOB (20)."""
+    with (11) (true and nominal parameters), the plant nominalised by the SRCDOB (20), and the
+    SRCDOB estimate's response to T_M, d_M and d_L on the true plant (16)/(17)."""
     true = derive_plant()
     out = {name: compile_tf(name, tf) for name, tf in true.items()}
+    for source, tf in srcdob_estimate(true, design_parameters(), q_filter()).items():
+        out[f"dhat_SRC/{source}"] = compile_tf(f"dhat_SRC_{source}", tf)
     for b_mn_zero in (False, True):
         params = design_parameters(b_mn_zero)
         suffix = "_bmn0" if b_mn_zero else ""

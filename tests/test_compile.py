@@ -114,3 +114,41 @@ def test_compile_from_expression_and_bad_expression() -> None:
     assert abs(tf(1j * 2.0, a=2.0) - 2 / (2j + 2)) < 1e-15
     with pytest.raises(TypeError, match="cannot translate"):
         to_casadi(sp.sin(a), {a: 1.0})
+
+
+@settings(max_examples=20, deadline=None)
+@given(p=PLANT, nominal=NOMINAL, omega=OMEGA)
+def test_srcdob_estimate_agrees(
+    p: dict[str, float], nominal: dict[str, float], omega: float
+) -> None:
+    """d̂ = Q(T_M − s θ̇_SRC) (16), from the state-space responses, per unit T_M, d_M and d_L."""
+    values = p | nominal
+    H = _state_space(p, omega)
+    s = 1j * omega
+    a = nominal["J_Mn"] * s + nominal["B_Mn"]
+    g = (nominal["J_Ln"] * s + nominal["B_Ln"]) / p["n"]
+    Q = nominal["omega_Q"] / (s + nominal["omega_Q"])
+    via_u = s * (a * H[0, 0] + g * H[1, 0])  # s·θ̇_SRC per unit of T_M − d_M
+    via_load = s * (a * H[0, 1] + g * H[1, 1])  # per unit of a torque on the load (= −d_L)
+    reference = {"T_M": Q * (1 - via_u), "d_M": Q * via_u, "d_L": Q * via_load}
+    for source, want in reference.items():
+        for got in _all_ways(f"dhat_SRC/{source}", values, omega):
+            assert abs(got - want) <= 1e-6 * max(abs(want), 1e-12), source
+
+
+def test_scalars_agree() -> None:
+    from srcdob.symbolic.compile import compiled_scalars
+
+    scalars = compiled_scalars()
+    values = {"J_Mn": 4e-5, "B_Mn": 1e-5, "J_Ln": 0.1, "B_Ln": 10.0, "n": 120.0,
+              "J_M": 4e-5, "J_L": 0.1, "K": 1.05, "omega_C": 50 * math.pi, "J": 1.0}  # fmt: skip
+    want = {
+        "alpha": 4e-5, "beta": 1e-5, "gamma": 0.1 / 120, "delta": 10.0 / 120,
+        "omega_a_squared": 120**2 * 1.05 / 0.1, "omega_r_squared": 1.05 / 4e-5 + 120**2 * 1.05 / 0.1,
+        "kd": 3 * 50 * math.pi, "kp": 3 * (50 * math.pi) ** 2, "ki": (50 * math.pi) ** 3,
+    }  # fmt: skip
+    for name, value in want.items():
+        c = scalars[name]
+        args = {k: values[k] for k in c.params}
+        np.testing.assert_allclose(c(**args), value, rtol=1e-13, err_msg=name)
+        np.testing.assert_allclose(float(c.casadi(*args.values())), value, rtol=1e-13)
