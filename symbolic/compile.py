@@ -18,8 +18,8 @@ import numpy as np
 import sympy as sp
 
 from srcdob.symbolic.model import derive_plant
-from srcdob.symbolic.ratio import Ratio
 from srcdob.symbolic.placement import pid_multiple_root_gains
+from srcdob.symbolic.ratio import Ratio
 from srcdob.symbolic.src import (
     design_parameters,
     q_filter,

@@ -144,7 +144,8 @@ def test_scalars_agree() -> None:
               "J_M": 4e-5, "J_L": 0.1, "K": 1.05, "omega_C": 50 * math.pi, "J": 1.0}  # fmt: skip
     want = {
         "alpha": 4e-5, "beta": 1e-5, "gamma": 0.1 / 120, "delta": 10.0 / 120,
-        "omega_a_squared": 120**2 * 1.05 / 0.1, "omega_r_squared": 1.05 / 4e-5 + 120**2 * 1.05 / 0.1,
+        "omega_a_squared": 120**2 * 1.05 / 0.1,
+        "omega_r_squared": 1.05 / 4e-5 + 120**2 * 1.05 / 0.1,
         "kd": 3 * 50 * math.pi, "kp": 3 * (50 * math.pi) ** 2, "ki": (50 * math.pi) ** 3,
     }  # fmt: skip
     for name, value in want.items():
