@@ -19,7 +19,7 @@ rate ``−ln ρ / T_s``, for every ``J_L`` in the range, not only at the cell ce
 Both: a diagonal similarity (balancing) scales the state and the matrices are normalised before
 the LMI, because the knee's numbers span many decades; the solver's ``P`` is re-checked in
 float64 by eigenvalues (that check, not the solver status, is the proof). When the LMI over the
-whole range fails, the range is bisected (in ``1/J_L``) up to a depth limit and each piece is
+whole range fails, the range is split at its geometric mean up to a depth limit and each piece is
 certified on its own; the verdict says plainly what is and what is not proven.
 """
 
@@ -192,6 +192,27 @@ def _balance(matrices: Sequence[FloatArray]) -> FloatArray:
     return np.asarray(1.0 / scale, dtype=float)  # matrix_balance returns D with D⁻¹ M D
 
 
+def _lyapunov_frame(A: FloatArray, discrete: bool) -> FloatArray:
+    """Upper-triangular ``R`` with ``P₀ = RᵀR`` the Lyapunov solution of ``A`` (``AᵀP₀A − P₀ =
+    −I`` or ``AᵀP₀ + P₀A = −I``): in the coordinates ``R x`` the identity is a Lyapunov matrix of
+    ``A``, so the LMI's ``P`` stays near ``I`` and well conditioned for the solver."""
+    if discrete:
+        P0 = scipy.linalg.solve_discrete_lyapunov(A.T, np.eye(len(A)))
+    else:
+        P0 = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(len(A)))
+    P0 = _sym(P0)
+    P0 = P0 / np.linalg.norm(P0, 2)
+    return np.asarray(scipy.linalg.cholesky(P0), dtype=float)
+
+
+def _frame(A: FloatArray, discrete: bool) -> FloatArray:
+    """:func:`_lyapunov_frame`, or the identity when ``A`` itself is not stable."""
+    try:
+        return _lyapunov_frame(A, discrete)
+    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError, ValueError):
+        return np.eye(len(A))
+
+
 def _sym(M: Any) -> Any:
     return 0.5 * (M + M.T)
 
@@ -248,6 +269,9 @@ def _continuous_piece(
     scaled = [(t[:, None] * A) / t[None, :] for A in raw]
     nu = max(float(np.linalg.norm(A, 2)) for A in scaled)
     normal = [A / nu for A in scaled]
+    R = _frame(np.mean(normal, axis=0), discrete=False)
+    Rinv = np.linalg.inv(R)
+    normal = [R @ A @ Rinv for A in normal]
     problem, params, P = continuous_problem(len(t), len(normal))
     for i, A in enumerate(normal):
         params[f"A{i}"].value = A
@@ -296,14 +320,26 @@ def _lognorm(M: FloatArray) -> float:
 
 @dataclass(frozen=True)
 class _Cell:
-    A: FloatArray  # scaled loop matrix at the cell centre
-    radius: float  # bound on ‖Δ‖₂ over the cell
+    """One cell of θ = 1/J_L in scaled coordinates: the loop matrix at the centre ``A``, its
+    θ-derivative times the half width ``dA`` (so the linearised loop runs over ``A ± dA``), and
+    the bound ``radius`` on ``‖Δ‖₂`` of the second-order remainder ``E Δ G``."""
+
+    A: FloatArray
+    dA: FloatArray
+    radius: float
 
 
 def _digital_cells(
     ctrl: Controller, study: Study, impl: Implementation, lo: float, hi: float, cells: int
 ) -> tuple[list[_Cell], FloatArray, FloatArray]:
-    """Cells of equal width in ``θ = 1/J_L`` over ``[lo, hi]`` (J_L); the scaled ``E``, ``G``."""
+    """Cells of equal width in ``θ = 1/J_L`` over ``[lo, hi]`` (J_L) and the scaled ``E``, ``G``.
+
+    With ``M(θ) = exp(X(θ))`` (``X = T_s [[A_p, b_T], [0, 0]]``, affine in θ, slope ``X₁``) the loop
+    matrix is ``A(θ) = R + E M(θ)[:4] G``. Taylor with integral remainder: ``M(θ) = M(θ_c) +
+    (θ − θ_c) M'(θ_c) + Δ`` with ``‖Δ‖ ≤ (θ − θ_c)²/2 ‖X₁‖² exp(max μ(X))`` (the second derivative
+    of ``exp`` is a simplex integral of ``e^{s₁X} X₁ e^{s₂X} X₁ e^{s₃X}``, ``‖e^{sX}‖ ≤ e^{s μ(X)}``,
+    and the log-norm ``μ`` is convex in θ, so its maximum over the cell is at an end).
+    """
     Ts = impl.sample_time
     edges = np.linspace(1.0 / hi, 1.0 / lo, cells + 1)
     centres = 0.5 * (edges[:-1] + edges[1:])
@@ -318,53 +354,80 @@ def _digital_cells(
     G[:4, :4] = np.eye(4)
     G[4] = system.C[system.outputs.index("T_M")]  # the torque applied to the ZOH
     t = _balance([lp.system.A for lp in loops])
-    X_lo, X_hi = _augmented(study.plant.with_values(J_L=hi), Ts), _augmented(
-        study.plant.with_values(J_L=lo), Ts)
-    X1 = (X_hi - X_lo) / (edges[-1] - edges[0])  # X is affine in θ
-    # scaling of the augmented state (plant states as in the loop, the torque balanced)
+
+    def X(theta: float) -> FloatArray:
+        return _augmented(study.plant.with_values(J_L=1.0 / theta), Ts)
+
+    X1 = (X(edges[-1]) - X(edges[0])) / (edges[-1] - edges[0])  # X is affine in θ
+    # scaling of the augmented state: plant states as in the loop, the torque balanced
     s_p = t[:4]
-    gamma = np.linalg.norm(s_p * X_hi[:4, 4])
-    g_row = np.linalg.norm(G[4] / t)
+    gamma = float(np.linalg.norm(s_p * X(centres[0])[:4, 4]))
+    g_row = float(np.linalg.norm(G[4] / t))
     s_u = math.sqrt(gamma / g_row) if gamma > 0 and g_row > 0 else 1.0
     s_a = np.append(s_p, s_u)
+
+    def scale_aug(M: FloatArray) -> FloatArray:
+        return np.asarray((s_a[:, None] * M) / s_a[None, :])
+
     E_s = (t[:, None] * E) / s_p[None, :]
     G_s = (s_a[:, None] * G) / t[None, :]
-    X1_norm = float(np.linalg.norm((s_a[:, None] * X1) / s_a[None, :], 2))
+    X1_norm = float(np.linalg.norm(scale_aug(X1), 2))
+    mu = [_lognorm(scale_aug(X(th))) for th in edges]
     out = []
     for k, lp in enumerate(loops):
-        mu = max(
-            _lognorm((s_a[:, None] * _augmented(study.plant.with_values(J_L=1.0 / th), Ts))
-                     / s_a[None, :])
-            for th in (edges[k], edges[k + 1])
-        )
-        radius = 0.5 * (edges[k + 1] - edges[k]) * X1_norm * math.exp(mu) * (1 + 1e-9)
-        out.append(_Cell((t[:, None] * lp.system.A) / t[None, :], radius))
-    return out, E_s, G_s
+        half = 0.5 * (edges[k + 1] - edges[k])
+        _, dM = scipy.linalg.expm_frechet(X(centres[k]), X1)
+        dA = E @ dM[:4] @ G * half
+        radius = 0.5 * half**2 * X1_norm**2 * math.exp(max(mu[k], mu[k + 1])) * (1 + 1e-9)
+        out.append(_Cell(
+            (t[:, None] * lp.system.A) / t[None, :], (t[:, None] * dA) / t[None, :], radius,
+        ))
+    R = _frame(out[len(out) // 2].A, discrete=True)
+    Rinv = np.linalg.inv(R)
+    out = [_Cell(R @ c.A @ Rinv, R @ c.dA @ Rinv, c.radius) for c in out]
+    return out, R @ E_s, G_s @ Rinv
+
+
+def _s_matrix(
+    A: Any, E: FloatArray, G: FloatArray, P: Any, rho2: Any, tau: Any, radius: float,
+) -> Any:
+    """``[A E]ᵀ P [A E] + diag(−ρ² P + τ r̄² GᵀG, −τ I)``: negative definite iff (S-procedure)
+    ``(A + EΔG)ᵀ P (A + EΔG) ≺ ρ² P`` for every ``‖Δ‖₂ ≤ r̄``."""
+    import cvxpy as cp
+
+    N, m = E.shape
+    AE = np.hstack([A, E])
+    top = -rho2 * P + tau * radius**2 * (G.T @ G)
+    if isinstance(P, np.ndarray):
+        M = AE.T @ P @ AE
+        M[:N, :N] += top
+        M[N:, N:] -= tau * np.eye(m)
+        return M
+    block = cp.bmat([[top, np.zeros((N, m))], [np.zeros((m, N)), -tau * np.eye(m)]])
+    return AE.T @ P @ AE + block
 
 
 def _digital_problem(
     cells: Sequence[_Cell], E: FloatArray, G: FloatArray
 ) -> tuple[Any, Any, Any, list[Any]]:
-    """Common ``P`` with, per cell, the S-procedure LMI of
-    ``(A + EΔG)ᵀP(A + EΔG) ≼ rho2 P − εI`` for all ``‖Δ‖ ≤ r̄``:
-    ``[A E]ᵀ P [A E] + diag(−rho2 P + τ r̄² GᵀG + εI, −τ I) ≼ 0``, τ ≥ 0 (lossless for one
-    full-block Δ). ``rho2`` is the parameter; minimise ``t`` with ``I ≼ P ≼ t I``."""
+    """Common ``P`` with, per cell and for both ends ``A ± dA`` of its linearised loop, the
+    S-procedure LMI with a common ``τ ≥ 0`` (the matrix is convex in the linear coordinate, so
+    the ends cover the cell). ``rho2`` is the parameter; minimise ``t`` with ``I ≼ P ≼ t I``."""
     import cvxpy as cp
 
-    N, m = E.shape
+    N = E.shape[0]
     P = cp.Variable((N, N), symmetric=True, name="P")
     t = cp.Variable(name="t")
     rho2 = cp.Parameter(nonneg=True, name="rho2")
-    eye = np.eye(N)
-    constraints = [P >> eye, P << t * eye]
+    eye = np.eye(N + E.shape[1])
+    constraints = [P >> np.eye(N), P << t * np.eye(N)]
     taus = []
     for k, cell in enumerate(cells):
         tau = cp.Variable(nonneg=True, name=f"tau{k}")
         taus.append(tau)
-        AE = np.hstack([cell.A, E])
-        top = -rho2 * P + tau * (cell.radius**2) * (G.T @ G) + _MARGIN * eye
-        block = cp.bmat([[top, np.zeros((N, m))], [np.zeros((m, N)), -tau * np.eye(m)]])
-        constraints.append(_sym(AE.T @ P @ AE + block) << 0)
+        for sign in (-1.0, 1.0):
+            M = _s_matrix(cell.A + sign * cell.dA, E, G, P, rho2, tau, cell.radius)
+            constraints.append(_sym(M) << -_MARGIN * eye)
     return cp.Problem(cp.Minimize(t), constraints), rho2, P, taus
 
 
@@ -372,21 +435,19 @@ def _digital_check(
     cells: Sequence[_Cell], E: FloatArray, G: FloatArray, P: FloatArray,
     taus: Sequence[float], rho: float,
 ) -> bool:
-    """The proof, in float64: ``P ≻ 0``, ``τ_k ≥ 0`` and every cell's S-procedure matrix
-    negative definite (then ``xᵀ(A + EΔG)ᵀP(A + EΔG)x < ρ² xᵀPx`` for every ``‖Δ‖ ≤ r̄``)."""
+    """The proof, in float64: ``P ≻ 0``, ``τ_k ≥ 0`` and every cell's two S-procedure matrices
+    negative definite (then ``xᵀA(θ)ᵀPA(θ)x < ρ² xᵀPx`` for every θ in the cell)."""
     if np.linalg.eigvalsh(P).min() <= 0:
         return False
-    N, m = E.shape
     for cell, tau in zip(cells, taus, strict=True):
         if tau < 0:
             return False
-        AE = np.hstack([cell.A, E])
-        M = AE.T @ P @ AE
-        M[:N, :N] += -rho**2 * P + tau * cell.radius**2 * (G.T @ G)
-        M[N:, N:] -= tau * np.eye(m)
-        scale = np.linalg.norm(AE, 2) ** 2 * np.linalg.norm(P, 2) + tau
-        if np.linalg.eigvalsh(_sym(M)).max() >= -_REL_ROUNDING * scale:
-            return False
+        for sign in (-1.0, 1.0):
+            A = cell.A + sign * cell.dA
+            M = _s_matrix(A, E, G, P, rho**2, tau, cell.radius)
+            scale = (np.linalg.norm(A, 2) + 1) ** 2 * np.linalg.norm(P, 2) + tau
+            if np.linalg.eigvalsh(_sym(M)).max() >= -_REL_ROUNDING * scale:
+                return False
     return True
 
 
@@ -475,7 +536,7 @@ def certify(
 
     Continuous loop for ``impl=None`` (vertex LMI), digital loop otherwise (cells of ``1/J_L``
     with a perturbation bound; only J_L may be uncertain). When the LMI over an interval fails,
-    the interval is halved in ``1/J_L`` up to ``max_depth`` times. ``bisections`` steps refine
+    the interval is split at its geometric mean up to ``max_depth`` times. ``bisections`` steps refine
     the certified decay rate. Deterministic for the same inputs and solver.
     """
     if not isinstance(study, Study):
@@ -509,7 +570,7 @@ def certify(
         result = piece(a, b)
         if result.proven or depth >= max_depth or not grid_ok:
             return [result]
-        middle = 2.0 / (1.0 / a + 1.0 / b)  # the midpoint in 1/J_L
+        middle = math.sqrt(a * b)  # geometric: the modes' frequencies scale with J_L^(-1/2)
         return split(a, middle, depth + 1) + split(middle, b, depth + 1)
 
     pieces = tuple(split(lo, hi, 0))
