@@ -1,0 +1,334 @@
+"""Robustness over an uncertainty box: stability, margins and closed-loop modes, worst cases.
+
+Plant samples: ``J_L`` on a geometric grid (required), the corners of every other uncertain
+parameter (``K``, ``B_L``, ``J_M``, ``B_M``).  Per sample, stability by the closed-loop
+eigenvalues first (DESIGN.md); then the margins at the plant input (:mod:`srcdob.margins`:
+classical gain and phase margins with their frequencies, the disk margin α with its disk gain
+and phase margins, Ms) and the closed-loop modes (smallest damping ratio and decay rate).
+
+Worst cases are refined between grid points: bounded scalar minimisation over ``ln J_L``
+between the neighbours of the worst grid sample (other parameters at that sample's corner).
+During the search the margins come from :func:`srcdob.margins.margins_from_response` on the
+exact ``L`` at the analysis grid (:func:`srcdob.loops.loop_response`); each reported worst
+value is then recomputed by :func:`srcdob.margins.margins` (exact refinement of crossings and
+peaks) at the ``J_L`` where it occurs, so a reader can re-check it with that function alone.
+
+Modes feedback leaves in place are reported (:meth:`srcdob.loops.ClosedLoop.fixed_modes`):
+SRC cancels the resonance from its apparent plant instead of damping it (eq. (13)), so the
+plant's own resonance pair stays a closed-loop mode; on a plant without damping it sits on the
+unit circle and the loop is only marginally stable — the verdict is then ``"marginal"`` with a
+warning, never ``"stable"``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.optimize
+
+from srcdob.controllers import Controller
+from srcdob.errors import InputError
+from srcdob.digital import controller_ss
+from srcdob.loops import Mode, closed_loop, loop_response
+from srcdob.margins import Margins, analysis_grid, margins, margins_from_response
+from srcdob.optimise.objective import _closed, sampled_plant
+from srcdob.params import PLANT_KEYS, Implementation, Study, TwoInertiaParams
+from srcdob.plant import plant_ss
+
+__all__ = ["METRICS", "Box", "RobustnessReport", "Sample", "Worst", "robustness", "samples_of"]
+
+# gain-table field -> (Sample attribute, True when larger is worse)
+METRICS: dict[str, tuple[str, bool]] = {
+    "worst_Ms": ("Ms", True),
+    "worst_disk_margin": ("disk_margin", False),
+    "worst_gain_margin_dB": ("gain_margin_dB", False),
+    "worst_phase_margin_deg": ("phase_margin_deg", False),
+    "worst_decay_rate": ("decay_rate", False),
+    "worst_damping": ("damping", False),
+}
+# a pole this close to the unit circle (relative) decays slower than rounding can tell apart
+_MARGINAL = 1e-9
+_FIXED = 1e-2
+
+
+@dataclass(frozen=True)
+class Box:
+    """The nominal plant and the ranges of the true plant's parameters (``J_L`` required)."""
+
+    nominal: TwoInertiaParams
+    ranges: Mapping[str, tuple[float, float]]
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.nominal, TwoInertiaParams):
+            raise InputError("nominal", self.nominal, "must be TwoInertiaParams")
+        ranges = dict(self.ranges)
+        if "J_L" not in ranges:
+            raise InputError("uncertainty.J_L", None, "a J_L range is required")
+        for key, (lo, hi) in ranges.items():
+            if key not in PLANT_KEYS or key == "n":
+                raise InputError(f"uncertainty.{key}", [lo, hi], "not an uncertain parameter")
+            if not 0 <= lo <= hi or (key == "J_L" and lo <= 0):
+                raise InputError(f"uncertainty.{key}", [lo, hi], "must satisfy 0 < low <= high")
+        object.__setattr__(self, "ranges", {k: (float(a), float(b)) for k, (a, b) in
+                                            sorted(ranges.items())})
+
+    @classmethod
+    def from_study(cls, study: Study, J_L_range: tuple[float, float] | None = None) -> Box:
+        ranges = dict(study.uncertainty)
+        ranges["J_L"] = J_L_range if J_L_range is not None else study.range_of("J_L")
+        return cls(study.plant, ranges)
+
+
+def samples_of(box: Box, points: int) -> list[TwoInertiaParams]:
+    """``J_L`` geometric (``points``), times the corners of the other ranges."""
+    lo, hi = box.ranges["J_L"]
+    grid = [lo] if lo == hi else list(np.geomspace(lo, hi, points))
+    others = [(k, sorted({a, b})) for k, (a, b) in box.ranges.items() if k != "J_L"]
+    out = []
+    for corner in itertools.product(*[values for _, values in others]):
+        base = box.nominal.with_values(**{k: v for (k, _), v in zip(others, corner, strict=True)})
+        out.extend(base.with_values(J_L=float(j)) for j in grid)
+    return out
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One plant sample: stability, margins and modes (``margins`` is ``None`` if unstable)."""
+
+    plant: TwoInertiaParams
+    stable: bool
+    marginal: bool
+    margins: Margins | None
+    damping: float
+    decay_rate: float
+    fixed_modes: tuple[tuple[complex, float, float], ...]  # (s-plane pole, ζ, decay rate)
+
+    @property
+    def Ms(self) -> float:
+        return self.margins.Ms if self.margins is not None else math.inf
+
+    @property
+    def disk_margin(self) -> float:
+        return self.margins.disk_margin if self.margins is not None else 0.0
+
+    @property
+    def gain_margin_dB(self) -> float:
+        return abs(self.margins.gain_margin_dB) if self.margins is not None else 0.0
+
+    @property
+    def phase_margin_deg(self) -> float:
+        return abs(self.margins.phase_margin_deg) if self.margins is not None else 0.0
+
+
+@dataclass(frozen=True)
+class Worst:
+    """A worst case over the box: its ``value`` and the plant where it occurs."""
+
+    value: float
+    plant: TwoInertiaParams
+
+    @property
+    def J_L(self) -> float:
+        return self.plant.J_L
+
+
+@dataclass(frozen=True)
+class RobustnessReport:
+    """Robustness of one controller over a box (see the module docstring).
+
+    ``verdict``: ``"stable"`` (every sample asymptotically stable), ``"marginal"`` (a mode on
+    the stability boundary up to rounding, e.g. an undamped resonance that SRC leaves in place)
+    or ``"unstable"``.  ``worst`` maps the gain-table fields of :data:`METRICS` to
+    :class:`Worst`; gain margins are taken by magnitude in dB (a gain-reduction margin counts as
+    its distance from 0 dB).  ``warnings``: plain sentences for the user.
+    """
+
+    controller: str
+    impl: Implementation | None
+    box: Box
+    samples: tuple[Sample, ...]
+    verdict: str
+    worst: Mapping[str, Worst]
+    warnings: tuple[str, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        if self.verdict not in ("stable", "marginal", "unstable"):
+            raise InputError("verdict", self.verdict, "must be stable, marginal or unstable")
+
+    @property
+    def stable(self) -> bool:
+        return self.verdict == "stable"
+
+    def worst_fields(self) -> dict[str, Any]:
+        """The ``worst_*`` values and their ``*_J_L`` as :class:`optimise.tables.GainRow`
+        fields (nan for an unstable design)."""
+        out: dict[str, Any] = {}
+        for key, worst in self.worst.items():
+            where = f"{key.removesuffix('_dB').removesuffix('_deg')}_J_L"
+            finite = self.stable or key in ("worst_decay_rate", "worst_damping")
+            out[key] = worst.value if finite else math.nan
+            out[where] = worst.J_L if finite else math.nan
+        return out
+
+
+def _modes(ctrl: Controller, plant: TwoInertiaParams, impl: Implementation | None) -> tuple[
+        bool, bool, float, float, tuple[tuple[complex, float, float], ...]]:
+    if impl is None:
+        loop = closed_loop(ctrl, plant, None)
+        system, open_poles = loop.system, plant_ss(plant).poles()
+    else:  # the same interconnection as srcdob.loops, with the ZOH plant cached
+        system, open_poles = _closed(ctrl, plant, impl), sampled_plant(plant, impl).poles()
+    poles = system.poles()
+    dt = system.dt
+    modes = [Mode.from_pole(p, dt) for p in poles]
+    modes = [m for m in modes if math.isfinite(m.decay_rate)]
+    if impl is None:
+        marginal = bool(np.any(np.abs(poles.real) <= _MARGINAL * np.abs(poles)))
+    else:
+        marginal = bool(np.any(np.abs(np.abs(poles) - 1) <= _MARGINAL))
+    # modes the feedback leaves (almost) where the plant has them: the digital loop moves the
+    # pair SRC cancels only slightly, so within 1 %
+    near = [p for p in poles if np.any(np.abs(open_poles - p) <= _FIXED * np.abs(open_poles))]
+    fixed = tuple((m.pole, m.damping, m.decay_rate) for m in
+                  (Mode.from_pole(p, dt) for p in near) if abs(m.pole.imag) > 0)
+    damping = min((m.damping for m in modes), default=1.0)
+    decay = min((m.decay_rate for m in modes), default=math.inf)
+    return system.is_stable() and not marginal, marginal, damping, decay, fixed
+
+
+def _fast_sample(ctrl: Controller, plant: TwoInertiaParams, impl: Implementation | None) -> Sample:
+    stable, marginal, damping, decay, fixed = _modes(ctrl, plant, impl)
+    m = None
+    if stable:
+        w = analysis_grid(ctrl, plant, impl)
+        if impl is None:
+            L = loop_response(ctrl, [plant], w, impl)[0]
+        else:
+            K = controller_ss(ctrl, impl, include_delay=True).select(
+                ["theta_M", "theta_L"], ["T_M"]).freqresp(w)[0]
+            P = sampled_plant(plant, impl).select(["T_M"], ["theta_M", "theta_L"]).freqresp(w)
+            L = -(P[0, 0] * K[0] + P[1, 0] * K[1])
+        nyquist = math.pi / impl.sample_time if impl is not None else None
+        m = margins_from_response(w, L, True, None, nyquist)
+    return Sample(plant, stable, marginal, m, damping, decay, fixed)
+
+
+def _exact_sample(ctrl: Controller, plant: TwoInertiaParams, impl: Implementation | None) -> Sample:
+    fast = _fast_sample(ctrl, plant, impl)
+    if not fast.stable:
+        return fast
+    return Sample(plant, True, False, margins(ctrl, plant, impl), fast.damping, fast.decay_rate,
+                  fast.fixed_modes)
+
+
+def _badness(sample: Sample, attribute: str, larger_is_worse: bool) -> float:
+    value = float(getattr(sample, attribute))
+    return value if larger_is_worse else -value
+
+
+def _refine(
+    ctrl: Controller, impl: Implementation | None, grid: list[Sample], index: int,
+    attribute: str, larger_is_worse: bool, cache: dict[float, Sample],
+) -> Sample:
+    """The worst sample between the neighbours of ``grid[index]`` (same corner)."""
+    J = [s.plant.J_L for s in grid]
+    lo, hi = J[max(index - 1, 0)], J[min(index + 1, len(J) - 1)]
+    base = grid[index].plant
+    if lo == hi:
+        return grid[index]
+
+    def sample_at(u: float) -> Sample:
+        key = round(u, 12)
+        if key not in cache:
+            cache[key] = _fast_sample(ctrl, base.with_values(J_L=math.exp(u)), impl)
+        return cache[key]
+
+    res = scipy.optimize.minimize_scalar(
+        lambda u: -_badness(sample_at(u), attribute, larger_is_worse),
+        bounds=(math.log(lo), math.log(hi)), method="bounded",
+        options={"xatol": 1e-3 * math.log(hi / lo), "maxiter": 8},
+    )
+    found = sample_at(float(res.x))
+    worse = _badness(found, attribute, larger_is_worse) > _badness(
+        grid[index], attribute, larger_is_worse)
+    return found if worse else grid[index]
+
+
+def robustness(
+    ctrl: Controller, study_or_box: Study | Box, impl: Implementation | None = None,
+    points: int = 9, refine: bool = True,
+) -> RobustnessReport:
+    """Robustness of ``ctrl`` over the box (digital with ``impl``; a :class:`Study` given
+    alone uses its implementation).  See the module docstring."""
+    if isinstance(study_or_box, Study):
+        box = Box.from_study(study_or_box)
+        impl = study_or_box.implementation if impl is None else impl
+    elif isinstance(study_or_box, Box):
+        box = study_or_box
+    else:
+        raise InputError("study_or_box", study_or_box, "must be a Study or a Box")
+    if isinstance(points, bool) or not isinstance(points, int) or points < 2:
+        raise InputError("points", points, "must be an integer >= 2")
+    plants = samples_of(box, points)
+    samples = [_fast_sample(ctrl, p, impl) for p in plants]
+    per_corner = max(len(set(p.J_L for p in plants)), 1)
+    worst: dict[str, Worst] = {}
+    exact: dict[float, Sample] = {}
+    for key, (attribute, larger) in METRICS.items():
+        index = int(np.argmax([_badness(s, attribute, larger) for s in samples]))
+        best = samples[index]
+        if refine and best.stable:
+            start = index - index % per_corner
+            corner = samples[start:start + per_corner]
+            best = _refine(ctrl, impl, corner, index - start, attribute, larger, {})
+        if best.stable and attribute in ("Ms", "disk_margin", "gain_margin_dB", "phase_margin_deg"):
+            exact_key = hash(tuple(best.plant.as_dict().values()))
+            if exact_key not in exact:
+                exact[exact_key] = _exact_sample(ctrl, best.plant, impl)
+            best = exact[exact_key]
+        worst[key] = Worst(float(getattr(best, attribute)), best.plant)
+    verdict = (
+        "unstable" if any(not s.stable and not s.marginal for s in samples)
+        else "marginal" if any(s.marginal for s in samples) else "stable"
+    )
+    return RobustnessReport(ctrl.name, impl, box, tuple(samples), verdict, worst,
+                            tuple(_warnings(ctrl, samples)))
+
+
+def _warnings(ctrl: Controller, samples: Sequence[Sample]) -> list[str]:
+    notes = []
+    marginal = [s for s in samples if s.marginal]
+    if marginal:
+        s = marginal[0]
+        kept = ", ".join(f"{abs(p.imag) / (2 * math.pi):.1f} Hz (ζ = {z:.3g})"
+                         for p, z, _ in s.fixed_modes if p.imag > 0) or "none identified"
+        notes.append(
+            f"{ctrl.name}: only marginally stable at J_L = {s.plant.J_L:g} (a closed-loop pole on "
+            f"the stability boundary); modes the feedback leaves in place: {kept}. SRC cancels "
+            "the resonance from its apparent plant instead of damping it, so a plant without "
+            "damping keeps an undamped mode: no stable design exists for it"
+        )
+    unstable = [s for s in samples if not s.stable and not s.marginal]
+    if unstable:
+        kept = [f"{abs(p.imag) / (2 * math.pi):.1f} Hz (decay {rate:.3g} 1/s)"
+                for s in unstable for p, _, rate in s.fixed_modes if p.imag > 0]
+        notes.append(f"{ctrl.name}: unstable at J_L = "
+                     + ", ".join(f"{s.plant.J_L:g}" for s in unstable[:4])
+                     + (f"; modes left near the plant's own: {', '.join(kept[:2])} — SRC "
+                        "cancels the resonance from its apparent plant instead of damping it, "
+                        "so too little plant damping leaves it (marginally) unstable"
+                        if kept else ""))
+    fixed = [s for s in samples if s.stable and s.fixed_modes]
+    if fixed:
+        s = min(fixed, key=lambda x: min(z for _, z, _ in x.fixed_modes))
+        p, z, rate = min(s.fixed_modes, key=lambda m: m[1])
+        notes.append(
+            f"{ctrl.name}: the plant mode at {abs(p.imag) / (2 * math.pi):.1f} Hz is not moved by "
+            f"the feedback (ζ = {z:.3g}, decay {rate:.3g} 1/s at J_L = {s.plant.J_L:g})"
+        )
+    return notes
