@@ -211,6 +211,27 @@ def _measured(impl: Implementation | None) -> tuple[str, ...]:
         "theta_M", "theta_L", "omega_M", "omega_L")
 
 
+def _zoh_batch(
+    A: NDArray[np.float64], b: NDArray[np.float64], Ts: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """ZOH of a stack of single-input systems: ``expm([[A, b], [0, 0]] T_s)`` for all at once,
+    by scaling and squaring a degree-18 Taylor polynomial (truncation below 1e-22 once scaled
+    to norm ½), so many small matrices do not pay one scipy call each."""
+    nv, nx = b.shape
+    M = np.zeros((nv, nx + 1, nx + 1))
+    M[:, :nx, :nx], M[:, :nx, nx] = A * Ts, b * Ts
+    norms = np.abs(M).sum(axis=2).max(axis=1)
+    squarings = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.5))).astype(int)
+    M = M / (2.0 ** squarings)[:, None, None]
+    E = np.broadcast_to(np.eye(nx + 1), M.shape).copy()
+    for k in range(18, 0, -1):  # Horner: I + M/1 (I + M/2 (I + ...))
+        E = np.eye(nx + 1) + (M @ E) / k
+    for i in range(int(squarings.max(initial=0))):
+        todo = squarings > i
+        E[todo] = E[todo] @ E[todo]
+    return E[:, :nx, :nx], E[:, :nx, nx]
+
+
 def plant_response(
     plants: Sequence[TwoInertiaParams], omega: ArrayLike, impl: Implementation | None,
     outputs: Sequence[str] = ("theta_M", "theta_L"),
@@ -224,7 +245,7 @@ def plant_response(
     """
     import scipy.linalg
 
-    from srcdob.plant import PLANT_OUTPUTS
+    from srcdob.plant import PLANT_OUTPUTS, plant_matrices
 
     w = np.asarray(omega, dtype=float)
     idx = [PLANT_OUTPUTS.index(name) for name in outputs]
@@ -232,11 +253,16 @@ def plant_response(
     T = np.empty((nv, nx, nx), dtype=complex)
     g = np.empty((nv, nx), dtype=complex)
     cu = np.empty((nv, len(idx), nx), dtype=complex)
-    for k, p in enumerate(plants):
-        sys = _plant_for(p, impl)
-        T[k], U = scipy.linalg.schur(sys.A, output="complex")
-        g[k] = U.conj().T @ sys.B[:, 0]
-        cu[k] = sys.C[idx] @ U
+    mats = [plant_matrices(p) for p in plants]
+    A = np.array([m[0] for m in mats])
+    b = np.array([m[1][:, 0] for m in mats])
+    C = mats[0][2][idx]  # the same output map for every plant
+    if impl is not None:
+        A, b = _zoh_batch(A, b, impl.sample_time)
+    for k in range(nv):
+        T[k], U = scipy.linalg.schur(A[k], output="complex")
+        g[k] = U.conj().T @ b[k]
+        cu[k] = C @ U
     x = (1j * w if impl is None else np.exp(1j * w * impl.sample_time))[None, :]
     y: list[NDArray[np.complex128]] = [np.empty(0, dtype=complex)] * nx
     for i in range(nx - 1, -1, -1):

@@ -163,3 +163,17 @@ def test_closed_loop_signals() -> None:
     assert "T_M_cmd" in digital.outputs
     with pytest.raises(InputError, match="plant"):
         closed_loop(SRCDOB_PAPER, "knee", IMPL)  # type: ignore[arg-type]
+
+
+def test_batched_zoh_matches_scipy_expm() -> None:
+    from srcdob.loops import _zoh_batch
+    from srcdob.plant import plant_matrices
+
+    plants = [KNEE.with_values(J_L=j) for j in (0.05, 0.3)] + [KNEE.with_values(K=100.0)]
+    A = np.array([plant_matrices(p)[0] for p in plants])
+    b = np.array([plant_matrices(p)[1][:, 0] for p in plants])
+    Ad, bd = _zoh_batch(A, b, 1e-4)
+    for k, p in enumerate(plants):
+        ref = zoh(plant_ss(p), 1e-4)
+        assert_allclose(Ad[k], ref.A, rtol=1e-11, atol=1e-15)
+        assert_allclose(bd[k], ref.B[:, 0], rtol=1e-7)
