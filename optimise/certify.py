@@ -26,6 +26,7 @@ certified on its own; the verdict says plainly what is and what is not proven.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -242,10 +243,13 @@ def continuous_problem(n_states: int, n_vertices: int) -> tuple[Any, dict[str, A
 def _solve(problem: Any, solver: str) -> str:
     import cvxpy as cp
 
-    try:
-        problem.solve(solver=solver)
-    except cp.error.SolverError as err:
-        return f"solver_error: {err}"
+    with warnings.catch_warnings():
+        # the status already says "optimal_inaccurate"; the float64 re-check decides anyway
+        warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
+        try:
+            problem.solve(solver=solver)
+        except cp.error.SolverError as err:
+            return f"solver_error: {err}"
     return str(problem.status)
 
 
@@ -331,8 +335,9 @@ class _Cell:
 
 def _digital_cells(
     ctrl: Controller, study: Study, impl: Implementation, lo: float, hi: float, cells: int
-) -> tuple[list[_Cell], FloatArray, FloatArray]:
-    """Cells of equal width in ``θ = 1/J_L`` over ``[lo, hi]`` (J_L) and the scaled ``E``, ``G``.
+) -> tuple[list[_Cell], FloatArray, FloatArray, FloatArray]:
+    """Cells of equal width in ``θ = 1/J_L`` over ``[lo, hi]`` (J_L), the scaled ``E``, ``G`` and
+    the similarity ``W`` (a cell's ``A`` is ``W A_loop W⁻¹``).
 
     With ``M(θ) = exp(X(θ))`` (``X = T_s [[A_p, b_T], [0, 0]]``, affine in θ, slope ``X₁``) the loop
     matrix is ``A(θ) = R + E M(θ)[:4] G``. Taylor with integral remainder: ``M(θ) = M(θ_c) +
@@ -385,7 +390,7 @@ def _digital_cells(
     R = _frame(out[len(out) // 2].A, discrete=True)
     Rinv = np.linalg.inv(R)
     out = [_Cell(R @ c.A @ Rinv, R @ c.dA @ Rinv, c.radius) for c in out]
-    return out, R @ E_s, G_s @ Rinv
+    return out, R @ E_s, G_s @ Rinv, R * t[None, :]
 
 
 def _s_matrix(
@@ -455,7 +460,7 @@ def _digital_piece(
     ctrl: Controller, study: Study, impl: Implementation, lo: float, hi: float,
     cells: int, solver: str, bisections: int,
 ) -> Piece:
-    grid, E, G = _digital_cells(ctrl, study, impl, lo, hi, cells)
+    grid, E, G, _ = _digital_cells(ctrl, study, impl, lo, hi, cells)
     problem, rho2, P, taus = _digital_problem(grid, E, G)
 
     def attempt(rho: float) -> tuple[str, FloatArray | None]:
@@ -530,7 +535,7 @@ def _verdict(
 def certify(
     ctrl: Controller, study: Study, impl: Implementation | None = None, *,
     J_L_range: tuple[float, float] | None = None, solver: str = DEFAULT_SOLVER,
-    max_depth: int = 4, cells: int = 8, bisections: int = 12, grid_points: int = 41,
+    max_depth: int = 5, cells: int = 8, bisections: int = 12, grid_points: int = 41,
 ) -> Certificate:
     """Certify robust stability of ``ctrl`` over the study's J_L range (or ``J_L_range``).
 
