@@ -20,11 +20,13 @@ import numpy as np
 from srcdob.controllers import SRCDOB
 from srcdob.digital import controller_ss
 from srcdob.loops import loop_response
-from srcdob.params import Implementation, knee_params
+from srcdob.params import Implementation, TwoInertiaParams, knee_params
 from srcdob.plant import plant_ss
 
 
-def _python_control_loop(ctrl: SRCDOB, plants: list, omega: np.ndarray, impl: Implementation) -> np.ndarray:
+def _python_control_loop(
+    ctrl: SRCDOB, plants: list[TwoInertiaParams], omega: np.ndarray, impl: Implementation
+) -> np.ndarray:
     K = controller_ss(ctrl, impl).select(["theta_M", "theta_L"], ["T_M"]).to_control()
     # a state-space delay: tf * ss would convert the loop to ill-conditioned polynomials
     delay = control.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]], impl.sample_time)

@@ -21,8 +21,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import ClassVar
 from functools import cache
+from typing import ClassVar
 
 from srcdob.errors import InputError
 from srcdob.params import TwoInertiaParams
@@ -34,8 +34,8 @@ __all__ = [
     "SRC",
     "SRCDOB",
     "Controller",
-    "make_controller",
     "controller_gains",
+    "make_controller",
     "paper_controllers",
     "pid_gains",
 ]

@@ -119,7 +119,8 @@ def controller_ss(
     e_L = b["r"] - b["theta_L"]
     I_SRC = b["I_SRC"] if use_I else b.zero()
     if ctrl.alpha is not None:  # SRC error (eq. (12)) and SRC momentum θ̇_SRC (eq. (14))
-        alpha, beta, gamma, delta = ctrl.alpha, ctrl.beta or 0.0, ctrl.gamma or 0.0, ctrl.delta or 0.0
+        alpha, beta = ctrl.alpha, ctrl.beta or 0.0
+        gamma, delta = ctrl.gamma or 0.0, ctrl.delta or 0.0
         e = alpha * e_M + gamma * e_L + I_SRC
         e_I = beta * e_M + delta * e_L
         p = alpha * omega_M + beta * b["theta_M"] + gamma * omega_L + delta * b["theta_L"]
@@ -147,7 +148,11 @@ def controller_ss(
             updates["z"] = omega_Q * (v - b["z"])
     else:
         T = T_fb
-    step = (lambda x, dx: x + Ts * dx) if digital else (lambda _x, dx: dx)
+
+    def step(x: np.ndarray, dx: np.ndarray) -> np.ndarray:
+        """Forward Euler ``x[k+1] = x[k] + T_s dx[k]`` (digital) or ``ẋ = dx`` (ideal)."""
+        return x + Ts * dx if digital else dx
+
     if use_I:
         updates["I_SRC"] = step(b["I_SRC"], e_I)
     updates["I_e"] = step(b["I_e"], e)

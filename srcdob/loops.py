@@ -99,10 +99,8 @@ def _interconnect(
     Yc = ctrl.C @ Xc + ctrl.D @ Uc
     T_cmd = Yc[0]
     T_app = W[delay - 1] if delay else T_cmd
-    if closed:
-        Up = np.array([T_app, V["d_M"], V["d_L"]])
-    else:
-        Up = np.array([V["u"], zero, zero])
+    # closed: the applied torque and the disturbances; open: the external torque u
+    Up = np.array([T_app, V["d_M"], V["d_L"]] if closed else [V["u"], zero, zero])
     nxt = [plant.A @ Xp + plant.B @ Up, ctrl.A @ Xc + ctrl.B @ Uc]
     if delay:
         nxt.append(np.vstack([T_cmd, W[:-1]]))
@@ -123,9 +121,9 @@ def _interconnect(
             outputs["T_M_cmd"] = T_cmd
     else:
         outputs = {"L": -T_app}
-    O = np.array(list(outputs.values())).reshape(len(outputs), N)
+    Y = np.array(list(outputs.values())).reshape(len(outputs), N)
     return StateSpace(
-        M[:, :nX], M[:, nX:], O[:, :nX], O[:, nX:], plant.dt,
+        M[:, :nX], M[:, nX:], Y[:, :nX], Y[:, nX:], plant.dt,
         tuple(externals), tuple(outputs), states,
     )
 

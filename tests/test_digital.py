@@ -51,7 +51,9 @@ class _Filter:
         return y
 
 
-def _run_blocks(eqs: dict[str, Any], r: np.ndarray, th_M: np.ndarray, th_L: np.ndarray) -> np.ndarray:
+def _run_blocks(
+    eqs: dict[str, Any], r: np.ndarray, th_M: np.ndarray, th_L: np.ndarray
+) -> np.ndarray:
     """The controller as a drive would run it, block by block from the coefficient lists."""
     blocks = {name: _Filter(block) for name, block in eqs["blocks"].items()}
     weights, n = eqs["error_weights"], eqs["n"]

@@ -29,7 +29,7 @@ def test_pinned_knee_loop_phase_margin() -> None:
     assert_allclose(m.phase_margin_deg, 37.709, atol=0.01)
     assert_allclose(m.phase_margin_freq, 4117.41, rtol=1e-5)
     assert_allclose(m.gain_margin, 1.92073, rtol=1e-5)
-    assert len(m.gain_margins) == 2  # a low-frequency crossing (integrators) and one near 7.6 krad/s
+    assert len(m.gain_margins) == 2  # a low-frequency crossing (integrators), one at 7.6 krad/s
 
 
 @pytest.mark.parametrize("impl", [None, IMPL], ids=["ideal", "digital"])
@@ -38,7 +38,9 @@ def test_pinned_knee_loop_phase_margin() -> None:
     [PINNED, SRCDOB(KNEE, 100 * math.pi, 1200 * math.pi), PIDDOB(KNEE, 60 * math.pi, 50 * math.pi)],
     ids=["srcdob-50pi", "srcdob-100pi", "piddob"],
 )
-def test_margins_agree_with_python_control_on_frd(ctrl: SRCDOB | PIDDOB, impl: Implementation | None) -> None:
+def test_margins_agree_with_python_control_on_frd(
+    ctrl: SRCDOB | PIDDOB, impl: Implementation | None
+) -> None:
     m = margins(ctrl, TRUE, impl)
     w = analysis_grid(ctrl, TRUE, impl)
     L = loop_transfer(ctrl, TRUE, impl)
