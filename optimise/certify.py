@@ -181,7 +181,8 @@ def vertex_plants(study: Study, J_L_range: tuple[float, float]) -> list[TwoInert
 def family_matrices(
     ctrl: Controller, plants: Sequence[TwoInertiaParams], impl: Implementation | None
 ) -> list[FloatArray]:
-    """Closed-loop ``A`` of ``ctrl`` around each plant (state of :func:`srcdob.loops.closed_loop`)."""
+    """Closed-loop ``A`` of ``ctrl`` around each plant (states of
+    :func:`srcdob.loops.closed_loop`)."""
     return [np.asarray(closed_loop(ctrl, p, impl).system.A) for p in plants]
 
 
@@ -266,7 +267,7 @@ def _continuous_check(matrices: Sequence[FloatArray], P: FloatArray, lam: float)
 
 
 def _continuous_piece(
-    ctrl: Controller, study: Study, lo: float, hi: float, solver: str, bisections: int
+    ctrl: Controller, study: Study, lo: float, hi: float, *, solver: str, bisections: int
 ) -> Piece:
     raw = family_matrices(ctrl, vertex_plants(study, (lo, hi)), None)
     t = _balance(raw)
@@ -334,16 +335,17 @@ class _Cell:
 
 
 def _digital_cells(
-    ctrl: Controller, study: Study, impl: Implementation, lo: float, hi: float, cells: int
+    ctrl: Controller, study: Study, impl: Implementation, lo: float, hi: float, *, cells: int
 ) -> tuple[list[_Cell], FloatArray, FloatArray, FloatArray]:
     """Cells of equal width in ``θ = 1/J_L`` over ``[lo, hi]`` (J_L), the scaled ``E``, ``G`` and
     the similarity ``W`` (a cell's ``A`` is ``W A_loop W⁻¹``).
 
     With ``M(θ) = exp(X(θ))`` (``X = T_s [[A_p, b_T], [0, 0]]``, affine in θ, slope ``X₁``) the loop
     matrix is ``A(θ) = R + E M(θ)[:4] G``. Taylor with integral remainder: ``M(θ) = M(θ_c) +
-    (θ − θ_c) M'(θ_c) + Δ`` with ``‖Δ‖ ≤ (θ − θ_c)²/2 ‖X₁‖² exp(max μ(X))`` (the second derivative
-    of ``exp`` is a simplex integral of ``e^{s₁X} X₁ e^{s₂X} X₁ e^{s₃X}``, ``‖e^{sX}‖ ≤ e^{s μ(X)}``,
-    and the log-norm ``μ`` is convex in θ, so its maximum over the cell is at an end).
+    (θ − θ_c) M'(θ_c) + Δ`` with ``‖Δ‖ ≤ (θ − θ_c)²/2 ‖X₁‖² exp(max μ(X))`` (the second
+    derivative of ``exp`` is a simplex integral of ``e^{s₁X} X₁ e^{s₂X} X₁ e^{s₃X}``, of area
+    1/2, ``‖e^{sX}‖ ≤ e^{s μ(X)}``, and the log-norm ``μ`` is convex in θ, so its maximum over the
+    cell is at an end).
     """
     Ts = impl.sample_time
     edges = np.linspace(1.0 / hi, 1.0 / lo, cells + 1)
@@ -394,7 +396,7 @@ def _digital_cells(
 
 
 def _s_matrix(
-    A: Any, E: FloatArray, G: FloatArray, P: Any, rho2: Any, tau: Any, radius: float,
+    A: Any, E: FloatArray, G: FloatArray, P: Any, *, rho2: Any, tau: Any, radius: float,
 ) -> Any:
     """``[A E]ᵀ P [A E] + diag(−ρ² P + τ r̄² GᵀG, −τ I)``: negative definite iff (S-procedure)
     ``(A + EΔG)ᵀ P (A + EΔG) ≺ ρ² P`` for every ``‖Δ‖₂ ≤ r̄``."""
@@ -408,7 +410,8 @@ def _s_matrix(
         M[:N, :N] += top
         M[N:, N:] -= tau * np.eye(m)
         return M
-    block = cp.bmat([[top, np.zeros((N, m))], [np.zeros((m, N)), -tau * np.eye(m)]])
+    block = cp.bmat(  # type: ignore[attr-defined]
+        [[top, np.zeros((N, m))], [np.zeros((m, N)), -tau * np.eye(m)]])
     return AE.T @ P @ AE + block
 
 
@@ -431,13 +434,14 @@ def _digital_problem(
         tau = cp.Variable(nonneg=True, name=f"tau{k}")
         taus.append(tau)
         for sign in (-1.0, 1.0):
-            M = _s_matrix(cell.A + sign * cell.dA, E, G, P, rho2, tau, cell.radius)
+            M = _s_matrix(
+                cell.A + sign * cell.dA, E, G, P, rho2=rho2, tau=tau, radius=cell.radius)
             constraints.append(_sym(M) << -_MARGIN * eye)
     return cp.Problem(cp.Minimize(t), constraints), rho2, P, taus
 
 
 def _digital_check(
-    cells: Sequence[_Cell], E: FloatArray, G: FloatArray, P: FloatArray,
+    cells: Sequence[_Cell], E: FloatArray, G: FloatArray, P: FloatArray, *,
     taus: Sequence[float], rho: float,
 ) -> bool:
     """The proof, in float64: ``P ≻ 0``, ``τ_k ≥ 0`` and every cell's two S-procedure matrices
@@ -449,7 +453,7 @@ def _digital_check(
             return False
         for sign in (-1.0, 1.0):
             A = cell.A + sign * cell.dA
-            M = _s_matrix(A, E, G, P, rho**2, tau, cell.radius)
+            M = _s_matrix(A, E, G, P, rho2=rho**2, tau=tau, radius=cell.radius)
             scale = (np.linalg.norm(A, 2) + 1) ** 2 * np.linalg.norm(P, 2) + tau
             if np.linalg.eigvalsh(_sym(M)).max() >= -_REL_ROUNDING * scale:
                 return False
@@ -457,10 +461,10 @@ def _digital_check(
 
 
 def _digital_piece(
-    ctrl: Controller, study: Study, impl: Implementation, lo: float, hi: float,
+    ctrl: Controller, study: Study, impl: Implementation, lo: float, hi: float, *,
     cells: int, solver: str, bisections: int,
 ) -> Piece:
-    grid, E, G, _ = _digital_cells(ctrl, study, impl, lo, hi, cells)
+    grid, E, G, _ = _digital_cells(ctrl, study, impl, lo, hi, cells=cells)
     problem, rho2, P, taus = _digital_problem(grid, E, G)
 
     def attempt(rho: float) -> tuple[str, FloatArray | None]:
@@ -469,7 +473,7 @@ def _digital_piece(
         if status in ("optimal", "optimal_inaccurate") and P.value is not None:
             value = np.asarray(_sym(P.value), dtype=float)
             tau_values = [float(tau.value) for tau in taus]
-            if _digital_check(grid, E, G, value, tau_values, rho):
+            if _digital_check(grid, E, G, value, taus=tau_values, rho=rho):
                 return status, value
             return f"{status} (rejected by the eigenvalue re-check)", None
         return status, None
@@ -496,7 +500,8 @@ def _digital_piece(
 
 
 def _grid_stability(
-    ctrl: Controller, study: Study, impl: Implementation | None, lo: float, hi: float, points: int
+    ctrl: Controller, study: Study, impl: Implementation | None, lo: float, hi: float, *,
+    points: int,
 ) -> bool:
     """Stability by eigenvalues at ``points`` values of J_L (geometric), other parameters at
     every vertex of their ranges."""
@@ -541,8 +546,8 @@ def certify(
 
     Continuous loop for ``impl=None`` (vertex LMI), digital loop otherwise (cells of ``1/J_L``
     with a perturbation bound; only J_L may be uncertain). When the LMI over an interval fails,
-    the interval is split at its geometric mean up to ``max_depth`` times. ``bisections`` steps refine
-    the certified decay rate. Deterministic for the same inputs and solver.
+    the interval is split at its geometric mean up to ``max_depth`` times. ``bisections``
+    steps refine the certified decay rate. Deterministic for the same inputs and solver.
     """
     if not isinstance(study, Study):
         raise InputError("study", study, "must be a Study")
@@ -564,12 +569,13 @@ def certify(
             raise InputError(f"uncertainty.{varying[0]}", study.uncertainty[varying[0]],
                              "the digital certificate handles J_L only")
     method = "continuous" if impl is None else "digital"
-    grid_ok = _grid_stability(ctrl, study, impl, lo, hi, grid_points)
+    grid_ok = _grid_stability(ctrl, study, impl, lo, hi, points=grid_points)
 
     def piece(a: float, b: float) -> Piece:
         if impl is None:
-            return _continuous_piece(ctrl, study, a, b, solver, bisections)
-        return _digital_piece(ctrl, study, impl, a, b, cells, solver, bisections)
+            return _continuous_piece(ctrl, study, a, b, solver=solver, bisections=bisections)
+        return _digital_piece(
+            ctrl, study, impl, a, b, cells=cells, solver=solver, bisections=bisections)
 
     def split(a: float, b: float, depth: int) -> list[Piece]:
         result = piece(a, b)

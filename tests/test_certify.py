@@ -64,7 +64,7 @@ def test_problems_are_dpp() -> None:
     problem, params, _ = cert.continuous_problem(7, 2)
     assert problem.is_dcp(dpp=True)
     assert set(params) == {"lam", "A0", "A1"}
-    cells, E, G, _ = cert._digital_cells(PAPER, _study(), IMPL, *NARROW, 2)
+    cells, E, G, _ = cert._digital_cells(PAPER, _study(), IMPL, *NARROW, cells=2)
     digital, rho2, _, _ = cert._digital_problem(cells, E, G)
     assert digital.is_dcp(dpp=True)
     assert rho2.is_nonneg()
@@ -81,13 +81,14 @@ def test_narrow_range_around_nominal_is_certified(impl: Implementation | None) -
     assert c.solver == "CLARABEL"
     assert c.decay_rate is not None
     assert 0 < c.decay_rate <= min(_decay(PAPER, J, impl) for J in NARROW) * (1 + 1e-9)
-    assert c.condition_number is not None and c.condition_number >= 1
+    assert c.condition_number is not None
+    assert c.condition_number >= 1
 
 
 def test_cell_bound_covers_the_true_loop() -> None:
     """Inside a cell the true digital loop matrix is the linearised one plus E Δ G with
     ‖Δ‖₂ within the stated radius (5 interior points of one wide cell; the structure to 1e-9)."""
-    cells, E, G, W = cert._digital_cells(PAPER, _study(), IMPL, 0.08, 0.12, 1)
+    cells, E, G, W = cert._digital_cells(PAPER, _study(), IMPL, 0.08, 0.12, cells=1)
     (cell,) = cells
     lo, hi = 1 / 0.12, 1 / 0.08
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
