@@ -314,8 +314,9 @@ class PlantSummary:
     """Resonance and anti-resonance of ``P_MM`` (eq. (1)), rigid-body inertia and damping.
 
     ``resonance``: the oscillatory pole pair of the plant; ``antiresonance``: the zeros of
-    ``J_L s² + B_L s + K n²``; ``rigid_inertia`` ``J_M + J_L/n²`` and the rigid-body pole
-    ``−(B_M + B_L/n²)/(J_M + J_L/n²)`` (plus the pole at 0); ``resonance_ratio`` ``ω_r/ω_a``
+    ``J_L s² + B_L s + K n²``; ``rigid_inertia`` ``J_M + J_L/n²``; ``rigid_body_pole`` the
+    plant's real pole (besides 0), close to ``−(B_M + B_L/n²)/(J_M + J_L/n²)``;
+    ``resonance_ratio`` ``ω_r/ω_a``
     (undamped) ``= sqrt(1 + J_L/(n² J_M))``.
     """
 
