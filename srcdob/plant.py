@@ -235,7 +235,7 @@ def frequency_grid(
     rigid-body and damping corners ``B/J`` when they are not negligible) to two decades above the
     resonance, with about ``n`` log-spaced points, plus a dense band (``n/2`` points) around the
     anti-resonance and resonance whose spacing resolves the modal damping. With ``impl`` the grid
-    stops at the Nyquist frequency ``π/T_s`` (included).
+    ends at the Nyquist frequency ``π/T_s`` (included) instead.
     """
     if isinstance(n, bool) or not isinstance(n, int) or n < 10:
         raise InputError("n", n, "must be an integer >= 10")
@@ -245,8 +245,8 @@ def frequency_grid(
     relevant = [c for c in corners if c > w_a * 1e-5]
     lo = min([w_a / 1e3, *[c / 10 for c in relevant]])
     hi = w_r * 1e2
-    if impl is not None:
-        hi = min(hi, math.pi / impl.sample_time)
+    if impl is not None:  # a digital response is wanted up to Nyquist, and not beyond
+        hi = math.pi / impl.sample_time
         lo = min(lo, hi / 1e3)
     base = np.geomspace(lo, hi, n)
     # dense band: the resonance peak's half-power width is about 2ζω; resolve it with ~8 points
