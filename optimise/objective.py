@@ -221,7 +221,7 @@ class LoopModel:
             H = sampled_plant(p, impl).select(["T_M", "d_L"], ["theta_M", "theta_L"]).freqresp(
                 grids[v])
             P_T[:, part], P_dL[:, part] = H[:, 0], H[:, 1]
-        u = ca.SX.sym("u", 2)
+        u = ca.MX.sym("u", 2)
         omega_C, omega_Q = ca.exp(u[0]), ca.exp(u[1])
         J = 1.0 if name in ("src", "src+srcdob") else nominal.rigid_inertia
         gains = placement_gains_casadi(omega_C, J)

@@ -1,0 +1,356 @@
+"""Tuning of ω_C and ω_Q over the uncertainty range for the digital loop, with casadi/IPOPT.
+
+Method (robust rather than clever; two decision variables):
+
+1. Decision variables ``u = (ln ω_C, ln ω_Q)`` inside ``omega_C_bounds × omega_Q_bounds``.
+2. The loop is :class:`optimise.objective.LoopModel`: the controller response derived from the
+   block formulas of :mod:`srcdob.digital` and the symbolic placement gains, as casadi
+   expressions of ``u``; the ZOH plant per sample numeric on its own frequency grid.
+3. Constraints inside the NLP, over every plant sample and grid frequency, in log form for
+   scaling: ``ln|1 + L|² ≥ −2 ln max_Ms`` (``|S| ≤ max_Ms``) and
+   ``ln 4|1 + L|² − ln|1 − L|² ≥ 2 ln min_disk_margin`` (``|S − ½| ≤ 1/α``).
+4. Objective: ``"disturbance"`` minimises ``t`` with ``ln J_v(u) ≤ t`` for every sample (the
+   worst case in epigraph form), ``J_v`` the Parseval surrogate of the finite-horizon integral
+   (within ~0.2 % of the exact value on the knee); ``"bandwidth"`` maximises
+   ``½(ln ω_C + ln ω_Q)``; ``"mix"`` minimises ``(1 − w) t − w ½(ln ω_C + ln ω_Q)``.
+5. Multi-start: a coarse scan of the box evaluates the same casadi function; IPOPT starts from
+   the ``multistart`` best scan points (feasible ones by objective, then the least violating).
+6. Closed-loop decay rate and damping are not smooth in ``u`` (eigenvalues): each NLP result is
+   checked by the closed-loop eigenvalues of every sample; a violating result is cut back by
+   bisection along the segment to its (checked) start point.  The classical gain and phase
+   margins, and the frequency constraints between grid points, are checked a posteriori by
+   :func:`optimise.robustness.robustness`; a violation tightens the NLP's Ms and disk limits by
+   the missing ratio and re-solves (at most three rounds).
+7. The reported objective is the exact one (:func:`optimise.objective.exact_disturbance`,
+   worst over the samples), not the surrogate.
+
+An infeasible specification raises :class:`srcdob.errors.CheckFailed` with the best achievable
+worst-case Ms and disk margin inside the bounds.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from typing import Any, TextIO
+
+import casadi as ca
+import numpy as np
+
+from srcdob.controllers import Controller, make_controller
+from srcdob.errors import CheckFailed
+from srcdob.optimise.config import TuningSpec
+from srcdob.optimise.objective import LoopModel, exact_disturbance, sampled_plant
+from srcdob.optimise.robustness import Box, RobustnessReport, robustness, samples_of
+from srcdob.params import Study, TwoInertiaParams
+
+__all__ = ["Evaluation", "Progress", "TuningResult", "evaluate", "objective_value", "tune_range"]
+
+_SCAN = 7  # scan points per axis for the multi-start
+_RHO = 100.0  # sharpness of the soft minimum over frequency (in ln|·|² units)
+
+
+class Progress:
+    """A one-line progress bar on ``stream`` (stderr), silent when it is not a terminal."""
+
+    def __init__(self, total: int, label: str, stream: TextIO | None = None) -> None:
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.total, self.label, self.done = max(total, 1), label, 0
+
+    def step(self, note: str = "") -> None:
+        self.done = min(self.done + 1, self.total)
+        if self.enabled:
+            filled = round(30 * self.done / self.total)
+            self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] "
+                              f"{self.done}/{self.total} {note[:30]:<30}")
+            if self.done == self.total:
+                self.stream.write("\n")
+            self.stream.flush()
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """A design evaluated exactly: objective (worst over the samples) and robustness.
+
+    ``disturbance``: worst exact ``T_s Σ θ_L²`` (d_L step plus weighted d_M step) and the
+    ``J_L`` where it occurs; ``steady_state_error``: largest final ``|θ_L|`` per unit ``d_L``.
+    """
+
+    controller: Controller
+    objective: float
+    disturbance: float
+    disturbance_J_L: float
+    steady_state_error: float
+    report: RobustnessReport
+    violated: tuple[str, ...]
+
+    @property
+    def feasible(self) -> bool:
+        return self.report.stable and not self.violated
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """The tuned design of one range: its evaluation, the binding constraints (name and the
+    ``J_L`` where each binds) and the NLP runs (start and end ``(ω_C, ω_Q)``)."""
+
+    evaluation: Evaluation
+    J_L_range: tuple[float, float]
+    binding: str
+    binding_J_L: float | None
+    active: tuple[tuple[str, float | None], ...]
+    runs: tuple[tuple[tuple[float, float], tuple[float, float], str], ...]
+
+
+def objective_value(spec: TuningSpec, disturbance: float, omega_C: float, omega_Q: float) -> float:
+    """The objective of :class:`TuningSpec` (smaller is better) for given values."""
+    band = 0.5 * (math.log(omega_C) + math.log(omega_Q))
+    if spec.objective == "disturbance":
+        return disturbance
+    if spec.objective == "bandwidth":
+        return -band
+    w = spec.mix_weight
+    return (1 - w) * math.log(disturbance) - w * band
+
+
+def evaluate(
+    ctrl: Controller, study: Study, spec: TuningSpec, J_L_range: tuple[float, float] | None = None,
+    refine: bool = True,
+) -> Evaluation:
+    """Exact objective and robustness of ``ctrl`` over the range (default: the study's)."""
+    box = Box.from_study(study, J_L_range)
+    impl = study.implementation
+    weight = spec.effective_motor_weight(study.plant.n)
+    report = robustness(ctrl, box, impl, points=spec.grid_points, refine=refine)
+    worst, where, steady = -math.inf, math.nan, 0.0
+    for p in samples_of(box, spec.grid_points):
+        J, _, ss = exact_disturbance(ctrl, p, impl, spec.horizon, weight, sampled_plant(p, impl))
+        if J > worst:
+            worst, where = J, p.J_L
+        steady = max(steady, abs(ss)) if math.isfinite(ss) else math.nan
+    value = objective_value(spec, worst, ctrl.omega_C, float(ctrl.omega_Q or 1.0))
+    violated = tuple(spec.violated(report.worst_fields())) if report.stable else ("stability",)
+    return Evaluation(ctrl, value, worst, where, steady, report, violated)
+
+
+class _Problem:
+    """The NLP of one range, built once and re-solved from several starts."""
+
+    def __init__(self, model: LoopModel, spec: TuningSpec, Ms: float, disk: float) -> None:
+        self.model, self.spec = model, spec
+        lo = np.log([spec.omega_C_bounds[0], spec.omega_Q_bounds[0]])
+        hi = np.log([spec.omega_C_bounds[1], spec.omega_Q_bounds[1]])
+        self.lo, self.hi = lo, hi
+        x = ca.MX.sym("x", 3)  # scaled u in [0, 1]², then t
+        u = ca.DM(lo) + ca.DM(hi - lo) * x[:2]
+        one_plus, one_minus, J = model.function(u)
+        band = 0.5 * (u[0] + u[1])
+        t = x[2]
+        w = spec.mix_weight
+        f = {"disturbance": t, "bandwidth": -band, "mix": (1 - w) * t - w * band}[spec.objective]
+        # per plant sample, a soft minimum over frequency of each constraint (log-sum-exp;
+        # never above the true minimum, so conservative by at most ln(n_f)/ρ); ``shift``
+        # calibrates it against the true minimum at a previous solution
+        ms_c = ca.log(one_plus) + 2 * math.log(Ms)
+        disk_c = ca.log(4 * one_plus) - ca.log(one_minus) - 2 * math.log(max(disk, 1e-12))
+        soft = []
+        for c in (ms_c, disk_c):
+            for a, b in itertools.pairwise(model.segments):
+                part = c[a:b]
+                soft.append(-ca.logsumexp(-_RHO * part) / _RHO)
+        self.shift = ca.MX.sym("shift", len(soft))
+        g = [ca.vertcat(*soft) + self.shift, t - ca.log(J)]
+        self.nsoft = len(soft)
+        self.soft = ca.Function("soft", [x], [ca.vertcat(*soft)])
+        self.hard = ca.Function("hard", [x], [ca.vertcat(*[
+            ca.mmin(c[a:b]) for c in (ms_c, disk_c) for a, b in itertools.pairwise(model.segments)
+        ])])
+        self.ng = [int(gi.numel()) for gi in g]
+        opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
+                "ipopt.max_iter": 200, "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-7,
+                "ipopt.hessian_approximation": "limited-memory"}
+        self.solver = ca.nlpsol(
+            "tune", "ipopt", {"x": x, "f": f, "g": ca.vertcat(*g), "p": self.shift}, opts)
+        self.values = ca.Function("values", [x], [one_plus, one_minus, J])
+
+    def scan_point(self, s: Sequence[float]) -> tuple[float, float, float]:
+        """(violation, objective surrogate, ln worst J) at scaled ``s``."""
+        one_plus, one_minus, J = (np.array(v).ravel() for v in self.values([*s, 0.0]))
+        Ms = 1 / math.sqrt(one_plus.min())
+        disk = float(np.min(2 * np.sqrt(one_plus / one_minus)))
+        violation = max(Ms / self.spec.max_Ms - 1, self.spec.min_disk_margin / disk - 1, 0.0)
+        t = math.log(J.max())
+        u = self.lo + (self.hi - self.lo) * np.asarray(s)
+        band = 0.5 * (u[0] + u[1])
+        w = self.spec.mix_weight
+        f = {"disturbance": t, "bandwidth": -band, "mix": (1 - w) * t - w * band}[
+            self.spec.objective]
+        return violation, f, t
+
+    def solve(self, s: Sequence[float], calibrate: bool = True) -> tuple[np.ndarray, str]:
+        """IPOPT from scaled ``s``; with ``calibrate``, once more with the soft minima shifted
+        to the true minima at the first solution (removes the log-sum-exp conservatism)."""
+        shift = np.zeros(self.nsoft)
+        x = [*s, self.scan_point(s)[2]]
+        for _ in range(2 if calibrate else 1):
+            res = self.solver(x0=x, p=shift, lbx=[0, 0, -ca.inf], ubx=[1, 1, ca.inf],
+                              lbg=0, ubg=ca.inf)
+            x = np.array(res["x"]).ravel()
+            shift = (np.array(self.hard(x)) - np.array(self.soft(x))).ravel()
+        status = str(self.solver.stats()["return_status"])
+        return x[:2], status
+
+    def omega(self, s: Sequence[float]) -> tuple[float, float]:
+        u = self.lo + (self.hi - self.lo) * np.asarray(s)
+        return float(math.exp(u[0])), float(math.exp(u[1]))
+
+
+def _modes_ok(ctrl: Controller, plants: Sequence[TwoInertiaParams], study: Study,
+              spec: TuningSpec) -> bool:
+    from srcdob.optimise.robustness import _modes
+
+    for p in plants:
+        stable, _, damping, decay, _ = _modes(ctrl, p, study.implementation)
+        if not stable or damping < spec.min_damping or decay < spec.min_decay_rate:
+            return False
+    return True
+
+
+def tune_range(
+    study: Study, spec: TuningSpec, J_L_range: tuple[float, float] | None = None,
+    nominal_J_L: float | None = None, progress: Callable[[str], None] | None = None,
+) -> TuningResult:
+    """Tune ``spec.controller`` over ``J_L_range`` (default: the study's) designed with the
+    nominal ``nominal_J_L`` (default: the study's nominal); see the module docstring."""
+    rng = J_L_range if J_L_range is not None else study.range_of("J_L")
+    nominal = study.plant if nominal_J_L is None else study.plant.with_values(J_L=nominal_J_L)
+    plants = samples_of(Box.from_study(study, rng), spec.grid_points)
+    weight = spec.effective_motor_weight(study.plant.n)
+    model = LoopModel.build(spec.controller, nominal, study.implementation, plants, spec.horizon,
+                            weight, spec.b_mn_zero)
+
+    def design(s: Sequence[float], problem: _Problem) -> Controller:
+        wC, wQ = problem.omega(s)
+        return make_controller(spec.controller, nominal, wC, wQ, b_mn_zero=spec.b_mn_zero)
+
+    Ms, disk = spec.max_Ms, spec.min_disk_margin
+    best: Evaluation | None = None
+    runs: list[tuple[tuple[float, float], tuple[float, float], str]] = []
+    problem = _Problem(model, spec, Ms, disk)
+    grid = [(i + 0.5) / _SCAN for i in range(_SCAN)]
+    scanned = sorted(
+        ((problem.scan_point(s), s) for s in itertools.product(grid, grid)),
+        key=lambda item: (item[0][0] > 0, item[0][0] if item[0][0] > 0 else item[0][1]),
+    )
+    for _round in range(3):
+        candidates = []
+        for _, s in scanned[: spec.multistart]:
+            end, status = problem.solve(s)
+            start_ok = _modes_ok(design(s, problem), plants, study, spec)
+            if not _modes_ok(design(end, problem), plants, study, spec) and start_ok:
+                lo, hi = np.asarray(s), end  # cut back towards the checked start
+                for _ in range(10):
+                    mid = (lo + hi) / 2
+                    if _modes_ok(design(mid, problem), plants, study, spec):
+                        lo = mid
+                    else:
+                        hi = mid
+                end, status = lo, status + " (cut by the eigenvalue check)"
+            runs.append((problem.omega(s), problem.omega(end), status))
+            violation, f, _ = problem.scan_point(end)
+            candidates.append((violation > 1e-6, f, tuple(end)))
+            if progress is not None:
+                progress(status)
+        candidates.sort()
+        pick = candidates[0]
+        evaluation = evaluate(design(pick[2], problem), study, spec, rng)
+        if best is None or (evaluation.feasible, -evaluation.objective) > (
+                best.feasible, -best.objective):
+            best = evaluation
+        if evaluation.feasible or pick[0]:
+            break
+        # a posteriori violation (between grid points, or a classical margin): tighten
+        worst = evaluation.report.worst_fields()
+        Ms = Ms * min(1.0, spec.max_Ms / max(worst["worst_Ms"], 1e-9)) ** 1.5
+        disk = disk * max(1.0, spec.min_disk_margin / max(worst["worst_disk_margin"], 1e-9)) ** 1.5
+        if "min_gain_margin_dB" in evaluation.violated or "min_phase_margin_deg" in (
+                evaluation.violated):
+            Ms, disk = 1 + (Ms - 1) * 0.9, disk * 1.05
+        problem = _Problem(model, spec, Ms, disk)
+    assert best is not None  # noqa: S101 - the loop above runs at least once
+    if not best.feasible:
+        raise CheckFailed(_infeasible_message(problem, spec, best, rng))
+    binding, binding_J_L, active = _binding(best, spec)
+    return TuningResult(best, (float(rng[0]), float(rng[1])), binding, binding_J_L,
+                        tuple(active), tuple(runs))
+
+
+def _binding(ev: Evaluation, spec: TuningSpec, rtol: float = 2e-3) -> tuple[
+        str, float | None, list[tuple[str, float | None]]]:
+    """Active constraints at the optimum, tightest first (relative slack below ``rtol``)."""
+    worst = ev.report.worst_fields()
+    slack: list[tuple[float, str, float | None]] = []
+    from srcdob.optimise.config import CONSTRAINTS
+
+    for name, (key, sense) in CONSTRAINTS.items():
+        limit, value = getattr(spec, name), worst[key]
+        rel = (limit - value) / limit if sense == "<=" else (value - limit) / max(abs(limit), 1e-12)
+        where = worst[f"{key.removesuffix('_dB').removesuffix('_deg')}_J_L"]
+        slack.append((rel, name, float(where)))
+    for label, value, (lo, hi) in (("omega_C_bounds", ev.controller.omega_C, spec.omega_C_bounds),
+                                   ("omega_Q_bounds", float(ev.controller.omega_Q or 0),
+                                    spec.omega_Q_bounds)):
+        slack.append((math.log(value / lo), f"{label}.lo", None))
+        slack.append((math.log(hi / value), f"{label}.hi", None))
+    slack.sort()
+    active = [(name, where) for rel, name, where in slack if rel <= rtol]
+    if not active:
+        return "none", None, []
+    return active[0][0], active[0][1], active
+
+
+def _infeasible_message(problem: _Problem, spec: TuningSpec, best: Evaluation,
+                        rng: tuple[float, float]) -> str:
+    """The best worst-case Ms and disk margin reachable inside the bounds (dense scan)."""
+    grid = np.linspace(0, 1, 15)
+    best_Ms, best_disk = (math.inf, None), (0.0, None)
+    for s in itertools.product(grid, grid):
+        one_plus, one_minus, _ = (np.array(v).ravel() for v in problem.values([*s, 0.0]))
+        Ms = 1 / math.sqrt(one_plus.min())
+        disk = float(np.min(2 * np.sqrt(one_plus / one_minus)))
+        if Ms < best_Ms[0]:
+            best_Ms = (Ms, problem.omega(s))
+        if disk > best_disk[0]:
+            best_disk = (disk, problem.omega(s))
+    report = best.report
+    why = ", ".join(best.violated) or "none"
+    lines = [
+        f"infeasible specification for {spec.controller} over J_L in [{rng[0]:g}, {rng[1]:g}]: "
+        f"no (omega_C, omega_Q) in omega_C_bounds = [{spec.omega_C_bounds[0]:g}, "
+        f"{spec.omega_C_bounds[1]:g}], omega_Q_bounds = [{spec.omega_Q_bounds[0]:g}, "
+        f"{spec.omega_Q_bounds[1]:g}] rad/s meets every constraint (best attempt breaks: {why})",
+    ]
+    if best_Ms[1] is not None:
+        lines.append(f"best achievable worst-case Ms = {best_Ms[0]:.4g} (max_Ms = {spec.max_Ms:g}) "
+                     f"at omega_C = {best_Ms[1][0]:.4g}, omega_Q = {best_Ms[1][1]:.4g} rad/s")
+    if best_disk[1] is not None:
+        lines.append(f"best achievable worst-case disk margin = {best_disk[0]:.4g} "
+                     f"(min_disk_margin = {spec.min_disk_margin:g}) at omega_C = "
+                     f"{best_disk[1][0]:.4g}, omega_Q = {best_disk[1][1]:.4g} rad/s")
+    w = report.worst
+    lines.append(
+        f"best attempt (omega_C = {best.controller.omega_C:.4g}, omega_Q = "
+        f"{float(best.controller.omega_Q or 0):.4g}): verdict {report.verdict}, worst decay rate "
+        f"{w['worst_decay_rate'].value:.4g} 1/s (min {spec.min_decay_rate:g}), worst damping "
+        f"{w['worst_damping'].value:.4g} (min {spec.min_damping:g})")
+    lines.extend(report.warnings)
+    return "\n".join(lines)
+
+
+def with_spec(spec: TuningSpec, **changes: Any) -> TuningSpec:
+    """A copy of ``spec`` with some options changed (validated)."""
+    return replace(spec, **changes)
