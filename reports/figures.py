@@ -16,7 +16,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import FuncFormatter
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from srcdob.analysis import BodeSet, Curve, FloatArray
 from srcdob.errors import InputError
@@ -78,8 +78,11 @@ def _phase(c: Curve) -> FloatArray:
 
 
 def _log_ticks(ax: Axes) -> None:
-    # plain labels (0.01, 1, 100): mathtext labels such as 10^{-2} cost most of a save
+    # plain labels (0.01, 1, 100) and minor ticks at 2 and 5 only: mathtext labels such as
+    # 10^{-2} and the eight minor ticks per decade are most of the cost of a save
     ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+    ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0)))
+    ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def bode_figure(

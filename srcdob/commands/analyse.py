@@ -43,11 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _bode_csv(data: BodeSet) -> str:
     lines = [",".join(_CSV_COLUMNS)]
+    row_format = "%s,%d" + ",%.12g" * (len(_CSV_COLUMNS) - 2)  # one format per row: fast
     for row in data.rows():
-        lines.append(",".join(
-            str(row[c]) if isinstance(row[c], str | int) else f"{row[c]:.12g}"
-            for c in _CSV_COLUMNS
-        ))
+        lines.append(row_format % tuple(row[c] for c in _CSV_COLUMNS))
     return "\n".join(lines) + "\n"
 
 
