@@ -237,7 +237,8 @@ def tune_range(
         wC, wQ = problem.omega(s)
         return make_controller(spec.controller, nominal, wC, wQ, b_mn_zero=spec.b_mn_zero)
 
-    Ms, disk = spec.max_Ms, spec.min_disk_margin
+    # a hair inside the limits: the exact check refines peaks between grid frequencies
+    Ms, disk = spec.max_Ms * (1 - 1e-4), spec.min_disk_margin * (1 + 1e-4)
     best: Evaluation | None = None
     runs: list[tuple[tuple[float, float], tuple[float, float], str]] = []
     problem = _Problem(model, spec, Ms, disk)
@@ -262,7 +263,7 @@ def tune_range(
                 end, status = lo, status + " (cut by the eigenvalue check)"
             runs.append((problem.omega(s), problem.omega(end), status))
             violation, f, _ = problem.scan_point(end)
-            candidates.append((violation > 1e-6, f, tuple(end)))
+            candidates.append((violation > 1e-3, f, tuple(end)))
             if progress is not None:
                 progress(status)
         candidates.sort()
@@ -271,7 +272,7 @@ def tune_range(
         if best is None or (evaluation.feasible, -evaluation.objective) > (
                 best.feasible, -best.objective):
             best = evaluation
-        if evaluation.feasible or pick[0]:
+        if evaluation.feasible:
             break
         # a posteriori violation (between grid points, or a classical margin): tighten
         worst = evaluation.report.worst_fields()

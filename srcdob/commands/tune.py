@@ -1,0 +1,194 @@
+"""``srcdob tune``: robust ω_C, ω_Q over the J_L range, a schedule over J_L bins, gain tables."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from typing import Any
+
+from srcdob.commands import add_config, add_out, study_from_args
+from srcdob.controllers import make_controller
+from srcdob.errors import InputError
+from srcdob.io import staged_output
+from srcdob.optimise.config import TUNABLE_CONTROLLERS, TuningSpec, geometric_bins
+from srcdob.optimise.tables import (
+    GainRow,
+    GainTable,
+    gain_fields,
+    to_c_header,
+    to_csv,
+    to_json,
+    to_latex,
+    to_markdown,
+)
+from srcdob.optimise.tune import Evaluation, Progress, TuningResult, evaluate, tune_range
+from srcdob.params import Study
+
+__all__ = ["add_arguments", "run", "tune_study"]
+
+_TWO_PI = 2 * math.pi
+# the paper's hand-picked values (sections IV, VI and the conclusion)
+PAPER_POINTS: dict[str, list[tuple[str, float, float]]] = {
+    "src+srcdob": [("paper, section IV (omega_C = 50π)", 50 * math.pi, 600 * _TWO_PI),
+                   ("paper, conclusion (omega_C = 50·2π)", 50 * _TWO_PI, 600 * _TWO_PI)],
+    "pid+dob": [("paper (omega_C = 30·2π, omega_Q = 25·2π)", 30 * _TWO_PI, 25 * _TWO_PI)],
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_config(parser)
+    add_out(parser)
+    parser.add_argument("--controller", choices=TUNABLE_CONTROLLERS, default=None,
+                        help="controller to tune (default: [tuning].controller, src+srcdob)")
+    parser.add_argument("--no-schedule", action="store_true",
+                        help="only the robust design for the whole range")
+
+
+def _row(result: TuningResult | None, ev: Evaluation, rng: tuple[float, float], study: Study,
+         binding: str, binding_J_L: float | None) -> GainRow:
+    from srcdob.digital import difference_equations
+
+    blocks = difference_equations(ev.controller, study.implementation)["blocks"]
+    del result
+    return GainRow(
+        J_L_range=rng, **gain_fields(ev.controller, study.implementation.sample_time),
+        stable=ev.report.stable, objective=ev.objective, **ev.report.worst_fields(),
+        binding=binding, binding_J_L=binding_J_L,
+        difference_equations={k: {"b": v["b"], "a": v["a"]} for k, v in blocks.items()},
+    )
+
+
+def _summary(ev: Evaluation) -> dict[str, Any]:
+    w = ev.report.worst_fields()
+    return {
+        "omega_C": ev.controller.omega_C, "omega_Q": ev.controller.omega_Q,
+        "objective": ev.objective, "disturbance": ev.disturbance,
+        "disturbance_J_L": ev.disturbance_J_L, "steady_state_error": ev.steady_state_error,
+        "verdict": ev.report.verdict, "violated": list(ev.violated), **w,
+        "warnings": list(ev.report.warnings),
+    }
+
+
+def tune_study(study: Study, spec: TuningSpec, schedule: bool = True) -> dict[str, Any]:
+    """Tune the robust design and the schedule; evaluate the paper's points and the baseline.
+
+    Returns ``{"table": GainTable, "comparison": [...], "results": [...]}``.
+    """
+    rng = study.range_of("J_L")
+    bins = geometric_bins(*rng, spec.bins) if schedule and rng[0] < rng[1] else []
+    baseline = "pid+dob" if spec.controller == "src+srcdob" else "src+srcdob"
+    progress = Progress(spec.multistart * (2 + len(bins)), "srcdob tune")
+    robust = tune_range(study, spec, progress=progress.step)
+    results = [robust]
+    for lo, hi in bins:
+        results.append(tune_range(study, spec, (lo, hi), math.sqrt(lo * hi), progress.step))
+    rows = [_row(r, r.evaluation, r.J_L_range, study, r.binding, r.binding_J_L) for r in results]
+    comparison: list[dict[str, Any]] = [
+        {"label": f"tuned {spec.controller} (robust, whole range)", "controller": spec.controller,
+         **_summary(robust.evaluation), "binding": robust.binding,
+         "binding_J_L": robust.binding_J_L}]
+    for label, wC, wQ in PAPER_POINTS[spec.controller]:
+        ctrl = make_controller(spec.controller, study.plant, wC, wQ, b_mn_zero=spec.b_mn_zero)
+        comparison.append({"label": label, "controller": spec.controller,
+                           **_summary(evaluate(ctrl, study, spec))})
+    base_spec = TuningSpec.from_mapping({**study.tuning, "controller": baseline},
+                                        study.implementation)
+    try:
+        base = tune_range(study, base_spec, progress=progress.step)
+        comparison.append({"label": f"tuned {baseline} (same constraints)", "controller": baseline,
+                           **_summary(base.evaluation), "binding": base.binding,
+                           "binding_J_L": base.binding_J_L})
+    except Exception as err:  # noqa: BLE001 - the baseline's infeasibility is a result, not a failure
+        comparison.append({"label": f"tuned {baseline}", "controller": baseline,
+                           "infeasible": str(err).splitlines()[0]})
+    for label, wC, wQ in PAPER_POINTS[baseline]:
+        ctrl = make_controller(baseline, study.plant, wC, wQ, b_mn_zero=spec.b_mn_zero)
+        comparison.append({"label": label, "controller": baseline,
+                           **_summary(evaluate(ctrl, study, base_spec))})
+    meta = {
+        "study": study.name,
+        "tuning": spec.as_dict(),
+        "objective": _objective_text(spec, study),
+        "rows": ["robust design for the whole range"] + [f"schedule bin {i + 1}" for i in
+                                                         range(len(bins))],
+        "active_constraints": [[list(a) for a in r.active] for r in results],
+        "comparison": comparison,
+        "warnings": list(study.warnings) + list(robust.evaluation.report.warnings),
+    }
+    table = GainTable(study.plant, study.uncertainty, study.implementation, spec.controller,
+                      tuple(rows), meta)
+    return {"table": table, "comparison": comparison, "results": results}
+
+
+def _objective_text(spec: TuningSpec, study: Study) -> str:
+    weight = spec.effective_motor_weight(study.plant.n)
+    return (
+        f"{spec.objective}: worst case over the J_L samples of T_s·Σ_(k<N) θ_L[k]² after a unit "
+        f"step of d_L plus {weight:.6g} × the same for d_M (N = horizon/T_s, horizon = "
+        f"{spec.horizon:g} s; digital loop, exact closed-loop simulation)"
+        if spec.objective == "disturbance" else
+        f"{spec.objective} (optimise/config.py TuningSpec); row objective values in those units"
+    )
+
+
+def _fmt(value: Any, digits: int = 4) -> str:
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return "-" if value is None else str(value)
+
+
+def comparison_markdown(comparison: list[dict[str, Any]]) -> str:
+    """The tuned designs beside the paper's points, as a Markdown table."""
+    heads = ["design", "omega_C", "omega_Q", "objective", "worst Ms", "worst disk margin",
+             "worst GM dB", "worst PM deg", "worst decay 1/s", "worst damping",
+             "steady-state θ_L per N·m", "violates"]
+    keys = ["omega_C", "omega_Q", "objective", "worst_Ms", "worst_disk_margin",
+            "worst_gain_margin_dB", "worst_phase_margin_deg", "worst_decay_rate",
+            "worst_damping", "steady_state_error"]
+    lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+    for entry in comparison:
+        if "infeasible" in entry:
+            lines.append(f"| {entry['label']} | infeasible: {entry['infeasible']} |")
+            continue
+        cells = [entry["label"], *[_fmt(entry.get(k)) for k in keys],
+                 ", ".join(entry.get("violated", [])) or "none"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return ("# Tuned designs and the paper's hand-picked values\n\nSame digital implementation, "
+            "same plant samples and constraints. PID+DOB feeds back θ_M only and keeps a "
+            "steady-state load-angle error under a load step, so its objective grows with the "
+            "horizon: compare on the finite horizon and read the steady-state column.\n\n"
+            + "\n".join(lines) + "\n")
+
+
+def run(args: argparse.Namespace) -> int:
+    study = study_from_args(args)
+    tuning = dict(study.tuning)
+    if args.controller is not None:
+        tuning["controller"] = args.controller
+    spec = TuningSpec.from_mapping(tuning, study.implementation)
+    if "J_L" not in study.uncertainty:
+        raise InputError("uncertainty.J_L", None, "a J_L range is required for tuning")
+    out = tune_study(study, spec, schedule=not args.no_schedule)
+    table: GainTable = out["table"]
+    with staged_output(args.out) as stage:
+        stage.write_text("gains.json", to_json(table))
+        stage.write_text("gains.csv", to_csv(table))
+        stage.write_text("gains.md", to_markdown(table))
+        stage.write_text("gains.tex", to_latex(table))
+        stage.write_text("gains.h", to_c_header(table))
+        stage.write_text("comparison.md", comparison_markdown(out["comparison"]))
+    print(f"{'design':<44} {'omega_C':>9} {'omega_Q':>9} {'objective':>11} {'Ms':>6} "
+          f"{'disk':>6} binding")
+    for row, label in zip(table.rows, table.meta["rows"], strict=True):
+        print(f"{label:<44} {row.omega_C:>9.4g} {_fmt(row.omega_Q):>9} {row.objective:>11.4g} "
+              f"{row.worst_Ms:>6.3g} {row.worst_disk_margin:>6.3g} {row.binding}")
+    for entry in out["comparison"][1:]:
+        if "infeasible" not in entry:
+            print(f"{entry['label'][:44]:<44} {entry['omega_C']:>9.4g} "
+                  f"{_fmt(entry['omega_Q']):>9} {entry['objective']:>11.4g} "
+                  f"{entry['worst_Ms']:>6.3g} {entry['worst_disk_margin']:>6.3g} "
+                  f"violates: {', '.join(entry['violated']) or 'none'}")
+    print(f"wrote {args.out}/gains.json, gains.csv, gains.md, gains.tex, gains.h, comparison.md",
+          file=sys.stderr)
+    return 0
