@@ -63,7 +63,9 @@ def _figure(rows: int, height: float) -> tuple[Figure, list[Axes]]:
     # fixed margins: a layout engine would re-measure every tick label on each save (slow)
     fig = Figure(figsize=(7.0, height))
     FigureCanvasAgg(fig)
-    fig.subplots_adjust(left=0.12, right=0.97, top=0.93, bottom=0.1, hspace=0.25)
+    # margins in inches (title above, tick and axis labels below), whatever the height
+    fig.subplots_adjust(left=0.12, right=0.97, top=1 - 0.36 / height, bottom=0.55 / height,
+                        hspace=0.25)
     axes = [fig.add_subplot(rows, 1, i + 1) for i in range(rows)]
     return fig, axes
 
