@@ -1,0 +1,92 @@
+"""Tests of ``srcdob tune``: the tables, re-checking rows from gains.json alone, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from numpy.testing import assert_allclose
+
+from srcdob.cli import main
+from srcdob.margins import margins
+from srcdob.optimise.tables import from_json
+
+STUDY = """name = "knee"
+[plant]
+J_M = 4e-5
+B_M = 1e-5
+J_L = 0.1
+B_L = 10.0
+K = 1.05
+n = 120
+[uncertainty]
+J_L = [0.05, 0.3]
+[implementation]
+sample_time = 1e-4
+delay_samples = 1
+[tuning]
+grid_points = 3
+multistart = 2
+bins = 2
+"""
+
+
+@pytest.fixture(scope="module")
+def tuned(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tune")
+    config = root / "study.toml"
+    config.write_text(STUDY, encoding="utf-8")
+    out = root / "out"
+    code = main(["tune", "--config", str(config), "--out", str(out)])
+    return code, out
+
+
+def test_writes_every_table(tuned) -> None:
+    code, out = tuned
+    assert code == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["comparison.md", "gains.csv", "gains.h", "gains.json", "gains.md", "gains.tex"]
+    data = json.loads((out / "gains.json").read_text(encoding="utf-8"))
+    assert len(data["rows"]) == 3  # robust + 2 bins
+    assert "paper" in (out / "comparison.md").read_text(encoding="utf-8")
+
+
+def test_rows_recheckable_from_gains_json(tuned) -> None:
+    _, out = tuned
+    table = from_json((out / "gains.json").read_text(encoding="utf-8"))
+    for row in table.rows:
+        ctrl = table.controller_of(row)
+        for key, where, attribute in (("worst_Ms", "worst_Ms_J_L", "Ms"),
+                                      ("worst_disk_margin", "worst_disk_margin_J_L",
+                                       "disk_margin")):
+            plant = table.plant.with_values(J_L=getattr(row, where))
+            m = margins(ctrl, plant, table.implementation)
+            assert m.stable == row.stable
+            assert_allclose(getattr(m, attribute), getattr(row, key), rtol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("extra", "field"),
+    [("max_ms = 2.0\n", "tuning.max_ms"), ("omega_C_bounds = [0.0, 10.0]\n", "omega_C_bounds")],
+    ids=["unknown key", "bound <= 0"],
+)
+def test_bad_input_exit_2_nothing_written(tmp_path: Path, capsys, extra, field) -> None:
+    config = tmp_path / "bad.toml"
+    config.write_text(STUDY + extra, encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["tune", "--config", str(config), "--out", str(out)]) == 2
+    assert field in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_infeasible_exit_1_nothing_written(tmp_path: Path, capsys) -> None:
+    config = tmp_path / "hard.toml"
+    config.write_text(STUDY + "max_Ms = 1.05\nomega_C_bounds = [628.3, 1256.6]\n",
+                      encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["tune", "--config", str(config), "--out", str(out), "--no-schedule"]) == 1
+    err = capsys.readouterr().err
+    assert "best achievable worst-case Ms" in err
+    assert "Traceback" not in err
+    assert not out.exists()
