@@ -196,7 +196,7 @@ def test_curve_validation(omega: np.ndarray, response: np.ndarray) -> None:
 def test_digital_srcdob_nominalises_to_a_scaled_double_integrator() -> None:
     """The digital SRCDOB (velocity form with ω_Q, Q exact for a held input) makes the plant
     ``g/s²`` at low frequency with ``g = (1 − e^{−ω_Q T_s})/(ω_Q T_s)``, not ``1/s²``:
-    from ``1 − Q(z) ≈ jω T_s/(1 − a)``.  For ω_Q = 1200π, T_s = 1e-4: g = 0.832 (−1.6 dB);
+    from ``1 − Q(z) ≈ jω T_s/(1 − a)``.  For ω_Q = 1200π, T_s = 1e-4: g = 0.833 (−1.6 dB);
     the feedback ``C_FB`` placed for 1/s² meets 17 % less gain than designed."""
     data = psrc_bode(SRC, TRUE, IMPL)
     digital = data.curve("P_SRC with SRCDOB (digital)")
@@ -204,4 +204,4 @@ def test_digital_srcdob_nominalises_to_a_scaled_double_integrator() -> None:
     x = SRC.omega_Q * IMPL.sample_time
     g = (1 - math.exp(-x)) / x
     assert_allclose(np.abs(digital.response[low]) * digital.omega[low] ** 2, g, rtol=2e-3)
-    assert_allclose(g, 0.832, atol=1e-3)
+    assert_allclose(g, 0.8331, atol=1e-4)
