@@ -205,3 +205,29 @@ def test_digital_srcdob_nominalises_to_a_scaled_double_integrator() -> None:
     g = (1 - math.exp(-x)) / x
     assert_allclose(np.abs(digital.response[low]) * digital.omega[low] ** 2, g, rtol=2e-3)
     assert_allclose(g, 0.8331, atol=1e-4)
+
+
+@pytest.mark.parametrize("impl", [IMPL, None], ids=["digital", "continuous"])
+def test_psrc_nominalisation_matches_the_implemented_observer(impl: Implementation | None) -> None:
+    """The Fig. 8 adapter equals the observer loop of srcdob.digital/srcdob.loops: in the
+    closed loop, r reaches the momentum p only through T' = T_M − d̂, so p/T' (from r) is the
+    observer-closed plant θ̇_SRC/T'."""
+    data = psrc_bode(SRC, TRUE, impl)
+    tag = "digital" if impl is not None else "continuous"
+    curve = data.curve(f"P_SRC with SRCDOB ({tag})")
+    band = (curve.omega > 1.0) & (curve.omega < 3000.0)
+    w = curve.omega[band]
+    loop = closed_loop(SRC, TRUE, impl)
+    resp = {name: loop.freqresp(w, "r", name) for name in
+            ("theta_M", "theta_L", "omega_M", "omega_L", "d_hat",
+             "T_M_cmd" if impl is not None else "T_M")}
+    if impl is not None:
+        diff = (1 - np.exp(-1j * w * impl.sample_time)) / impl.sample_time  # backward difference
+        vel_M, vel_L = diff * resp["theta_M"], diff * resp["theta_L"]
+        T_prime = resp["T_M_cmd"] - resp["d_hat"]
+    else:
+        vel_M, vel_L = resp["omega_M"], resp["omega_L"]
+        T_prime = resp["T_M"] - resp["d_hat"]
+    p = SRC.alpha * vel_M + SRC.beta * resp["theta_M"] + SRC.gamma * vel_L + (
+        SRC.delta * resp["theta_L"])  # eq. (14)
+    assert_allclose(curve.response[band], p / T_prime / (1j * w), rtol=1e-6)
