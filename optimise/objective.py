@@ -28,7 +28,6 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from srcdob.controllers import Controller
@@ -110,7 +109,8 @@ def placement_gains_casadi(omega_C: Any, J: float) -> tuple[Any, Any, Any]:
 
     sym_C, sym_J, gains = _placement()
     values = {sym_C: omega_C, sym_J: J}
-    return tuple(to_casadi(gains[k], values) for k in ("kp", "ki", "kd"))  # type: ignore[return-value]
+    kp, ki, kd = (to_casadi(gains[k], values) for k in ("kp", "ki", "kd"))
+    return kp, ki, kd
 
 
 def controller_response(

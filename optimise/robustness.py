@@ -32,8 +32,8 @@ import numpy as np
 import scipy.optimize
 
 from srcdob.controllers import Controller
-from srcdob.errors import InputError
 from srcdob.digital import controller_ss
+from srcdob.errors import InputError
 from srcdob.loops import Mode, closed_loop, loop_response
 from srcdob.margins import Margins, analysis_grid, margins, margins_from_response
 from srcdob.optimise.objective import _closed, sampled_plant
@@ -89,7 +89,7 @@ def samples_of(box: Box, points: int) -> list[TwoInertiaParams]:
     lo, hi = box.ranges["J_L"]
     grid = [lo] if lo == hi else list(np.geomspace(lo, hi, points))
     others = [(k, sorted({a, b})) for k, (a, b) in box.ranges.items() if k != "J_L"]
-    out = []
+    out: list[TwoInertiaParams] = []
     for corner in itertools.product(*[values for _, values in others]):
         base = box.nominal.with_values(**{k: v for (k, _), v in zip(others, corner, strict=True)})
         out.extend(base.with_values(J_L=float(j)) for j in grid)

@@ -129,7 +129,7 @@ def evaluate(
     worst, where, steady = -math.inf, math.nan, 0.0
     for p in samples_of(box, spec.grid_points):
         J, _, ss = exact_disturbance(ctrl, p, impl, spec.horizon, weight, sampled_plant(p, impl))
-        if J > worst:
+        if worst < J:
             worst, where = J, p.J_L
         steady = max(steady, abs(ss)) if math.isfinite(ss) else math.nan
     value = objective_value(spec, worst, ctrl.omega_C, float(ctrl.omega_Q or 1.0))
@@ -177,7 +177,7 @@ class _Problem:
             "tune", "ipopt", {"x": x, "f": f, "g": ca.vertcat(*g), "p": self.shift}, opts)
         self.values = ca.Function("values", [x], [one_plus, one_minus, J])
 
-    def scan_point(self, s: Sequence[float]) -> tuple[float, float, float]:
+    def scan_point(self, s: Any) -> tuple[float, float, float]:
         """(violation, objective surrogate, ln worst J) at scaled ``s``."""
         one_plus, one_minus, J = (np.array(v).ravel() for v in self.values([*s, 0.0]))
         Ms = 1 / math.sqrt(one_plus.min())
@@ -191,7 +191,7 @@ class _Problem:
             self.spec.objective]
         return violation, f, t
 
-    def solve(self, s: Sequence[float], calibrate: bool = True) -> tuple[np.ndarray, str]:
+    def solve(self, s: Any, calibrate: bool = True) -> tuple[np.ndarray, str]:
         """IPOPT from scaled ``s``; with ``calibrate``, once more with the soft minima shifted
         to the true minima at the first solution (removes the log-sum-exp conservatism)."""
         shift = np.zeros(self.nsoft)
@@ -204,7 +204,7 @@ class _Problem:
         status = str(self.solver.stats()["return_status"])
         return x[:2], status
 
-    def omega(self, s: Sequence[float]) -> tuple[float, float]:
+    def omega(self, s: Any) -> tuple[float, float]:
         u = self.lo + (self.hi - self.lo) * np.asarray(s)
         return float(math.exp(u[0])), float(math.exp(u[1]))
 
@@ -233,7 +233,7 @@ def tune_range(
     model = LoopModel.build(spec.controller, nominal, study.implementation, plants, spec.horizon,
                             weight, spec.b_mn_zero)
 
-    def design(s: Sequence[float], problem: _Problem) -> Controller:
+    def design(s: Any, problem: _Problem) -> Controller:
         wC, wQ = problem.omega(s)
         return make_controller(spec.controller, nominal, wC, wQ, b_mn_zero=spec.b_mn_zero)
 
@@ -282,7 +282,7 @@ def tune_range(
                 evaluation.violated):
             Ms, disk = 1 + (Ms - 1) * 0.9, disk * 1.05
         problem = _Problem(model, spec, Ms, disk)
-    assert best is not None  # noqa: S101 - the loop above runs at least once
+    assert best is not None
     if not best.feasible:
         raise CheckFailed(_infeasible_message(problem, spec, best, rng))
     binding, binding_J_L, active = _binding(best, spec)
@@ -318,7 +318,8 @@ def _infeasible_message(problem: _Problem, spec: TuningSpec, best: Evaluation,
                         rng: tuple[float, float]) -> str:
     """The best worst-case Ms and disk margin reachable inside the bounds (dense scan)."""
     grid = np.linspace(0, 1, 15)
-    best_Ms, best_disk = (math.inf, None), (0.0, None)
+    best_Ms: tuple[float, tuple[float, float] | None] = (math.inf, None)
+    best_disk: tuple[float, tuple[float, float] | None] = (0.0, None)
     for s in itertools.product(grid, grid):
         one_plus, one_minus, _ = (np.array(v).ravel() for v in problem.values([*s, 0.0]))
         Ms = 1 / math.sqrt(one_plus.min())

@@ -79,8 +79,8 @@ def test_optimum_against_brute_force_grid(small) -> None:
         if violation <= 0:
             best = min(best, math.exp(t))
     tuned = math.exp(problem.scan_point(
-        ((np.log([result.evaluation.controller.omega_C, result.evaluation.controller.omega_Q])
-          - problem.lo) / (problem.hi - problem.lo)))[2])
+        (np.log([result.evaluation.controller.omega_C, result.evaluation.controller.omega_Q])
+          - problem.lo) / (problem.hi - problem.lo))[2])
     assert tuned <= best * 1.01
     assert result.evaluation.feasible
     assert not spec.violated(result.evaluation.report.worst_fields())

@@ -99,7 +99,7 @@ def tune_study(study: Study, spec: TuningSpec, schedule: bool = True) -> dict[st
         comparison.append({"label": f"tuned {baseline} (same constraints)", "controller": baseline,
                            **_summary(base.evaluation), "binding": base.binding,
                            "binding_J_L": base.binding_J_L})
-    except Exception as err:  # noqa: BLE001 - the baseline's infeasibility is a result, not a failure
+    except Exception as err:
         comparison.append({"label": f"tuned {baseline}", "controller": baseline,
                            "infeasible": str(err).splitlines()[0]})
     for label, wC, wQ in PAPER_POINTS[baseline]:
