@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Callable
 from dataclasses import replace
 
 from srcdob.controllers import paper_controllers
@@ -21,12 +22,12 @@ TARGET_S = 0.3
 REPEATS = 5
 
 
-def _median_time(run: object) -> float:
-    run()  # type: ignore[operator]  # warm-up: imports, compiled gain functions, caches
+def _median_time(run: Callable[[], object]) -> float:
+    run()  # warm-up: imports, compiled gain functions, caches
     times = []
     for _ in range(REPEATS):
         start = time.process_time()
-        run()  # type: ignore[operator]
+        run()
         times.append(time.process_time() - start)
     return statistics.median(times)
 
