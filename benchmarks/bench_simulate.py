@@ -13,6 +13,7 @@ import statistics
 import time
 from collections.abc import Callable
 from dataclasses import replace
+from functools import partial
 
 from srcdob.controllers import paper_controllers
 from srcdob.params import default_study
@@ -46,7 +47,7 @@ def main() -> int:
         ctrl = ctrls[name]
         for path, variant in (("step-by-step (saturation, quantisation)", nonlinear),
                               ("linear closed loop", impl)):
-            median = _median_time(lambda c=ctrl, v=variant: simulate(c, true, v, scenario))
+            median = _median_time(partial(simulate, ctrl, true, variant, scenario))
             worst = max(worst, median)
             print(f"{name:12} {path:42} {scenario.t.size:6d} samples  median {median:.3f} s")
     verdict = "OK" if worst <= TARGET_S else "TOO SLOW"
