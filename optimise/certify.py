@@ -78,7 +78,8 @@ _DIGITAL_ASSUMPTIONS = (
 @dataclass(frozen=True)
 class Piece:
     """One interval ``[J_L_lo, J_L_hi]`` and what is proven on it: ``proven``, the certified
-    ``decay_rate`` in 1/s (``None`` if not proven), the condition number of ``P`` in the scaled
+    ``decay_rate`` in 1/s (``None`` if not proven; 0 if stability is proven but the margin is
+    below the decay-rate bisection's resolution), the condition number of ``P`` in the scaled
     coordinates, the solver ``status`` of the deciding solve."""
 
     J_L_lo: float
@@ -491,7 +492,7 @@ def _digital_piece(
             bad = mid
         else:
             good, best = mid, value
-    decay = -math.log(good) / impl.sample_time
+    decay = max(0.0, -math.log(good) / impl.sample_time)  # 0: stable, rate not quantified
     return Piece(lo, hi, True, decay, float(np.linalg.cond(best)), status)
 
 
@@ -526,9 +527,14 @@ def _verdict(
             else f"the loop is UNSTABLE at some of the {points} grid points (eigenvalues)")
     if len(proven) == len(pieces):
         rate = min(float(p.decay_rate) for p in proven if p.decay_rate is not None)
-        split = "" if len(pieces) == 1 else f" (in {len(pieces)} separately certified pieces)"
-        return (f"quadratically stable on J_L ∈ [{_fmt(lo)}, {_fmt(hi)}]{split}, "
-                f"decay rate ≥ {_fmt(rate)} 1/s ({method} loop)")
+        decay = (f"decay rate ≥ {_fmt(rate)} 1/s" if rate > 0 else
+                 "decay rate not quantified (below the bisection's resolution)")
+        where = f"J_L ∈ [{_fmt(lo)}, {_fmt(hi)}]"
+        if len(pieces) == 1:
+            return f"quadratically stable on {where}, {decay} ({method} loop)"
+        return (f"stable for every constant {where}: quadratically stable on each of "
+                f"{len(pieces)} separately certified pieces (no single P covers the whole "
+                f"range), {decay} ({method} loop)")
     if not grid_ok:
         return (f"NOT stable: {grid}; robust stability over J_L ∈ [{_fmt(lo)}, {_fmt(hi)}] is "
                 "false")
@@ -540,7 +546,7 @@ def _verdict(
 def certify(
     ctrl: Controller, study: Study, impl: Implementation | None = None, *,
     J_L_range: tuple[float, float] | None = None, solver: str = DEFAULT_SOLVER,
-    max_depth: int = 5, cells: int = 8, bisections: int = 12, grid_points: int = 41,
+    max_depth: int = 5, cells: int = 2, bisections: int = 10, grid_points: int = 41,
 ) -> Certificate:
     """Certify robust stability of ``ctrl`` over the study's J_L range (or ``J_L_range``).
 
