@@ -93,7 +93,8 @@ def bode_figure(
     """Magnitude (dB) and phase (deg) of every curve of ``data`` against frequency.
 
     One line per curve on each axis; dashed for continuous, solid for digital.  The magnitude
-    axis spans at most 200 dB below the largest value; ``xlim`` (in the x unit) zooms.
+    axis spans at most 200 dB below the largest value (or ``data.ylim_db``); ``xlim`` (in the
+    x unit) zooms.
     """
     if not data.curves:
         raise InputError("curves", data.key, "nothing to plot")
@@ -111,7 +112,9 @@ def bode_figure(
             x <= xlim[1])
         shown.append(mag[inside])
     values = np.concatenate(shown)
-    if values.size:
+    if data.ylim_db is not None:
+        ax_mag.set_ylim(*data.ylim_db)
+    elif values.size:
         top = float(values.max())
         ax_mag.set_ylim(max(float(values.min()), top - 200) - 5, top + 10)
     ax_mag.set_title(data.title)

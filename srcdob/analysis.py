@@ -54,6 +54,7 @@ __all__ = [
     "plant_bode",
     "plant_summary",
     "psrc_bode",
+    "psrc_times_s2",
     "sensitivities",
 ]
 
@@ -104,12 +105,14 @@ class Curve:
 
 @dataclass(frozen=True)
 class BodeSet:
-    """The curves of one figure, with its title and the transfer's name and unit."""
+    """The curves of one figure, with its title and the transfer's name and unit;
+    ``ylim_db`` is a suggested magnitude range for the figure (``None``: automatic)."""
 
     key: str
     title: str
     quantity: str
     curves: tuple[Curve, ...]
+    ylim_db: tuple[float, float] | None = None
 
     def curve(self, label: str) -> Curve:
         for c in self.curves:
@@ -215,6 +218,18 @@ def psrc_bode(ctrl: Controller, true: TwoInertiaParams, impl: Implementation | N
             Curve(f"P_SRC with SRCDOB ({tag})", w, nominalised, ctrl.name, bool(variant))
         )
     return BodeSet("fig08_psrc", "SRC plant P_SRC (Fig. 8)", "P_SRC [rad/(N·m)]", tuple(curves))
+
+
+def psrc_times_s2(data: BodeSet) -> BodeSet:
+    """Fig. 8 divided by the nominal ``1/s²`` (``P_SRC·s²``; 1 = 0 dB is perfectly nominal),
+    where the resonance left by the perturbation and the SRCDOB's correction are visible."""
+    curves = tuple(
+        Curve(c.label, c.omega, c.response * (1j * c.omega) ** 2, c.group, c.discrete)
+        for c in data.curves
+    )
+    # ±20 dB: the ZOH zero at Nyquist would otherwise stretch the axis to −100 dB
+    return BodeSet("fig08b_psrc_times_s2", "P_SRC relative to 1/s² (Fig. 8, normalised)",
+                   "P_SRC·s²", curves, ylim_db=(-20.0, 20.0))
 
 
 def _loop_response(

@@ -16,6 +16,7 @@ from srcdob.analysis import (
     plant_bode,
     plant_summary,
     psrc_bode,
+    psrc_times_s2,
     sensitivities,
 )
 from srcdob.controllers import PIDDOB, SRCDOB
@@ -231,3 +232,9 @@ def test_psrc_nominalisation_matches_the_implemented_observer(impl: Implementati
     p = SRC.alpha * vel_M + SRC.beta * resp["theta_M"] + SRC.gamma * vel_L + (
         SRC.delta * resp["theta_L"])  # eq. (14)
     assert_allclose(curve.response[band], p / T_prime / (1j * w), rtol=1e-6)
+
+
+def test_psrc_times_s2_is_one_for_the_nominal_curve() -> None:
+    data = psrc_times_s2(psrc_bode(SRC, TRUE, IMPL))
+    assert_allclose(data.curve("1/s² (nominal)").response, 1.0, rtol=1e-12)
+    assert data.ylim_db == (-20.0, 20.0)

@@ -29,7 +29,7 @@ def analysed(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
 def test_analyse_writes_figures_data_and_summary(analysed: tuple[Path, str]) -> None:
     out, stdout = analysed
     names = {p.name for p in out.iterdir()}
-    for stem in ("fig04_plant", "fig08_psrc", "fig09_motor_sensitivity",
+    for stem in ("fig04_plant", "fig08_psrc", "fig08b_psrc_times_s2", "fig09_motor_sensitivity",
                  "fig10_load_sensitivity", "compliance_dM_thetaL", "compliance_dL_thetaL",
                  "compliance_dM_thetaM"):
         assert f"{stem}.png" in names

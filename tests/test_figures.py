@@ -122,3 +122,9 @@ def test_bad_format_and_empty_input() -> None:
         bode_figure(BodeSet("k", "t", "q", ()))
     with pytest.raises(InputError):
         time_response_figure([], "x")
+
+
+def test_suggested_magnitude_range_is_used() -> None:
+    data = _bode()
+    fig = bode_figure(BodeSet(data.key, data.title, data.quantity, data.curves, (-30.0, 5.0)))
+    assert fig.axes[0].get_ylim() == (-30.0, 5.0)

@@ -11,6 +11,7 @@ from srcdob.analysis import (
     plant_bode,
     plant_summary,
     psrc_bode,
+    psrc_times_s2,
     sensitivities,
 )
 from srcdob.commands import add_config, add_out, study_from_args
@@ -65,9 +66,11 @@ def run(args: argparse.Namespace) -> int:
     formats = formats_from_args(args)
     nominal_summary = plant_summary(study.plant, "nominal")
     true_summary = plant_summary(true, f"true (J_L = {args.true_JL_factor:g} J_Ln)")
+    psrc = psrc_bode(ctrls["src+srcdob"], true, impl)
     sets = [
         plant_bode(study.plant, impl, true),
-        psrc_bode(ctrls["src+srcdob"], true, impl),
+        psrc,
+        psrc_times_s2(psrc),
         *sensitivities(ctrls, true, impl),
         *compliances(ctrls, true, impl),
     ]
@@ -89,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     with staged_output(args.out) as stage:
         for data in sets:
             # Fig. 8's curves differ only around the resonance and above: zoom there
-            zoom = (1.0, 0.5 / impl.sample_time) if data.key == "fig08_psrc" else None
+            zoom = (1.0, 0.5 / impl.sample_time) if data.key.startswith("fig08") else None
             _write(stage, data, formats, zoom)
         stage.write_json("summary.json", summary)
     print(nominal_summary.table())
