@@ -18,6 +18,9 @@ __all__ = ["STAGES", "add_arguments", "run"]
 STAGES: dict[str, list[str]] = {
     "verify": [],
     "derive": ["--out", "{out}/derivation"],
+    "analyse": ["--out", "{out}/analysis"],
+    "simulate": ["--out", "{out}/simulation"],
+    "tune": ["--out", "{out}/tuning"],
 }
 
 
