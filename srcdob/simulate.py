@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from srcdob.controllers import Controller
 from srcdob.digital import controller_ss
-from srcdob.errors import InputError
+from srcdob.errors import CheckFailed, InputError
 from srcdob.loops import closed_loop
 from srcdob.params import Implementation, TwoInertiaParams
 from srcdob.plant import StateSpace, plant_ss, zoh
@@ -220,7 +220,21 @@ def _result(
     )
 
 
+def _diverged(name: str, scenario: Scenario, signals: list[FloatArray]) -> None:
+    """Raise :class:`CheckFailed` when a run overflowed (an unstable closed loop)."""
+    bad = np.zeros(scenario.t.size, dtype=bool)
+    for signal in signals:
+        bad |= ~np.isfinite(signal)
+    if bad.any():
+        t_bad = float(scenario.t[int(np.flatnonzero(bad)[0])])
+        raise CheckFailed(
+            f"{name} in scenario {scenario.name!r}: the closed loop is unstable, the simulation "
+            f"diverged (overflow at t = {t_bad:.4g} s)"
+        )
+
+
 def _outputs_result(scenario: Scenario, name: str, y: dict[str, FloatArray]) -> SimulationResult:
+    _diverged(name, scenario, [y[k] for k in ("theta_M", "theta_L", "omega_M", "omega_L", "T_M")])
     return _result(
         scenario, name, theta_M=y["theta_M"], theta_L=y["theta_L"], omega_M=y["omega_M"],
         omega_L=y["omega_L"], T_M=y["T_M"],
@@ -318,8 +332,9 @@ def _linear_run(system: StateSpace, scenario: Scenario) -> dict[str, FloatArray]
     U = np.column_stack(signals)
     order = [system.inputs.index(name) for name in names]
     B, D = system.B[:, order], system.D[:, order]
-    X = _discrete_sample(system.A, B, U)
-    Y = X @ system.C.T + U @ D.T
+    with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported by the caller
+        X = _discrete_sample(system.A, B, U)
+        Y = X @ system.C.T + U @ D.T
     return {name: Y[:, i] for i, name in enumerate(system.outputs)}
 
 
@@ -338,7 +353,8 @@ def simulate(
     with a torque limit or encoder quantisation the controller's difference equations and the
     ZOH plant are stepped sample by sample.  ``step_by_step`` forces one path (``None``: by
     ``impl``; ``False`` with nonlinearities is an error).  ``label`` names the controller in
-    the result (default ``ctrl.name``).
+    the result (default ``ctrl.name``).  An unstable closed loop whose run overflows raises
+    :class:`srcdob.errors.CheckFailed` (CLI exit 1); one that stays finite is returned as is.
     """
     scenario.check_sample_time(impl.sample_time)
     name = label if label is not None else ctrl.name
@@ -351,11 +367,13 @@ def simulate(
         return _outputs_result(scenario, name, y)
     plant_d = zoh(plant_ss(plant), impl.sample_time)
     controller_d = controller_ss(ctrl, impl)
-    X, _, applied = _step_loop(
-        plant_d, controller_d, delay=impl.delay_samples, scenario=scenario,
-        torque_limit=impl.torque_limit, q_M=_quantiser(impl.motor_encoder_counts),
-        q_L=_quantiser(impl.load_encoder_counts),
-    )
+    with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported below
+        X, _, applied = _step_loop(
+            plant_d, controller_d, delay=impl.delay_samples, scenario=scenario,
+            torque_limit=impl.torque_limit, q_M=_quantiser(impl.motor_encoder_counts),
+            q_L=_quantiser(impl.load_encoder_counts),
+        )
+    _diverged(name, scenario, [X[:, i] for i in range(X.shape[1])] + [applied])
     return _result(
         scenario, name, theta_M=X[:, 0], theta_L=X[:, 2], omega_M=X[:, 1], omega_L=X[:, 3],
         T_M=applied,

@@ -162,3 +162,18 @@ def test_analyse_bad_input_exit_2_nothing_written(
 def test_unknown_scenario_is_an_argparse_error(tmp_path: Path) -> None:
     assert _simulate(tmp_path / "o", "--scenario", "jump") == 2
     assert not (tmp_path / "o").exists()
+
+
+def test_simulate_unstable_loop_exit_1_nothing_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = tmp_path / "slow.toml"
+    config.write_text(
+        'name = "slow"\n[plant]\nJ_M = 4e-5\nB_M = 1e-5\nJ_L = 0.1\nB_L = 10.0\nK = 1.05\n'
+        "n = 120\n[implementation]\nsample_time = 1e-3\ndelay_samples = 1\n", encoding="utf-8")
+    out = tmp_path / "out"
+    assert _simulate(out, "--config", str(config), "--scenario", "motor-step") == 1
+    err = capsys.readouterr().err
+    assert "warning: src+srcdob is unstable" in err
+    assert "diverged" in err
+    assert not out.exists()

@@ -10,7 +10,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from srcdob.controllers import Controller, paper_controllers
-from srcdob.errors import InputError
+from srcdob.errors import CheckFailed, InputError
 from srcdob.params import Implementation, TwoInertiaParams, knee_params
 from srcdob.simulate import (
     SCENARIO_NAMES,
@@ -207,3 +207,12 @@ def test_label_names_the_run() -> None:
     res = simulate(CTRLS["pid+dob"], TRUE, IMPL, _short("motor-step", 0.1), label="baseline")
     assert res.controller == "baseline"
     assert _run(CTRLS["pid+dob"], TRUE).controller == "pid+dob"
+
+
+@pytest.mark.parametrize("step_by_step", [False, True], ids=["linear", "step-by-step"])
+def test_a_diverging_run_is_a_failed_check(step_by_step: bool) -> None:
+    """SRC + SRCDOB with ω_Q = 1200π is unstable at 1 kHz sampling (ω_Q T_s = 3.8)."""
+    slow = Implementation(sample_time=1e-3, delay_samples=1)
+    sc = builtin_scenario("motor-step", 1e-3, duration=10.0)
+    with pytest.raises(CheckFailed, match="unstable"):
+        simulate(CTRLS["src+srcdob"], TRUE, slow, sc, step_by_step=step_by_step)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import sys
 from dataclasses import replace
 from typing import Any
 
@@ -17,6 +18,7 @@ from srcdob.commands import add_config, add_out, study_from_args
 from srcdob.controllers import Controller, controller_gains, make_controller
 from srcdob.errors import InputError
 from srcdob.io import StagedOutput, staged_output
+from srcdob.loops import closed_loop
 from srcdob.params import Implementation, Study, TwoInertiaParams
 from srcdob.reports.figures import (
     figure_bytes,
@@ -223,6 +225,10 @@ def run(args: argparse.Namespace) -> int:
         "controllers": {name: controller_gains(c) for name, c in ctrls.items()},
         "runs": [],
     }
+    for name, ctrl in ctrls.items():
+        if not closed_loop(ctrl, true, impl).is_stable:
+            print(f"warning: {name} is unstable on the true plant (closed-loop eigenvalues)",
+                  file=sys.stderr)
     with staged_output(args.out) as stage:
         print(f"{'scenario':12}{'controller':28}{'steady e_L':>14}{'RMS e_L':>12}{'peak e_L':>12}")
         for scenario in scenarios:
