@@ -29,7 +29,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from srcdob.errors import InputError
-from srcdob.params import Implementation, Study, _number, _unknown_key
+from srcdob.params import Implementation, Study, number, unknown_key
 
 __all__ = [
     "CONSTRAINTS",
@@ -71,7 +71,7 @@ def _count(name: str, value: object, minimum: int) -> int:
 def _bounds(name: str, value: object) -> tuple[float, float]:
     if not isinstance(value, list | tuple) or len(value) != 2:
         raise InputError(name, value, "must be a range [low, high] in rad/s")
-    lo, hi = (_number(name, v) for v in value)
+    lo, hi = (number(name, v) for v in value)
     if lo <= 0 or hi <= 0:
         raise InputError(name, list(value), "must be > 0 (rad/s)")
     if lo > hi:
@@ -135,8 +135,8 @@ def geometric_bins(lo: float, hi: float, count: int) -> list[tuple[float, float]
 
 
 def _check_geometric(lo: float, hi: float, count: int, minimum: int) -> None:
-    lo = _number("low", lo)
-    hi = _number("high", hi)
+    lo = number("low", lo)
+    hi = number("high", hi)
     if lo <= 0:
         raise InputError("low", lo, "must be > 0 for geometric spacing")
     if lo > hi:
@@ -253,14 +253,14 @@ class TuningSpec:
         )
         for name, lo, lo_ok, hi, hi_ok, why in limits:
             raw = getattr(self, name)
-            value = _number(name, raw)
+            value = number(name, raw)
             if value < lo or (value == lo and not lo_ok) or value > hi or (
                 value == hi and not hi_ok
             ):
                 raise InputError(name, raw, f"must be {why}")
             object.__setattr__(self, name, value)
         if self.motor_weight is not None:
-            weight = _number("motor_weight", self.motor_weight)
+            weight = number("motor_weight", self.motor_weight)
             if weight < 0:
                 raise InputError("motor_weight", self.motor_weight, "must be >= 0")
             object.__setattr__(self, "motor_weight", weight)
@@ -276,7 +276,7 @@ class TuningSpec:
         allowed = tuple(f.name for f in fields(cls))
         for key in mapping:
             if key not in allowed:
-                raise _unknown_key(_SECTION, key, allowed)
+                raise unknown_key(_SECTION, key, allowed)
         try:
             spec = cls(**mapping)
             if implementation is not None:

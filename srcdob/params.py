@@ -33,6 +33,7 @@ __all__ = [
     "default_study",
     "knee_params",
     "load_study",
+    "number",
     "parse_study",
     "unknown_key",
 ]
@@ -64,13 +65,14 @@ def unknown_key(section: str, key: str, allowed: tuple[str, ...]) -> InputError:
     return InputError(name, key, f"unknown key{hint}")
 
 
-def _number(name: str, value: object) -> float:
+def number(name: str, value: object) -> float:
+    """``value`` as a finite float, or an :class:`InputError` naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(name, value, "must be a number")
-    number = float(value)
-    if not math.isfinite(number):
+    result = float(value)
+    if not math.isfinite(result):
         raise InputError(name, value, "must be finite")
-    return number
+    return result
 
 
 @dataclass(frozen=True)
@@ -99,12 +101,12 @@ class TwoInertiaParams:
     def __post_init__(self) -> None:
         for name in PLANT_KEYS:
             value = getattr(self, name)
-            number = _number(name, value)
-            if name in _POSITIVE and number <= 0:
+            checked = number(name, value)
+            if name in _POSITIVE and checked <= 0:
                 raise InputError(name, value, "must be > 0")
-            if name in _NONNEGATIVE and number < 0:
+            if name in _NONNEGATIVE and checked < 0:
                 raise InputError(name, value, "must be >= 0")
-            object.__setattr__(self, name, number)
+            object.__setattr__(self, name, checked)
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, object], section: str = "plant") -> TwoInertiaParams:
@@ -160,13 +162,13 @@ class Implementation:
     load_encoder_counts: int | None = None
 
     def __post_init__(self) -> None:
-        ts = _number("sample_time", self.sample_time)
+        ts = number("sample_time", self.sample_time)
         if ts <= 0:
             raise InputError("sample_time", self.sample_time, "must be > 0")
         object.__setattr__(self, "sample_time", ts)
         _integer("delay_samples", self.delay_samples, minimum=0)
         if self.torque_limit is not None:
-            limit = _number("torque_limit", self.torque_limit)
+            limit = number("torque_limit", self.torque_limit)
             if limit <= 0:
                 raise InputError("torque_limit", self.torque_limit, "must be > 0")
             object.__setattr__(self, "torque_limit", limit)
@@ -249,7 +251,7 @@ _TOP_KEYS = ("name", "plant", "uncertainty", "implementation", "tuning")
 def _range(name: str, value: object) -> tuple[float, float]:
     if not isinstance(value, list | tuple) or len(value) != 2:
         raise InputError(name, value, "must be a range [low, high]")
-    return (_number(name, value[0]), _number(name, value[1]))
+    return (number(name, value[0]), number(name, value[1]))
 
 
 def parse_study(data: Mapping[str, Any]) -> Study:
@@ -298,6 +300,3 @@ def load_study(path: str | Path | None = None) -> Study:
 def default_study() -> Study:
     """The built-in default study: the knee of Table I, J_L in [0.5, 3]·J_Ln, 10 kHz, 1 delay."""
     return load_study(None)
-
-
-_unknown_key = unknown_key  # deprecated private name, kept for optimise.config until it moves
