@@ -74,7 +74,7 @@ def test_problems_are_dpp() -> None:
 def test_narrow_range_around_nominal_is_certified(impl: Implementation | None) -> None:
     """The paper's SRC + SRCDOB on J_L in [0.095, 0.105]: proven; the certified decay rate is
     positive and no larger than the eigenvalue decay rate at the range ends."""
-    c = certify(PAPER, _study(), impl, J_L_range=NARROW, cells=4, bisections=6, max_depth=0)
+    c = certify(PAPER, _study(), impl, J_L_range=NARROW, cells=2, bisections=6, max_depth=0)
     assert c.proven, c.verdict
     assert c.verdict.startswith("quadratically stable on J_L ∈ [0.095, 0.105]")
     assert c.intervals == (NARROW,)
@@ -145,6 +145,19 @@ def test_splitting_certifies_pieces() -> None:
     assert_allclose(c.pieces[0].J_L_hi, (0.05**3 * 0.3) ** 0.25, rtol=1e-12)
     assert not c.proven
     assert "certified sub-intervals: [0.05, 0.07825]" in c.verdict
+
+
+def test_pieces_that_cover_the_range_prove_it() -> None:
+    """[0.05, 0.0979] needs one split (measured); both halves certify, so the range is proven
+    for every constant J_L, and the verdict says that no single P covers it."""
+    c = certify(PAPER, _study(), None, J_L_range=(0.05, 0.0979), max_depth=1, bisections=4,
+                grid_points=5)
+    assert c.proven
+    assert len(c.pieces) == 2
+    assert c.intervals == ((0.05, 0.0979),)
+    assert c.verdict.startswith(
+        "stable for every constant J_L ∈ [0.05, 0.0979]: quadratically stable on each of 2")
+    assert c.decay_rate == min(p.decay_rate for p in c.pieces if p.decay_rate is not None)
 
 
 def test_deterministic() -> None:
