@@ -52,8 +52,8 @@ __all__ = [
 ]
 
 DEFAULT_SOLVER = "CLARABEL"
-_MARGIN = 1e-7  # strictness of the LMIs in normalised units (the float64 re-check is stricter)
-_REL_ROUNDING = 1e-10  # eigenvalue rounding allowance of the re-check, relative to the norms
+_MARGIN = 1e-6  # strictness of the LMIs in normalised units, far above the solver's 1e-8
+_REL_ROUNDING = 1e-13  # rounding allowance of the re-check per state (≈ 500 eps), relative
 FloatArray = NDArray[np.float64]
 
 _CONTINUOUS_ASSUMPTIONS = (
@@ -261,7 +261,7 @@ def _continuous_check(matrices: Sequence[FloatArray], P: FloatArray, lam: float)
         return False
     for A in matrices:
         L = A.T @ P + P @ A + 2 * lam * P
-        bound = _REL_ROUNDING * np.linalg.norm(A, 2) * np.linalg.norm(P, 2)
+        bound = _REL_ROUNDING * len(A) * (2 * np.linalg.norm(A, 2) + 2 * lam) * np.linalg.norm(P, 2)
         if np.linalg.eigvalsh(_sym(L)).max() >= -bound:
             return False
     return True
@@ -429,6 +429,10 @@ def _digital_problem(
     t = cp.Variable(name="t")
     rho2 = cp.Parameter(nonneg=True, name="rho2")
     eye = np.eye(N + E.shape[1])
+    # the slack of a slow sampled loop is about 1 − |z|² (1e-3 at 10 kHz): express each LMI in
+    # units of it so that the solver's tolerance (1e-8) is small against the slack
+    radius = max(float(np.abs(np.linalg.eigvals(cell.A)).max()) for cell in cells)
+    unit = max(1.0 - min(radius, 1.0) ** 2, 1e-9)
     constraints = [P >> np.eye(N), P << t * np.eye(N)]
     taus = []
     for k, cell in enumerate(cells):
@@ -437,8 +441,11 @@ def _digital_problem(
         for sign in (-1.0, 1.0):
             M = _s_matrix(
                 cell.A + sign * cell.dA, E, G, P, rho2=rho2, tau=tau, radius=cell.radius)
-            constraints.append(_sym(M) << -_MARGIN * eye)
-    return cp.Problem(cp.Minimize(t), constraints), rho2, P, taus
+            constraints.append(_sym(M) / unit << -_MARGIN * eye)
+    # a small weight on the multipliers keeps them O(‖P‖): unbounded τ would only inflate the
+    # rounding allowance of the float64 re-check
+    objective = cp.Minimize(t + 1e-3 * sum(taus))
+    return cp.Problem(objective, constraints), rho2, P, taus
 
 
 def _digital_check(
@@ -455,8 +462,9 @@ def _digital_check(
         for sign in (-1.0, 1.0):
             A = cell.A + sign * cell.dA
             M = _s_matrix(A, E, G, P, rho2=rho**2, tau=tau, radius=cell.radius)
-            scale = (np.linalg.norm(A, 2) + 1) ** 2 * np.linalg.norm(P, 2) + tau
-            if np.linalg.eigvalsh(_sym(M)).max() >= -_REL_ROUNDING * scale:
+            # forming M and its eigenvalues are backward stable: errors ≲ N eps (‖M‖ + terms)
+            scale = (np.linalg.norm(A, 2) + 1) ** 2 * np.linalg.norm(P, 2) + np.linalg.norm(M, 2)
+            if np.linalg.eigvalsh(_sym(M)).max() >= -_REL_ROUNDING * len(M) * scale:
                 return False
     return True
 
