@@ -32,9 +32,10 @@ from numpy.typing import NDArray
 
 from srcdob.controllers import Controller
 from srcdob.digital import controller_ss
-from srcdob.loops import _interconnect
+from srcdob.loops import interconnect
 from srcdob.params import Implementation, TwoInertiaParams
-from srcdob.plant import StateSpace, frequency_grid, plant_ss, zoh
+from srcdob.plant import StateSpace, frequency_grid
+from srcdob.plant import sampled_plant as _sampled
 
 __all__ = [
     "CasadiComplex",
@@ -157,14 +158,8 @@ def _power(z: CasadiComplex, k: int) -> CasadiComplex:
     return out
 
 
-@cache
-def _sampled(plant: TwoInertiaParams, sample_time: float) -> StateSpace:
-    return zoh(plant_ss(plant), sample_time)
-
-
 def sampled_plant(plant: TwoInertiaParams, impl: Implementation) -> StateSpace:
-    """The ZOH plant (:func:`srcdob.plant.zoh`), cached: its matrix exponential costs ~10 ms
-    (the stiff knee needs many squarings) and the tuner asks for the same samples often."""
+    """The ZOH plant at ``impl``'s sample time (:func:`srcdob.plant.sampled_plant`, cached)."""
     return _sampled(plant, impl.sample_time)
 
 
@@ -266,7 +261,7 @@ def _closed(ctrl: Controller, plant: TwoInertiaParams, impl: Implementation,
     """The closed digital loop (the interconnection of :mod:`srcdob.loops`), reusing a ZOH
     plant when one is given (the matrix exponential dominates the cost)."""
     sampled = plant_d if plant_d is not None else sampled_plant(plant, impl)
-    return _interconnect(
+    return interconnect(
         sampled, controller_ss(ctrl, impl, extra_outputs=True), plant, impl.delay_samples, True)
 
 

@@ -30,17 +30,26 @@ from typing import Any
 
 import numpy as np
 import scipy.optimize
+from numpy.typing import NDArray
 
 from srcdob.controllers import Controller
 from srcdob.digital import controller_ss
 from srcdob.errors import InputError
-from srcdob.loops import Mode, closed_loop, loop_response
+from srcdob.loops import Mode, fixed_poles, interconnect, loop_response
 from srcdob.margins import Margins, analysis_grid, margins, margins_from_response
-from srcdob.optimise.objective import _closed, sampled_plant
 from srcdob.params import PLANT_KEYS, Implementation, Study, TwoInertiaParams
-from srcdob.plant import plant_ss
+from srcdob.plant import StateSpace, plant_ss, resonance_damping, sampled_plant
 
-__all__ = ["METRICS", "Box", "RobustnessReport", "Sample", "Worst", "robustness", "samples_of"]
+__all__ = [
+    "METRICS",
+    "Box",
+    "RobustnessReport",
+    "Sample",
+    "Worst",
+    "modes_meet",
+    "robustness",
+    "samples_of",
+]
 
 # gain-table field -> (Sample attribute, True when larger is worse)
 METRICS: dict[str, tuple[str, bool]] = {
@@ -53,7 +62,8 @@ METRICS: dict[str, tuple[str, bool]] = {
 }
 # a pole this close to the unit circle (relative) decays slower than rounding can tell apart
 _MARGINAL = 1e-9
-_FIXED = 1e-2
+# below this plant damping ratio an SRC loop's instability is blamed on the plant's resonance
+_WEAK_DAMPING = 0.02
 
 
 @dataclass(frozen=True)
@@ -118,7 +128,9 @@ class Sample:
 
     @property
     def gain_margin_dB(self) -> float:
-        return abs(self.margins.gain_margin_dB) if self.margins is not None else 0.0
+        """Gain margin in either direction, ``min(upper, −lower)`` in dB
+        (:attr:`srcdob.margins.Margins.gain_margin_abs_dB`); 0 when unstable."""
+        return self.margins.gain_margin_abs_dB if self.margins is not None else 0.0
 
     @property
     def phase_margin_deg(self) -> float:
@@ -144,8 +156,10 @@ class RobustnessReport:
     ``verdict``: ``"stable"`` (every sample asymptotically stable), ``"marginal"`` (a mode on
     the stability boundary up to rounding, e.g. an undamped resonance that SRC leaves in place)
     or ``"unstable"``.  ``worst`` maps the gain-table fields of :data:`METRICS` to
-    :class:`Worst`; gain margins are taken by magnitude in dB (a gain-reduction margin counts as
-    its distance from 0 dB).  ``warnings``: plain sentences for the user.
+    :class:`Worst`; ``worst_gain_margin_dB`` is the smallest gain margin in either direction,
+    ``min(upper, −lower)`` in dB (:attr:`srcdob.margins.Margins.gain_margin_abs_dB`): a
+    gain-reduction margin of −13 dB counts as 13 dB, so "≥ 6 dB" means the loop tolerates a gain
+    change by a factor 2 both up and down.  ``warnings``: plain sentences for the user.
     """
 
     controller: str
@@ -176,54 +190,86 @@ class RobustnessReport:
         return out
 
 
-def _modes(ctrl: Controller, plant: TwoInertiaParams, impl: Implementation | None) -> tuple[
+class _Loops:
+    """The controller's pieces, built once per robustness analysis and reused for every plant
+    sample (the ZOH plants are cached by :func:`srcdob.plant.sampled_plant`)."""
+
+    def __init__(self, ctrl: Controller, impl: Implementation | None) -> None:
+        self.ctrl, self.impl = ctrl, impl
+        self.delay = impl.delay_samples if impl is not None else 0
+        self.closed_ctrl = controller_ss(ctrl, impl, extra_outputs=True)
+        self.K = (controller_ss(ctrl, impl, include_delay=True).select(
+            ["theta_M", "theta_L"], ["T_M"]) if impl is not None else None)
+
+    def plant(self, p: TwoInertiaParams) -> StateSpace:
+        impl = self.impl
+        return plant_ss(p) if impl is None else sampled_plant(p, impl.sample_time)
+
+    def closed(self, p: TwoInertiaParams) -> StateSpace:
+        return interconnect(self.plant(p), self.closed_ctrl, p, self.delay, True)
+
+    def loop(self, p: TwoInertiaParams, w: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """``L`` at the plant input on the grid ``w`` (r = 0, d = 0)."""
+        if self.K is None:
+            return loop_response(self.ctrl, [p], w, None)[0]
+        K = self.K.freqresp(w)[0]
+        P = self.plant(p).select(["T_M"], ["theta_M", "theta_L"]).freqresp(w)
+        return np.asarray(-(P[0, 0] * K[0] + P[1, 0] * K[1]))
+
+
+def _modes(loops: _Loops, plant: TwoInertiaParams) -> tuple[
         bool, bool, float, float, tuple[tuple[complex, float, float], ...]]:
-    if impl is None:
-        loop = closed_loop(ctrl, plant, None)
-        system, open_poles = loop.system, plant_ss(plant).poles()
-    else:  # the same interconnection as srcdob.loops, with the ZOH plant cached
-        system, open_poles = _closed(ctrl, plant, impl), sampled_plant(plant, impl).poles()
+    system = loops.closed(plant)
     poles = system.poles()
     dt = system.dt
     modes = [Mode.from_pole(p, dt) for p in poles]
     modes = [m for m in modes if math.isfinite(m.decay_rate)]
-    if impl is None:
+    if dt is None:
         marginal = bool(np.any(np.abs(poles.real) <= _MARGINAL * np.abs(poles)))
     else:
         marginal = bool(np.any(np.abs(np.abs(poles) - 1) <= _MARGINAL))
-    # modes the feedback leaves (almost) where the plant has them: the digital loop moves the
-    # pair SRC cancels only slightly, so within 1 %
-    near = [p for p in poles if np.any(np.abs(open_poles - p) <= _FIXED * np.abs(open_poles))]
+    # modes the feedback leaves (almost) where the plant has them (1 % in the s-plane; the
+    # digital loop moves the pair SRC cancels by ~5e-4 only)
     fixed = tuple((m.pole, m.damping, m.decay_rate) for m in
-                  (Mode.from_pole(p, dt) for p in near) if abs(m.pole.imag) > 0)
+                  (Mode.from_pole(p, dt) for p in fixed_poles(poles, plant, dt))
+                  if abs(m.pole.imag) > 0)
     damping = min((m.damping for m in modes), default=1.0)
     decay = min((m.decay_rate for m in modes), default=math.inf)
     return system.is_stable() and not marginal, marginal, damping, decay, fixed
 
 
-def _fast_sample(ctrl: Controller, plant: TwoInertiaParams, impl: Implementation | None) -> Sample:
-    stable, marginal, damping, decay, fixed = _modes(ctrl, plant, impl)
+def _fast_sample(loops: _Loops, plant: TwoInertiaParams, with_margins: bool = True) -> Sample:
+    """Modes and (with ``with_margins``) margins interpolated on the analysis grid."""
+    stable, marginal, damping, decay, fixed = _modes(loops, plant)
     m = None
-    if stable:
-        w = analysis_grid(ctrl, plant, impl)
-        if impl is None:
-            L = loop_response(ctrl, [plant], w, impl)[0]
-        else:
-            K = controller_ss(ctrl, impl, include_delay=True).select(
-                ["theta_M", "theta_L"], ["T_M"]).freqresp(w)[0]
-            P = sampled_plant(plant, impl).select(["T_M"], ["theta_M", "theta_L"]).freqresp(w)
-            L = -(P[0, 0] * K[0] + P[1, 0] * K[1])
+    if stable and with_margins:
+        impl = loops.impl
+        w = analysis_grid(loops.ctrl, plant, impl)
         nyquist = math.pi / impl.sample_time if impl is not None else None
-        m = margins_from_response(w, L, True, None, nyquist)
+        m = margins_from_response(w, loops.loop(plant, w), True, None, nyquist)
     return Sample(plant, stable, marginal, m, damping, decay, fixed)
 
 
-def _exact_sample(ctrl: Controller, plant: TwoInertiaParams, impl: Implementation | None) -> Sample:
-    fast = _fast_sample(ctrl, plant, impl)
+def _exact_sample(loops: _Loops, plant: TwoInertiaParams) -> Sample:
+    fast = _fast_sample(loops, plant, with_margins=False)
     if not fast.stable:
         return fast
-    return Sample(plant, True, False, margins(ctrl, plant, impl), fast.damping, fast.decay_rate,
-                  fast.fixed_modes)
+    return Sample(plant, True, False, margins(loops.ctrl, plant, loops.impl), fast.damping,
+                  fast.decay_rate, fast.fixed_modes)
+
+
+def modes_meet(
+    ctrl: Controller, plants: Sequence[TwoInertiaParams], impl: Implementation | None,
+    min_damping: float, min_decay_rate: float,
+) -> bool:
+    """Whether the closed loop is asymptotically stable on every plant with every mode's
+    damping ratio ``≥ min_damping`` and decay rate ``≥ min_decay_rate`` (eigenvalues only)."""
+    loops = _Loops(ctrl, impl)
+    for p in plants:
+        stable, _, damping, decay, _ = _modes(loops, p)
+        if not stable or damping < min_damping or decay < min_decay_rate:
+            return False
+    return True
 
 
 def _badness(sample: Sample, attribute: str, larger_is_worse: bool) -> float:
@@ -232,20 +278,26 @@ def _badness(sample: Sample, attribute: str, larger_is_worse: bool) -> float:
 
 
 def _refine(
-    ctrl: Controller, impl: Implementation | None, grid: list[Sample], index: int,
-    attribute: str, larger_is_worse: bool, cache: dict[float, Sample],
+    loops: _Loops, grid: list[Sample], index: int, attribute: str, larger_is_worse: bool,
+    cache: dict[tuple[float, bool], Sample],
 ) -> Sample:
-    """The worst sample between the neighbours of ``grid[index]`` (same corner)."""
+    """The worst sample between the neighbours of ``grid[index]`` (same corner); ``cache``
+    is shared by the metrics of one corner (their searches often visit the same points)."""
     J = [s.plant.J_L for s in grid]
     lo, hi = J[max(index - 1, 0)], J[min(index + 1, len(J) - 1)]
     base = grid[index].plant
     if lo == hi:
         return grid[index]
 
+    # the mode metrics need eigenvalues only
+    with_margins = attribute not in ("decay_rate", "damping")
+
     def sample_at(u: float) -> Sample:
-        key = round(u, 12)
+        key = (round(u, 12), with_margins)
+        if key not in cache and (round(u, 12), True) in cache:
+            return cache[round(u, 12), True]
         if key not in cache:
-            cache[key] = _fast_sample(ctrl, base.with_values(J_L=math.exp(u)), impl)
+            cache[key] = _fast_sample(loops, base.with_values(J_L=math.exp(u)), with_margins)
         return cache[key]
 
     res = scipy.optimize.minimize_scalar(
@@ -275,22 +327,24 @@ def robustness(
     if isinstance(points, bool) or not isinstance(points, int) or points < 2:
         raise InputError("points", points, "must be an integer >= 2")
     plants = samples_of(box, points)
-    samples = [_fast_sample(ctrl, p, impl) for p in plants]
-    per_corner = max(len(set(p.J_L for p in plants)), 1)
+    loops = _Loops(ctrl, impl)
+    samples = [_fast_sample(loops, p) for p in plants]
+    per_corner = max(len({p.J_L for p in plants}), 1)
     worst: dict[str, Worst] = {}
-    exact: dict[float, Sample] = {}
+    exact: dict[TwoInertiaParams, Sample] = {}
+    caches: dict[int, dict[tuple[float, bool], Sample]] = {}
     for key, (attribute, larger) in METRICS.items():
         index = int(np.argmax([_badness(s, attribute, larger) for s in samples]))
         best = samples[index]
         if refine and best.stable:
             start = index - index % per_corner
             corner = samples[start:start + per_corner]
-            best = _refine(ctrl, impl, corner, index - start, attribute, larger, {})
+            best = _refine(loops, corner, index - start, attribute, larger,
+                           caches.setdefault(start, {}))
         if best.stable and attribute in ("Ms", "disk_margin", "gain_margin_dB", "phase_margin_deg"):
-            exact_key = hash(tuple(best.plant.as_dict().values()))
-            if exact_key not in exact:
-                exact[exact_key] = _exact_sample(ctrl, best.plant, impl)
-            best = exact[exact_key]
+            if best.plant not in exact:
+                exact[best.plant] = _exact_sample(loops, best.plant)
+            best = exact[best.plant]
         worst[key] = Worst(float(getattr(best, attribute)), best.plant)
     verdict = (
         "unstable" if any(not s.stable and not s.marginal for s in samples)
@@ -317,12 +371,15 @@ def _warnings(ctrl: Controller, samples: Sequence[Sample]) -> list[str]:
     if unstable:
         kept = [f"{abs(p.imag) / (2 * math.pi):.1f} Hz (decay {rate:.3g} 1/s)"
                 for s in unstable for p, _, rate in s.fixed_modes if p.imag > 0]
-        notes.append(f"{ctrl.name}: unstable at J_L = "
-                     + ", ".join(f"{s.plant.J_L:g}" for s in unstable[:4])
-                     + (f"; modes left near the plant's own: {', '.join(kept[:2])} — SRC "
-                        "cancels the resonance from its apparent plant instead of damping it, "
-                        "so too little plant damping leaves it (marginally) unstable"
-                        if kept else ""))
+        zeta = min(resonance_damping(s.plant) for s in unstable)
+        weak = zeta < _WEAK_DAMPING and ctrl.alpha is not None
+        notes.append(
+            f"{ctrl.name}: unstable at J_L = " + ", ".join(f"{s.plant.J_L:g}" for s in unstable[:4])
+            + f" (fastest growth {max(-s.decay_rate for s in unstable):.3g} 1/s)"
+            + (f"; modes left near the plant's own: {', '.join(kept[:2])}" if kept else "")
+            + (f"; the plant's own resonance has damping ratio {zeta:.3g} — SRC cancels the "
+               "resonance from its apparent plant instead of damping it, so too little plant "
+               "damping leaves the loop (marginally) unstable" if weak else ""))
     fixed = [s for s in samples if s.stable and s.fixed_modes]
     if fixed:
         s = min(fixed, key=lambda x: min(z for _, z, _ in x.fixed_modes))

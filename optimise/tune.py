@@ -39,18 +39,21 @@ from typing import Any, TextIO
 
 import casadi as ca
 import numpy as np
+from numpy.typing import NDArray
 
 from srcdob.controllers import Controller, make_controller
 from srcdob.errors import CheckFailed
 from srcdob.optimise.config import TuningSpec
 from srcdob.optimise.objective import LoopModel, exact_disturbance, sampled_plant
-from srcdob.optimise.robustness import Box, RobustnessReport, robustness, samples_of
+from srcdob.optimise.robustness import Box, RobustnessReport, modes_meet, robustness, samples_of
 from srcdob.params import Study, TwoInertiaParams
 
 __all__ = ["Evaluation", "Progress", "TuningResult", "evaluate", "objective_value", "tune_range"]
 
 _SCAN = 7  # scan points per axis for the multi-start
 _RHO = 100.0  # sharpness of the soft minimum over frequency (in ln|·|² units)
+_ACTIVE = 1e-4  # a soft constraint with less slack (ln units) counts as active
+FloatArray = NDArray[np.float64]
 
 
 class Progress:
@@ -191,16 +194,21 @@ class _Problem:
             self.spec.objective]
         return violation, f, t
 
-    def solve(self, s: Any, calibrate: bool = True) -> tuple[np.ndarray, str]:
+    def solve(self, s: Any, calibrate: bool = True) -> tuple[FloatArray, str]:
         """IPOPT from scaled ``s``; with ``calibrate``, once more with the soft minima shifted
-        to the true minima at the first solution (removes the log-sum-exp conservatism)."""
+        to the true minima at the first solution (removes the log-sum-exp conservatism).  The
+        second solve is skipped when no soft constraint is active at the first solution: a
+        shift only relaxes inactive constraints, so the point stays a KKT point."""
         shift = np.zeros(self.nsoft)
-        x = [*s, self.scan_point(s)[2]]
-        for _ in range(2 if calibrate else 1):
+        x: FloatArray = np.array([*s, self.scan_point(s)[2]], dtype=float)
+        for attempt in range(2 if calibrate else 1):
             res = self.solver(x0=x, p=shift, lbx=[0, 0, -ca.inf], ubx=[1, 1, ca.inf],
                               lbg=0, ubg=ca.inf)
-            x = np.array(res["x"]).ravel()
-            shift = (np.array(self.hard(x)) - np.array(self.soft(x))).ravel()
+            x = np.array(res["x"], dtype=float).ravel()
+            soft = np.array(self.soft(x), dtype=float).ravel()
+            if attempt == 0 and soft.min() > _ACTIVE:
+                break
+            shift = np.array(self.hard(x), dtype=float).ravel() - soft
         status = str(self.solver.stats()["return_status"])
         return x[:2], status
 
@@ -211,13 +219,7 @@ class _Problem:
 
 def _modes_ok(ctrl: Controller, plants: Sequence[TwoInertiaParams], study: Study,
               spec: TuningSpec) -> bool:
-    from srcdob.optimise.robustness import _modes
-
-    for p in plants:
-        stable, _, damping, decay, _ = _modes(ctrl, p, study.implementation)
-        if not stable or damping < spec.min_damping or decay < spec.min_decay_rate:
-            return False
-    return True
+    return modes_meet(ctrl, plants, study.implementation, spec.min_damping, spec.min_decay_rate)
 
 
 def tune_range(

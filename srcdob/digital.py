@@ -25,7 +25,6 @@ import math
 from typing import Any
 
 import numpy as np
-import scipy.signal
 
 from srcdob.controllers import SRCDOB, Controller
 from srcdob.errors import InputError
@@ -254,6 +253,8 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
              "theta_L": ctrl.delta}
             if isinstance(ctrl, SRCDOB) else {"omega_M_hat": ctrl.nominal.rigid_inertia}
         )
+    import scipy.signal  # ~2.5 s to import: only the gain tables need it
+
     sys = controller_ss(ctrl, impl)
     overall = {}
     for j, name in enumerate(sys.inputs):

@@ -34,12 +34,15 @@ from srcdob.controllers import Controller
 from srcdob.digital import controller_ss
 from srcdob.errors import InputError
 from srcdob.params import Implementation, TwoInertiaParams
-from srcdob.plant import StateSpace, plant_ss, zoh
+from srcdob.plant import StateSpace, plant_ss, sampled_plant
 
 __all__ = [
+    "FIXED_MODE_TOL",
     "ClosedLoop",
     "Mode",
     "closed_loop",
+    "fixed_poles",
+    "interconnect",
     "loop_response",
     "loop_transfer",
     "plant_response",
@@ -79,11 +82,19 @@ def _rows(n: int, offset: int, size: int) -> NDArray[np.float64]:
     return block
 
 
-def _interconnect(
+def interconnect(
     plant: StateSpace, ctrl: StateSpace, p: TwoInertiaParams, delay: int, closed: bool
 ) -> StateSpace:
     """Plant, controller and a ``delay``-sample shift register, loop closed or broken at the
-    plant input (then the external input ``u`` replaces the applied torque, output ``L``)."""
+    plant input (then the external input ``u`` replaces the applied torque, output ``L``).
+
+    ``plant``: :func:`srcdob.plant.plant_ss` of ``p`` (ideal loop) or its ZOH
+    (:func:`srcdob.plant.sampled_plant`, digital loop); ``ctrl``:
+    :func:`srcdob.digital.controller_ss` without the delay (``extra_outputs=True`` for the
+    closed loop's ``e_SRC`` and ``d_hat``).  :func:`closed_loop` and :func:`loop_transfer` are
+    this with the plant and controller built for you; the tuner calls it directly to reuse a
+    controller over many plant samples.
+    """
     nxp, nxc = plant.A.shape[0], ctrl.A.shape[0]
     nX = nxp + nxc + delay
     externals = (["r", "d_M", "d_L"] + ["r_dot"] * ("r_dot" in ctrl.inputs)) if closed else ["u"]
@@ -129,8 +140,37 @@ def _interconnect(
 
 
 def _plant_for(p: TwoInertiaParams, impl: Implementation | None) -> StateSpace:
-    sys = plant_ss(p)
-    return sys if impl is None else zoh(sys, impl.sample_time)
+    return plant_ss(p) if impl is None else sampled_plant(p, impl.sample_time)
+
+
+# relative distance in the s-plane under which a closed-loop pole counts as the plant's own
+FIXED_MODE_TOL = 1e-2
+
+
+def fixed_poles(
+    poles: ArrayLike, plant: TwoInertiaParams, dt: float | None, tol: float = FIXED_MODE_TOL
+) -> NDArray[np.complex128]:
+    """The closed-loop ``poles`` (z-plane when ``dt`` is given) that lie within ``tol``
+    (relative, in the s-plane) of a pole of the continuous ``plant``.
+
+    A digital loop's poles are mapped by ``s = ln z / T_s`` (poles at ``z = 0``, pure delays,
+    never match); comparing them with the continuous plant poles ``p`` is comparing ``z`` with
+    ``exp(p T_s)``, the poles of the ZOH plant, on a scale that does not depend on ``T_s``.
+    """
+    z = np.asarray(poles, dtype=complex).ravel()
+    open_poles = plant_ss(plant).poles()
+    scale = tol * np.maximum(np.abs(open_poles), 1e-12)
+    keep = []
+    for pole in z:
+        if dt is None:
+            s = pole
+        elif abs(pole) < 1e-300:
+            continue
+        else:
+            s = cmath.log(pole) / dt
+        if np.any(np.abs(open_poles - s) <= scale):
+            keep.append(pole)
+    return np.asarray(keep, dtype=complex)
 
 
 @dataclass(frozen=True)
@@ -155,14 +195,17 @@ class ClosedLoop:
         modes = [Mode.from_pole(pole, self.system.dt) for pole in self.poles]
         return sorted(modes, key=lambda m: (m.frequency, m.pole.imag))
 
-    def fixed_modes(self, tol: float = 1e-6) -> list[Mode]:
-        """Closed-loop modes that coincide with open-loop plant poles (relative ``tol``):
-        modes the controller does not move, e.g. the resonance pair under exact SRC."""
-        open_poles = _plant_for(self.plant, self.impl).poles()
-        fixed = [
-            pole for pole in self.poles
-            if np.any(np.abs(open_poles - pole) <= tol * np.maximum(np.abs(open_poles), 1e-12))
-        ]
+    def fixed_modes(self, tol: float = FIXED_MODE_TOL) -> list[Mode]:
+        """Closed-loop modes within ``tol`` (relative, s-plane) of a plant pole: modes the
+        controller does not move, e.g. the resonance pair that SRC cancels from its apparent
+        plant (eq. (13)) instead of damping it (:func:`fixed_poles`).
+
+        Default 1 %: under SRC on its nominal plant the pair moves by ~5e-5 (ideal loop) and
+        ~5e-4 (digital loop: sampling, delay) relative to its modulus, while a mode the
+        feedback really acts on moves by several per cent (3–18 % for the knee's resonance
+        at J_L = 0.5–3 J_Ln under SRC, more under PID+DOB).
+        """
+        fixed = fixed_poles(self.poles, self.plant, self.system.dt, tol)
         return sorted(
             (Mode.from_pole(pole, self.system.dt) for pole in fixed),
             key=lambda m: (m.frequency, m.pole.imag),
@@ -188,7 +231,7 @@ def closed_loop(
     if not isinstance(plant, TwoInertiaParams):
         raise InputError("plant", plant, "must be TwoInertiaParams")
     delay = impl.delay_samples if impl is not None else 0
-    system = _interconnect(
+    system = interconnect(
         _plant_for(plant, impl), controller_ss(ctrl, impl, extra_outputs=True), plant, delay,
         closed=True,
     )
@@ -201,7 +244,7 @@ def loop_transfer(
     """SISO loop transfer ``L`` from ``u`` (the torque at the plant input) to ``L``, broken at
     the plant input with reference and disturbances zero; ``S = 1/(1 + L)``."""
     delay = impl.delay_samples if impl is not None else 0
-    return _interconnect(_plant_for(plant, impl), controller_ss(ctrl, impl), plant, delay, False)
+    return interconnect(_plant_for(plant, impl), controller_ss(ctrl, impl), plant, delay, False)
 
 
 def _measured(impl: Implementation | None) -> tuple[str, ...]:

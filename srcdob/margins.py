@@ -8,7 +8,12 @@ The loop is broken at the motor torque (:func:`srcdob.loops.loop_transfer`), ``S
   integrators) is kept in ``phase_margins`` / ``gain_margins``; the reported ``phase_margin_deg`` is
   the one of smallest magnitude and the reported ``gain_margin`` the one closest to 1 in
   log scale (as python-control does) — a gain margin below 1 (negative dB) is a gain-reduction
-  margin. No crossing: ``inf``.
+  margin. No crossing: ``inf``.  The two one-sided margins are
+  :attr:`Margins.gain_margin_upper_dB` (the smallest crossing above 0 dB: how much the loop
+  gain may grow, ``inf`` if none) and :attr:`Margins.gain_margin_lower_dB` (the largest
+  crossing below 0 dB: how much it may shrink, ``−inf`` if none); a requirement "gain margin
+  ≥ g dB" means both, ``upper ≥ g`` and ``lower ≤ −g``, i.e. :attr:`Margins.gain_margin_abs_dB`
+  ``= min(upper, −lower) = |gain_margin_dB| ≥ g``.
 * Disk margin ``α = 1/‖S − ½‖∞`` (skew 0), disk gain margin ``((1 − α/2)/(1 + α/2),
   (1 + α/2)/(1 − α/2))`` (``(0, inf)`` for α ≥ 2) and disk phase margin ``2 atan(α/2)``.
 * ``Ms = ‖S‖∞``, peaks refined by bounded scalar minimisation around the grid maxima.
@@ -69,12 +74,38 @@ class Margins:
         if self.stable and not self.disk_margin >= 0:
             raise InputError("disk_margin", self.disk_margin, "must be >= 0")
 
+    @property
+    def gain_margin_upper_dB(self) -> float:
+        """Gain-increase margin in dB (> 0): the smallest phase-crossover margin above 1;
+        ``inf`` without one, ``nan`` for an unstable loop."""
+        if not self.stable:
+            return math.nan
+        return _db(min((g for g in self.gain_margins if g > 1), default=math.inf))
+
+    @property
+    def gain_margin_lower_dB(self) -> float:
+        """Gain-reduction margin in dB (< 0): the largest phase-crossover margin below 1
+        (a loop with integrators and a low-frequency phase crossover goes unstable when its
+        gain falls by this much); ``−inf`` without one, ``nan`` for an unstable loop."""
+        if not self.stable:
+            return math.nan
+        return _db(max((g for g in self.gain_margins if g < 1), default=0.0))
+
+    @property
+    def gain_margin_abs_dB(self) -> float:
+        """``min(upper, −lower)`` in dB, equal to ``|gain_margin_dB|``: the margin against a
+        gain change in either direction (what a constraint "GM ≥ g dB" bounds)."""
+        return min(self.gain_margin_upper_dB, -self.gain_margin_lower_dB)
+
     def as_dict(self) -> dict[str, object]:
-        """Plain mapping (tuples as lists) for JSON output."""
-        return {
+        """Plain mapping (tuples as lists) for JSON output, with the one-sided gain margins."""
+        out: dict[str, object] = {
             key: list(value) if isinstance(value, tuple) else value
             for key, value in self.__dict__.items()
         }
+        out["gain_margin_upper_dB"] = self.gain_margin_upper_dB
+        out["gain_margin_lower_dB"] = self.gain_margin_lower_dB
+        return out
 
 
 def _db(x: float) -> float:

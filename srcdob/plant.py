@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -34,6 +35,8 @@ __all__ = [
     "plant_matrices",
     "plant_ss",
     "resonance",
+    "resonance_damping",
+    "sampled_plant",
     "zoh",
 ]
 
@@ -216,6 +219,20 @@ def zoh(sys: StateSpace, Ts: float) -> StateSpace:
     )
 
 
+@lru_cache(maxsize=1024)
+def sampled_plant(p: TwoInertiaParams, sample_time: float) -> StateSpace:
+    """The ZOH plant ``zoh(plant_ss(p), sample_time)``, cached on ``(p, sample_time)``.
+
+    The matrix exponential costs ~10 ms on the knee (its stiff mode needs many squarings) and
+    the closed loop, the loop transfer, the fixed modes and the tuner ask for the same plant
+    again and again.  Safe to share: ``TwoInertiaParams`` is frozen and hashable and the
+    matrices of a :class:`StateSpace` are read-only.
+    """
+    if not isinstance(p, TwoInertiaParams):
+        raise InputError("plant", p, "must be TwoInertiaParams")
+    return zoh(plant_ss(p), float(sample_time))
+
+
 def antiresonance(p: TwoInertiaParams) -> float:
     """Undamped anti-resonance of ``P_MM`` in rad/s, ``sqrt(n² K / J_L)``."""
     return math.sqrt(p.n**2 * p.K / p.J_L)
@@ -250,7 +267,7 @@ def frequency_grid(
         lo = min(lo, hi / 1e3)
     base = np.geomspace(lo, hi, n)
     # dense band: the resonance peak's half-power width is about 2ζω; resolve it with ~8 points
-    zeta = _resonance_damping(p)
+    zeta = resonance_damping(p)
     band_lo, band_hi = w_a / 1.4, w_r * 1.4
     width = max(2 * zeta, 1e-4)
     n_band = int(min(max(n // 2, 8 * math.log(band_hi / band_lo) / width), 20 * n))
@@ -260,7 +277,7 @@ def frequency_grid(
     return np.asarray(grid, dtype=float)
 
 
-def _resonance_damping(p: TwoInertiaParams) -> float:
+def resonance_damping(p: TwoInertiaParams) -> float:
     """Damping ratio of the plant's oscillatory pole pair (0 when it is overdamped)."""
     A, _, _ = plant_matrices(p)
     poles = np.linalg.eigvals(A)
