@@ -536,7 +536,7 @@ def _verdict(
     if len(proven) == len(pieces):
         rate = min(float(p.decay_rate) for p in proven if p.decay_rate is not None)
         decay = (f"decay rate ≥ {_fmt(rate)} 1/s" if rate > 0 else
-                 "decay rate not quantified (below the bisection's resolution)")
+                 "decay rate not quantified (no bisection steps, or below their resolution)")
         where = f"J_L ∈ [{_fmt(lo)}, {_fmt(hi)}]"
         if len(pieces) == 1:
             return f"quadratically stable on {where}, {decay} ({method} loop)"
