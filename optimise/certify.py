@@ -8,17 +8,22 @@ eigenvalue is convex along every coordinate, so its maximum over the parameter b
 an LMI at the vertices proves quadratic stability with decay rate λ on the whole box.
 
 Digital loop (``impl`` given, only ``J_L`` uncertain): the ZOH plant ``exp(X(θ) T_s)`` is not
-affine in ``θ = 1/J_L``. The range of θ is cut into cells; on a cell with centre ``θ_c`` the loop
-matrix is exactly ``A(θ) = A(θ_c) + E Δ G`` (``E`` injects into the plant states, ``G`` reads the
-plant states and the applied torque) with ``‖Δ‖₂ ≤ r̄ = (h/2) ‖X₁‖ exp(max μ(X))`` (derivative of
-the matrix exponential, ``μ`` the logarithmic norm, convex in θ so maximal at the cell ends).
-The S-procedure turns "``A(θ)ᵀPA(θ) ≼ ρ²P`` for every ``‖Δ‖ ≤ r̄``" into one LMI per cell (exact
-for a full-block Δ). A common ``P`` over all cells proves stability with ``|z| ≤ ρ``, i.e. decay
+affine in ``θ = 1/J_L``. The range of θ is cut into cells; on a cell with centre ``θ_c`` and
+half width ``h`` the loop matrix is exactly ``A(θ) = A(θ_c) + s dA + E Δ G`` (``s ∈ [−1, 1]``,
+``dA = h A'(θ_c)`` from the Fréchet derivative of ``exp``; ``E`` injects into the plant states,
+``G`` reads the plant states and the applied torque) with the second-order remainder
+``‖Δ‖₂ ≤ r̄ = h²/2 ‖X₁‖² exp(max μ(X))`` (``μ`` the logarithmic norm, convex in θ so maximal at
+the cell ends). The S-procedure turns "``A(θ)ᵀPA(θ) ≼ ρ²P`` for every ``‖Δ‖ ≤ r̄``" into an LMI
+(lossless for a full-block Δ), imposed at both ends ``s = ±1`` with one multiplier (the matrix is
+convex in ``s``). A common ``P`` over all cells proves stability with ``|z| ≤ ρ``, i.e. decay
 rate ``−ln ρ / T_s``, for every ``J_L`` in the range, not only at the cell centres.
 
-Both: a diagonal similarity (balancing) scales the state and the matrices are normalised before
-the LMI, because the knee's numbers span many decades; the solver's ``P`` is re-checked in
-float64 by eigenvalues (that check, not the solver status, is the proof). When the LMI over the
+Both: a diagonal similarity (balancing of the vertex/cell matrices) scales the state, the
+matrices are normalised (continuous: by their norm; digital: each LMI in units of the loop's
+slack ``1 − |z|²``), and a second similarity by the Cholesky factor of the Lyapunov solution at
+the centre of the range makes ``P ≈ I`` a near-solution, because the knee's numbers span many
+decades. The solver's ``P`` is re-checked in float64 by eigenvalues with a rounding allowance
+(that check, not the solver status, is the proof). When the LMI over the
 whole range fails, the range is split at its geometric mean up to a depth limit and each piece is
 certified on its own; the verdict says plainly what is and what is not proven.
 """
@@ -67,10 +72,11 @@ _CONTINUOUS_ASSUMPTIONS = (
 _DIGITAL_ASSUMPTIONS = (
     "Digital loop of DESIGN.md (ZOH plant, backward-difference velocities, forward-Euler "
     "integrators, exact Q, the stated delay); only J_L uncertain, other parameters nominal. "
-    "The range of 1/J_L is cut into cells; within a cell the loop matrix differs from the one at "
-    "the cell centre by E Δ G with ‖Δ‖₂ bounded by the derivative of the matrix exponential "
-    "(log-norm bound, 1e-9 relative safety for rounding); the S-procedure makes the LMI hold for "
-    "every such Δ. Proven: a common P with A(θ)ᵀPA(θ) ≼ ρ²P for every J_L in each certified "
+    "The range of 1/J_L is cut into cells; within a cell the loop matrix differs from "
+    "its tangent at the cell centre by E Δ G with ‖Δ‖₂ bounded through the second derivative "
+    "of the matrix exponential (log-norm bound, 1e-9 relative safety for rounding); the "
+    "S-procedure makes the LMI hold for every such Δ along the tangent. Proven: a common P "
+    "with A(θ)ᵀPA(θ) ≼ ρ²P for every J_L in each certified "
     "interval, hence Schur stability with |z| ≤ ρ (decay rate −ln ρ / T_s)."
 )
 
