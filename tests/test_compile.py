@@ -133,7 +133,9 @@ def test_srcdob_estimate_agrees(
     reference = {"T_M": Q * (1 - via_u), "d_M": Q * via_u, "d_L": Q * via_load}
     for source, want in reference.items():
         for got in _all_ways(f"dhat_SRC/{source}", values, omega):
-            assert abs(got - want) <= 1e-6 * max(abs(want), 1e-12), source
+            # T_M's term is Q(1 − s θ̇_SRC/u): a difference of O(|Q|) terms, exactly 0 when the
+            # plant is nominal, so its rounding error scales with |Q|, not with the result
+            assert abs(got - want) <= 1e-6 * abs(want) + 1e-9 * abs(Q), source
 
 
 def test_scalars_agree() -> None:
