@@ -115,13 +115,14 @@ def placement_gains_casadi(omega_C: Any, J: float) -> tuple[Any, Any, Any]:
 
 
 def controller_response(
-    name: str, nominal: TwoInertiaParams, impl: Implementation, zi: Any,
-    omega_C: Any, omega_Q: Any, gains: tuple[Any, Any, Any], exp: Callable[[Any], Any],
+    name: str, nominal: TwoInertiaParams, impl: Implementation, zi: Any, *,
+    omega_Q: Any, gains: tuple[Any, Any, Any], exp: Callable[[Any], Any],
     b_mn_zero: bool = True,
 ) -> tuple[Any, Any]:
     """``(K_M, K_L)``: applied torque per sampled ``θ_M`` and ``θ_L`` (r = 0), delay included.
 
-    ``zi = e^{−jωT_s}`` (complex array or :class:`CasadiComplex`), ``gains = (k_p, k_i, k_d)``,
+    ``zi = e^{−jωT_s}`` (complex array or :class:`CasadiComplex`), ``gains = (k_p, k_i, k_d)``
+    (of ``ω_C``: :func:`placement_gains_casadi` or :func:`srcdob.controllers.pid_gains`),
     ``exp`` the exponential of the arithmetic in use.  The blocks are those of
     :func:`srcdob.digital.difference_equations`.
     """
@@ -196,7 +197,7 @@ class LoopModel:
     @classmethod
     def build(
         cls, name: str, nominal: TwoInertiaParams, impl: Implementation,
-        plants: Sequence[TwoInertiaParams], horizon: float, motor_weight: float,
+        plants: Sequence[TwoInertiaParams], *, horizon: float, motor_weight: float,
         b_mn_zero: bool = True, points: int = 160,
     ) -> LoopModel:
         Ts = impl.sample_time
@@ -222,7 +223,8 @@ class LoopModel:
         gains = placement_gains_casadi(omega_C, J)
         zi = CasadiComplex(ca.DM(np.cos(omega * Ts)), ca.DM(-np.sin(omega * Ts)))
         K_M, K_L = controller_response(
-            name, nominal, impl, zi, omega_C, omega_Q, gains, ca.exp, b_mn_zero)
+            name, nominal, impl, zi, omega_Q=omega_Q, gains=gains, exp=ca.exp,
+            b_mn_zero=b_mn_zero)
 
         def dm(x: NDArray[Any]) -> CasadiComplex:
             return CasadiComplex(ca.DM(x.real), ca.DM(x.imag))
@@ -232,7 +234,7 @@ class LoopModel:
         one_plus, one_minus = 1 + L, 1 - L
         N = round(horizon / Ts)
         costs = []
-        for d_M_side, (QM, QL) in ((False, (dm(P_dL[0]), dm(P_dL[1]))), (True, (-PM, -PL))):
+        for QM, QL in ((dm(P_dL[0]), dm(P_dL[1])), (-PM, -PL)):  # d_L step, then d_M step
             T_app = (K_M * QM + K_L * QL) / one_plus
             H = PL * T_app + QL  # θ_L per step height of the disturbance
             per_plant = []
@@ -265,8 +267,10 @@ def _closed(ctrl: Controller, plant: TwoInertiaParams, impl: Implementation,
         sampled, controller_ss(ctrl, impl, extra_outputs=True), plant, impl.delay_samples, True)
 
 
-def _step_energy(A: FloatArray, B: FloatArray, C: FloatArray, N: int, block: int = 100) -> FloatArray:
-    """``Σ_{k<N} y_i[k]²`` for each column ``B_i``: ``x[k+1] = A x + B_i``, ``y = C x``, ``x[0] = 0``.
+def _step_energy(
+    A: FloatArray, B: FloatArray, C: FloatArray, N: int, block: int = 100
+) -> FloatArray:
+    """``Σ_{k<N} y_i[k]²`` per column ``B_i``: ``x[k+1] = A x + B_i``, ``y = C x``, ``x[0] = 0``.
 
     Simulated in blocks of ``block`` samples (``y[k0+m] = C A^m x[k0] + Σ_{i<m} C A^i B``);
     closed forms through a discrete Lyapunov equation lose everything to cancellation on these
@@ -301,7 +305,7 @@ def _step_energy(A: FloatArray, B: FloatArray, C: FloatArray, N: int, block: int
 
 def exact_disturbance(
     ctrl: Controller, plant: TwoInertiaParams, impl: Implementation, horizon: float,
-    motor_weight: float, plant_d: StateSpace | None = None,
+    motor_weight: float, *, plant_d: StateSpace | None = None,
 ) -> tuple[float, float, float]:
     """``(J, J_L_part, steady_state_error)`` of the disturbance objective on one plant:
     ``T_s Σ_{k<N} θ_L²`` after unit steps of ``d_L`` (and, weighted, ``d_M``), from the closed

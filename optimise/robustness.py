@@ -211,7 +211,7 @@ class _Loops:
     def loop(self, p: TwoInertiaParams, w: NDArray[np.float64]) -> NDArray[np.complex128]:
         """``L`` at the plant input on the grid ``w`` (r = 0, d = 0)."""
         if self.K is None:
-            return loop_response(self.ctrl, [p], w, None)[0]
+            return np.asarray(loop_response(self.ctrl, [p], w, None)[0])
         K = self.K.freqresp(w)[0]
         P = self.plant(p).select(["T_M"], ["theta_M", "theta_L"]).freqresp(w)
         return np.asarray(-(P[0, 0] * K[0] + P[1, 0] * K[1]))
@@ -278,7 +278,7 @@ def _badness(sample: Sample, attribute: str, larger_is_worse: bool) -> float:
 
 
 def _refine(
-    loops: _Loops, grid: list[Sample], index: int, attribute: str, larger_is_worse: bool,
+    loops: _Loops, grid: list[Sample], index: int, attribute: str, *, larger_is_worse: bool,
     cache: dict[tuple[float, bool], Sample],
 ) -> Sample:
     """The worst sample between the neighbours of ``grid[index]`` (same corner); ``cache``
@@ -339,8 +339,8 @@ def robustness(
         if refine and best.stable:
             start = index - index % per_corner
             corner = samples[start:start + per_corner]
-            best = _refine(loops, corner, index - start, attribute, larger,
-                           caches.setdefault(start, {}))
+            best = _refine(loops, corner, index - start, attribute, larger_is_worse=larger,
+                           cache=caches.setdefault(start, {}))
         if best.stable and attribute in ("Ms", "disk_margin", "gain_margin_dB", "phase_margin_deg"):
             if best.plant not in exact:
                 exact[best.plant] = _exact_sample(loops, best.plant)
@@ -369,14 +369,14 @@ def _warnings(ctrl: Controller, samples: Sequence[Sample]) -> list[str]:
         )
     unstable = [s for s in samples if not s.stable and not s.marginal]
     if unstable:
-        kept = [f"{abs(p.imag) / (2 * math.pi):.1f} Hz (decay {rate:.3g} 1/s)"
+        left = [f"{abs(p.imag) / (2 * math.pi):.1f} Hz (decay {rate:.3g} 1/s)"
                 for s in unstable for p, _, rate in s.fixed_modes if p.imag > 0]
         zeta = min(resonance_damping(s.plant) for s in unstable)
         weak = zeta < _WEAK_DAMPING and ctrl.alpha is not None
         notes.append(
             f"{ctrl.name}: unstable at J_L = " + ", ".join(f"{s.plant.J_L:g}" for s in unstable[:4])
             + f" (fastest growth {max(-s.decay_rate for s in unstable):.3g} 1/s)"
-            + (f"; modes left near the plant's own: {', '.join(kept[:2])}" if kept else "")
+            + (f"; modes left near the plant's own: {', '.join(left[:2])}" if left else "")
             + (f"; the plant's own resonance has damping ratio {zeta:.3g} — SRC cancels the "
                "resonance from its apparent plant instead of damping it, so too little plant "
                "damping leaves the loop (marginally) unstable" if weak else ""))

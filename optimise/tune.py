@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 from srcdob.controllers import Controller, make_controller
 from srcdob.errors import CheckFailed
 from srcdob.optimise.config import TuningSpec
-from srcdob.optimise.objective import LoopModel, exact_disturbance, sampled_plant
+from srcdob.optimise.objective import LoopModel, exact_disturbance
 from srcdob.optimise.robustness import Box, RobustnessReport, modes_meet, robustness, samples_of
 from srcdob.params import Study, TwoInertiaParams
 
@@ -117,7 +117,7 @@ def objective_value(spec: TuningSpec, disturbance: float, omega_C: float, omega_
     if spec.objective == "bandwidth":
         return -band
     w = spec.mix_weight
-    return (1 - w) * math.log(disturbance) - w * band
+    return float((1 - w) * math.log(disturbance) - w * band)
 
 
 def evaluate(
@@ -131,7 +131,7 @@ def evaluate(
     report = robustness(ctrl, box, impl, points=spec.grid_points, refine=refine)
     worst, where, steady = -math.inf, math.nan, 0.0
     for p in samples_of(box, spec.grid_points):
-        J, _, ss = exact_disturbance(ctrl, p, impl, spec.horizon, weight, sampled_plant(p, impl))
+        J, _, ss = exact_disturbance(ctrl, p, impl, spec.horizon, weight)
         if worst < J:
             worst, where = J, p.J_L
         steady = max(steady, abs(ss)) if math.isfinite(ss) else math.nan
@@ -173,11 +173,11 @@ class _Problem:
             ca.mmin(c[a:b]) for c in (ms_c, disk_c) for a, b in itertools.pairwise(model.segments)
         ])])
         self.ng = [int(gi.numel()) for gi in g]
-        opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
+        opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
                 "ipopt.max_iter": 200, "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-7,
                 "ipopt.hessian_approximation": "limited-memory"}
-        self.solver = ca.nlpsol(
-            "tune", "ipopt", {"x": x, "f": f, "g": ca.vertcat(*g), "p": self.shift}, opts)
+        nlp: dict[str, Any] = {"x": x, "f": f, "g": ca.vertcat(*g), "p": self.shift}
+        self.solver = ca.nlpsol("tune", "ipopt", nlp, opts)
         self.values = ca.Function("values", [x], [one_plus, one_minus, J])
 
     def scan_point(self, s: Any) -> tuple[float, float, float]:
@@ -219,7 +219,8 @@ class _Problem:
 
 def _modes_ok(ctrl: Controller, plants: Sequence[TwoInertiaParams], study: Study,
               spec: TuningSpec) -> bool:
-    return modes_meet(ctrl, plants, study.implementation, spec.min_damping, spec.min_decay_rate)
+    return bool(modes_meet(ctrl, plants, study.implementation, spec.min_damping,
+                           spec.min_decay_rate))
 
 
 def tune_range(
@@ -232,8 +233,8 @@ def tune_range(
     nominal = study.plant if nominal_J_L is None else study.plant.with_values(J_L=nominal_J_L)
     plants = samples_of(Box.from_study(study, rng), spec.grid_points)
     weight = spec.effective_motor_weight(study.plant.n)
-    model = LoopModel.build(spec.controller, nominal, study.implementation, plants, spec.horizon,
-                            weight, spec.b_mn_zero)
+    model = LoopModel.build(spec.controller, nominal, study.implementation, plants,
+                            horizon=spec.horizon, motor_weight=weight, b_mn_zero=spec.b_mn_zero)
 
     def design(s: Any, problem: _Problem) -> Controller:
         wC, wQ = problem.omega(s)
@@ -241,7 +242,7 @@ def tune_range(
 
     # a hair inside the limits: the exact check refines peaks between grid frequencies
     Ms, disk = spec.max_Ms * (1 - 1e-4), spec.min_disk_margin * (1 + 1e-4)
-    best: Evaluation | None = None
+    evaluations: list[Evaluation] = []
     runs: list[tuple[tuple[float, float], tuple[float, float], str]] = []
     problem = _Problem(model, spec, Ms, disk)
     grid = [(i + 0.5) / _SCAN for i in range(_SCAN)]
@@ -271,9 +272,7 @@ def tune_range(
         candidates.sort()
         pick = candidates[0]
         evaluation = evaluate(design(pick[2], problem), study, spec, rng)
-        if best is None or (evaluation.feasible, -evaluation.objective) > (
-                best.feasible, -best.objective):
-            best = evaluation
+        evaluations.append(evaluation)
         if evaluation.feasible:
             break
         # a posteriori violation (between grid points, or a classical margin): tighten
@@ -284,7 +283,8 @@ def tune_range(
                 evaluation.violated):
             Ms, disk = 1 + (Ms - 1) * 0.9, disk * 1.05
         problem = _Problem(model, spec, Ms, disk)
-    assert best is not None
+    # the feasible one if any (only the last round can be), else the best objective
+    best = max(evaluations, key=lambda ev: (ev.feasible, -ev.objective))
     if not best.feasible:
         raise CheckFailed(_infeasible_message(problem, spec, best, rng))
     binding, binding_J_L, active = _binding(best, spec)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 from pathlib import Path
 
@@ -33,17 +35,29 @@ bins = 2
 
 
 @pytest.fixture(scope="module")
-def tuned(tmp_path_factory):
+def tuned(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path, str]:
     root = tmp_path_factory.mktemp("tune")
     config = root / "study.toml"
     config.write_text(STUDY, encoding="utf-8")
     out = root / "out"
-    code = main(["tune", "--config", str(config), "--out", str(out)])
-    return code, out
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout):
+        code = main(["tune", "--config", str(config), "--out", str(out)])
+    return code, out, stdout.getvalue()
 
 
-def test_writes_every_table(tuned) -> None:
-    code, out = tuned
+def test_summary_table_on_stdout(tuned: tuple[int, Path, str]) -> None:
+    _, _, text = tuned
+    lines = text.splitlines()
+    for head in ("ω_C rad/s", "(Hz)", "objective", "Ms", "disk α", "GM dB", "PM deg",
+                 "decay 1/s", "binding constraint (where)"):
+        assert head in lines[0]
+    assert lines[1].startswith("robust design for the whole range")
+    assert any(line.startswith("paper") and "violates:" in line for line in lines)
+
+
+def test_writes_every_table(tuned: tuple[int, Path, str]) -> None:
+    code, out, _ = tuned
     assert code == 0
     names = sorted(p.name for p in out.iterdir())
     assert names == ["comparison.md", "gains.csv", "gains.h", "gains.json", "gains.md", "gains.tex"]
@@ -52,8 +66,8 @@ def test_writes_every_table(tuned) -> None:
     assert "paper" in (out / "comparison.md").read_text(encoding="utf-8")
 
 
-def test_rows_recheckable_from_gains_json(tuned) -> None:
-    _, out = tuned
+def test_rows_recheckable_from_gains_json(tuned: tuple[int, Path, str]) -> None:
+    _, out, _ = tuned
     table = from_json((out / "gains.json").read_text(encoding="utf-8"))
     for row in table.rows:
         ctrl = table.controller_of(row)
@@ -71,7 +85,9 @@ def test_rows_recheckable_from_gains_json(tuned) -> None:
     [("max_ms = 2.0\n", "tuning.max_ms"), ("omega_C_bounds = [0.0, 10.0]\n", "omega_C_bounds")],
     ids=["unknown key", "bound <= 0"],
 )
-def test_bad_input_exit_2_nothing_written(tmp_path: Path, capsys, extra, field) -> None:
+def test_bad_input_exit_2_nothing_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: str, field: str
+) -> None:
     config = tmp_path / "bad.toml"
     config.write_text(STUDY + extra, encoding="utf-8")
     out = tmp_path / "out"
@@ -80,7 +96,9 @@ def test_bad_input_exit_2_nothing_written(tmp_path: Path, capsys, extra, field) 
     assert not out.exists()
 
 
-def test_infeasible_exit_1_nothing_written(tmp_path: Path, capsys) -> None:
+def test_infeasible_exit_1_nothing_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     config = tmp_path / "hard.toml"
     config.write_text(STUDY + "max_Ms = 1.05\nomega_C_bounds = [628.3, 1256.6]\n",
                       encoding="utf-8")

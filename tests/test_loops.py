@@ -177,3 +177,25 @@ def test_batched_zoh_matches_scipy_expm() -> None:
         ref = zoh(plant_ss(p), 1e-4)
         assert_allclose(Ad[k], ref.A, rtol=1e-11, atol=1e-15)
         assert_allclose(bd[k], ref.B[:, 0], rtol=1e-7)
+
+
+FIXED = {
+    "digital src+srcdob, nominal plant": (SRCDOB_PAPER, KNEE, IMPL, True),
+    "ideal src+srcdob, nominal plant": (SRCDOB_PAPER, KNEE, None, True),
+    "digital pid+dob": (PIDDOB_PAPER, KNEE, IMPL, False),
+    "digital src+srcdob, J_L = 2 J_Ln": (SRCDOB_PAPER, KNEE.with_values(J_L=0.2), IMPL, False),
+}
+
+
+@pytest.mark.parametrize(("ctrl", "plant", "impl", "kept"), FIXED.values(), ids=FIXED.keys())
+def test_fixed_modes_default_tolerance(
+    ctrl: Controller, plant: TwoInertiaParams, impl: Implementation | None, kept: bool
+) -> None:
+    """Default 1 % (s-plane): the digital loop moves the pair SRC cancels by ~5e-4 only, and
+    still finds it; a mode the feedback acts on moves by several per cent and is not listed."""
+    upper = [m for m in closed_loop(ctrl, plant, impl).fixed_modes() if m.pole.imag > 0]
+    if kept:
+        assert len(upper) == 1
+        assert_allclose(upper[0].pole, RESONANCE, rtol=1e-3)
+    else:
+        assert upper == []

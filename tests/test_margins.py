@@ -120,3 +120,26 @@ def test_bad_grid() -> None:
         margins_from_response([3.0, 2.0, 1.0], [1, 1, 1], True)
     with pytest.raises(InputError, match="omega"):
         margins_from_response([1.0, 2.0], [1, 1], True)
+
+
+# (controller, GM closest to 0 dB, upper margin dB, lower margin dB), digital knee at 2 J_Ln
+ONE_SIDED = {
+    "pid+dob (low-frequency phase crossover)": (PIDDOB(KNEE, 60 * math.pi, 50 * math.pi),
+                                                -12.972, 19.576, -12.972),
+    "src+srcdob (gain-increase margin binds)": (PINNED, 5.669, 5.669, -24.721),
+}
+
+
+@pytest.mark.parametrize(("ctrl", "gm", "upper", "lower"), ONE_SIDED.values(),
+                         ids=ONE_SIDED.keys())
+def test_one_sided_gain_margins(ctrl: PIDDOB | SRCDOB, gm: float, upper: float,
+                                lower: float) -> None:
+    """The reported GM is the one closest to 0 dB; "GM ≥ g dB" bounds both directions:
+    ``gain_margin_abs_dB = min(upper, −lower) = |GM dB|`` (measured values, 1e-4 dB)."""
+    m = margins(ctrl, TRUE, IMPL)
+    assert_allclose([m.gain_margin_dB, m.gain_margin_upper_dB, m.gain_margin_lower_dB],
+                    [gm, upper, lower], atol=1e-3)
+    assert_allclose(m.gain_margin_abs_dB, abs(m.gain_margin_dB), rtol=1e-12)
+    data = m.as_dict()
+    assert data["gain_margin_upper_dB"] == m.gain_margin_upper_dB
+    assert m.gain_margin_lower_dB < 0 < m.gain_margin_upper_dB

@@ -143,3 +143,14 @@ def test_grid_stops_at_nyquist() -> None:
     assert np.all(np.diff(grid) > 0)
     with pytest.raises(InputError, match="n"):
         frequency_grid(KNEE, n=3)
+
+
+def test_sampled_plant_is_the_cached_zoh() -> None:
+    from srcdob.plant import sampled_plant
+
+    p = knee_params().with_values(J_L=0.2)
+    cached = sampled_plant(p, 1e-4)
+    assert sampled_plant(p.with_values(J_L=0.2), 1e-4) is cached  # same key, same object
+    ref = zoh(plant_ss(p), 1e-4)
+    assert_allclose(cached.A, ref.A, rtol=0, atol=0)
+    assert not cached.A.flags.writeable

@@ -23,7 +23,7 @@ from srcdob.optimise.objective import (
     placement_gains_casadi,
 )
 from srcdob.optimise.robustness import Box, samples_of
-from srcdob.optimise.tune import _Problem, evaluate, tune_range
+from srcdob.optimise.tune import TuningResult, _Problem, evaluate, tune_range
 from srcdob.params import default_study
 
 STUDY = default_study()
@@ -32,7 +32,7 @@ OMEGA = np.geomspace(1.0, math.pi / IMPL.sample_time * 0.999, 40)
 
 
 @pytest.mark.parametrize("label", ["src+srcdob", "pid+dob"])
-def test_casadi_controller_matches_controller_ss(label) -> None:
+def test_casadi_controller_matches_controller_ss(label: str) -> None:
     ctrl = paper_controllers(STUDY.plant)[label]
     ref = controller_ss(ctrl, IMPL, include_delay=True).select(
         ["theta_M", "theta_L"], ["T_M"]).freqresp(OMEGA)[0]
@@ -40,8 +40,8 @@ def test_casadi_controller_matches_controller_ss(label) -> None:
     wC, wQ = ca.SX.sym("wC"), ca.SX.sym("wQ")
     zi = CasadiComplex(ca.DM(np.cos(OMEGA * IMPL.sample_time)),
                        ca.DM(-np.sin(OMEGA * IMPL.sample_time)))
-    K_M, K_L = controller_response(ctrl.name, ctrl.nominal, IMPL, zi, wC, wQ,
-                                   placement_gains_casadi(wC, J), ca.exp)
+    K_M, K_L = controller_response(ctrl.name, ctrl.nominal, IMPL, zi, omega_Q=wQ,
+                                   gains=placement_gains_casadi(wC, J), exp=ca.exp)
     f = ca.Function("K", [wC, wQ], [K_M.re, K_M.im, K_L.re, K_L.im])
     parts = [np.array(v).ravel() for v in f(ctrl.omega_C, ctrl.omega_Q)]
     assert_allclose(parts[0] + 1j * parts[1], ref[0], rtol=1e-9)
@@ -51,26 +51,27 @@ def test_casadi_controller_matches_controller_ss(label) -> None:
 
 
 @pytest.mark.parametrize("label", ["src+srcdob", "pid+dob"])
-def test_surrogate_matches_exact_objective(label) -> None:
+def test_surrogate_matches_exact_objective(label: str) -> None:
     ctrl = paper_controllers(STUDY.plant)[label]
     plants = samples_of(Box.from_study(STUDY), 3)
-    model = LoopModel.build(ctrl.name, STUDY.plant, IMPL, plants, 1.0, 1 / 120**2)
+    model = LoopModel.build(ctrl.name, STUDY.plant, IMPL, plants, horizon=1.0,
+                            motor_weight=1 / 120**2)
     J = np.array(model.function([math.log(ctrl.omega_C), math.log(ctrl.omega_Q)])[2]).ravel()
     exact = [exact_disturbance(ctrl, p, IMPL, 1.0, 1 / 120**2)[0] for p in plants]
     assert_allclose(J, exact, rtol=3e-3)  # measured ≤ 0.13 %
 
 
 @pytest.fixture(scope="module")
-def small():
+def small() -> tuple[TuningSpec, TuningResult]:
     spec = TuningSpec.from_mapping({"grid_points": 3, "multistart": 3}, IMPL)
     return spec, tune_range(STUDY, spec)
 
 
-def test_optimum_against_brute_force_grid(small) -> None:
+def test_optimum_against_brute_force_grid(small: tuple[TuningSpec, TuningResult]) -> None:
     spec, result = small
     plants = samples_of(Box.from_study(STUDY), spec.grid_points)
-    model = LoopModel.build(spec.controller, STUDY.plant, IMPL, plants, spec.horizon,
-                            spec.effective_motor_weight(STUDY.plant.n))
+    model = LoopModel.build(spec.controller, STUDY.plant, IMPL, plants, horizon=spec.horizon,
+                            motor_weight=spec.effective_motor_weight(STUDY.plant.n))
     problem = _Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
     best = math.inf
     grid = np.linspace(0, 1, 13)

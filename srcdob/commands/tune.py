@@ -9,7 +9,7 @@ from typing import Any
 
 from srcdob.commands import add_config, add_out, study_from_args
 from srcdob.controllers import make_controller
-from srcdob.errors import InputError
+from srcdob.errors import CheckFailed, InputError
 from srcdob.io import staged_output
 from srcdob.optimise.config import TUNABLE_CONTROLLERS, TuningSpec, geometric_bins
 from srcdob.optimise.tables import (
@@ -45,16 +45,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="only the robust design for the whole range")
 
 
-def _row(result: TuningResult | None, ev: Evaluation, rng: tuple[float, float], study: Study,
-         binding: str, binding_J_L: float | None) -> GainRow:
+def _row(result: TuningResult, study: Study) -> GainRow:
     from srcdob.digital import difference_equations
 
+    ev = result.evaluation
     blocks = difference_equations(ev.controller, study.implementation)["blocks"]
-    del result
     return GainRow(
-        J_L_range=rng, **gain_fields(ev.controller, study.implementation.sample_time),
+        J_L_range=result.J_L_range, **gain_fields(ev.controller, study.implementation.sample_time),
         stable=ev.report.stable, objective=ev.objective, **ev.report.worst_fields(),
-        binding=binding, binding_J_L=binding_J_L,
+        binding=result.binding, binding_J_L=result.binding_J_L,
         difference_equations={k: {"b": v["b"], "a": v["a"]} for k, v in blocks.items()},
     )
 
@@ -83,7 +82,7 @@ def tune_study(study: Study, spec: TuningSpec, schedule: bool = True) -> dict[st
     results = [robust]
     for lo, hi in bins:
         results.append(tune_range(study, spec, (lo, hi), math.sqrt(lo * hi), progress.step))
-    rows = [_row(r, r.evaluation, r.J_L_range, study, r.binding, r.binding_J_L) for r in results]
+    rows = [_row(r, study) for r in results]
     comparison: list[dict[str, Any]] = [
         {"label": f"tuned {spec.controller} (robust, whole range)", "controller": spec.controller,
          **_summary(robust.evaluation), "binding": robust.binding,
@@ -99,7 +98,7 @@ def tune_study(study: Study, spec: TuningSpec, schedule: bool = True) -> dict[st
         comparison.append({"label": f"tuned {baseline} (same constraints)", "controller": baseline,
                            **_summary(base.evaluation), "binding": base.binding,
                            "binding_J_L": base.binding_J_L})
-    except Exception as err:
+    except CheckFailed as err:  # the baseline may be infeasible where the tuned design is not
         comparison.append({"label": f"tuned {baseline}", "controller": baseline,
                            "infeasible": str(err).splitlines()[0]})
     for label, wC, wQ in PAPER_POINTS[baseline]:
@@ -161,6 +160,45 @@ def comparison_markdown(comparison: list[dict[str, Any]]) -> str:
             + "\n".join(lines) + "\n")
 
 
+def _where(J_L: Any) -> str:
+    return f" @ J_L={J_L:.3g}" if isinstance(J_L, float) and math.isfinite(J_L) else ""
+
+
+def summary_table(table: GainTable, comparison: list[dict[str, Any]]) -> str:
+    """The designs in a few readable columns for the terminal: the tuned rows, then the
+    paper's points and the baseline (whose last column lists the constraints they break)."""
+    heads = ("design", "ω_C rad/s", "(Hz)", "ω_Q rad/s", "(Hz)", "objective", "Ms", "disk α",
+             "GM dB", "PM deg", "decay 1/s", "binding constraint (where) / violates")
+    lines: list[tuple[str, ...]] = []
+
+    def cells(label: str, values: dict[str, Any], last: str) -> tuple[str, ...]:
+        wQ = values.get("omega_Q")
+        return (
+            label, f"{values['omega_C']:.4g}", f"{values['omega_C'] / _TWO_PI:.4g}",
+            _fmt(wQ), "-" if wQ is None else f"{wQ / _TWO_PI:.4g}",
+            f"{values['objective']:.4g}", f"{values['worst_Ms']:.3f}",
+            f"{values['worst_disk_margin']:.3f}", f"{values['worst_gain_margin_dB']:.1f}",
+            f"{values['worst_phase_margin_deg']:.1f}", f"{values['worst_decay_rate']:.3g}", last,
+        )
+
+    for row, label in zip(table.rows, table.meta["rows"], strict=True):
+        lines.append(cells(label, row.__dict__, f"{row.binding}{_where(row.binding_J_L)}"))
+    for entry in comparison[1:]:
+        if "infeasible" in entry:
+            lines.append((entry["label"], *["-"] * 10, f"infeasible: {entry['infeasible']}"))
+            continue
+        last = (f"{entry['binding']}{_where(entry.get('binding_J_L'))}" if "binding" in entry
+                else "violates: " + (", ".join(entry["violated"]) or "none"))
+        lines.append(cells(entry["label"], entry, last))
+    widths = [max(len(r[i]) for r in (heads, *lines)) for i in range(len(heads))]
+    text = []
+    for r in (heads, *lines):
+        first = r[0].ljust(widths[0])
+        middle = [r[i].rjust(widths[i]) for i in range(1, len(r) - 1)]
+        text.append("  ".join([first, *middle, r[-1]]).rstrip())
+    return "\n".join(text)
+
+
 def run(args: argparse.Namespace) -> int:
     study = study_from_args(args)
     tuning = dict(study.tuning)
@@ -178,17 +216,7 @@ def run(args: argparse.Namespace) -> int:
         stage.write_text("gains.tex", to_latex(table))
         stage.write_text("gains.h", to_c_header(table))
         stage.write_text("comparison.md", comparison_markdown(out["comparison"]))
-    print(f"{'design':<44} {'omega_C':>9} {'omega_Q':>9} {'objective':>11} {'Ms':>6} "
-          f"{'disk':>6} binding")
-    for row, label in zip(table.rows, table.meta["rows"], strict=True):
-        print(f"{label:<44} {row.omega_C:>9.4g} {_fmt(row.omega_Q):>9} {row.objective:>11.4g} "
-              f"{row.worst_Ms:>6.3g} {row.worst_disk_margin:>6.3g} {row.binding}")
-    for entry in out["comparison"][1:]:
-        if "infeasible" not in entry:
-            print(f"{entry['label'][:44]:<44} {entry['omega_C']:>9.4g} "
-                  f"{_fmt(entry['omega_Q']):>9} {entry['objective']:>11.4g} "
-                  f"{entry['worst_Ms']:>6.3g} {entry['worst_disk_margin']:>6.3g} "
-                  f"violates: {', '.join(entry['violated']) or 'none'}")
+    print(summary_table(table, out["comparison"]))
     print(f"wrote {args.out}/gains.json, gains.csv, gains.md, gains.tex, gains.h, comparison.md",
           file=sys.stderr)
     return 0
