@@ -19,12 +19,13 @@ __all__ = ["COMMANDS", "main"]
 
 # name -> one-line help; the module is srcdob.commands.<name>
 COMMANDS: dict[str, str] = {
-    "run": "the main job: derive, verify, analyse, simulate and tune the study",
+    "run": "the main job: verify, derive, analyse, simulate, tune and certify the study",
     "derive": "derive the model symbolically and write LaTeX, Markdown and JSON artifacts",
     "verify": "check every identity exactly and list the paper's errata (exit 1 on failure)",
     "analyse": "frequency analysis: Bode plots, sensitivities, margins, plant summary",
     "simulate": "time simulation of the digital controllers (disturbance steps, tracking)",
     "tune": "tune omega_C and omega_Q over the uncertainty range and write gain tables",
+    "certify": "robust-stability certificates (LMIs) of designs over their J_L ranges",
 }
 
 

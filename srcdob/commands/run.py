@@ -1,4 +1,4 @@
-"""``srcdob run``: the main job on a study — derive, verify, analyse, simulate, tune.
+"""``srcdob run``: the main job on a study — verify, derive, analyse, simulate, tune, certify.
 
 Each stage is the sub-command of the same name, writing into its own folder under ``--out``;
 the exit code is the worst of the stages' (2 for bad input stops at once).
@@ -21,15 +21,22 @@ STAGES: dict[str, list[str]] = {
     "analyse": ["--out", "{out}/analysis"],
     "simulate": ["--out", "{out}/simulation"],
     "tune": ["--out", "{out}/tuning"],
+    "certify": ["--gains", "{out}/tuning/gains.json", "--fast", "--out", "{out}/certificates"],
 }
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_config(parser)
-    parser.add_argument("--out", metavar="DIR", default="results",
-                        help="directory to write into (default: results)")  # fmt: skip
-    parser.add_argument("--skip", action="append", default=[], choices=sorted(STAGES),
-                        help="leave out a stage (repeatable)")  # fmt: skip
+    parser.add_argument(
+        "--out", metavar="DIR", default="results", help="directory to write into (default: results)"
+    )
+    parser.add_argument(
+        "--skip",
+        action="append",
+        default=[],
+        choices=sorted(STAGES),
+        help="leave out a stage (repeatable)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
