@@ -1,78 +1,109 @@
-"""Benchmark: wall time of the default study's ``srcdob tune`` (median of 3) and the dense
-brute-force grid over (omega_C, omega_Q) that reaches the same objective within 1 %."""
+"""Benchmark: wall time of the default study's ``srcdob tune`` (median of 3, as a user runs it)
+and the optimality gap of the robust design in the EXACT objective against dense brute-force
+grids over (omega_C, omega_Q), with their times.
+
+The brute force is exact and exhaustive on its grid: every point (log-spaced inside
+``omega_C_bounds x omega_Q_bounds``) gets the exact worst-case objective
+(:func:`optimise.objective.exact_disturbance` over the same plant samples as the tuner); the
+points are then checked in order of increasing objective with the full constraint check of the
+tuner (:func:`optimise.tune.evaluate`: eigenvalues, refined worst-case margins, decay rate,
+damping) until the first feasible one, which is the best feasible grid point.  A point whose
+grid-frequency Ms or disk margin already breaks the limits is skipped without the full check
+(the refined check can only find a worse value, so this never drops a feasible point).
+
+Run: ``.venv/bin/python benchmarks/bench_tune.py``.
+"""
 
 from __future__ import annotations
 
 import itertools
 import math
+import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 
 import numpy as np
 
-from srcdob.cli import main
+from srcdob.controllers import make_controller
 from srcdob.optimise.config import TuningSpec
-from srcdob.optimise.objective import LoopModel
+from srcdob.optimise.objective import LoopModel, exact_disturbance
 from srcdob.optimise.robustness import Box, samples_of
-from srcdob.optimise.tune import _Problem, tune_range
+from srcdob.optimise.tune import _Problem, evaluate, objective_value, tune_range
 from srcdob.params import default_study
 
 
 def _tune_once() -> float:
+    """Wall time of ``srcdob tune --out DIR`` in a fresh interpreter (imports included)."""
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
-        code = main(["tune", "--out", out])
+        done = subprocess.run([sys.executable, "-m", "srcdob.cli", "tune", "--out", out],
+                              capture_output=True, text=True, check=False)
         elapsed = time.perf_counter() - start
-    if code != 0:
-        raise SystemExit(f"srcdob tune failed with exit code {code}")
+    if done.returncode != 0:
+        raise SystemExit(f"srcdob tune failed ({done.returncode}): {done.stderr}")
     return elapsed
 
 
-def _brute_force(points: int) -> tuple[float, float]:
-    """Best feasible surrogate objective on a points × points grid, and its wall time."""
+def _brute_force(points: int) -> tuple[float, tuple[float, float], float, int]:
+    """Best feasible exact objective on a points x points log grid, where it is, wall time and
+    the number of full constraint checks."""
     study = default_study()
     spec = TuningSpec.from_study(study)
+    impl = study.implementation
     start = time.perf_counter()
     plants = samples_of(Box.from_study(study), spec.grid_points)
-    model = LoopModel.build(spec.controller, study.plant, study.implementation, plants,
-                            spec.horizon, spec.effective_motor_weight(study.plant.n))
+    weight = spec.effective_motor_weight(study.plant.n)
+    model = LoopModel.build(spec.controller, study.plant, impl, plants, horizon=spec.horizon,
+                            motor_weight=weight, b_mn_zero=spec.b_mn_zero)
     problem = _Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
-    best = math.inf
-    grid = np.linspace(0, 1, points)
-    for s in itertools.product(grid, grid):
-        violation, _, t = problem.scan_point(s)
-        if violation <= 0:
-            best = min(best, math.exp(t))
-    return best, time.perf_counter() - start
+    scored: list[tuple[float, tuple[float, float]]] = []
+    for s in itertools.product(np.linspace(0, 1, points), repeat=2):
+        violation, _, _ = problem.scan_point(s)
+        if violation > 0:  # necessary condition (grid frequencies only)
+            continue
+        wC, wQ = problem.omega(s)
+        ctrl = make_controller(spec.controller, study.plant, wC, wQ, b_mn_zero=spec.b_mn_zero)
+        worst = max(exact_disturbance(ctrl, p, impl, spec.horizon, weight)[0] for p in plants)
+        scored.append((objective_value(spec, worst, wC, wQ), (wC, wQ)))
+    scored.sort()
+    checks = 0
+    for value, (wC, wQ) in scored:
+        checks += 1
+        ctrl = make_controller(spec.controller, study.plant, wC, wQ, b_mn_zero=spec.b_mn_zero)
+        if evaluate(ctrl, study, spec).feasible:
+            return value, (wC, wQ), time.perf_counter() - start, checks
+    return math.inf, (math.nan, math.nan), time.perf_counter() - start, checks
 
 
 def main_bench() -> None:
+    load = os.getloadavg()
     times = [_tune_once() for _ in range(3)]
     tune_time = statistics.median(times)
-    print(f"srcdob tune (default study): median {tune_time:.2f} s of {[round(t, 2) for t in times]}")
+    print(f"srcdob tune (default study): median {tune_time:.2f} s wall of "
+          f"{[round(t, 2) for t in times]} (load average before: {load[0]:.2f})")
     study = default_study()
     spec = TuningSpec.from_study(study)
+    tune_range(study, spec)  # warm: imports, compiled placement gains, cached ZOH plants
     start = time.perf_counter()
     result = tune_range(study, spec)
     range_time = time.perf_counter() - start
-    ctrl = result.evaluation.controller
-    plants = samples_of(Box.from_study(study), spec.grid_points)
-    model = LoopModel.build(spec.controller, study.plant, study.implementation, plants,
-                            spec.horizon, spec.effective_motor_weight(study.plant.n))
-    problem = _Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
-    s = (np.log([ctrl.omega_C, ctrl.omega_Q]) - problem.lo) / (problem.hi - problem.lo)
-    tuned = math.exp(problem.scan_point(s)[2])
-    print(f"robust design: omega_C = {ctrl.omega_C:.5g}, omega_Q = {ctrl.omega_Q:.5g} rad/s, "
-          f"objective {tuned:.6g} (NLP, one range: {range_time:.2f} s)")
-    for points in (11, 21, 41, 81):
-        best, elapsed = _brute_force(points)
+    ev = result.evaluation
+    tuned = ev.objective
+    print(f"robust design: omega_C = {ev.controller.omega_C:.6g}, omega_Q = "
+          f"{ev.controller.omega_Q:.6g} rad/s, exact objective {tuned:.6g} (worst at J_L = "
+          f"{ev.disturbance_J_L:.4g}); binding: {result.binding}; one tune_range "
+          f"{range_time:.2f} s")
+    for points in (11, 21, 41):
+        best, where, elapsed, checks = _brute_force(points)
         gap = tuned / best - 1
-        print(f"brute force {points}x{points}: best {best:.6g}, tuned - best = {100 * gap:+.3f} %, "
-              f"{elapsed:.2f} s (ratio to one NLP range {elapsed / range_time:.1f})")
-        if gap >= -0.01:
-            print(f"  grid of {points}x{points} reaches the tuned objective within 1 %")
-            break
+        print(f"brute force {points}x{points}: best feasible exact objective {best:.6g} at "
+              f"omega_C = {where[0]:.5g}, omega_Q = {where[1]:.5g} ({checks} full checks); "
+              f"tuned/best - 1 = {100 * gap:+.3f} %; {elapsed:.1f} s = "
+              f"{elapsed / range_time:.1f} x one tune_range, "
+              f"{elapsed / tune_time:.1f} x srcdob tune")
 
 
 if __name__ == "__main__":

@@ -167,13 +167,20 @@ class TuningSpec:
       allows (``5/min_decay_rate``), so transients are inside the window.  A finite horizon is
       needed because PID+DOB feeds back only ``θ_M`` and keeps a steady-state load error under
       a load step: its infinite-horizon integral diverges, the finite one stays comparable.
-    * ``max_Ms = 2.0``: the upper end of the usual 1.2–2.0 range; it guarantees gain margin
-      ``≥ Ms/(Ms − 1) = 6 dB`` and phase margin ``≥ 2 arcsin(1/(2 Ms)) ≈ 29°``.
+    * ``max_Ms = 2.0``: the upper end of the usual 1.2–2.0 range; it guarantees an upper gain
+      margin ``≥ Ms/(Ms − 1) = 6 dB``, a lower one ``≤ Ms/(Ms + 1) = −3.5 dB`` only, and phase
+      margin ``≥ 2 arcsin(1/(2 Ms)) ≈ 29°``.
     * ``min_disk_margin = 0.5`` (symmetric disk margin α = 1/‖S − ½‖∞): tolerates
       simultaneous gain changes in ``[0.6, 1.67]`` (±4.4 dB) and phase changes of ±28°;
       ``Ms ≤ 2`` alone only implies α ≥ 0.4.
     * ``min_gain_margin_dB = 6``, ``min_phase_margin_deg = 30``: the classical textbook minima
-      (one-at-a-time margins, consistent with ``Ms ≤ 2``).
+      (one-at-a-time margins; ``Ms ≤ 2`` implies the upper 6 dB, not the lower).  The gain
+      margin counts in both directions: the upper (gain-increase) margin must be ``≥ +6 dB``
+      and the lower (gain-reduction) margin, which loops with integrators have at a
+      low-frequency phase crossover (PID+DOB on the knee: −13 dB), ``≤ −6 dB``.
+      ``worst_gain_margin_dB`` is therefore ``min(upper, −lower)``
+      (:attr:`srcdob.margins.Margins.gain_margin_abs_dB`, ``= |gain_margin_dB|`` of the
+      margin closest to 0 dB) and is compared with the limit.
     * ``min_decay_rate = 5`` 1/s: every closed-loop mode's envelope falls by ``e`` within
       0.2 s; rules out marginal modes that stability alone would pass.  SRC cancels the
       resonance from its apparent plant instead of damping it, so the plant's own resonance
