@@ -26,6 +26,7 @@ __all__ = [
     "FORMATS",
     "bode_figure",
     "figure_bytes",
+    "sweep_figure",
     "time_response_figure",
     "tracking_error_figure",
     "tracking_figure",
@@ -193,6 +194,63 @@ def tracking_error_figure(results: Sequence[SimulationResult], title: str) -> Fi
     ax.set_xlabel("time [s]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best")
+    return fig
+
+
+# metric key -> (axis label, log scale)
+SWEEP_METRICS: dict[str, tuple[str, bool]] = {
+    "Ms": ("peak sensitivity Ms", False),
+    "disk_margin": ("disk margin α", False),
+    "gain_margin_dB": ("gain margin [dB]", False),
+    "phase_margin_deg": ("phase margin [deg]", False),
+    "decay_rate": ("min decay rate [1/s]", True),
+    "damping": ("min damping ratio ζ", False),
+}
+
+
+def sweep_figure(
+    parameter: str,
+    values: dict[str, FloatArray],
+    metrics: dict[str, dict[str, FloatArray]],
+    limits: dict[str, float] | None = None,
+    title: str = "",
+) -> Figure:
+    """Robustness metrics of several controllers against one plant parameter (log axis).
+
+    ``values[name]`` are the parameter samples of controller ``name`` and
+    ``metrics[name][key]`` the metric there, for the keys of :data:`SWEEP_METRICS`;
+    ``limits[key]`` draws a constraint as a dotted black line.  Unstable samples should carry
+    NaN (they leave a gap).
+    """
+    if not values:
+        raise InputError("values", values, "nothing to plot")
+    fig = Figure(figsize=(7.0, 7.5))
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(left=0.11, right=0.98, top=0.94, bottom=0.08, hspace=0.35, wspace=0.3)
+    seen: list[str] = []
+    lo = min(float(np.min(x)) for x in values.values())
+    hi = max(float(np.max(x)) for x in values.values())
+    for i, (key, (label, log)) in enumerate(SWEEP_METRICS.items()):
+        ax = fig.add_subplot(3, 2, i + 1)
+        for name, x in values.items():
+            ax.plot(x, metrics[name][key], color=_colour(name, seen), label=name, marker=".")
+        if limits and key in limits:
+            ax.axhline(limits[key], color="black", linestyle=":", linewidth=1.0, label="limit")
+        ax.set_xscale("log")
+        if log:
+            ax.set_yscale("log")
+        _log_ticks(ax)
+        # a range of J_L is often less than a decade: label a few values inside it
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xticks([float(f"{v:.2g}") for v in np.geomspace(lo, hi, 5)])
+        ax.set_ylabel(label, fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+        if i >= 4:
+            ax.set_xlabel(parameter)
+        if i == 0:
+            ax.legend(fontsize=7, loc="best")
+    if title:
+        fig.suptitle(title, fontsize=11)
     return fig
 
 

@@ -47,6 +47,25 @@ def test_analyse_writes_figures_data_and_summary(analysed: tuple[Path, str]) -> 
     assert "margins" in stdout
 
 
+def test_analyse_margins_against_J_L(analysed: tuple[Path, str]) -> None:
+    out, stdout = analysed
+    assert "margins_vs_J_L.png" in {p.name for p in out.iterdir()}
+    lines = (out / "margins_vs_J_L.csv").read_text(encoding="utf-8").splitlines()
+    assert lines[0] == "controller,J_L,stable,Ms,disk_margin,gain_margin_dB,phase_margin_deg," \
+        "decay_rate,damping"
+    rows = [line.split(",") for line in lines[1:]]
+    J_L = sorted({float(r[1]) for r in rows})
+    assert J_L[0] == pytest.approx(0.05)
+    assert J_L[-1] == pytest.approx(0.3)
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    worst = summary["robustness_vs_J_L"]["src+srcdob"]["worst"]["worst_Ms"]
+    # the worst case is refined between grid points, so it is at least the grid's worst (the
+    # grid uses the fast batched response, the worst case the exact margins: 1e-5 relative)
+    grid_Ms = max(float(r[3]) for r in rows if r[0] == "src+srcdob")
+    assert worst["value"] >= grid_Ms * (1 - 1e-5)
+    assert "robustness over the J_L range" in stdout
+
+
 def test_analyse_csv_columns(analysed: tuple[Path, str]) -> None:
     out, _ = analysed
     lines = (out / "fig09_motor_sensitivity.csv").read_text(encoding="utf-8").splitlines()

@@ -128,3 +128,20 @@ def test_suggested_magnitude_range_is_used() -> None:
     data = _bode()
     fig = bode_figure(BodeSet(data.key, data.title, data.quantity, data.curves, (-30.0, 5.0)))
     assert fig.axes[0].get_ylim() == (-30.0, 5.0)
+
+
+def test_sweep_figure_structure() -> None:
+    import numpy as np
+
+    from srcdob.reports.figures import SWEEP_METRICS, sweep_figure
+
+    x = np.geomspace(0.05, 0.3, 5)
+    metrics = {key: np.linspace(1.0, 2.0, 5) for key in SWEEP_METRICS}
+    fig = sweep_figure("J_L", {"src+srcdob": x, "pid+dob": x}, {"src+srcdob": metrics,
+                       "pid+dob": metrics}, {"Ms": 2.0})  # fmt: skip
+    axes = fig.get_axes()
+    assert len(axes) == len(SWEEP_METRICS)
+    assert len(axes[0].get_lines()) == 3  # two controllers and the Ms limit
+    assert all(len(ax.get_lines()) == 2 for ax in axes[1:])
+    assert axes[0].get_ylabel() == "peak sensitivity Ms"
+    assert axes[0].get_lines()[0].get_color() == "tab:red"
