@@ -28,7 +28,7 @@ import time
 import numpy as np
 
 from srcdob.controllers import make_controller
-from srcdob.optimise.config import TuningSpec
+from srcdob.optimise.config import TuningSpec, geometric_bins
 from srcdob.optimise.objective import LoopModel, exact_disturbance
 from srcdob.optimise.robustness import Box, samples_of
 from srcdob.optimise.tune import _Problem, evaluate, objective_value, tune_range
@@ -47,16 +47,19 @@ def _tune_once() -> float:
     return elapsed
 
 
-def _brute_force(points: int) -> tuple[float, tuple[float, float], float, int]:
+def _brute_force(
+    points: int, J_L_range: tuple[float, float] | None = None, nominal_J_L: float | None = None
+) -> tuple[float, tuple[float, float], float, int]:
     """Best feasible exact objective on a points x points log grid, where it is, wall time and
-    the number of full constraint checks."""
+    the number of full constraint checks (range and nominal as :func:`tune_range` takes)."""
     study = default_study()
     spec = TuningSpec.from_study(study)
     impl = study.implementation
+    nominal = study.plant if nominal_J_L is None else study.plant.with_values(J_L=nominal_J_L)
     start = time.perf_counter()
-    plants = samples_of(Box.from_study(study), spec.grid_points)
+    plants = samples_of(Box.from_study(study, J_L_range), spec.grid_points)
     weight = spec.effective_motor_weight(study.plant.n)
-    model = LoopModel.build(spec.controller, study.plant, impl, plants, horizon=spec.horizon,
+    model = LoopModel.build(spec.controller, nominal, impl, plants, horizon=spec.horizon,
                             motor_weight=weight, b_mn_zero=spec.b_mn_zero)
     problem = _Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
     scored: list[tuple[float, tuple[float, float]]] = []
@@ -65,15 +68,15 @@ def _brute_force(points: int) -> tuple[float, tuple[float, float], float, int]:
         if violation > 0:  # necessary condition (grid frequencies only)
             continue
         wC, wQ = problem.omega(s)
-        ctrl = make_controller(spec.controller, study.plant, wC, wQ, b_mn_zero=spec.b_mn_zero)
+        ctrl = make_controller(spec.controller, nominal, wC, wQ, b_mn_zero=spec.b_mn_zero)
         worst = max(exact_disturbance(ctrl, p, impl, spec.horizon, weight)[0] for p in plants)
         scored.append((objective_value(spec, worst, wC, wQ), (wC, wQ)))
     scored.sort()
     checks = 0
     for value, (wC, wQ) in scored:
         checks += 1
-        ctrl = make_controller(spec.controller, study.plant, wC, wQ, b_mn_zero=spec.b_mn_zero)
-        if evaluate(ctrl, study, spec).feasible:
+        ctrl = make_controller(spec.controller, nominal, wC, wQ, b_mn_zero=spec.b_mn_zero)
+        if evaluate(ctrl, study, spec, J_L_range).feasible:
             return value, (wC, wQ), time.perf_counter() - start, checks
     return math.inf, (math.nan, math.nan), time.perf_counter() - start, checks
 
@@ -96,7 +99,8 @@ def main_bench() -> None:
           f"{ev.controller.omega_Q:.6g} rad/s, exact objective {tuned:.6g} (worst at J_L = "
           f"{ev.disturbance_J_L:.4g}); binding: {result.binding}; one tune_range "
           f"{range_time:.2f} s")
-    for points in (11, 21, 41):
+    reached = None
+    for points in (5, 7, 11, 21, 41):
         best, where, elapsed, checks = _brute_force(points)
         gap = tuned / best - 1
         print(f"brute force {points}x{points}: best feasible exact objective {best:.6g} at "
@@ -104,6 +108,23 @@ def main_bench() -> None:
               f"tuned/best - 1 = {100 * gap:+.3f} %; {elapsed:.1f} s = "
               f"{elapsed / range_time:.1f} x one tune_range, "
               f"{elapsed / tune_time:.1f} x srcdob tune")
+        if reached is None and best <= tuned * 1.01:
+            reached = (points, elapsed)
+    if reached is not None:
+        print(f"smallest grid within 1 % of the tuned objective: {reached[0]}x{reached[0]}, "
+              f"{reached[1]:.1f} s ({reached[1] / range_time:.1f} x one tune_range)")
+    # the schedule's bins, each against a 21 x 21 exact brute force (local optima?)
+    for lo, hi in geometric_bins(*study.range_of("J_L"), spec.bins):
+        start = time.perf_counter()
+        bin_result = tune_range(study, spec, (lo, hi), math.sqrt(lo * hi))
+        bin_time = time.perf_counter() - start
+        best, where, elapsed, _ = _brute_force(21, (lo, hi), math.sqrt(lo * hi))
+        c = bin_result.evaluation.controller
+        print(f"bin J_L in [{lo:.4g}, {hi:.4g}]: tuned omega_C = {c.omega_C:.5g}, omega_Q = "
+              f"{c.omega_Q:.5g}, objective {bin_result.evaluation.objective:.6g} "
+              f"({bin_time:.2f} s); 21x21 best {best:.6g} at ({where[0]:.5g}, {where[1]:.5g}) "
+              f"({elapsed:.1f} s); "
+              f"tuned/best - 1 = {100 * (bin_result.evaluation.objective / best - 1):+.3f} %")
 
 
 if __name__ == "__main__":

@@ -9,15 +9,18 @@ and phase margins, Ms) and the closed-loop modes (smallest damping ratio and dec
 Worst cases are refined between grid points: bounded scalar minimisation over ``ln J_L``
 between the neighbours of the worst grid sample (other parameters at that sample's corner).
 During the search the margins come from :func:`srcdob.margins.margins_from_response` on the
-exact ``L`` at the analysis grid (:func:`srcdob.loops.loop_response`); each reported worst
+exact ``L`` at the analysis grid (controller and ZOH plant responses multiplied; the worst
+damping ratio and decay rate are searched with eigenvalues alone); each reported worst
 value is then recomputed by :func:`srcdob.margins.margins` (exact refinement of crossings and
 peaks) at the ``J_L`` where it occurs, so a reader can re-check it with that function alone.
 
-Modes feedback leaves in place are reported (:meth:`srcdob.loops.ClosedLoop.fixed_modes`):
-SRC cancels the resonance from its apparent plant instead of damping it (eq. (13)), so the
-plant's own resonance pair stays a closed-loop mode; on a plant without damping it sits on the
-unit circle and the loop is only marginally stable — the verdict is then ``"marginal"`` with a
-warning, never ``"stable"``.
+Modes feedback leaves in place are reported (:func:`srcdob.loops.fixed_poles`, within 1 % of a
+plant pole in the s-plane, digital poles mapped by ``ln z / T_s``): SRC cancels the resonance
+from its apparent plant instead of damping it (eq. (13)), so the plant's own resonance pair
+stays a closed-loop mode; on a plant without damping it sits on the unit circle and the loop is
+only marginally stable — the verdict is then ``"marginal"`` with a warning, never ``"stable"``;
+off the nominal plant the cancellation is inexact and too little
+plant damping makes the loop unstable (warning with the plant's damping ratio).
 """
 
 from __future__ import annotations
