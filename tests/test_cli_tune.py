@@ -78,6 +78,13 @@ def test_rows_recheckable_from_gains_json(tuned: tuple[int, Path, str]) -> None:
             m = margins(ctrl, plant, table.implementation)
             assert m.stable == row.stable
             assert_allclose(getattr(m, attribute), getattr(row, key), rtol=1e-9)
+        # the classical margins: |PM| and the gain margin in either direction, min(upper, −lower)
+        m = margins(ctrl, table.plant.with_values(J_L=row.worst_gain_margin_J_L),
+                    table.implementation)
+        assert_allclose(m.gain_margin_abs_dB, row.worst_gain_margin_dB, rtol=1e-9)
+        m = margins(ctrl, table.plant.with_values(J_L=row.worst_phase_margin_J_L),
+                    table.implementation)
+        assert_allclose(abs(m.phase_margin_deg), row.worst_phase_margin_deg, rtol=1e-9)
 
 
 @pytest.mark.parametrize(
