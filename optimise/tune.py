@@ -175,6 +175,9 @@ class _Problem:
         self.ng = [int(gi.numel()) for gi in g]
         opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
                 "ipopt.max_iter": 200, "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-7,
+                # PID+DOB's objective is nearly flat (its steady-state error dominates): 5
+                # acceptable iterations instead of 15 change its optimum by 1e-11 relative
+                "ipopt.acceptable_iter": 5,
                 "ipopt.hessian_approximation": "limited-memory"}
         nlp: dict[str, Any] = {"x": x, "f": f, "g": ca.vertcat(*g), "p": self.shift}
         self.solver = ca.nlpsol("tune", "ipopt", nlp, opts)

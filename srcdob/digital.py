@@ -193,6 +193,16 @@ def _delay_output(sys: StateSpace, samples: int) -> StateSpace:
     return StateSpace(A, B, C, D, sys.dt, sys.inputs, sys.outputs, sys.states + names)
 
 
+def _numerator(sys: StateSpace, j: int, den: np.ndarray) -> np.ndarray:
+    """Numerator of output 0 per input ``j``: ``det(zI − A + b c) + (d − 1) det(zI − A)``
+    (the rank-one determinant identity; what ``scipy.signal.ss2tf`` computes, without its
+    2 s import)."""
+    b, c, d = sys.B[:, j], sys.C[0], float(sys.D[0, j])
+    if not sys.A.size:
+        return np.array([d])
+    return np.asarray(np.poly(sys.A - np.outer(b, c)) + (d - 1.0) * den, dtype=float)
+
+
 def _tf(b: list[float], a: list[float], x: str, y: str) -> dict[str, Any]:
     return {"input": x, "output": y, "b": [float(c) for c in b], "a": [float(c) for c in a]}
 
@@ -253,13 +263,12 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
              "theta_L": ctrl.delta}
             if isinstance(ctrl, SRCDOB) else {"omega_M_hat": ctrl.nominal.rigid_inertia}
         )
-    import scipy.signal  # ~2.5 s to import: only the gain tables need it
-
     sys = controller_ss(ctrl, impl)
     overall = {}
+    den = np.poly(sys.A) if sys.A.size else np.ones(1)
     for j, name in enumerate(sys.inputs):
-        num, den = scipy.signal.ss2tf(sys.A, sys.B, sys.C, sys.D, input=j)
+        num = _numerator(sys, j, den)
         # same-degree numerator and denominator in z read directly as polynomials in z⁻¹
-        overall[name] = _tf(list(num[0]), list(den), name, "T_M")
+        overall[name] = _tf(list(num), list(den), name, "T_M")
     result["controller"] = overall
     return result
