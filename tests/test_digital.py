@@ -105,6 +105,17 @@ def test_difference_equations_reproduce_the_state_space(ctrl: Controller) -> Non
     assert_allclose(overall, y[:, 0], rtol=0, atol=1e-4 * np.max(np.abs(y)))
 
 
+@pytest.mark.parametrize("ctrl", CONTROLLERS.values(), ids=CONTROLLERS.keys())
+def test_overall_polynomials_equal_scipy_ss2tf(ctrl: Controller) -> None:
+    """The rank-one determinant numerator is scipy's ss2tf computation, bit for bit."""
+    sys = controller_ss(ctrl, IMPL)
+    overall = difference_equations(ctrl, IMPL)["controller"]
+    for j, name in enumerate(sys.inputs):
+        num, den = scipy.signal.ss2tf(sys.A, sys.B, sys.C, sys.D, input=j)
+        assert overall[name]["b"] == [float(c) for c in num[0]]
+        assert overall[name]["a"] == [float(c) for c in den]
+
+
 def test_block_coefficients() -> None:
     ctrl = CONTROLLERS["src+srcdob"]
     blocks = difference_equations(ctrl, IMPL)["blocks"]

@@ -182,7 +182,9 @@ def summary_table(table: GainTable, comparison: list[dict[str, Any]]) -> str:
         )
 
     for row, label in zip(table.rows, table.meta["rows"], strict=True):
-        lines.append(cells(label, row.__dict__, f"{row.binding}{_where(row.binding_J_L)}"))
+        binding = (f"{row.binding}{_where(row.binding_J_L)}" if row.binding != "none"
+                   else "none (interior optimum)")
+        lines.append(cells(label, row.__dict__, binding))
     for entry in comparison[1:]:
         if "infeasible" in entry:
             lines.append((entry["label"], *["-"] * 10, f"infeasible: {entry['infeasible']}"))
