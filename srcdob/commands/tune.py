@@ -160,8 +160,11 @@ def comparison_markdown(comparison: list[dict[str, Any]]) -> str:
             + "\n".join(lines) + "\n")
 
 
-def _where(J_L: Any) -> str:
-    return f" @ J_L={J_L:.3g}" if isinstance(J_L, float) and math.isfinite(J_L) else ""
+def _binding_text(binding: str, J_L: Any) -> str:
+    if binding == "none":
+        return "none (interior optimum)"
+    where = isinstance(J_L, float) and math.isfinite(J_L)
+    return f"{binding} @ J_L={J_L:.3g}" if where else binding
 
 
 def summary_table(table: GainTable, comparison: list[dict[str, Any]]) -> str:
@@ -182,14 +185,12 @@ def summary_table(table: GainTable, comparison: list[dict[str, Any]]) -> str:
         )
 
     for row, label in zip(table.rows, table.meta["rows"], strict=True):
-        binding = (f"{row.binding}{_where(row.binding_J_L)}" if row.binding != "none"
-                   else "none (interior optimum)")
-        lines.append(cells(label, row.__dict__, binding))
+        lines.append(cells(label, row.__dict__, _binding_text(row.binding, row.binding_J_L)))
     for entry in comparison[1:]:
         if "infeasible" in entry:
             lines.append((entry["label"], *["-"] * 10, f"infeasible: {entry['infeasible']}"))
             continue
-        last = (f"{entry['binding']}{_where(entry.get('binding_J_L'))}" if "binding" in entry
+        last = (_binding_text(entry["binding"], entry.get("binding_J_L")) if "binding" in entry
                 else "violates: " + (", ".join(entry["violated"]) or "none"))
         lines.append(cells(entry["label"], entry, last))
     widths = [max(len(r[i]) for r in (heads, *lines)) for i in range(len(heads))]
