@@ -11,14 +11,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
+
+from srcdob.errors import InputError
 from srcdob.optimise.config import (
     TuningSpec,
     geometric_bins,
     geometric_points,
     max_decay_rate,
 )
-
-from srcdob.errors import InputError
 from srcdob.params import Implementation, default_study, parse_study
 from srcdob.plant import plant_matrices
 

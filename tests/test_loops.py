@@ -36,41 +36,42 @@ def test_src_leaves_the_resonance_where_it_is() -> None:
     assert_allclose(min(poles, key=lambda p: abs(p - RESONANCE)), RESONANCE, rtol=1e-8)
 
 
-_TF_CLUSTER = pytest.mark.xfail(
-    reason="python-control's tf loop of digital SRC puts ~9 poles near z = 1 in polynomials; "
-    "their roots come out outside the unit circle (|z| ≈ 1.1): the tf route is unreliable here",
-    strict=True,
-)
 CASES = {
     f"{ctrl.name}{'-bmn' if getattr(ctrl, 'b_mn_zero', True) is False else ''}"
-    f"-wc{ctrl.omega_C:.0f}-{jl}-{'digital' if impl else 'ideal'}": pytest.param(
-        ctrl, jl, impl,
-        marks=[_TF_CLUSTER] if impl and ctrl.alpha is not None else [],
-    )
+    f"-wc{ctrl.omega_C:.0f}-{jl}-{'digital' if impl else 'ideal'}": (ctrl, jl, impl)
     for ctrl in (SRC(KNEE, 50 * math.pi), SRCDOB_PAPER, PIDDOB_PAPER, PID(KNEE, 60 * math.pi),
-                 SRC(KNEE, 50 * math.pi, b_mn_zero=False), PID(KNEE, 4000.0), SRC(KNEE, 2000.0))
-    for jl in (0.05, 0.2, 0.3)
+                 SRC(KNEE, 50 * math.pi, b_mn_zero=False), PID(KNEE, 4000.0), SRC(KNEE, 2000.0),
+                 SRC(KNEE, 2500.0))
+    for jl in (0.05, 0.2, 0.3, 1.0)  # J_L = 10 J_Ln: the observers' loops become unstable
     for impl in (None, IMPL)
 }
 
 
 def _tf_loop_stable(ctrl: Controller, p: TwoInertiaParams, impl: Implementation | None) -> bool:
-    """Stability of the loop built from python-control transfer functions."""
-    measured = ["theta_M", "theta_L"] + (["omega_M", "omega_L"] if impl is None else [])
-    plant = plant_ss(p) if impl is None else zoh(plant_ss(p), impl.sample_time)
+    """Stability of the loop built from transfer functions.
+
+    Ideal loops: python-control transfer functions. Digital loops: the 60-digit route of
+    :mod:`tf_precision` (plant ZOH in mpmath, controller from its difference-equation blocks),
+    because in float64 polynomials the digital SRC loop's ~9 poles near z = 1 come out at
+    |z| ≈ 1.1 (python-control's tf loop of SRC+SRCDOB has degree 21 for a loop of order 9, and
+    ``minreal`` leaves poles at |z| = 1.14): a failure of the polynomial route, not of the loop.
+    """
+    if impl is not None:
+        from tf_precision import tf_loop
+
+        return tf_loop(ctrl, p, impl).is_stable
+    measured = ["theta_M", "theta_L", "omega_M", "omega_L"]
     K = controller_ss(ctrl, impl).select(measured, ["T_M"]).to_control()
-    P = plant.select(["T_M"], measured).to_control()
+    P = plant_ss(p).select(["T_M"], measured).to_control()
     L = 0
     for i in range(len(measured)):
         L = L - control.ss2tf(K[0, i]) * control.ss2tf(P[i, 0])
-    if impl is not None:
-        L = L * control.tf([1], [1, 0] + [0] * (impl.delay_samples - 1), impl.sample_time)
-    S = control.feedback(control.tf([1], [1], L.dt), L)
+    S = control.feedback(control.tf([1], [1]), L)
     poles = control.minreal(S, tol=1e-9, verbose=False).poles()
-    return bool(np.all(np.abs(poles) < 1) if impl else np.all(poles.real < 0))
+    return bool(np.all(poles.real < 0))
 
 
-@pytest.mark.parametrize(("ctrl", "jl", "impl"), CASES.values(), ids=CASES.keys())
+@pytest.mark.parametrize(("ctrl", "jl", "impl"), list(CASES.values()), ids=list(CASES))
 def test_stability_agrees_with_transfer_function_loop(
     ctrl: Controller, jl: float, impl: Implementation | None
 ) -> None:
@@ -79,11 +80,13 @@ def test_stability_agrees_with_transfer_function_loop(
 
 
 def test_case_table_has_unstable_loops() -> None:
-    verdicts = {
-        closed_loop(c.values[0], KNEE.with_values(J_L=c.values[1]), c.values[2]).is_stable
-        for c in CASES.values()
-    }
-    assert verdicts == {True, False}
+    for digital in (False, True):
+        verdicts = {
+            closed_loop(ctrl, KNEE.with_values(J_L=jl), impl).is_stable
+            for ctrl, jl, impl in CASES.values()
+            if (impl is not None) == digital
+        }
+        assert verdicts == {True, False}
 
 
 @pytest.mark.parametrize("impl", [None, IMPL], ids=["ideal", "digital"])

@@ -14,6 +14,9 @@ from typing import Any
 
 import pytest
 from numpy.testing import assert_allclose
+
+from srcdob.controllers import pid_gains
+from srcdob.errors import InputError
 from srcdob.optimise.config import geometric_bins
 from srcdob.optimise.tables import (
     DifferenceEquation,
@@ -27,9 +30,6 @@ from srcdob.optimise.tables import (
     to_latex,
     to_markdown,
 )
-
-from srcdob.controllers import pid_gains
-from srcdob.errors import InputError
 from srcdob.params import Implementation, knee_params
 
 TS = 1e-4
