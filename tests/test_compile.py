@@ -57,6 +57,18 @@ def _state_space(p: dict[str, float], omega: float) -> np.ndarray:
     return C @ np.linalg.solve(1j * omega * np.eye(4) - A, B)  # rows θ_M, θ_L; cols T_M, τ_L
 
 
+def _scale(name: str, values: dict[str, float], omega: float) -> float:
+    """Size of the terms that make up the response: Σ|c_k||s|^k over |den(s)|.
+
+    A response near a zero (an anti-resonance) is a difference of such terms, so its rounding
+    error scales with this, not with the (tiny) result."""
+    tf = MODEL[name]
+    num, den = tf.coefficients(*(values[k] for k in tf.params))
+    s = 1j * omega
+    size = sum(abs(c) * abs(s) ** (len(num) - 1 - i) for i, c in enumerate(num))
+    return float(size / abs(np.polyval(den, s)))
+
+
 def _all_ways(name: str, values: dict[str, float], omega: float) -> list[complex]:
     tf = MODEL[name]
     args = {k: values[k] for k in tf.params}
@@ -74,8 +86,9 @@ def test_plant_tfs_agree(p: dict[str, float], omega: float) -> None:
     H = _state_space(p, omega)
     reference = {"P_MM": H[0, 0], "P_LM": H[1, 0], "P_ML": H[0, 1], "P_LL": H[1, 1]}
     for name, want in reference.items():
+        tolerance = 1e-7 * abs(want) + 1e-10 * _scale(name, p, omega)
         for got in _all_ways(name, p, omega):
-            assert abs(got - want) <= 1e-7 * abs(want), name
+            assert abs(got - want) <= tolerance, name
 
 
 @settings(max_examples=20, deadline=None)
