@@ -28,6 +28,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from srcdob.controllers import Controller
@@ -261,6 +262,11 @@ def _zoh_batch(
     nv, nx = b.shape
     M = np.zeros((nv, nx + 1, nx + 1))
     M[:, :nx, :nx], M[:, :nx, nx] = A * Ts, b * Ts
+    # balance each matrix first (as plant.zoh does): exact powers-of-two similarity that keeps
+    # the small load-angle entries accurate and lowers the norm (fewer squarings)
+    scale = np.array([scipy.linalg.matrix_balance(m, permute=False, separate=True)[1][0]
+                      for m in M])
+    M = M / scale[:, :, None] * scale[:, None, :]
     norms = np.abs(M).sum(axis=2).max(axis=1)
     squarings = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.5))).astype(int)
     M = M / (2.0 ** squarings)[:, None, None]
@@ -270,6 +276,7 @@ def _zoh_batch(
     for i in range(int(squarings.max(initial=0))):
         todo = squarings > i
         E[todo] = E[todo] @ E[todo]
+    E = E * scale[:, :, None] / scale[:, None, :]
     return E[:, :nx, :nx], E[:, :nx, nx]
 
 
@@ -284,7 +291,6 @@ def plant_response(
     (backward stable, unlike a sum of partial fractions, which loses the small high-frequency
     responses of the load angle to cancellation).
     """
-    import scipy.linalg
 
     from srcdob.plant import PLANT_OUTPUTS, plant_matrices
 

@@ -205,7 +205,12 @@ def plant_ss(p: TwoInertiaParams) -> StateSpace:
 
 def zoh(sys: StateSpace, Ts: float) -> StateSpace:
     """Exact zero-order-hold discretisation at sample time ``Ts`` (matrix exponential of the
-    augmented matrix ``[[A, B], [0, 0]] Ts``)."""
+    augmented matrix ``M = [[A, B], [0, 0]] Ts``).
+
+    ``M`` is balanced first (a diagonal similarity ``D⁻¹MD`` by powers of two, exact in floating
+    point) and ``exp(M) = D exp(D⁻¹MD) D⁻¹``: on the knee, whose entries span ten decades, the
+    unbalanced exponential got the small load-angle entries of Γ right to only 5e-8 relative;
+    balanced, every entry is right to about 1e-15 (checked against 50-digit mpmath)."""
     if sys.dt is not None:
         raise InputError("sys", f"dt={sys.dt}", "is already discrete")
     if not math.isfinite(Ts) or Ts <= 0:
@@ -213,7 +218,9 @@ def zoh(sys: StateSpace, Ts: float) -> StateSpace:
     nx, nu = sys.B.shape
     M = np.zeros((nx + nu, nx + nu))
     M[:nx, :nx], M[:nx, nx:] = sys.A, sys.B
-    E = scipy.linalg.expm(M * Ts)
+    _, (scale, _) = scipy.linalg.matrix_balance(M * Ts, permute=False, separate=True)
+    balanced = (M * Ts) / scale[:, None] * scale[None, :]
+    E = scipy.linalg.expm(balanced) * scale[:, None] / scale[None, :]
     return StateSpace(
         E[:nx, :nx], E[:nx, nx:], sys.C, sys.D, Ts, sys.inputs, sys.outputs, sys.states
     )

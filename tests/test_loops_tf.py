@@ -109,9 +109,10 @@ def test_case_table_has_both_verdicts() -> None:
 
 @pytest.mark.parametrize("jl", [0.05, 0.3])
 def test_plant_tf_matches_zoh_frequency_response(jl: float) -> None:
-    """T_M → θ_M, θ_L from Faddeev–LeVerrier at mp precision against the float ZOH plant.
-    θ_L only to 1e-3: float expm gets the tiny θ_L entry of Γ (~T_s⁴ K n/(J_M J_L)) to ~5e-8
-    relative only, which at Nyquist (|θ_L/T_M| ~ 3e-14) is ~5e-5 of the response."""
+    """T_M → θ_M, θ_L from Faddeev–LeVerrier at mp precision against the float ZOH plant
+    (balanced before its matrix exponential, so even the tiny θ_L entry of Γ,
+    ~T_s⁴ K n/(J_M J_L), is accurate: unbalanced it was right to 5e-8 only, 5e-5 of the θ_L
+    response at Nyquist)."""
     p = KNEE.with_values(J_L=jl)
     w = frequency_grid(p, IMPL, n=60)
     ss = sampled_plant(p, IMPL.sample_time).select(["T_M"], ["theta_M", "theta_L"])
@@ -121,9 +122,7 @@ def test_plant_tf_matches_zoh_frequency_response(jl: float) -> None:
         z = [mp.expj(x * IMPL.sample_time) for x in w]
         H = np.array([[complex(polyval(N, x) / polyval(D, x)) for x in z] for N in (N_M, N_L)])
     assert_allclose(H[0], H_ss[0], rtol=1e-6)
-    assert_allclose(H[1], H_ss[1], rtol=1e-3)
-    low = w < 0.1 * math.pi / IMPL.sample_time
-    assert_allclose(H[1][low], H_ss[1][low], rtol=1e-6)
+    assert_allclose(H[1], H_ss[1], rtol=1e-6)
 
 
 @pytest.mark.parametrize("name", ["src", "src-bmn", "srcdob", "srcdob-bmn", "piddob", "pid"])

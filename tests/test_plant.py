@@ -65,8 +65,26 @@ def test_zoh_matches_sample_system(p: TwoInertiaParams) -> None:
     ours = zoh(plant_ss(p), 1e-4)
     theirs = control.sample_system(plant_ss(p).to_control(), 1e-4, method="zoh")
     assert_allclose(ours.A, theirs.A, rtol=1e-10, atol=1e-14)
-    assert_allclose(ours.B, theirs.B, rtol=1e-10, atol=1e-18)
+    # python-control exponentiates the unbalanced matrix: its tiny θ_L entries of Γ are off by
+    # ~5e-8 relative on the knee (see test_zoh_matches_high_precision for the reference)
+    assert_allclose(ours.B, theirs.B, rtol=1e-7, atol=1e-18)
     assert ours.dt == 1e-4
+
+
+@pytest.mark.parametrize("p", [KNEE, KNEE.with_values(J_L=0.3, B_L=0.0)], ids=["knee", "undamped"])
+def test_zoh_matches_high_precision(p: TwoInertiaParams) -> None:
+    """Every entry of Φ and Γ against a 50-digit mpmath matrix exponential."""
+    import mpmath as mp
+
+    s = plant_ss(p)
+    nx, nu = s.B.shape
+    M = np.zeros((nx + nu, nx + nu))
+    M[:nx, :nx], M[:nx, nx:] = s.A, s.B
+    with mp.workdps(50):
+        E = mp.expm(mp.matrix((M * 1e-4).tolist()))
+        reference = np.array([[float(E[i, j]) for j in range(nx + nu)] for i in range(nx)])
+    ours = zoh(s, 1e-4)
+    assert_allclose(np.hstack([ours.A, ours.B]), reference, rtol=1e-13, atol=0)
 
 
 def test_knee_resonances_match_table_one() -> None:
