@@ -142,9 +142,11 @@ def controller_response(
     if name in ("src+srcdob", "pid+dob"):
         a = exp(-omega_Q * Ts)
         Q = (1 - a) * zi / (1 - a * zi)  # z[k+1] = a z[k] + (1 − a) v[k]
-        # T = T_fb + Q(T + ω_Q p) − ω_Q p  ⇒  T = T_fb/(1 − Q) − ω_Q p   (eq. (16))
-        K_M = C_FB * e_M / (1 - Q) - omega_Q * p_M
-        K_L = C_FB * e_L / (1 - Q) - omega_Q * p_L
+        # T = T_fb + Q(T + w p) − w p  ⇒  T = T_fb/(1 − Q) − w p   (eq. (16)); w = ω_Q, or
+        # (1 − a)/T_s for the matched observer (srcdob.params.Implementation.observer)
+        w = (1 - a) / Ts if impl.observer == "matched" else omega_Q
+        K_M = C_FB * e_M / (1 - Q) - w * p_M
+        K_L = C_FB * e_L / (1 - Q) - w * p_L
     else:
         K_M, K_L = C_FB * e_M, C_FB * e_L
     delay = zi ** impl.delay_samples if not isinstance(zi, CasadiComplex) else _power(

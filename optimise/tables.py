@@ -725,6 +725,9 @@ def to_c_header(table: GainTable, prefix: str = "srcdob_gains") -> str:
         f"#define {count} {len(table.rows)}",
         f"#define {macro}_SAMPLE_TIME {_c_number(table.implementation.sample_time)} /* s */",
         f"#define {macro}_DELAY_SAMPLES {table.implementation.delay_samples}",
+        "/* observer velocity-form gain w: d_hat = z - w*p, v = T_M + w*p; w = omega_Q, or",
+        " * q_gain/SAMPLE_TIME when OBSERVER_MATCHED is 1 (srcdob Implementation.observer) */",
+        f"#define {macro}_OBSERVER_MATCHED {int(table.implementation.observer == 'matched')}",
         "",
     ]
     return "\n".join([*head, text, "", f"#endif /* {macro}_H */", ""])

@@ -184,7 +184,8 @@ def psrc_bode(ctrl: Controller, true: TwoInertiaParams, impl: Implementation | N
     Digital (adapter over :mod:`srcdob.digital`'s definitions): ``G(z)`` is the momentum the
     controller computes from the sampled angles (backward-difference velocities) of the ZOH
     plant, the observer sees the torque of the same sample and the plant the torque
-    ``delay_samples`` later; ``Q(z) = (1 − a)/(z − a)``; the result is divided by ``jω``.
+    ``delay_samples`` later; ``Q(z) = (1 − a)/(z − a)``, ω_Q replaced by the observer gain of
+    ``impl.observer``; the result is divided by ``jω``.
     """
     alpha, beta, gamma, delta, omega_Q = _srcdob_parts(ctrl)
     w_c, w_d = _grids(true, impl)
@@ -213,7 +214,8 @@ def psrc_bode(ctrl: Controller, true: TwoInertiaParams, impl: Implementation | N
         curves.append(
             Curve(f"P_SRC, true plant ({tag})", w, np.asarray(G / (1j * w)), "plant", bool(variant))
         )
-        nominalised = delayed / ((1 - Q) * (1 + omega_Q * delayed)) / (1j * w)
+        gain = variant.observer_gain(omega_Q) if variant is not None else omega_Q
+        nominalised = delayed / ((1 - Q) * (1 + gain * delayed)) / (1j * w)
         curves.append(
             Curve(f"P_SRC with SRCDOB ({tag})", w, nominalised, ctrl.name, bool(variant))
         )

@@ -137,9 +137,10 @@ def controller_ss(
     updates: dict[str, np.ndarray] = {}
     if observer:
         omega_Q = float(ctrl.omega_Q)  # type: ignore[arg-type]
-        d_hat = b["z"] - omega_Q * p  # velocity form of eq. (16)
+        w = impl.observer_gain(omega_Q) if impl is not None else omega_Q
+        d_hat = b["z"] - w * p  # velocity form of eq. (16)
         T = T_fb + d_hat
-        v = T + omega_Q * p
+        v = T + w * p
         if digital:
             a = math.exp(-omega_Q * Ts)
             updates["z"] = a * b["z"] + (1 - a) * v
@@ -215,7 +216,8 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
     ``e_SRC = α e_M + γ e_L + I_SRC`` with ``I_SRC`` the integral of ``e_I = β e_M + δ e_L``
     (eq. (12)), or ``e_SRC = e_M`` (PID types);
     ``T' = C_FB e_SRC``; observer: ``p`` from ``momentum_weights`` (eq. (14); ``omega_*_hat`` are
-    the velocity estimates), ``v = T_M + ω_Q p``, ``z = Q v``, ``d_hat = z − ω_Q p``,
+    the velocity estimates), ``v = T_M + w p``, ``z = Q v``, ``d_hat = z − w p`` with
+    ``w = observer_gain`` (ω_Q, or (1 − a)/T_s for ``impl.observer = "matched"``),
     ``T_M = T' + d_hat``. ``controller`` gives the overall transfers from each input to ``T_M``
     (delay excluded; ``delay_samples`` says how many samples later the torque is applied);
     these overall polynomials have several roots at ``z = 1`` and are ill-conditioned (about
@@ -258,6 +260,8 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
         a = math.exp(-omega_Q * Ts)
         blocks["Q"] = _tf([0.0, 1.0 - a], [1.0, -a], "v", "z")
         result["omega_Q"] = omega_Q
+        result["observer"] = impl.observer
+        result["observer_gain"] = impl.observer_gain(omega_Q)  # w of v = T_M + w p, d̂ = z − w p
         result["momentum_weights"] = (
             {"omega_M_hat": ctrl.alpha, "theta_M": ctrl.beta, "omega_L_hat": ctrl.gamma,
              "theta_L": ctrl.delta}

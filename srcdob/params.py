@@ -39,6 +39,7 @@ __all__ = [
 ]
 
 PLANT_KEYS = ("J_M", "B_M", "J_L", "B_L", "K", "n")
+OBSERVER_FORMS = ("velocity", "matched")
 _POSITIVE = ("J_M", "J_L", "K", "n")
 _NONNEGATIVE = ("B_M", "B_L")
 
@@ -153,6 +154,13 @@ class Implementation:
     torque; ``torque_limit``: motor torque saturation in N·m (``None``: none);
     ``motor_encoder_counts`` / ``load_encoder_counts``: counts per revolution for encoder
     quantisation in simulations (``None``: ideal).
+
+    ``observer``: the digital observer's velocity form. ``"velocity"`` (the default of
+    DESIGN.md) is d̂ = Q(T_M + ω_Q p) − ω_Q p with Q exact for a held input; its nominalised
+    plant is (1 − e^(−ω_Q T_s))/(ω_Q T_s)·(1/s²) at low frequency (0.83 at ω_Q = 600·2π rad/s
+    and 10 kHz). ``"matched"`` uses the gain w = (1 − e^(−ω_Q T_s))/T_s in place of ω_Q, so that
+    d̂ = Q(T_M − Δp/T_s) compares the torque with the momentum change over the sample (exact
+    for a rigid body under a held torque) and the nominalised plant is 1/s² at low frequency.
     """
 
     sample_time: float = 1e-4
@@ -160,6 +168,7 @@ class Implementation:
     torque_limit: float | None = None
     motor_encoder_counts: int | None = None
     load_encoder_counts: int | None = None
+    observer: str = "velocity"
 
     def __post_init__(self) -> None:
         ts = number("sample_time", self.sample_time)
@@ -175,6 +184,14 @@ class Implementation:
         for name in ("motor_encoder_counts", "load_encoder_counts"):
             if getattr(self, name) is not None:
                 _integer(name, getattr(self, name), minimum=1)
+        if self.observer not in OBSERVER_FORMS:
+            raise InputError("observer", self.observer, f"must be one of {', '.join(OBSERVER_FORMS)}")
+
+    def observer_gain(self, omega_Q: float) -> float:
+        """The gain of the observer's velocity form (ω_Q, or (1 − e^(−ω_Q T_s))/T_s)."""
+        if self.observer == "matched":
+            return -math.expm1(-omega_Q * self.sample_time) / self.sample_time
+        return omega_Q
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, object]) -> Implementation:

@@ -208,7 +208,21 @@ def test_digital_srcdob_nominalises_to_a_scaled_double_integrator() -> None:
     assert_allclose(g, 0.8331, atol=1e-4)
 
 
-@pytest.mark.parametrize("impl", [IMPL, None], ids=["digital", "continuous"])
+def test_matched_observer_nominalises_to_the_double_integrator() -> None:
+    """With ``observer = "matched"`` (gain (1 − a)/T_s) the digital SRCDOB gives 1/s² at low
+    frequency (the adapter equals the implemented loop: the test below)."""
+    matched = Implementation(sample_time=IMPL.sample_time, delay_samples=IMPL.delay_samples,
+                             observer="matched")  # fmt: skip
+    digital = psrc_bode(SRC, TRUE, matched).curve("P_SRC with SRCDOB (digital)")
+    low = digital.omega < 1.0
+    assert_allclose(np.abs(digital.response[low]) * digital.omega[low] ** 2, 1.0, rtol=2e-3)
+
+
+@pytest.mark.parametrize(
+    "impl",
+    [IMPL, Implementation(sample_time=1e-4, delay_samples=1, observer="matched"), None],
+    ids=["digital", "digital-matched", "continuous"],
+)
 def test_psrc_nominalisation_matches_the_implemented_observer(impl: Implementation | None) -> None:
     """The Fig. 8 adapter equals the observer loop of srcdob.digital/srcdob.loops: in the
     closed loop, r reaches the momentum p only through T' = T_M − d̂, so p/T' (from r) is the

@@ -24,23 +24,26 @@ from srcdob.optimise.objective import (
 )
 from srcdob.optimise.robustness import Box, samples_of
 from srcdob.optimise.tune import TuningResult, _Problem, evaluate, tune_range
-from srcdob.params import default_study
+from srcdob.params import Implementation, default_study
 
 STUDY = default_study()
 IMPL = STUDY.implementation
 OMEGA = np.geomspace(1.0, math.pi / IMPL.sample_time * 0.999, 40)
 
 
+@pytest.mark.parametrize("observer", ["velocity", "matched"])
 @pytest.mark.parametrize("label", ["src+srcdob", "pid+dob"])
-def test_casadi_controller_matches_controller_ss(label: str) -> None:
+def test_casadi_controller_matches_controller_ss(label: str, observer: str) -> None:
     ctrl = paper_controllers(STUDY.plant)[label]
-    ref = controller_ss(ctrl, IMPL, include_delay=True).select(
+    impl = Implementation(sample_time=IMPL.sample_time, delay_samples=IMPL.delay_samples,
+                          observer=observer)
+    ref = controller_ss(ctrl, impl, include_delay=True).select(
         ["theta_M", "theta_L"], ["T_M"]).freqresp(OMEGA)[0]
     J = 1.0 if ctrl.alpha is not None else ctrl.nominal.rigid_inertia
     wC, wQ = ca.SX.sym("wC"), ca.SX.sym("wQ")
     zi = CasadiComplex(ca.DM(np.cos(OMEGA * IMPL.sample_time)),
                        ca.DM(-np.sin(OMEGA * IMPL.sample_time)))
-    K_M, K_L = controller_response(ctrl.name, ctrl.nominal, IMPL, zi, omega_Q=wQ,
+    K_M, K_L = controller_response(ctrl.name, ctrl.nominal, impl, zi, omega_Q=wQ,
                                    gains=placement_gains_casadi(wC, J), exp=ca.exp)
     f = ca.Function("K", [wC, wQ], [K_M.re, K_M.im, K_L.re, K_L.im])
     parts = [np.array(v).ravel() for v in f(ctrl.omega_C, ctrl.omega_Q)]

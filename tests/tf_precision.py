@@ -194,7 +194,7 @@ def controller_tf(ctrl: Controller, impl: Implementation) -> tuple[Poly, Poly, P
         p = _linear((w, signals[k]) for k, w in de["momentum_weights"].items() if w)
         q_num, q_den = _from_z_inverse(blocks["Q"]["b"], blocks["Q"]["a"])
         # T_M = T' + Q(T_M + ω_Q p) − ω_Q p  ⇔  T_M = T'/(1 − Q) − ω_Q p
-        T_M = T_fb.through(q_den, _add(q_den, _scale(q_num, -1))) + p.times(-de["omega_Q"])
+        T_M = T_fb.through(q_den, _add(q_den, _scale(q_num, -1))) + p.times(-de["observer_gain"])
     return T_M.num["theta_M"], T_M.num["theta_L"], T_M.denominator()
 
 
