@@ -185,7 +185,8 @@ class Implementation:
             if getattr(self, name) is not None:
                 _integer(name, getattr(self, name), minimum=1)
         if self.observer not in OBSERVER_FORMS:
-            raise InputError("observer", self.observer, f"must be one of {', '.join(OBSERVER_FORMS)}")
+            choices = ", ".join(OBSERVER_FORMS)
+            raise InputError("observer", self.observer, f"must be one of {choices}")
 
     def observer_gain(self, omega_Q: float) -> float:
         """The gain of the observer's velocity form (ω_Q, or (1 − e^(−ω_Q T_s))/T_s)."""

@@ -135,3 +135,13 @@ def test_load_study_errors(tmp_path: object, text: str | None, fragment: str) ->
     with pytest.raises(InputError, match=fragment) as err:
         load_study(path)
     assert err.value.field == "--config"
+
+
+def test_observer_form() -> None:
+    impl = Implementation(observer="matched")
+    assert impl.observer_gain(1200 * math.pi) == pytest.approx(
+        (1 - math.exp(-1200 * math.pi * 1e-4)) / 1e-4, rel=1e-14
+    )
+    assert Implementation().observer_gain(100.0) == 100.0
+    with pytest.raises(InputError, match="implementation.observer = 'fast': must be one of"):
+        parse_study(_study(implementation={"observer": "fast"}))
