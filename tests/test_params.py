@@ -143,5 +143,5 @@ def test_observer_form() -> None:
         (1 - math.exp(-1200 * math.pi * 1e-4)) / 1e-4, rel=1e-14
     )
     assert Implementation().observer_gain(100.0) == 100.0
-    with pytest.raises(InputError, match="implementation.observer = 'fast': must be one of"):
+    with pytest.raises(InputError, match=r"implementation\.observer = 'fast': must be one of"):
         parse_study(_study(implementation={"observer": "fast"}))
