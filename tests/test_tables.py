@@ -1,4 +1,5 @@
-"""Tests of optimise/tables.py: gain rows, gains.json round trip and the five writers."""
+"""Tests of optimise/tables.py and optimise/writers.py: gain rows, gains.json round trip and the
+five writers (one file for both: the writers are only meaningful on tables)."""
 
 from __future__ import annotations
 
@@ -24,12 +25,9 @@ from srcdob.optimise.tables import (
     GainTable,
     from_json,
     gain_fields,
-    to_c_header,
-    to_csv,
     to_json,
-    to_latex,
-    to_markdown,
 )
+from srcdob.optimise.writers import to_c_header, to_csv, to_latex, to_markdown
 from srcdob.params import Implementation, knee_params
 
 TS = 1e-4

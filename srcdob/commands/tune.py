@@ -12,17 +12,9 @@ from srcdob.controllers import make_controller
 from srcdob.errors import CheckFailed, InputError
 from srcdob.io import staged_output
 from srcdob.optimise.config import TUNABLE_CONTROLLERS, TuningSpec, geometric_bins
-from srcdob.optimise.tables import (
-    GainRow,
-    GainTable,
-    gain_fields,
-    to_c_header,
-    to_csv,
-    to_json,
-    to_latex,
-    to_markdown,
-)
+from srcdob.optimise.tables import GainRow, GainTable, gain_fields, to_json
 from srcdob.optimise.tune import Evaluation, Progress, TuningResult, evaluate, tune_range
+from srcdob.optimise.writers import to_c_header, to_csv, to_latex, to_markdown
 from srcdob.params import Study
 
 __all__ = ["add_arguments", "run", "tune_study"]
