@@ -253,12 +253,18 @@ def tune_range(
         ((problem.scan_point(s), s) for s in itertools.product(grid, grid)),
         key=lambda item: (item[0][0] > 0, item[0][0] if item[0][0] > 0 else item[0][1]),
     )
+    # the surrogate knows nothing of closed-loop stability: start from the best-ranked scan
+    # points whose modes pass the eigenvalue check, and only then from the others
+    passing = [_modes_ok(design(s, problem), plants, study, spec) for _, s in scanned]
+    starts = [s for ok, (_, s) in zip(passing, scanned, strict=True) if ok]
+    starts += [s for ok, (_, s) in zip(passing, scanned, strict=True) if not ok]
     for _round in range(3):
         candidates = []
-        for _, s in scanned[: spec.multistart]:
+        for s in starts[: spec.multistart]:
             end, status = problem.solve(s)
             start_ok = _modes_ok(design(s, problem), plants, study, spec)
-            if not _modes_ok(design(end, problem), plants, study, spec) and start_ok:
+            end_ok = _modes_ok(design(end, problem), plants, study, spec)
+            if not end_ok and start_ok:
                 lo, hi = np.asarray(s), end  # cut back towards the checked start
                 for _ in range(10):
                     mid = (lo + hi) / 2
@@ -266,15 +272,16 @@ def tune_range(
                         lo = mid
                     else:
                         hi = mid
-                end, status = lo, status + " (cut by the eigenvalue check)"
+                end, status, end_ok = lo, status + " (cut by the eigenvalue check)", True
             runs.append((problem.omega(s), problem.omega(end), status))
             violation, f, _ = problem.scan_point(end)
-            candidates.append((violation > 1e-3, f, tuple(end)))
+            # never prefer a design the eigenvalues reject over one they accept
+            candidates.append((not end_ok, violation > 1e-3, f, tuple(end)))
             if progress is not None:
                 progress(status)
         candidates.sort()
         pick = candidates[0]
-        evaluation = evaluate(design(pick[2], problem), study, spec, rng)
+        evaluation = evaluate(design(pick[-1], problem), study, spec, rng)
         evaluations.append(evaluation)
         if evaluation.feasible:
             break
@@ -289,7 +296,8 @@ def tune_range(
     # the feasible one if any (only the last round can be), else the best objective
     best = max(evaluations, key=lambda ev: (ev.feasible, -ev.objective))
     if not best.feasible:
-        raise CheckFailed(_infeasible_message(problem, spec, best, rng))
+        raise CheckFailed(_infeasible_message(
+            problem, spec, best, rng, lambda s: _stable(design(s, problem), plants, study)))
     binding, binding_J_L, active = _binding(best, spec)
     return TuningResult(best, (float(rng[0]), float(rng[1])), binding, binding_J_L,
                         tuple(active), tuple(runs))
@@ -319,13 +327,21 @@ def _binding(ev: Evaluation, spec: TuningSpec, rtol: float = 2e-3) -> tuple[
     return active[0][0], active[0][1], active
 
 
+def _stable(ctrl: Controller, plants: Sequence[TwoInertiaParams], study: Study) -> bool:
+    """Asymptotic stability on every plant sample (eigenvalues; no damping or decay limit)."""
+    return bool(modes_meet(ctrl, plants, study.implementation, 0.0, 1e-9))
+
+
 def _infeasible_message(problem: _Problem, spec: TuningSpec, best: Evaluation,
-                        rng: tuple[float, float]) -> str:
-    """The best worst-case Ms and disk margin reachable inside the bounds (dense scan)."""
+                        rng: tuple[float, float], stable_at: Callable[[Any], bool]) -> str:
+    """The best worst-case Ms and disk margin reachable inside the bounds (dense scan of the
+    designs that are stable on every plant sample: margins of an unstable loop mean nothing)."""
     grid = np.linspace(0, 1, 15)
     best_Ms: tuple[float, tuple[float, float] | None] = (math.inf, None)
     best_disk: tuple[float, tuple[float, float] | None] = (0.0, None)
     for s in itertools.product(grid, grid):
+        if not stable_at(s):
+            continue
         one_plus, one_minus, _ = (np.array(v).ravel() for v in problem.values([*s, 0.0]))
         Ms = 1 / math.sqrt(one_plus.min())
         disk = float(np.min(2 * np.sqrt(one_plus / one_minus)))

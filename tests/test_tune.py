@@ -23,8 +23,8 @@ from srcdob.optimise.objective import (
     placement_gains_casadi,
 )
 from srcdob.optimise.robustness import Box, samples_of
-from srcdob.optimise.tune import TuningResult, _Problem, evaluate, tune_range
-from srcdob.params import Implementation, default_study
+from srcdob.optimise.tune import TuningResult, _Problem, evaluate, tune_range, with_spec
+from srcdob.params import Implementation, default_study, parse_study
 
 STUDY = default_study()
 IMPL = STUDY.implementation
@@ -103,3 +103,31 @@ def test_pid_dob_steady_state_error_reported() -> None:
     ev = evaluate(paper_controllers(STUDY.plant)["pid+dob"], STUDY, spec, refine=False)
     n, K = STUDY.plant.n, STUDY.plant.K
     assert_allclose(ev.steady_state_error, 1 / (n**2 * K), rtol=1e-6)
+
+
+STIFF = parse_study({
+    "name": "stiff", "plant": {**STUDY.plant.as_dict(), "K": 3.0},
+    "uncertainty": {"J_L": [0.05, 0.3]},
+    "implementation": {"sample_time": 2e-4, "delay_samples": 1},
+})  # fmt: skip
+
+
+def test_starts_from_stable_scan_points() -> None:
+    """Regression: on a stiffer, slower-sampled joint (K = 3, T_s = 2e-4) the surrogate's
+    best-ranked scan points are all unstable on J_L ∈ [0.05, 0.0783]; the tuner must still
+    find the stable designs there (ω_C = 65, ω_Q = 480 rad/s is one), not call it infeasible."""
+    spec = TuningSpec.from_study(STIFF)
+    result = tune_range(STIFF, spec, (0.05, 0.0783), nominal_J_L=math.sqrt(0.05 * 0.0783))
+    assert result.evaluation.feasible
+    assert result.evaluation.report.verdict == "stable"
+
+
+def test_infeasible_message_quotes_stable_designs_only() -> None:
+    """Margins of an unstable loop mean nothing: on the stiff joint with Ms ≤ 1.05 the best
+    quoted Ms must come from a design stable on every sample (the unfiltered scan said 1)."""
+    spec = with_spec(TuningSpec.from_study(STIFF), max_Ms=1.05)
+    with pytest.raises(CheckFailed) as err:
+        tune_range(STIFF, spec, (0.05, 0.0783), nominal_J_L=math.sqrt(0.05 * 0.0783))
+    text = str(err.value)
+    quoted = float(text.split("best achievable worst-case Ms = ")[1].split()[0])
+    assert quoted > 1.05
