@@ -129,5 +129,5 @@ def test_infeasible_message_quotes_stable_designs_only() -> None:
     with pytest.raises(CheckFailed) as err:
         tune_range(STIFF, spec, (0.05, 0.0783), nominal_J_L=math.sqrt(0.05 * 0.0783))
     text = str(err.value)
-    quoted = float(text.split("best achievable worst-case Ms = ")[1].split()[0])
+    quoted = float(text.split("best achievable worst-case Ms = ")[1].split(maxsplit=1)[0])
     assert quoted > 1.05
