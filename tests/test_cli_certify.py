@@ -52,3 +52,41 @@ def test_bad_gains_file(
     err = capsys.readouterr().err
     assert fragment in err
     assert not out.exists()
+
+
+def _gains_file(tmp_path: Path) -> Path:
+    from test_tables import _table
+
+    from srcdob.optimise.tables import to_json
+
+    path = tmp_path / "gains.json"
+    path.write_text(to_json(_table("src+srcdob", bins=1)))
+    return path
+
+
+def test_gains_rows_are_certified_on_their_own_study(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    gains = _gains_file(tmp_path)
+    out = tmp_path / "cert"
+    code = main(["certify", "--gains", str(gains), "--loop", "continuous", "--fast",
+                 "--out", str(out)])  # fmt: skip
+    assert code == 0
+    data = json.loads((out / "certificates.json").read_text())
+    table = json.loads(gains.read_text())
+    assert [c["J_L_range"] for c in data["certificates"]] == [r["J_L_range"] for r in table["rows"]]
+    assert all(c["design"].startswith("row ") for c in data["certificates"])
+    capsys.readouterr()
+
+
+def test_gains_from_another_study_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    gains = _gains_file(tmp_path)
+    config = tmp_path / "stiff.toml"
+    config.write_text(
+        'name = "stiff"\n[plant]\nJ_M = 4e-5\nB_M = 1e-5\nJ_L = 0.1\nB_L = 10.0\nK = 3.0\nn = 120\n'
+        "[uncertainty]\nJ_L = [0.05, 0.3]\n"
+    )
+    assert main(["certify", "--config", str(config), "--gains", str(gains), "--fast"]) == 2
+    assert "was tuned for another plant" in capsys.readouterr().err

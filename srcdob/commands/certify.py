@@ -2,7 +2,8 @@
 
 Without ``--gains`` it certifies the paper's SRC+SRCDOB (ω_C = 50π, ω_Q = 600·2π) over the
 study's J_L range; with ``--gains DIR/gains.json`` (written by ``srcdob tune``) every row of the
-table over the row's own range, rebuilt from the file alone.  Exit code 1 when a design is
+table over the row's own range, rebuilt from the file alone — the plant family, uncertainty and
+implementation included.  Exit code 1 when a design is
 unstable at a sampled J_L (by eigenvalues); a range that the conservative LMI cannot cover is
 reported plainly, with what is proven, and is not a failure.
 """
@@ -16,6 +17,7 @@ from typing import Any
 from srcdob.commands import add_config, study_from_args
 from srcdob.errors import InputError
 from srcdob.io import staged_output
+from srcdob.params import Study
 
 __all__ = ["add_arguments", "run"]
 
@@ -47,13 +49,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _designs(args: argparse.Namespace, study: Any) -> list[tuple[str, Any, tuple[float, float]]]:
-    """(label, controller, J_L range) for each design to certify."""
+def _designs(
+    args: argparse.Namespace, study: Study
+) -> tuple[Study, list[tuple[str, Any, tuple[float, float]]]]:
+    """The study to certify against and (label, controller, J_L range) for each design.
+
+    With ``--gains`` the study is the one in the file (nominal plant, uncertainty and
+    implementation the rows were tuned for); a ``--config`` that disagrees with it is an error.
+    """
     if args.gains is None:
         from srcdob.controllers import paper_controllers
 
         ctrl = paper_controllers(study.plant)["src+srcdob"]
-        return [("paper src+srcdob (omega_C = 50π)", ctrl, study.range_of("J_L"))]
+        return study, [("paper src+srcdob (omega_C = 50π)", ctrl, study.range_of("J_L"))]
     from srcdob.optimise.tables import from_json
 
     try:
@@ -66,10 +74,25 @@ def _designs(args: argparse.Namespace, study: Any) -> list[tuple[str, Any, tuple
         raise InputError(
             "--gains", args.gains, f"not a gains.json of srcdob tune ({err})"
         ) from None
-    return [
+    tuned_for = Study(
+        name=f"{study.name} (from {Path(args.gains).name})",
+        plant=table.plant,
+        uncertainty=dict(table.uncertainty),
+        implementation=table.implementation,
+    )
+    if args.config is not None:
+        for name in ("plant", "uncertainty", "implementation"):
+            if getattr(tuned_for, name) != getattr(study, name):
+                raise InputError(
+                    "--gains",
+                    args.gains,
+                    f"was tuned for another {name} than --config {args.config}",
+                )
+    designs = [
         (f"row {k} ({table.controller})", table.controller_of(row), tuple(row.J_L_range))
         for k, row in enumerate(table.rows)
     ]
+    return tuned_for, designs
 
 
 def _markdown(results: list[dict[str, Any]]) -> str:
@@ -95,8 +118,7 @@ def _markdown(results: list[dict[str, Any]]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    study = study_from_args(args)
-    designs = _designs(args, study)
+    study, designs = _designs(args, study_from_args(args))
     from srcdob.optimise.certify import certify
 
     loops = ["continuous", "digital"] if args.loop == "both" else [args.loop]
