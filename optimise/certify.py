@@ -372,7 +372,9 @@ def _digital_cells(
     def X(theta: float) -> FloatArray:
         return _augmented(study.plant.with_values(J_L=1.0 / theta), Ts)
 
-    X1 = (X(edges[-1]) - X(edges[0])) / (edges[-1] - edges[0])  # X is affine in θ
+    # X is affine in θ: its slope from two points a factor 2 apart (also for a one-point range,
+    # whose single cell has zero width and zero remainder: the LMI at that plant)
+    X1 = (X(2 * edges[0]) - X(edges[0])) / edges[0]
     # scaling of the augmented state: plant states as in the loop, the torque balanced
     s_p = t[:4]
     gamma = float(np.linalg.norm(s_p * X(centres[0])[:4, 4]))

@@ -85,6 +85,17 @@ def test_narrow_range_around_nominal_is_certified(impl: Implementation | None) -
     assert c.condition_number >= 1
 
 
+@pytest.mark.parametrize("impl", [None, IMPL], ids=["continuous", "digital"])
+def test_one_point_range(impl: Implementation | None) -> None:
+    """A range [a, a] (allowed in a study) is one plant: certified by the LMI at that plant
+    (regression: the digital cell slope divided by the zero width of the range)."""
+    c = certify(PAPER, _study(), impl, J_L_range=(0.1, 0.1), bisections=4)
+    assert c.proven, c.verdict
+    assert c.intervals == ((0.1, 0.1),)
+    assert c.decay_rate is not None
+    assert 0 < c.decay_rate <= _decay(PAPER, 0.1, impl) * (1 + 1e-9)
+
+
 def test_cell_bound_covers_the_true_loop() -> None:
     """Inside a cell the true digital loop matrix is the linearised one plus E Δ G with
     ‖Δ‖₂ within the stated radius (5 interior points of one wide cell; the structure to 1e-9)."""
