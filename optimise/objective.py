@@ -11,8 +11,9 @@ on a fixed grid (:func:`srcdob.loops.plant_response`), computed once.
 
 Objective "disturbance" (:class:`optimise.config.TuningSpec`): ``J = T_s Σ_{k<N} θ_L[k]²`` after
 a unit step of ``d_L`` (held by the ZOH), ``N = horizon/T_s``, plus ``motor_weight`` times the
-same for ``d_M``.  :func:`exact_disturbance` computes it from the closed-loop state space (closed
-form with a discrete Lyapunov equation, exact up to rounding); :class:`LoopModel` gives the
+same for ``d_M``.  :func:`exact_disturbance` computes it from the closed-loop state space by
+simulating the step response in blocks (a closed form through a discrete Lyapunov equation lost
+precision on these stiff loops); :class:`LoopModel` gives the
 smooth surrogate the NLP uses: with ``h`` the final value of the step response and ``E(z)`` the
 transform of its transient ``θ_L[k] − h``, ``Σ_{k<N} θ² ≈ N h² + 2 h E(1) + (1/π)∫_0^π |E|² dφ``
 (Parseval; the tail beyond the horizon dropped), integrated by the trapezoid rule on the grid.

@@ -336,6 +336,7 @@ def robustness(
     worst: dict[str, Worst] = {}
     exact: dict[TwoInertiaParams, Sample] = {}
     caches: dict[int, dict[tuple[float, bool], Sample]] = {}
+    refined: list[Sample] = []  # worst cases found between grid points: they count too
     for key, (attribute, larger) in METRICS.items():
         index = int(np.argmax([_badness(s, attribute, larger) for s in samples]))
         best = samples[index]
@@ -344,14 +345,16 @@ def robustness(
             corner = samples[start:start + per_corner]
             best = _refine(loops, corner, index - start, attribute, larger_is_worse=larger,
                            cache=caches.setdefault(start, {}))
+            refined.append(best)
         if best.stable and attribute in ("Ms", "disk_margin", "gain_margin_dB", "phase_margin_deg"):
             if best.plant not in exact:
                 exact[best.plant] = _exact_sample(loops, best.plant)
             best = exact[best.plant]
         worst[key] = Worst(float(getattr(best, attribute)), best.plant)
+    seen = [*samples, *refined]
     verdict = (
-        "unstable" if any(not s.stable and not s.marginal for s in samples)
-        else "marginal" if any(s.marginal for s in samples) else "stable"
+        "unstable" if any(not s.stable and not s.marginal for s in seen)
+        else "marginal" if any(s.marginal for s in seen) else "stable"
     )
     return RobustnessReport(ctrl.name, impl, box, tuple(samples), verdict, worst,
                             tuple(_warnings(ctrl, samples)))
