@@ -17,7 +17,7 @@ them).  Example of a study file section::
 >>> TuningSpec.from_mapping({"max_ms": 1.6})
 Traceback (most recent call last):
 ...
-srcdob.errors.InputError: tuning.max_ms = 'max_ms': unknown key; did you mean 'max_Ms'?
+srcdob.errors.InputError: tuning.max_ms = 1.6: unknown key; did you mean 'max_Ms'?
 """
 
 from __future__ import annotations
@@ -283,7 +283,7 @@ class TuningSpec:
         allowed = tuple(f.name for f in fields(cls))
         for key in mapping:
             if key not in allowed:
-                raise unknown_key(_SECTION, key, allowed)
+                raise unknown_key(_SECTION, key, allowed, mapping[key])
         try:
             spec = cls(**mapping)
             if implementation is not None:

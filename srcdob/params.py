@@ -58,12 +58,19 @@ def _suggest(key: str, allowed: tuple[str, ...]) -> str | None:
     return by_norm[close[0]] if close else None
 
 
-def unknown_key(section: str, key: str, allowed: tuple[str, ...]) -> InputError:
-    """The error for a key not in ``allowed``, with a "did you mean" suggestion."""
+def unknown_key(
+    section: str, key: str, allowed: tuple[str, ...], value: object = None
+) -> InputError:
+    """The error for a key not in ``allowed`` (given ``value``), with a "did you mean" hint.
+
+    >>> str(unknown_key("plant", "J_l", ("J_M", "J_L"), 0.1))
+    "plant.J_l = 0.1: unknown key; did you mean 'J_L'?"
+    """
     close = [c for c in (_suggest(key, allowed),) if c]
     hint = f"; did you mean {close[0]!r}?" if close else f"; allowed: {', '.join(allowed)}"
     name = f"{section}.{key}" if section else key
-    return InputError(name, key, f"unknown key{hint}")
+    shown = "{…}" if isinstance(value, Mapping) else value  # a whole table is not worth printing
+    return InputError(name, shown, f"unknown key{hint}")
 
 
 def number(name: str, value: object) -> float:
@@ -114,7 +121,7 @@ class TwoInertiaParams:
         """Build from a mapping with exactly the keys of :data:`PLANT_KEYS`."""
         for key in values:
             if key not in PLANT_KEYS:
-                raise unknown_key(section, key, PLANT_KEYS)
+                raise unknown_key(section, key, PLANT_KEYS, values[key])
         missing = [k for k in PLANT_KEYS if k not in values]
         if missing:
             raise InputError(f"{section}.{missing[0]}", None, "missing")
@@ -199,7 +206,7 @@ class Implementation:
         allowed = tuple(f.name for f in fields(cls))
         for key in values:
             if key not in allowed:
-                raise unknown_key("implementation", key, allowed)
+                raise unknown_key("implementation", key, allowed, values[key])
         try:
             return cls(**values)  # type: ignore[arg-type]
         except InputError as err:
@@ -239,7 +246,7 @@ class Study:
         notes = list(self.warnings)
         for key, bounds in self.uncertainty.items():
             if key not in PLANT_KEYS:
-                raise unknown_key("uncertainty", key, PLANT_KEYS)
+                raise unknown_key("uncertainty", key, PLANT_KEYS, bounds)
             lo, hi = bounds
             if lo > hi:
                 raise InputError(f"uncertainty.{key}", [lo, hi], "low end exceeds high end")
@@ -276,7 +283,7 @@ def parse_study(data: Mapping[str, Any]) -> Study:
     """Validate a study given as a mapping (the parsed TOML)."""
     for key in data:
         if key not in _TOP_KEYS:
-            raise unknown_key("", key, _TOP_KEYS)
+            raise unknown_key("", key, _TOP_KEYS, data[key])
     for section in ("plant", "uncertainty", "implementation", "tuning"):
         if section in data and not isinstance(data[section], Mapping):
             raise InputError(section, data[section], "must be a table")
@@ -286,7 +293,7 @@ def parse_study(data: Mapping[str, Any]) -> Study:
     uncertainty: dict[str, tuple[float, float]] = {}
     for key, value in data.get("uncertainty", {}).items():
         if key not in PLANT_KEYS:
-            raise unknown_key("uncertainty", key, PLANT_KEYS)
+            raise unknown_key("uncertainty", key, PLANT_KEYS, value)
         uncertainty[key] = _range(f"uncertainty.{key}", value)
     return Study(
         name=data.get("name", "study"),

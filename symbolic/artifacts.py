@@ -144,21 +144,26 @@ def _expressions() -> list[DerivedExpression]:
 
 
 def derivation(plant: dict[str, float] | None = None) -> Derivation:
-    """Everything ``srcdob derive`` writes; ``plant`` (nominal SI values) adds the numbers."""
+    """Everything ``srcdob derive`` writes; ``plant`` (nominal SI values) adds the numbers,
+    evaluated by the compiled formulas of :func:`srcdob.symbolic.compile.compiled_scalars`."""
     study: dict[str, float] = {}
     if plant is not None:
-        values = {sp.Symbol(k): v for k, v in plant.items()}
-        for key, expr in resonance_frequencies().items():
-            omega = math.sqrt(float(expr.subs(values)))
+        from srcdob.symbolic.compile import compiled_scalars
+
+        scalars = compiled_scalars()
+        values = {**plant, **{f"{k}n" if k != "K" else "K_n": v for k, v in plant.items()}}
+        for key in ("omega_a_squared", "omega_r_squared"):
+            c = scalars[key]
+            omega = math.sqrt(float(c(**{p: values[p] for p in c.params})))
             name = key.replace("_squared", "")
             study[f"{name}_rad_s"] = omega
             study[f"{name.replace('omega', 'f')}_Hz"] = omega / (2 * math.pi)
-        study.update(
-            alpha=plant["J_M"],
-            beta=plant["B_M"],
-            gamma=plant["J_L"] / plant["n"],
-            delta=plant["B_L"] / plant["n"],
-        )
+        for key in ("alpha", "beta", "gamma", "delta"):
+            c = scalars[key]
+            study[key if key != "beta" else "beta (B_Mn design)"] = float(
+                c(**{p: values[p] for p in c.params})
+            )
+        study["beta (B_Mn = 0 design, the default)"] = 0.0
     return Derivation(tuple(_expressions()), tuple(run_checks()), tuple(errata()), study)
 
 

@@ -14,7 +14,7 @@ from functools import cache
 
 import sympy as sp
 
-from srcdob.symbolic.model import Plant, derive_plant, gen
+from srcdob.symbolic.model import Plant, derive_plant, gen, plant_of
 from srcdob.symbolic.placement import pid_multiple_root_gains, placement_symbols
 from srcdob.symbolic.ratio import Ratio
 from srcdob.symbolic.src import (
@@ -70,14 +70,7 @@ def _check(
 
 def _nominal_true_K_free() -> Plant:
     """A true plant equal to the nominal one except its stiffness K (left free)."""
-    from srcdob.symbolic.ratio import ring_gens
-
-    s, K, n = ring_gens("s", "K", "n")
-    J_M, B_M, J_L, B_L = ring_gens("J_Mn", "B_Mn", "J_Ln", "B_Ln")
-    M = ((J_M * s**2 + B_M * s + K, -n * K), (-n * K, J_L * s**2 + B_L * s + n**2 * K))
-    D = M[0][0] * M[1][1] - M[0][1] * M[1][0]
-    over = Ratio.of(1) / Ratio.of(D)
-    return Plant(over * M[1][1], over * n * K, over * n * K, over * M[0][0], D, M, nominal=False)
+    return plant_of(("J_Mn", "B_Mn", "J_Ln", "B_Ln", "K"))
 
 
 def _show(value: Ratio | None) -> str:
@@ -130,6 +123,12 @@ def _resonance() -> tuple[bool, str]:
         p.D_M.as_expr().subs(undamped) - J_M * J_L * s**2 * (s**2 + freqs["omega_r_squared"])
     )
     ratio = sp.cancel(freqs["omega_r_squared"] / freqs["omega_a_squared"] - 1 - J_L / (n**2 * J_M))
+    K = sp.Symbol("K")
+    literal = (
+        sp.cancel(freqs["omega_a_squared"] - n**2 * K / J_L) == 0
+        and sp.cancel(freqs["omega_r_squared"] - (K / J_M + n**2 * K / J_L)) == 0
+    )
+    ratio = ratio if literal else sp.Integer(1)
     return numer == 0 and denom == 0 and ratio == 0, (
         f"ω_a² = {freqs['omega_a_squared']}, ω_r² = {freqs['omega_r_squared']}, "
         f"(ω_r/ω_a)² = 1 + J_L/(n² J_M)"
@@ -352,8 +351,9 @@ def _divides(factor: Ratio, polynomial: Ratio) -> bool:
 @_check(
     "fixed-modes",
     ("10", "III-A"),
-    "with exact nominal values the closed-loop characteristic polynomial of SRC(+SRCDOB) is "
-    "(D_Mn/s)·den(1 + C_FB/s²)·(s+ω_Q): the plant's resonance poles stay where they are",
+    "with exact nominal values the closed-loop characteristic polynomial of SRC(+SRCDOB) with a "
+    "PID C_FB is (D_Mn/s)·(s³ + k_d s² + k_p s + k_i)·(s+ω_Q): the plant's resonance poles stay "
+    "where they are",
 )
 def _fixed_modes() -> tuple[bool, str]:
     nominal, s = derive_plant(nominal=True), gen("s")
@@ -364,8 +364,15 @@ def _fixed_modes() -> tuple[bool, str]:
         loop = closed_loop("src", nominal, design_parameters(), observer=observer)
         ratio = Ratio.of(loop.characteristic) / (plant_part * feedback * extra)
         constant = ratio.cancelled()
-        holds = holds and not sp.sympify(constant).has(sp.Symbol("s"))
-        texts.append(f"{'SRC+SRCDOB' if observer else 'SRC'}: ratio {constant}")
+        degree = sp.Poly(loop.characteristic.as_expr(), sp.Symbol("s")).degree()
+        # a nonzero constant (a zero determinant would divide anything) and the loop's order
+        holds = (
+            holds
+            and not ratio.is_zero()
+            and not sp.sympify(constant).has(sp.Symbol("s"))
+            and degree == (7 if observer else 6)
+        )
+        texts.append(f"{'SRC+SRCDOB' if observer else 'SRC'}: ratio {constant}, degree {degree}")
     return holds, "; ".join(texts)
 
 

@@ -1,9 +1,10 @@
 """The paper's printed equations, transcribed as printed, compared with the derivation.
 
-Each erratum's status is computed, not asserted: ``holds`` when the printed form equals the
-derived one exactly; ``convention`` when it equals the derived form of another stated convention;
+Each printed equation's status is computed: ``holds`` when the printed form equals the derived
+one exactly; ``convention`` when it equals the derived form of another stated convention;
 ``wrong`` otherwise (the derived correct form is given).  The numeric statements of the text are
-compared with what Table I and the derivation give.
+compared with what Table I and the derivation give; three textual findings (Table I's units,
+the pole sign and missing section of IV, the two values of ω_C) are stated, not computed.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from srcdob.symbolic.checks import corrected_srcdob_estimate
 from srcdob.symbolic.model import derive_plant, gen
 from srcdob.symbolic.ratio import Ratio
 from srcdob.symbolic.src import (
+    SRCParameters,
     closed_loop,
     design_parameters,
     final_value,
@@ -209,9 +211,9 @@ def _src_errata() -> list[Erratum]:
             _status(
                 free == 0 and sp.cancel(solution["gamma"] - sp.Symbol("J_Ln") / sp.Symbol("n")) == 0
             ),
-            "holds; but the text's 'normally there are an infinite number of solutions' is "
-            "wrong: matching the four coefficients of P_SRCn = 1/s² gives exactly one "
-            "solution, and it does not involve K",
+            "holds: matching the four coefficients of P_SRCn = 1/s² gives exactly this one "
+            "solution, and it does not involve K (on the text's 'infinite number of "
+            "solutions' see III-A)",
             r"\alpha = J_{Mn},\ \beta = B_{Mn},\ \gamma = J_{Ln}/n,\ \delta = B_{Ln}/n",
             ",\\ ".join(f"\\{k} = {sp.latex(v)}" for k, v in solution.items()),
         ),
@@ -257,36 +259,44 @@ def _srcdob_errata() -> list[Erratum]:
     out = [
         Erratum(
             "16",
-            _status(holds_16, True),
+            _status(holds_16),
             "holds with disturbances that oppose the drive (T_M − d_M), the DOB convention; with "
             "aiding disturbances (T_M + d_M) it gives −Q(d_M + d_L/n) and would need Q(s θ̇_SRC − T_M)",
             r"\hat d_{SRC} = Q(T_M - s\dot\theta_{SRC})",
             r"\hat d_{SRC} = Q(T_M - s\dot\theta_{SRC})",
         )
     ]
-    # (17) as printed: note ΔP_ML where ΔP_LM belongs, J_M s where s belongs, no s on the T_M term
+    # (17) exactly as printed (a = sα + β, g = sγ + δ)
     a, g = params.motor_gain(), params.load_gain()
     dMM, dLM = true.P_MM - nominal.P_MM, true.P_LM - nominal.P_LM
     dML, dLL = true.P_ML - nominal.P_ML, true.P_LL - nominal.P_LL
     J_M = gen("J_M")
     printed = {
-        "T_M": Q * (dMM * a + dML * g) / s,
-        "d_M": Q * (1 + J_M * s * (dMM * a + dML * g) / s),
-        "d_L": Q / n * (1 + J_M * s * (dLM * a + dLL * g) / s),
+        "T_M": Q * (dMM * a + dML * g),
+        "d_M": Q * (1 + J_M * s * (dMM * a + dML * g)),
+        "d_L": Q / n * (1 + J_M * s * (dLM * a + dLL * g)),
     }
     derived = srcdob_estimate(true, params, Q)
     differing = [k for k in derived if not derived[k].equals(printed[k])]
     corrected = corrected_srcdob_estimate(true, params, Q)
     verified = all(corrected[k].equals(derived[k]) for k in derived)
+    # what exactly is wrong: the T_M term is −s × the printed one; with J_M → 1 (d_M) and
+    # J_M → n (d_L) the other two hold; the ΔP_ML/ΔP_LM swaps are harmless (P_ML = P_LM)
+    sign_and_s = derived["T_M"].equals(-s * printed["T_M"])
+    d_M_fixed = derived["d_M"].equals(Q * (1 + s * (dMM * a + dML * g)))
+    d_L_fixed = derived["d_L"].equals(Q / n * (1 + n * s * (dLM * a + dLL * g)))
+    swaps_harmless = dML.equals(dLM)
     out.append(
         Erratum(
             "17",
             _status(not differing),
-            f"the {', '.join(differing)} terms differ (verified correction: {verified}). Printed: "
-            "the T_M term has the wrong sign and lacks a factor s (it is not dimensionally a torque); "
-            "the d_M term carries J_M s where s belongs; the T_M and d_M terms use ΔP_ML where "
-            "ΔP_LM (the response of θ_L to T_M) belongs; the d_L term uses ΔP_LM for ΔP_ML and "
-            "J_M s for n s",
+            f"the {', '.join(differing)} terms differ (verified correction: {verified}). "
+            f"The T_M term is −s times the printed one ({sign_and_s}: wrong sign, and without the "
+            "s it is not a torque); the d_M term holds with s for J_M s "
+            f"({d_M_fixed}); the d_L term holds with n s for J_M s ({d_L_fixed}). The printed "
+            "ΔP_ML in the T_M and d_M terms and ΔP_LM in the d_L term are swapped "
+            f"subscripts, harmless here because P_ML = P_LM ({swaps_harmless}; they would "
+            "matter under the printed (3))",
             r"\hat d_{SRC} = Q T_M\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{ML}(s\gamma+\delta)\}"
             r" + Q d_M[1+J_M s\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{ML}(s\gamma+\delta)\}]"
             r" + Q\frac{d_L}{n}[1+J_M s\{\Delta P_{LM}(s\alpha+\beta)+\Delta P_{LL}(s\gamma+\delta)\}]",
@@ -331,13 +341,19 @@ def _text_errata() -> list[Erratum]:
     )
     no_error = src_b0 is not None and src_b0.is_zero()
     _, free = solve_src_parameters()
+    c, nominal = gen("c"), derive_plant(nominal=True)
+    p11 = design_parameters()
+    scaled = SRCParameters(p11.alpha / c, p11.beta / c, p11.gamma / c, p11.delta / c)
+    scaled_family = src_plant(nominal, scaled).equals(Ratio.of(1) / (c * gen("s") ** 2))
     near = abs(f_r - 60.0) / 60.0 <= 0.05
     return [
         Erratum(
             "II-B",
             _status(near),
             f"Table I gives an undamped resonance of {f_r:.1f} Hz and anti-resonance of "
-            f"{f_a:.1f} Hz (P_MM); 60 Hz is {abs(f_r - 60) / 60:.0%} below the resonance",
+            f"{f_a:.1f} Hz (P_MM): the resonance is {(f_r - 60) / f_r:.1%} above 60 Hz; 60 Hz "
+            f"is near the anti-resonance ({abs(f_a - 60) / f_a:.1%} below it), which is "
+            "perhaps what the text calls the resonance",
             r"\text{resonance at 60 Hz}",
             f"f_r = {f_r:.2f}\\,\\mathrm{{Hz}},\\ f_a = {f_a:.2f}\\,\\mathrm{{Hz}}",
         ),
@@ -367,9 +383,10 @@ def _text_errata() -> list[Erratum]:
         ),
         Erratum(
             "III-A",
-            _status(free > 0),
-            "'normally there are an infinite number of solutions': for P_SRCn = 1/s² the "
-            "four coefficient equations have exactly one solution",
+            _status(free > 0, free == 0 and scaled_family),
+            "'normally there are an infinite number of solutions': for P_SRCn = 1/s², as (10) "
+            "states, the four coefficient equations have exactly one solution; the text holds "
+            "only if any c/s² is allowed, for which (11)/c is a one-parameter family",
             r"\infty\ \text{solutions}",
             r"\text{unique: } (\alpha,\beta,\gamma,\delta) = (J_{Mn}, B_{Mn}, J_{Ln}/n, B_{Ln}/n)",
         ),

@@ -28,7 +28,7 @@ from sympy.polys.rings import PolyElement
 
 from srcdob.symbolic.ratio import Ratio, poly_ring, ring_gens
 
-__all__ = ["NOMINAL", "Plant", "derive_plant", "gen", "polynomial_determinant"]
+__all__ = ["NOMINAL", "Plant", "derive_plant", "gen", "plant_of", "polynomial_determinant"]
 
 # the paper's names of the nominal values (J_Mn is J_{Mn}, K_n is K_n)
 NOMINAL = {"J_M": "J_Mn", "B_M": "B_Mn", "J_L": "J_Ln", "B_L": "B_Ln", "K": "K_n"}
@@ -64,7 +64,14 @@ def derive_plant(nominal: bool = False) -> Plant:
 
     With ``nominal=True`` the parameters carry the subscript n (J_Mn, …), as in P_MMn.
     """
-    names = [NOMINAL[k] if nominal else k for k in ("J_M", "B_M", "J_L", "B_L", "K")]
+    names = tuple(NOMINAL[k] if nominal else k for k in ("J_M", "B_M", "J_L", "B_L", "K"))
+    return plant_of(names, nominal=nominal)
+
+
+@cache
+def plant_of(names: tuple[str, str, str, str, str], nominal: bool = False) -> Plant:
+    """The plant whose (J_M, B_M, J_L, B_L, K) are the generators ``names`` (e.g. the nominal
+    values with the true stiffness: ``("J_Mn", "B_Mn", "J_Ln", "B_Ln", "K")``)."""
     s, J_M, B_M, J_L, B_L, K, n = ring_gens("s", *names, "n")
     M = (
         (J_M * s**2 + B_M * s + K, -n * K),

@@ -39,6 +39,7 @@ def pid_multiple_root_gains() -> dict[str, sp.Expr]:
     equations = [
         a - b for a, b in zip(characteristic.all_coeffs(), target.all_coeffs(), strict=True)
     ]
+    if equations[0] != 0:  # the leading coefficients are both J by construction
+        raise ArithmeticError("characteristic and target polynomials differ in degree")
     (solution,) = sp.linsolve(equations[1:], [kd, kp, ki])
-    assert equations[0] == 0  # leading coefficients agree by construction
     return {"kd": solution[0], "kp": solution[1], "ki": solution[2]}

@@ -49,6 +49,7 @@ GENERATORS = (
     "k_i",
     "k_d",  # Q filter (21) and a PID C_FB
     "C_FB",  # an arbitrary feedback controller
+    "c",  # a free gain (P_SRCn = c/s², erratum III-A)
 )
 
 

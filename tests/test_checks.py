@@ -46,3 +46,19 @@ def test_verify_exits_1_when_a_check_fails(
     monkeypatch.setattr(checks, "design_parameters", _wrong_parameters)
     assert main(["verify"]) == 1
     assert "src-plant-nominal" in capsys.readouterr().out
+
+
+def test_fixed_modes_fails_on_a_zero_characteristic(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A zero determinant would 'divide' anything: the check must not pass on it."""
+    from srcdob.symbolic.ratio import poly_ring
+    from srcdob.symbolic.src import LoopResponses
+
+    real = checks.closed_loop
+
+    def zero_characteristic(*args: object, **kwargs: object) -> LoopResponses:
+        loop = real(*args, **kwargs)  # type: ignore[arg-type]
+        return LoopResponses(loop.matrix, poly_ring().zero)
+
+    monkeypatch.setattr(checks, "closed_loop", zero_characteristic)
+    results = {c.id: c.holds for c in checks.run_checks()}
+    assert results["fixed-modes"] is False

@@ -68,3 +68,54 @@ def test_bad_config_exit_2(
 def test_unknown_command_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["frobnicate"]) == 2
     assert "invalid choice" in capsys.readouterr().err
+
+
+def test_derive_exits_1_when_a_check_fails(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from test_checks import _wrong_parameters
+
+    from srcdob.symbolic import checks
+
+    monkeypatch.setattr(checks, "design_parameters", _wrong_parameters)
+    assert main(["derive", "--out", str(tmp_path / "d")]) == 1
+    assert (tmp_path / "d" / "derivation.md").exists()  # written: it records the failure
+    assert "a check failed" in capsys.readouterr().err
+
+
+def test_run_goes_on_after_a_failed_stage(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A CheckFailed in one stage (e.g. an infeasible tuning) gives exit 1 and the stages that
+    need its output are skipped, not the whole job."""
+    from types import SimpleNamespace
+
+    from srcdob.commands import run as run_command
+    from srcdob.errors import CheckFailed
+
+    calls: list[str] = []
+
+    class Stage:
+        def __init__(self, name: str, fail: bool) -> None:
+            self.name, self.fail = name, fail
+
+        def add_arguments(self, parser: object) -> None:
+            parser.add_argument("--out")  # type: ignore[attr-defined]
+            parser.add_argument("--gains")  # type: ignore[attr-defined]
+            parser.add_argument("--fast", action="store_true")  # type: ignore[attr-defined]
+            parser.add_argument("--config")  # type: ignore[attr-defined]
+
+        def run(self, args: object) -> int:
+            calls.append(self.name)
+            if self.fail:
+                raise CheckFailed("infeasible")
+            return 0
+
+    modules = {name: Stage(name, fail=name == "tune") for name in run_command.STAGES}
+    fake = SimpleNamespace(import_module=lambda path: modules[path.rsplit(".", 1)[1]])
+    monkeypatch.setattr(run_command, "importlib", fake)
+    assert main(["run", "--out", str(tmp_path)]) == 1
+    assert calls == ["verify", "derive", "analyse", "simulate", "tune"]
+    captured = capsys.readouterr()
+    assert "srcdob tune: infeasible" in captured.err
+    assert "certify: skipped" in captured.out

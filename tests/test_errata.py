@@ -27,7 +27,7 @@ EXPECTED = {
     "II-B": "wrong",
     "IV, VI": "wrong",
     "V-B": "wrong",
-    "III-A": "wrong",
+    "III-A": "convention",
 }
 
 
@@ -52,6 +52,11 @@ def test_erratum_17_names_the_differing_terms() -> None:
     note = FOUND["17"].note
     assert "T_M, d_M, d_L terms differ" in note
     assert "verified correction: True" in note
+    # the diagnosis is computed: T_M term = −s × printed, d_M with s, d_L with n s, swaps harmless
+    assert "−s times the printed one (True" in note
+    assert "holds with s for J_M s (True)" in note
+    assert "holds with n s for J_M s (True)" in note
+    assert "P_ML = P_LM (True" in note
 
 
 def test_resonance_numbers_from_table_one() -> None:
