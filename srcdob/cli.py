@@ -35,7 +35,12 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _build_parser(name: str | None) -> tuple[argparse.ArgumentParser, dict[str, object]]:
-    parser = _Parser(prog="srcdob", description=__doc__.splitlines()[0] if __doc__ else None)
+    parser = _Parser(
+        prog="srcdob",
+        description="Robust resonance suppression for two-inertia servo joints: Self Resonance "
+        "Cancellation control with the SRC disturbance observer (SRC + SRCDOB) against PID + DOB. "
+        "Start with `srcdob run` (the main job on the built-in knee study).",
+    )
     parser.add_argument("--version", action="version", version="srcdob 0.1.0")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     modules: dict[str, object] = {}
