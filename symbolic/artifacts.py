@@ -7,7 +7,9 @@ numeric section), so a rerun is byte-identical.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
+from functools import partial
 
 import sympy as sp
 
@@ -226,6 +228,21 @@ def to_markdown(d: Derivation) -> str:
     return "\n".join(lines) + "\n"
 
 
+# the Unicode of the notes and claims, as LaTeX (so that plain pdflatex compiles the file)
+_TEX_UNICODE = {
+    "θ": r"\theta", "ω": r"\omega", "α": r"\alpha", "β": r"\beta", "γ": r"\gamma",
+    "δ": r"\delta", "ζ": r"\zeta", "π": r"\pi", "λ": r"\lambda", "Δ": r"\Delta",
+    "²": r"^2", "³": r"^3", "−": r"-", "·": r"\cdot", "×": r"\times", "≠": r"\neq",
+    "≤": r"\leq", "≥": r"\geq", "≈": r"\approx", "→": r"\to", "∞": r"\infty",
+    "±": r"\pm", "∈": r"\in", "—": "---", "–": "--", "…": r"\ldots",
+}  # fmt: skip
+_TEX_ACCENTS = {"\u0307": "dot", "\u0302": "hat"}  # combining dot and hat: θ̇, d̂
+
+
+def _accented(command: str, match: re.Match[str]) -> str:
+    return rf"\ensuremath{{\{command}{{{_TEX_UNICODE.get(match[1], match[1])}}}}}"
+
+
 def _tex_text(text: str) -> str:
     for char, repl in (
         ("\\", r"\textbackslash{}"),
@@ -238,14 +255,21 @@ def _tex_text(text: str) -> str:
         ("}", r"\}"),
     ):
         text = text.replace(char, repl)
+    for accent, command in _TEX_ACCENTS.items():  # before the letters they sit on
+        text = re.sub(f"(.){accent}", partial(_accented, command), text)
+    for char, repl in _TEX_UNICODE.items():
+        if repl.startswith("-") or repl in ("", r"\ldots"):
+            text = text.replace(char, repl)
+        else:
+            text = text.replace(char, rf"\ensuremath{{{repl}}}")
     return text
 
 
 def to_latex(d: Derivation) -> str:
     lines = [
         r"\documentclass{article}",
-        r"\usepackage{amsmath,amssymb,booktabs,longtable}",
-        r"\usepackage[utf8]{inputenc}",
+        r"\usepackage{amsmath,amssymb,booktabs,longtable,breqn}",
+        r"\usepackage[margin=2cm]{geometry}",
         r"\allowdisplaybreaks",
         r"\begin{document}",
         r"\section*{srcdob derivation}",
@@ -255,10 +279,23 @@ def to_latex(d: Derivation) -> str:
         lines += [
             rf"\paragraph{{{_tex_text(e.name)} (eq.~{', '.join(e.equations)})}}",
             _tex_text(e.description),
-            r"\begin{multline*}",
+            r"\begin{dmath*}",  # breqn breaks the long expressions across lines
             e.latex(),
-            r"\end{multline*}",
+            r"\end{dmath*}",
         ]
+    lines += [
+        r"\subsection*{Checks}",
+        r"\begin{longtable}{p{4cm}p{1.6cm}lp{8cm}}",
+        r"\toprule",
+        r"check & equations & holds & claim \\",
+        r"\midrule",
+    ]
+    for c in d.checks:
+        lines.append(
+            rf"{_tex_text(c.id)} & {_tex_text(', '.join(c.equations))} & "
+            rf"{'yes' if c.holds else 'NO'} & {_tex_text(c.claim)} \\"
+        )
+    lines += [r"\bottomrule", r"\end{longtable}"]
     lines += [
         r"\subsection*{Errata}",
         r"\begin{longtable}{llp{10cm}}",
@@ -268,5 +305,14 @@ def to_latex(d: Derivation) -> str:
     ]
     for e in d.errata:
         lines.append(rf"{_tex_text(e.equation)} & {e.status} & {_tex_text(e.note)} \\")
-    lines += [r"\bottomrule", r"\end{longtable}", r"\end{document}"]
+    lines += [r"\bottomrule", r"\end{longtable}", r"\subsection*{Printed and derived forms}"]
+    for e in d.errata:
+        if e.status != "holds":
+            lines += [
+                rf"\paragraph{{({_tex_text(e.equation)}) printed:}}",
+                rf"\begin{{dmath*}}{{}}{e.printed}\end{{dmath*}}",  # {{}}: not breqn's [options]
+                "derived:",
+                rf"\begin{{dmath*}}{{}}{e.derived}\end{{dmath*}}",
+            ]
+    lines.append(r"\end{document}")
     return "\n".join(lines) + "\n"

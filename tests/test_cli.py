@@ -119,3 +119,23 @@ def test_run_goes_on_after_a_failed_stage(
     captured = capsys.readouterr()
     assert "srcdob tune: infeasible" in captured.err
     assert "certify: skipped" in captured.out
+
+
+def test_derivation_tex_is_ascii_and_compiles(tmp_path: Path) -> None:
+    """The LaTeX artifact is plain ASCII (Unicode of the notes transliterated) and, where a
+    pdflatex is installed, compiles without errors."""
+    import shutil
+    import subprocess
+
+    assert main(["derive", "--out", str(tmp_path)]) == 0
+    tex = (tmp_path / "derivation.tex").read_text(encoding="utf-8")
+    assert tex.isascii()
+    assert r"\ensuremath{\hat{d}}" in tex
+    if shutil.which("pdflatex") is None:
+        pytest.skip("pdflatex not installed: the ASCII check above still ran")
+    result = subprocess.run(
+        ["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "derivation.tex"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=120, check=False,
+    )
+    assert result.returncode == 0, result.stdout[-2000:]
+    assert (tmp_path / "derivation.pdf").stat().st_size > 10_000
