@@ -172,7 +172,6 @@ class _Problem:
         self.hard = ca.Function("hard", [x], [ca.vertcat(*[
             ca.mmin(c[a:b]) for c in (ms_c, disk_c) for a, b in itertools.pairwise(model.segments)
         ])])
-        self.ng = [int(gi.numel()) for gi in g]
         opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
                 "ipopt.max_iter": 200, "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-7,
                 # PID+DOB's objective is nearly flat (its steady-state error dominates): 5

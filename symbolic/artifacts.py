@@ -15,7 +15,7 @@ import sympy as sp
 
 from srcdob.symbolic.checks import Check, corrected_srcdob_estimate, run_checks
 from srcdob.symbolic.errata import Erratum, errata
-from srcdob.symbolic.model import derive_plant
+from srcdob.symbolic.model import NOMINAL, derive_plant
 from srcdob.symbolic.placement import pid_multiple_root_gains
 from srcdob.symbolic.src import (
     closed_loop,
@@ -153,7 +153,8 @@ def derivation(plant: dict[str, float] | None = None) -> Derivation:
         from srcdob.symbolic.compile import compiled_scalars
 
         scalars = compiled_scalars()
-        values = {**plant, **{f"{k}n" if k != "K" else "K_n": v for k, v in plant.items()}}
+        # the true-plant names and the nominal ones (J_Mn, …, K_n) both at the study's values
+        values = {**plant, **{NOMINAL[k]: v for k, v in plant.items() if k in NOMINAL}}
         for key in ("omega_a_squared", "omega_r_squared"):
             c = scalars[key]
             omega = math.sqrt(float(c(**{p: values[p] for p in c.params})))

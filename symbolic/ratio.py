@@ -14,7 +14,6 @@ True
 
 from __future__ import annotations
 
-from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cache
 from typing import Any, Union
@@ -192,10 +191,3 @@ class Ratio:
         """Numerator over the product of the named factors, without cancelling."""
         denom = sp.Mul(*(poly.as_expr() ** power for _, poly, power in self.factors))
         return self.numer.as_expr() / denom
-
-
-def product(values: Iterable[Operand]) -> Ratio:
-    result = Ratio.of(1)
-    for value in values:
-        result = result * value
-    return result
