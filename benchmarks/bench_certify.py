@@ -29,8 +29,10 @@ def main() -> None:
             cert = certify(ctrl, study, impl)
             wall = time.perf_counter() - start
             proven = sum(p.proven for p in cert.pieces)
-            print(f"{label:28s} {cert.method:10s} {wall:7.2f} s  proven={cert.proven}  "
-                  f"pieces={proven}/{len(cert.pieces)}  cond(P)<={cert.condition_number:.3g}")
+            print(
+                f"{label:28s} {cert.method:10s} {wall:7.2f} s  proven={cert.proven}  "
+                f"pieces={proven}/{len(cert.pieces)}  cond(P)<={cert.condition_number:.3g}"
+            )
             print(f"    {cert.verdict}")
             print(f"    intervals: {[(round(a, 5), round(b, 5)) for a, b in cert.intervals]}")
 

@@ -33,7 +33,8 @@ def _python_control_loop(
     out = np.empty((len(plants), omega.size), dtype=complex)
     for k, p in enumerate(plants):
         P = control.sample_system(
-            plant_ss(p).select(["T_M"], ["theta_M", "theta_L"]).to_control(), impl.sample_time,
+            plant_ss(p).select(["T_M"], ["theta_M", "theta_L"]).to_control(),
+            impl.sample_time,
             method="zoh",
         )
         L = -(delay * K * P)
@@ -60,8 +61,10 @@ def main() -> None:
     theirs = (time.perf_counter() - start) * 10
     err = np.max(np.abs(ref - L[::10]) / np.abs(ref))
 
-    print(f"loop_response 1000 variants x 1000 frequencies: median of 5 = {ours:.3f} s "
-          f"(runs: {', '.join(f'{t:.3f}' for t in times)})")
+    print(
+        f"loop_response 1000 variants x 1000 frequencies: median of 5 = {ours:.3f} s "
+        f"(runs: {', '.join(f'{t:.3f}' for t in times)})"
+    )
     print(f"python-control loop, 100 variants timed, scaled x10: {theirs:.2f} s")
     print(f"speed-up: {theirs / ours:.1f}x")
     print(f"max relative difference to python-control: {err:.1e}")

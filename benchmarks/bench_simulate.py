@@ -38,15 +38,18 @@ def main() -> int:
     nominal = study.plant
     true = nominal.with_values(J_L=2 * nominal.J_L)
     impl = study.implementation
-    nonlinear = replace(impl, torque_limit=5.0, motor_encoder_counts=2**17,
-                        load_encoder_counts=2**19)
+    nonlinear = replace(
+        impl, torque_limit=5.0, motor_encoder_counts=2**17, load_encoder_counts=2**19
+    )
     scenario = builtin_scenario("load-step", impl.sample_time)  # 2 s, 20,001 samples
     ctrls = paper_controllers(nominal)
     worst = 0.0
     for name in ("src+srcdob", "pid+dob"):
         ctrl = ctrls[name]
-        for path, variant in (("step-by-step (saturation, quantisation)", nonlinear),
-                              ("linear closed loop", impl)):
+        for path, variant in (
+            ("step-by-step (saturation, quantisation)", nonlinear),
+            ("linear closed loop", impl),
+        ):
             median = _median_time(partial(simulate, ctrl, true, variant, scenario))
             worst = max(worst, median)
             print(f"{name:12} {path:42} {scenario.t.size:6d} samples  median {median:.3f} s")

@@ -39,8 +39,12 @@ def _tune_once() -> float:
     """Wall time of ``srcdob tune --out DIR`` in a fresh interpreter (imports included)."""
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
-        done = subprocess.run([sys.executable, "-m", "srcdob.cli", "tune", "--out", out],
-                              capture_output=True, text=True, check=False)
+        done = subprocess.run(
+            [sys.executable, "-m", "srcdob.cli", "tune", "--out", out],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
         elapsed = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"srcdob tune failed ({done.returncode}): {done.stderr}")
@@ -59,8 +63,15 @@ def _brute_force(
     start = time.perf_counter()
     plants = samples_of(Box.from_study(study, J_L_range), spec.grid_points)
     weight = spec.effective_motor_weight(study.plant.n)
-    model = LoopModel.build(spec.controller, nominal, impl, plants, horizon=spec.horizon,
-                            motor_weight=weight, b_mn_zero=spec.b_mn_zero)
+    model = LoopModel.build(
+        spec.controller,
+        nominal,
+        impl,
+        plants,
+        horizon=spec.horizon,
+        motor_weight=weight,
+        b_mn_zero=spec.b_mn_zero,
+    )
     problem = _Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
     scored: list[tuple[float, tuple[float, float]]] = []
     for s in itertools.product(np.linspace(0, 1, points), repeat=2):
@@ -85,8 +96,10 @@ def main_bench() -> None:
     load = os.getloadavg()
     times = [_tune_once() for _ in range(3)]
     tune_time = statistics.median(times)
-    print(f"srcdob tune (default study): median {tune_time:.2f} s wall of "
-          f"{[round(t, 2) for t in times]} (load average before: {load[0]:.2f})")
+    print(
+        f"srcdob tune (default study): median {tune_time:.2f} s wall of "
+        f"{[round(t, 2) for t in times]} (load average before: {load[0]:.2f})"
+    )
     study = default_study()
     spec = TuningSpec.from_study(study)
     tune_range(study, spec)  # warm: imports, compiled placement gains, cached ZOH plants
@@ -95,24 +108,30 @@ def main_bench() -> None:
     range_time = time.perf_counter() - start
     ev = result.evaluation
     tuned = ev.objective
-    print(f"robust design: omega_C = {ev.controller.omega_C:.6g}, omega_Q = "
-          f"{ev.controller.omega_Q:.6g} rad/s, exact objective {tuned:.6g} (worst at J_L = "
-          f"{ev.disturbance_J_L:.4g}); binding: {result.binding}; one tune_range "
-          f"{range_time:.2f} s")
+    print(
+        f"robust design: omega_C = {ev.controller.omega_C:.6g}, omega_Q = "
+        f"{ev.controller.omega_Q:.6g} rad/s, exact objective {tuned:.6g} (worst at J_L = "
+        f"{ev.disturbance_J_L:.4g}); binding: {result.binding}; one tune_range "
+        f"{range_time:.2f} s"
+    )
     reached = None
     for points in (5, 7, 11, 21, 41):
         best, where, elapsed, checks = _brute_force(points)
         gap = tuned / best - 1
-        print(f"brute force {points}x{points}: best feasible exact objective {best:.6g} at "
-              f"omega_C = {where[0]:.5g}, omega_Q = {where[1]:.5g} ({checks} full checks); "
-              f"tuned/best - 1 = {100 * gap:+.3f} %; {elapsed:.1f} s = "
-              f"{elapsed / range_time:.1f} x one tune_range, "
-              f"{elapsed / tune_time:.1f} x srcdob tune")
+        print(
+            f"brute force {points}x{points}: best feasible exact objective {best:.6g} at "
+            f"omega_C = {where[0]:.5g}, omega_Q = {where[1]:.5g} ({checks} full checks); "
+            f"tuned/best - 1 = {100 * gap:+.3f} %; {elapsed:.1f} s = "
+            f"{elapsed / range_time:.1f} x one tune_range, "
+            f"{elapsed / tune_time:.1f} x srcdob tune"
+        )
         if reached is None and best <= tuned * 1.01:
             reached = (points, elapsed)
     if reached is not None:
-        print(f"smallest grid within 1 % of the tuned objective: {reached[0]}x{reached[0]}, "
-              f"{reached[1]:.1f} s ({reached[1] / range_time:.1f} x one tune_range)")
+        print(
+            f"smallest grid within 1 % of the tuned objective: {reached[0]}x{reached[0]}, "
+            f"{reached[1]:.1f} s ({reached[1] / range_time:.1f} x one tune_range)"
+        )
     # the schedule's bins, each against a 21 x 21 exact brute force (local optima?)
     for lo, hi in geometric_bins(*study.range_of("J_L"), spec.bins):
         start = time.perf_counter()
@@ -120,11 +139,13 @@ def main_bench() -> None:
         bin_time = time.perf_counter() - start
         best, where, elapsed, _ = _brute_force(21, (lo, hi), math.sqrt(lo * hi))
         c = bin_result.evaluation.controller
-        print(f"bin J_L in [{lo:.4g}, {hi:.4g}]: tuned omega_C = {c.omega_C:.5g}, omega_Q = "
-              f"{c.omega_Q:.5g}, objective {bin_result.evaluation.objective:.6g} "
-              f"({bin_time:.2f} s); 21x21 best {best:.6g} at ({where[0]:.5g}, {where[1]:.5g}) "
-              f"({elapsed:.1f} s); "
-              f"tuned/best - 1 = {100 * (bin_result.evaluation.objective / best - 1):+.3f} %")
+        print(
+            f"bin J_L in [{lo:.4g}, {hi:.4g}]: tuned omega_C = {c.omega_C:.5g}, omega_Q = "
+            f"{c.omega_Q:.5g}, objective {bin_result.evaluation.objective:.6g} "
+            f"({bin_time:.2f} s); 21x21 best {best:.6g} at ({where[0]:.5g}, {where[1]:.5g}) "
+            f"({elapsed:.1f} s); "
+            f"tuned/best - 1 = {100 * (bin_result.evaluation.objective / best - 1):+.3f} %"
+        )
 
 
 if __name__ == "__main__":

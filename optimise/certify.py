@@ -153,14 +153,20 @@ class Certificate:
 
     def as_dict(self) -> dict[str, Any]:
         return {
-            "method": self.method, "controller": self.controller,
-            "J_L_range": list(self.J_L_range), "assumptions": self.assumptions,
-            "proven": self.proven, "verdict": self.verdict, "solver": self.solver,
-            "status": self.status, "decay_rate": self.decay_rate,
+            "method": self.method,
+            "controller": self.controller,
+            "J_L_range": list(self.J_L_range),
+            "assumptions": self.assumptions,
+            "proven": self.proven,
+            "verdict": self.verdict,
+            "solver": self.solver,
+            "status": self.status,
+            "decay_rate": self.decay_rate,
             "condition_number": self.condition_number,
             "intervals": [list(i) for i in self.intervals],
             "pieces": [vars(piece) for piece in self.pieces],
-            "grid_stable": self.grid_stable, "grid_points": self.grid_points,
+            "grid_stable": self.grid_stable,
+            "grid_points": self.grid_points,
         }
 
 
@@ -395,9 +401,13 @@ def _digital_cells(
         _, dM = scipy.linalg.expm_frechet(X(centres[k]), X1)
         dA = E @ dM[:4] @ G * half
         radius = 0.5 * half**2 * X1_norm**2 * math.exp(max(mu[k], mu[k + 1])) * (1 + 1e-9)
-        out.append(_Cell(
-            (t[:, None] * lp.system.A) / t[None, :], (t[:, None] * dA) / t[None, :], radius,
-        ))
+        out.append(
+            _Cell(
+                (t[:, None] * lp.system.A) / t[None, :],
+                (t[:, None] * dA) / t[None, :],
+                radius,
+            )
+        )
     R = _frame(out[len(out) // 2].A, discrete=True)
     Rinv = np.linalg.inv(R)
     out = [_Cell(R @ c.A @ Rinv, R @ c.dA @ Rinv, c.radius) for c in out]
@@ -405,7 +415,14 @@ def _digital_cells(
 
 
 def _s_matrix(
-    A: Any, E: FloatArray, G: FloatArray, P: Any, *, rho2: Any, tau: Any, radius: float,
+    A: Any,
+    E: FloatArray,
+    G: FloatArray,
+    P: Any,
+    *,
+    rho2: Any,
+    tau: Any,
+    radius: float,
 ) -> Any:
     """``[A E]ᵀ P [A E] + diag(−ρ² P + τ r̄² GᵀG, −τ I)``: negative definite iff (S-procedure)
     ``(A + EΔG)ᵀ P (A + EΔG) ≺ ρ² P`` for every ``‖Δ‖₂ ≤ r̄``."""
@@ -420,7 +437,8 @@ def _s_matrix(
         M[N:, N:] -= tau * np.eye(m)
         return M
     block = cp.bmat(  # type: ignore[attr-defined]
-        [[top, np.zeros((N, m))], [np.zeros((m, N)), -tau * np.eye(m)]])
+        [[top, np.zeros((N, m))], [np.zeros((m, N)), -tau * np.eye(m)]]
+    )
     return AE.T @ P @ AE + block
 
 
@@ -447,8 +465,7 @@ def _digital_problem(
         tau = cp.Variable(nonneg=True, name=f"tau{k}")
         taus.append(tau)
         for sign in (-1.0, 1.0):
-            M = _s_matrix(
-                cell.A + sign * cell.dA, E, G, P, rho2=rho2, tau=tau, radius=cell.radius)
+            M = _s_matrix(cell.A + sign * cell.dA, E, G, P, rho2=rho2, tau=tau, radius=cell.radius)
             constraints.append(_sym(M) / unit << -_MARGIN * eye)
     # a small weight on the multipliers keeps them O(‖P‖): unbounded τ would only inflate the
     # rounding allowance of the float64 re-check
@@ -457,8 +474,13 @@ def _digital_problem(
 
 
 def _digital_check(
-    cells: Sequence[_Cell], E: FloatArray, G: FloatArray, P: FloatArray, *,
-    taus: Sequence[float], rho: float,
+    cells: Sequence[_Cell],
+    E: FloatArray,
+    G: FloatArray,
+    P: FloatArray,
+    *,
+    taus: Sequence[float],
+    rho: float,
 ) -> bool:
     """The proof, in float64: ``P ≻ 0``, ``τ_k ≥ 0`` and every cell's two S-procedure matrices
     negative definite (then ``xᵀA(θ)ᵀPA(θ)x < ρ² xᵀPx`` for every θ in the cell)."""
@@ -478,8 +500,15 @@ def _digital_check(
 
 
 def _digital_piece(
-    ctrl: Controller, study: Study, impl: Implementation, lo: float, hi: float, *,
-    cells: int, solver: str, bisections: int,
+    ctrl: Controller,
+    study: Study,
+    impl: Implementation,
+    lo: float,
+    hi: float,
+    *,
+    cells: int,
+    solver: str,
+    bisections: int,
 ) -> Piece:
     grid, E, G, _ = _digital_cells(ctrl, study, impl, lo, hi, cells=cells)
     problem, rho2, P, taus = _digital_problem(grid, E, G)
@@ -517,7 +546,12 @@ def _digital_piece(
 
 
 def _grid_stability(
-    ctrl: Controller, study: Study, impl: Implementation | None, lo: float, hi: float, *,
+    ctrl: Controller,
+    study: Study,
+    impl: Implementation | None,
+    lo: float,
+    hi: float,
+    *,
     points: int,
 ) -> bool:
     """Stability by eigenvalues at ``points`` values of J_L (geometric), other parameters at
@@ -532,37 +566,59 @@ def _fmt(x: float) -> str:
 
 
 def _verdict(
-    pieces: Sequence[Piece], J_L_range: tuple[float, float], grid_ok: bool, points: int,
+    pieces: Sequence[Piece],
+    J_L_range: tuple[float, float],
+    grid_ok: bool,
+    points: int,
     method: str,
 ) -> str:
     lo, hi = J_L_range
     proven = [p for p in pieces if p.proven]
-    test = ("common quadratic Lyapunov function at the vertices" if method == "continuous"
-            else "common quadratic Lyapunov function over cells with a perturbation bound")
-    grid = (f"stability at the {points} grid points holds by eigenvalues" if grid_ok
-            else f"the loop is UNSTABLE at some of the {points} grid points (eigenvalues)")
+    test = (
+        "common quadratic Lyapunov function at the vertices"
+        if method == "continuous"
+        else "common quadratic Lyapunov function over cells with a perturbation bound"
+    )
+    grid = (
+        f"stability at the {points} grid points holds by eigenvalues"
+        if grid_ok
+        else f"the loop is UNSTABLE at some of the {points} grid points (eigenvalues)"
+    )
     if len(proven) == len(pieces):
         rate = min(float(p.decay_rate) for p in proven if p.decay_rate is not None)
-        decay = (f"decay rate ≥ {_fmt(rate)} 1/s" if rate > 0 else
-                 "decay rate not quantified (no bisection steps, or below their resolution)")
+        decay = (
+            f"decay rate ≥ {_fmt(rate)} 1/s"
+            if rate > 0
+            else "decay rate not quantified (no bisection steps, or below their resolution)"
+        )
         where = f"J_L ∈ [{_fmt(lo)}, {_fmt(hi)}]"
         if len(pieces) == 1:
             return f"quadratically stable on {where}, {decay} ({method} loop)"
-        return (f"stable for every constant {where}: quadratically stable on each of "
-                f"{len(pieces)} separately certified pieces (no single P covers the whole "
-                f"range), {decay} ({method} loop)")
+        return (
+            f"stable for every constant {where}: quadratically stable on each of "
+            f"{len(pieces)} separately certified pieces (no single P covers the whole "
+            f"range), {decay} ({method} loop)"
+        )
     if not grid_ok:
-        return (f"NOT stable: {grid}; robust stability over J_L ∈ [{_fmt(lo)}, {_fmt(hi)}] is "
-                "false")
+        return f"NOT stable: {grid}; robust stability over J_L ∈ [{_fmt(lo)}, {_fmt(hi)}] is false"
     covered = ", ".join(f"[{_fmt(p.J_L_lo)}, {_fmt(p.J_L_hi)}]" for p in proven) or "none"
-    return (f"LMI infeasible: the {test} is conservative; {grid}; robust stability over "
-            f"J_L ∈ [{_fmt(lo)}, {_fmt(hi)}] is NOT proven; certified sub-intervals: {covered}")
+    return (
+        f"LMI infeasible: the {test} is conservative; {grid}; robust stability over "
+        f"J_L ∈ [{_fmt(lo)}, {_fmt(hi)}] is NOT proven; certified sub-intervals: {covered}"
+    )
 
 
 def certify(
-    ctrl: Controller, study: Study, impl: Implementation | None = None, *,
-    J_L_range: tuple[float, float] | None = None, solver: str = DEFAULT_SOLVER,
-    max_depth: int = 5, cells: int = 2, bisections: int = 10, grid_points: int = 41,
+    ctrl: Controller,
+    study: Study,
+    impl: Implementation | None = None,
+    *,
+    J_L_range: tuple[float, float] | None = None,
+    solver: str = DEFAULT_SOLVER,
+    max_depth: int = 5,
+    cells: int = 2,
+    bisections: int = 10,
+    grid_points: int = 41,
 ) -> Certificate:
     """Certify robust stability of ``ctrl`` over the study's J_L range (or ``J_L_range``).
 
@@ -580,16 +636,26 @@ def certify(
         raise InputError("J_L_range", (lo, hi), "must satisfy 0 < low <= high")
     if solver not in ("CLARABEL", "SCS"):
         raise InputError("solver", solver, "must be CLARABEL or SCS")
-    for name, value, minimum in (("max_depth", max_depth, 0), ("cells", cells, 1),
-                                 ("bisections", bisections, 0), ("grid_points", grid_points, 2)):
+    for name, value, minimum in (
+        ("max_depth", max_depth, 0),
+        ("cells", cells, 1),
+        ("bisections", bisections, 0),
+        ("grid_points", grid_points, 2),
+    ):
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
             raise InputError(name, value, f"must be an integer >= {minimum}")
     if impl is not None:
-        varying = [k for k in study.uncertainty if k != "J_L"
-                   and study.range_of(k)[0] != study.range_of(k)[1]]
+        varying = [
+            k
+            for k in study.uncertainty
+            if k != "J_L" and study.range_of(k)[0] != study.range_of(k)[1]
+        ]
         if varying:
-            raise InputError(f"uncertainty.{varying[0]}", study.uncertainty[varying[0]],
-                             "the digital certificate handles J_L only")
+            raise InputError(
+                f"uncertainty.{varying[0]}",
+                study.uncertainty[varying[0]],
+                "the digital certificate handles J_L only",
+            )
     method = "continuous" if impl is None else "digital"
     grid_ok = _grid_stability(ctrl, study, impl, lo, hi, points=grid_points)
 
@@ -597,7 +663,8 @@ def certify(
         if impl is None:
             return _continuous_piece(ctrl, study, a, b, solver=solver, bisections=bisections)
         return _digital_piece(
-            ctrl, study, impl, a, b, cells=cells, solver=solver, bisections=bisections)
+            ctrl, study, impl, a, b, cells=cells, solver=solver, bisections=bisections
+        )
 
     def split(a: float, b: float, depth: int) -> list[Piece]:
         result = piece(a, b)
@@ -611,11 +678,17 @@ def certify(
     rates = [p.decay_rate for p in pieces if p.decay_rate is not None]
     conds = [p.condition_number for p in pieces if p.condition_number is not None]
     return Certificate(
-        method=method, controller=ctrl.name, J_L_range=(lo, hi),
+        method=method,
+        controller=ctrl.name,
+        J_L_range=(lo, hi),
         assumptions=_CONTINUOUS_ASSUMPTIONS if impl is None else _DIGITAL_ASSUMPTIONS,
-        proven=proven, verdict=_verdict(pieces, (lo, hi), grid_ok, grid_points, method),
-        solver=solver, status=", ".join(dict.fromkeys(p.status for p in pieces)),
+        proven=proven,
+        verdict=_verdict(pieces, (lo, hi), grid_ok, grid_points, method),
+        solver=solver,
+        status=", ".join(dict.fromkeys(p.status for p in pieces)),
         decay_rate=min(rates) if proven and rates else None,
         condition_number=max(conds) if conds else None,
-        pieces=pieces, grid_stable=grid_ok, grid_points=grid_points,
+        pieces=pieces,
+        grid_stable=grid_ok,
+        grid_points=grid_points,
     )

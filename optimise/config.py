@@ -261,8 +261,11 @@ class TuningSpec:
         for name, lo, lo_ok, hi, hi_ok, why in limits:
             raw = getattr(self, name)
             value = number(name, raw)
-            if value < lo or (value == lo and not lo_ok) or value > hi or (
-                value == hi and not hi_ok
+            if (
+                value < lo
+                or (value == lo and not lo_ok)
+                or value > hi
+                or (value == hi and not hi_ok)
             ):
                 raise InputError(name, raw, f"must be {why}")
             object.__setattr__(self, name, value)
@@ -340,8 +343,9 @@ class TuningSpec:
             limit = getattr(self, name)
             value = worst.get(key)
             missing = not isinstance(value, int | float) or math.isnan(value)
-            if missing or (value > limit * (1 + rtol) if sense == "<=" else
-                           value < limit - rtol * abs(limit)):
+            if missing or (
+                value > limit * (1 + rtol) if sense == "<=" else value < limit - rtol * abs(limit)
+            ):
                 broken.append(name)
         return broken
 

@@ -116,8 +116,14 @@ def placement_gains_casadi(omega_C: Any, J: float) -> tuple[Any, Any, Any]:
 
 
 def controller_response(
-    name: str, nominal: TwoInertiaParams, impl: Implementation, zi: Any, *,
-    omega_Q: Any, gains: tuple[Any, Any, Any], exp: Callable[[Any], Any],
+    name: str,
+    nominal: TwoInertiaParams,
+    impl: Implementation,
+    zi: Any,
+    *,
+    omega_Q: Any,
+    gains: tuple[Any, Any, Any],
+    exp: Callable[[Any], Any],
     b_mn_zero: bool = True,
 ) -> tuple[Any, Any]:
     """``(K_M, K_L)``: applied torque per sampled ``θ_M`` and ``θ_L`` (r = 0), delay included.
@@ -150,8 +156,11 @@ def controller_response(
         K_L = C_FB * e_L / (1 - Q) - w * p_L
     else:
         K_M, K_L = C_FB * e_M, C_FB * e_L
-    delay = zi ** impl.delay_samples if not isinstance(zi, CasadiComplex) else _power(
-        zi, impl.delay_samples)
+    delay = (
+        zi**impl.delay_samples
+        if not isinstance(zi, CasadiComplex)
+        else _power(zi, impl.delay_samples)
+    )
     return K_M * delay, K_L * delay
 
 
@@ -199,9 +208,16 @@ class LoopModel:
 
     @classmethod
     def build(
-        cls, name: str, nominal: TwoInertiaParams, impl: Implementation,
-        plants: Sequence[TwoInertiaParams], *, horizon: float, motor_weight: float,
-        b_mn_zero: bool = True, points: int = 160,
+        cls,
+        name: str,
+        nominal: TwoInertiaParams,
+        impl: Implementation,
+        plants: Sequence[TwoInertiaParams],
+        *,
+        horizon: float,
+        motor_weight: float,
+        b_mn_zero: bool = True,
+        points: int = 160,
     ) -> LoopModel:
         Ts = impl.sample_time
         grids, segments = [], [0]
@@ -217,8 +233,11 @@ class LoopModel:
         for v, p in enumerate(plants):
             part = slice(segments[v], segments[v + 1])
             # load-side torque held by the ZOH like T_M; d_M enters like −T_M
-            H = sampled_plant(p, impl).select(["T_M", "d_L"], ["theta_M", "theta_L"]).freqresp(
-                grids[v])
+            H = (
+                sampled_plant(p, impl)
+                .select(["T_M", "d_L"], ["theta_M", "theta_L"])
+                .freqresp(grids[v])
+            )
             P_T[:, part], P_dL[:, part] = H[:, 0], H[:, 1]
         u = ca.MX.sym("u", 2)
         omega_C, omega_Q = ca.exp(u[0]), ca.exp(u[1])
@@ -226,8 +245,8 @@ class LoopModel:
         gains = placement_gains_casadi(omega_C, J)
         zi = CasadiComplex(ca.DM(np.cos(omega * Ts)), ca.DM(-np.sin(omega * Ts)))
         K_M, K_L = controller_response(
-            name, nominal, impl, zi, omega_Q=omega_Q, gains=gains, exp=ca.exp,
-            b_mn_zero=b_mn_zero)
+            name, nominal, impl, zi, omega_Q=omega_Q, gains=gains, exp=ca.exp, b_mn_zero=b_mn_zero
+        )
 
         def dm(x: NDArray[Any]) -> CasadiComplex:
             return CasadiComplex(ca.DM(x.real), ca.DM(x.imag))
@@ -245,8 +264,9 @@ class LoopModel:
                 a, b = segments[v], segments[v + 1]
                 w = grids[v]
                 h = H.re[a]  # final value (read at 0.01 rad/s)
-                E = CasadiComplex(H.re[a:b] - h, H.im[a:b]) / (1 - CasadiComplex(
-                    ca.DM(np.cos(w * Ts)), ca.DM(-np.sin(w * Ts))))
+                E = CasadiComplex(H.re[a:b] - h, H.im[a:b]) / (
+                    1 - CasadiComplex(ca.DM(np.cos(w * Ts)), ca.DM(-np.sin(w * Ts)))
+                )
                 E1 = E.re[0]
                 weights = ca.DM(_trapezoid_weights(w) * Ts / math.pi)
                 transient = ca.dot(weights, E.abs2())
@@ -254,20 +274,38 @@ class LoopModel:
             costs.append(ca.vertcat(*per_plant))
         J_total = costs[0] + motor_weight * costs[1]
         function = ca.Function(
-            "loop", [u], [one_plus.abs2(), one_minus.abs2(), J_total],
-            ["u"], ["one_plus_L2", "one_minus_L2", "J"],
+            "loop",
+            [u],
+            [one_plus.abs2(), one_minus.abs2(), J_total],
+            ["u"],
+            ["one_plus_L2", "one_minus_L2", "J"],
         )
-        return cls(name, nominal, impl, tuple(plants), omega, tuple(segments), horizon,
-                   motor_weight, b_mn_zero, function)
+        return cls(
+            name,
+            nominal,
+            impl,
+            tuple(plants),
+            omega,
+            tuple(segments),
+            horizon,
+            motor_weight,
+            b_mn_zero,
+            function,
+        )
 
 
-def _closed(ctrl: Controller, plant: TwoInertiaParams, impl: Implementation,
-            plant_d: StateSpace | None = None) -> StateSpace:
+def _closed(
+    ctrl: Controller,
+    plant: TwoInertiaParams,
+    impl: Implementation,
+    plant_d: StateSpace | None = None,
+) -> StateSpace:
     """The closed digital loop (the interconnection of :mod:`srcdob.loops`), reusing a ZOH
     plant when one is given (the matrix exponential dominates the cost)."""
     sampled = plant_d if plant_d is not None else sampled_plant(plant, impl)
     return interconnect(
-        sampled, controller_ss(ctrl, impl, extra_outputs=True), plant, impl.delay_samples, True)
+        sampled, controller_ss(ctrl, impl, extra_outputs=True), plant, impl.delay_samples, True
+    )
 
 
 def _step_energy(
@@ -307,8 +345,13 @@ def _step_energy(
 
 
 def exact_disturbance(
-    ctrl: Controller, plant: TwoInertiaParams, impl: Implementation, horizon: float,
-    motor_weight: float, *, plant_d: StateSpace | None = None,
+    ctrl: Controller,
+    plant: TwoInertiaParams,
+    impl: Implementation,
+    horizon: float,
+    motor_weight: float,
+    *,
+    plant_d: StateSpace | None = None,
 ) -> tuple[float, float, float]:
     """``(J, J_L_part, steady_state_error)`` of the disturbance objective on one plant:
     ``T_s Σ_{k<N} θ_L²`` after unit steps of ``d_L`` (and, weighted, ``d_M``), from the closed

@@ -87,8 +87,9 @@ class Box:
                 raise InputError(f"uncertainty.{key}", [lo, hi], "not an uncertain parameter")
             if not 0 <= lo <= hi or (key == "J_L" and lo <= 0):
                 raise InputError(f"uncertainty.{key}", [lo, hi], "must satisfy 0 < low <= high")
-        object.__setattr__(self, "ranges", {k: (float(a), float(b)) for k, (a, b) in
-                                            sorted(ranges.items())})
+        object.__setattr__(
+            self, "ranges", {k: (float(a), float(b)) for k, (a, b) in sorted(ranges.items())}
+        )
 
     @classmethod
     def from_study(cls, study: Study, J_L_range: tuple[float, float] | None = None) -> Box:
@@ -201,8 +202,11 @@ class _Loops:
         self.ctrl, self.impl = ctrl, impl
         self.delay = impl.delay_samples if impl is not None else 0
         self.closed_ctrl = controller_ss(ctrl, impl, extra_outputs=True)
-        self.K = (controller_ss(ctrl, impl, include_delay=True).select(
-            ["theta_M", "theta_L"], ["T_M"]) if impl is not None else None)
+        self.K = (
+            controller_ss(ctrl, impl, include_delay=True).select(["theta_M", "theta_L"], ["T_M"])
+            if impl is not None
+            else None
+        )
 
     def plant(self, p: TwoInertiaParams) -> StateSpace:
         impl = self.impl
@@ -220,8 +224,9 @@ class _Loops:
         return np.asarray(-(P[0, 0] * K[0] + P[1, 0] * K[1]))
 
 
-def _modes(loops: _Loops, plant: TwoInertiaParams) -> tuple[
-        bool, bool, float, float, tuple[tuple[complex, float, float], ...]]:
+def _modes(
+    loops: _Loops, plant: TwoInertiaParams
+) -> tuple[bool, bool, float, float, tuple[tuple[complex, float, float], ...]]:
     system = loops.closed(plant)
     poles = system.poles()
     dt = system.dt
@@ -233,9 +238,11 @@ def _modes(loops: _Loops, plant: TwoInertiaParams) -> tuple[
         marginal = bool(np.any(np.abs(np.abs(poles) - 1) <= _MARGINAL))
     # modes the feedback leaves (almost) where the plant has them (1 % in the s-plane; the
     # digital loop moves the pair SRC cancels by ~5e-4 only)
-    fixed = tuple((m.pole, m.damping, m.decay_rate) for m in
-                  (Mode.from_pole(p, dt) for p in fixed_poles(poles, plant, dt))
-                  if abs(m.pole.imag) > 0)
+    fixed = tuple(
+        (m.pole, m.damping, m.decay_rate)
+        for m in (Mode.from_pole(p, dt) for p in fixed_poles(poles, plant, dt))
+        if abs(m.pole.imag) > 0
+    )
     damping = min((m.damping for m in modes), default=1.0)
     decay = min((m.decay_rate for m in modes), default=math.inf)
     return system.is_stable() and not marginal, marginal, damping, decay, fixed
@@ -257,13 +264,23 @@ def _exact_sample(loops: _Loops, plant: TwoInertiaParams) -> Sample:
     fast = _fast_sample(loops, plant, with_margins=False)
     if not fast.stable:
         return fast
-    return Sample(plant, True, False, margins(loops.ctrl, plant, loops.impl), fast.damping,
-                  fast.decay_rate, fast.fixed_modes)
+    return Sample(
+        plant,
+        True,
+        False,
+        margins(loops.ctrl, plant, loops.impl),
+        fast.damping,
+        fast.decay_rate,
+        fast.fixed_modes,
+    )
 
 
 def modes_meet(
-    ctrl: Controller, plants: Sequence[TwoInertiaParams], impl: Implementation | None,
-    min_damping: float, min_decay_rate: float,
+    ctrl: Controller,
+    plants: Sequence[TwoInertiaParams],
+    impl: Implementation | None,
+    min_damping: float,
+    min_decay_rate: float,
 ) -> bool:
     """Whether the closed loop is asymptotically stable on every plant with every mode's
     damping ratio ``≥ min_damping`` and decay rate ``≥ min_decay_rate`` (eigenvalues only)."""
@@ -281,7 +298,12 @@ def _badness(sample: Sample, attribute: str, larger_is_worse: bool) -> float:
 
 
 def _refine(
-    loops: _Loops, grid: list[Sample], index: int, attribute: str, *, larger_is_worse: bool,
+    loops: _Loops,
+    grid: list[Sample],
+    index: int,
+    attribute: str,
+    *,
+    larger_is_worse: bool,
     cache: dict[tuple[float, bool], Sample],
 ) -> Sample:
     """The worst sample between the neighbours of ``grid[index]`` (same corner); ``cache``
@@ -305,18 +327,23 @@ def _refine(
 
     res = scipy.optimize.minimize_scalar(
         lambda u: -_badness(sample_at(u), attribute, larger_is_worse),
-        bounds=(math.log(lo), math.log(hi)), method="bounded",
+        bounds=(math.log(lo), math.log(hi)),
+        method="bounded",
         options={"xatol": 1e-3 * math.log(hi / lo), "maxiter": 8},
     )
     found = sample_at(float(res.x))
     worse = _badness(found, attribute, larger_is_worse) > _badness(
-        grid[index], attribute, larger_is_worse)
+        grid[index], attribute, larger_is_worse
+    )
     return found if worse else grid[index]
 
 
 def robustness(
-    ctrl: Controller, study_or_box: Study | Box, impl: Implementation | None = None,
-    points: int = 9, refine: bool = True,
+    ctrl: Controller,
+    study_or_box: Study | Box,
+    impl: Implementation | None = None,
+    points: int = 9,
+    refine: bool = True,
 ) -> RobustnessReport:
     """Robustness of ``ctrl`` over the box (digital with ``impl``; a :class:`Study` given
     alone uses its implementation).  See the module docstring."""
@@ -342,9 +369,15 @@ def robustness(
         best = samples[index]
         if refine and best.stable:
             start = index - index % per_corner
-            corner = samples[start:start + per_corner]
-            best = _refine(loops, corner, index - start, attribute, larger_is_worse=larger,
-                           cache=caches.setdefault(start, {}))
+            corner = samples[start : start + per_corner]
+            best = _refine(
+                loops,
+                corner,
+                index - start,
+                attribute,
+                larger_is_worse=larger,
+                cache=caches.setdefault(start, {}),
+            )
             refined.append(best)
         if best.stable and attribute in ("Ms", "disk_margin", "gain_margin_dB", "phase_margin_deg"):
             if best.plant not in exact:
@@ -353,11 +386,15 @@ def robustness(
         worst[key] = Worst(float(getattr(best, attribute)), best.plant)
     seen = [*samples, *refined]
     verdict = (
-        "unstable" if any(not s.stable and not s.marginal for s in seen)
-        else "marginal" if any(s.marginal for s in seen) else "stable"
+        "unstable"
+        if any(not s.stable and not s.marginal for s in seen)
+        else "marginal"
+        if any(s.marginal for s in seen)
+        else "stable"
     )
-    return RobustnessReport(ctrl.name, impl, box, tuple(samples), verdict, worst,
-                            tuple(_warnings(ctrl, samples)))
+    return RobustnessReport(
+        ctrl.name, impl, box, tuple(samples), verdict, worst, tuple(_warnings(ctrl, samples))
+    )
 
 
 def _warnings(ctrl: Controller, samples: Sequence[Sample]) -> list[str]:
@@ -365,8 +402,14 @@ def _warnings(ctrl: Controller, samples: Sequence[Sample]) -> list[str]:
     marginal = [s for s in samples if s.marginal]
     if marginal:
         s = marginal[0]
-        kept = ", ".join(f"{abs(p.imag) / (2 * math.pi):.1f} Hz (ζ = {z:.3g})"
-                         for p, z, _ in s.fixed_modes if p.imag > 0) or "none identified"
+        kept = (
+            ", ".join(
+                f"{abs(p.imag) / (2 * math.pi):.1f} Hz (ζ = {z:.3g})"
+                for p, z, _ in s.fixed_modes
+                if p.imag > 0
+            )
+            or "none identified"
+        )
         notes.append(
             f"{ctrl.name}: only marginally stable at J_L = {s.plant.J_L:g} (a closed-loop pole on "
             f"the stability boundary); modes the feedback leaves in place: {kept}. SRC cancels "
@@ -375,17 +418,27 @@ def _warnings(ctrl: Controller, samples: Sequence[Sample]) -> list[str]:
         )
     unstable = [s for s in samples if not s.stable and not s.marginal]
     if unstable:
-        left = [f"{abs(p.imag) / (2 * math.pi):.1f} Hz (decay {rate:.3g} 1/s)"
-                for s in unstable for p, _, rate in s.fixed_modes if p.imag > 0]
+        left = [
+            f"{abs(p.imag) / (2 * math.pi):.1f} Hz (decay {rate:.3g} 1/s)"
+            for s in unstable
+            for p, _, rate in s.fixed_modes
+            if p.imag > 0
+        ]
         zeta = min(resonance_damping(s.plant) for s in unstable)
         weak = zeta < _WEAK_DAMPING and ctrl.alpha is not None
         notes.append(
-            f"{ctrl.name}: unstable at J_L = " + ", ".join(f"{s.plant.J_L:g}" for s in unstable[:4])
+            f"{ctrl.name}: unstable at J_L = "
+            + ", ".join(f"{s.plant.J_L:g}" for s in unstable[:4])
             + f" (fastest growth {max(-s.decay_rate for s in unstable):.3g} 1/s)"
             + (f"; modes left near the plant's own: {', '.join(left[:2])}" if left else "")
-            + (f"; the plant's own resonance has damping ratio {zeta:.3g} — SRC cancels the "
-               "resonance from its apparent plant instead of damping it, so too little plant "
-               "damping leaves the loop (marginally) unstable" if weak else ""))
+            + (
+                f"; the plant's own resonance has damping ratio {zeta:.3g} — SRC cancels the "
+                "resonance from its apparent plant instead of damping it, so too little plant "
+                "damping leaves the loop (marginally) unstable"
+                if weak
+                else ""
+            )
+        )
     fixed = [s for s in samples if s.stable and s.fixed_modes]
     if fixed:
         s = min(fixed, key=lambda x: min(z for _, z, _ in x.fixed_modes))

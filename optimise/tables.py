@@ -326,8 +326,9 @@ class GainTable:
     def controller_of(self, row: GainRow) -> Controller:
         """The controller a row describes, rebuilt from its design values (eq. (11), sec. IV)."""
         nominal = self.plant.with_values(J_L=row.nominal_J_L)
-        return make_controller(self.controller, nominal, row.omega_C, row.omega_Q,
-                               b_mn_zero=bool(row.b_mn_zero))
+        return make_controller(
+            self.controller, nominal, row.omega_C, row.omega_Q, b_mn_zero=bool(row.b_mn_zero)
+        )
 
     def _check_row(self, row: GainRow) -> None:
         src = self.controller in SRC_TYPES
@@ -415,8 +416,9 @@ def from_json(text: str) -> GainTable:
         missing = sorted(set(allowed) - set(raw) - {"difference_equations"})
         if unknown or missing:
             key = (unknown or missing)[0]
-            raise InputError(f"rows[{index}].{key}", raw.get(key), "unknown key" if unknown
-                             else "missing")
+            raise InputError(
+                f"rows[{index}].{key}", raw.get(key), "unknown key" if unknown else "missing"
+            )
         try:
             rows.append(GainRow(**raw))
         except InputError as err:

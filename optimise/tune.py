@@ -68,8 +68,10 @@ class Progress:
         self.done = min(self.done + 1, self.total)
         if self.enabled:
             filled = round(30 * self.done / self.total)
-            self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] "
-                              f"{self.done}/{self.total} {note[:30]:<30}")
+            self.stream.write(
+                f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] "
+                f"{self.done}/{self.total} {note[:30]:<30}"
+            )
             if self.done == self.total:
                 self.stream.write("\n")
             self.stream.flush()
@@ -121,7 +123,10 @@ def objective_value(spec: TuningSpec, disturbance: float, omega_C: float, omega_
 
 
 def evaluate(
-    ctrl: Controller, study: Study, spec: TuningSpec, J_L_range: tuple[float, float] | None = None,
+    ctrl: Controller,
+    study: Study,
+    spec: TuningSpec,
+    J_L_range: tuple[float, float] | None = None,
     refine: bool = True,
 ) -> Evaluation:
     """Exact objective and robustness of ``ctrl`` over the range (default: the study's)."""
@@ -169,15 +174,31 @@ class _Problem:
         g = [ca.vertcat(*soft) + self.shift, t - ca.log(J)]
         self.nsoft = len(soft)
         self.soft = ca.Function("soft", [x], [ca.vertcat(*soft)])
-        self.hard = ca.Function("hard", [x], [ca.vertcat(*[
-            ca.mmin(c[a:b]) for c in (ms_c, disk_c) for a, b in itertools.pairwise(model.segments)
-        ])])
-        opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
-                "ipopt.max_iter": 200, "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-7,
-                # PID+DOB's objective is nearly flat (its steady-state error dominates): 5
-                # acceptable iterations instead of 15 change its optimum by 1e-11 relative
-                "ipopt.acceptable_iter": 5,
-                "ipopt.hessian_approximation": "limited-memory"}
+        self.hard = ca.Function(
+            "hard",
+            [x],
+            [
+                ca.vertcat(
+                    *[
+                        ca.mmin(c[a:b])
+                        for c in (ms_c, disk_c)
+                        for a, b in itertools.pairwise(model.segments)
+                    ]
+                )
+            ],
+        )
+        opts: dict[str, Any] = {
+            "ipopt.print_level": 0,
+            "print_time": 0,
+            "ipopt.sb": "yes",
+            "ipopt.max_iter": 200,
+            "ipopt.tol": 1e-9,
+            "ipopt.acceptable_tol": 1e-7,
+            # PID+DOB's objective is nearly flat (its steady-state error dominates): 5
+            # acceptable iterations instead of 15 change its optimum by 1e-11 relative
+            "ipopt.acceptable_iter": 5,
+            "ipopt.hessian_approximation": "limited-memory",
+        }
         nlp: dict[str, Any] = {"x": x, "f": f, "g": ca.vertcat(*g), "p": self.shift}
         self.solver = ca.nlpsol("tune", "ipopt", nlp, opts)
         self.values = ca.Function("values", [x], [one_plus, one_minus, J])
@@ -193,7 +214,8 @@ class _Problem:
         band = 0.5 * (u[0] + u[1])
         w = self.spec.mix_weight
         f = {"disturbance": t, "bandwidth": -band, "mix": (1 - w) * t - w * band}[
-            self.spec.objective]
+            self.spec.objective
+        ]
         return violation, f, t
 
     def solve(self, s: Any, calibrate: bool = True) -> tuple[FloatArray, str]:
@@ -204,8 +226,9 @@ class _Problem:
         shift = np.zeros(self.nsoft)
         x: FloatArray = np.array([*s, self.scan_point(s)[2]], dtype=float)
         for attempt in range(2 if calibrate else 1):
-            res = self.solver(x0=x, p=shift, lbx=[0, 0, -ca.inf], ubx=[1, 1, ca.inf],
-                              lbg=0, ubg=ca.inf)
+            res = self.solver(
+                x0=x, p=shift, lbx=[0, 0, -ca.inf], ubx=[1, 1, ca.inf], lbg=0, ubg=ca.inf
+            )
             x = np.array(res["x"], dtype=float).ravel()
             soft = np.array(self.soft(x), dtype=float).ravel()
             if attempt == 0 and soft.min() > _ACTIVE:
@@ -219,15 +242,20 @@ class _Problem:
         return float(math.exp(u[0])), float(math.exp(u[1]))
 
 
-def _modes_ok(ctrl: Controller, plants: Sequence[TwoInertiaParams], study: Study,
-              spec: TuningSpec) -> bool:
-    return bool(modes_meet(ctrl, plants, study.implementation, spec.min_damping,
-                           spec.min_decay_rate))
+def _modes_ok(
+    ctrl: Controller, plants: Sequence[TwoInertiaParams], study: Study, spec: TuningSpec
+) -> bool:
+    return bool(
+        modes_meet(ctrl, plants, study.implementation, spec.min_damping, spec.min_decay_rate)
+    )
 
 
 def tune_range(
-    study: Study, spec: TuningSpec, J_L_range: tuple[float, float] | None = None,
-    nominal_J_L: float | None = None, progress: Callable[[str], None] | None = None,
+    study: Study,
+    spec: TuningSpec,
+    J_L_range: tuple[float, float] | None = None,
+    nominal_J_L: float | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> TuningResult:
     """Tune ``spec.controller`` over ``J_L_range`` (default: the study's) designed with the
     nominal ``nominal_J_L`` (default: the study's nominal); see the module docstring."""
@@ -235,8 +263,15 @@ def tune_range(
     nominal = study.plant if nominal_J_L is None else study.plant.with_values(J_L=nominal_J_L)
     plants = samples_of(Box.from_study(study, rng), spec.grid_points)
     weight = spec.effective_motor_weight(study.plant.n)
-    model = LoopModel.build(spec.controller, nominal, study.implementation, plants,
-                            horizon=spec.horizon, motor_weight=weight, b_mn_zero=spec.b_mn_zero)
+    model = LoopModel.build(
+        spec.controller,
+        nominal,
+        study.implementation,
+        plants,
+        horizon=spec.horizon,
+        motor_weight=weight,
+        b_mn_zero=spec.b_mn_zero,
+    )
 
     def design(s: Any, problem: _Problem) -> Controller:
         wC, wQ = problem.omega(s)
@@ -289,21 +324,27 @@ def tune_range(
         Ms = Ms * min(1.0, spec.max_Ms / max(worst["worst_Ms"], 1e-9)) ** 1.5
         disk = disk * max(1.0, spec.min_disk_margin / max(worst["worst_disk_margin"], 1e-9)) ** 1.5
         if "min_gain_margin_dB" in evaluation.violated or "min_phase_margin_deg" in (
-                evaluation.violated):
+            evaluation.violated
+        ):
             Ms, disk = 1 + (Ms - 1) * 0.9, disk * 1.05
         problem = _Problem(model, spec, Ms, disk)
     # the feasible one if any (only the last round can be), else the best objective
     best = max(evaluations, key=lambda ev: (ev.feasible, -ev.objective))
     if not best.feasible:
-        raise CheckFailed(_infeasible_message(
-            problem, spec, best, rng, lambda s: _stable(design(s, problem), plants, study)))
+        raise CheckFailed(
+            _infeasible_message(
+                problem, spec, best, rng, lambda s: _stable(design(s, problem), plants, study)
+            )
+        )
     binding, binding_J_L, active = _binding(best, spec)
-    return TuningResult(best, (float(rng[0]), float(rng[1])), binding, binding_J_L,
-                        tuple(active), tuple(runs))
+    return TuningResult(
+        best, (float(rng[0]), float(rng[1])), binding, binding_J_L, tuple(active), tuple(runs)
+    )
 
 
-def _binding(ev: Evaluation, spec: TuningSpec, rtol: float = 2e-3) -> tuple[
-        str, float | None, list[tuple[str, float | None]]]:
+def _binding(
+    ev: Evaluation, spec: TuningSpec, rtol: float = 2e-3
+) -> tuple[str, float | None, list[tuple[str, float | None]]]:
     """Active constraints at the optimum, tightest first (relative slack below ``rtol``)."""
     worst = ev.report.worst_fields()
     slack: list[tuple[float, str, float | None]] = []
@@ -314,9 +355,10 @@ def _binding(ev: Evaluation, spec: TuningSpec, rtol: float = 2e-3) -> tuple[
         rel = (limit - value) / limit if sense == "<=" else (value - limit) / max(abs(limit), 1e-12)
         where = worst[f"{key.removesuffix('_dB').removesuffix('_deg')}_J_L"]
         slack.append((rel, name, float(where)))
-    for label, value, (lo, hi) in (("omega_C_bounds", ev.controller.omega_C, spec.omega_C_bounds),
-                                   ("omega_Q_bounds", float(ev.controller.omega_Q or 0),
-                                    spec.omega_Q_bounds)):
+    for label, value, (lo, hi) in (
+        ("omega_C_bounds", ev.controller.omega_C, spec.omega_C_bounds),
+        ("omega_Q_bounds", float(ev.controller.omega_Q or 0), spec.omega_Q_bounds),
+    ):
         slack.append((math.log(value / lo), f"{label}.lo", None))
         slack.append((math.log(hi / value), f"{label}.hi", None))
     slack.sort()
@@ -331,8 +373,13 @@ def _stable(ctrl: Controller, plants: Sequence[TwoInertiaParams], study: Study) 
     return bool(modes_meet(ctrl, plants, study.implementation, 0.0, 1e-9))
 
 
-def _infeasible_message(problem: _Problem, spec: TuningSpec, best: Evaluation,
-                        rng: tuple[float, float], stable_at: Callable[[Any], bool]) -> str:
+def _infeasible_message(
+    problem: _Problem,
+    spec: TuningSpec,
+    best: Evaluation,
+    rng: tuple[float, float],
+    stable_at: Callable[[Any], bool],
+) -> str:
     """The best worst-case Ms and disk margin reachable inside the bounds (dense scan of the
     designs that are stable on every plant sample: margins of an unstable loop mean nothing)."""
     grid = np.linspace(0, 1, 15)
@@ -357,18 +404,23 @@ def _infeasible_message(problem: _Problem, spec: TuningSpec, best: Evaluation,
         f"{spec.omega_Q_bounds[1]:g}] rad/s meets every constraint (best attempt breaks: {why})",
     ]
     if best_Ms[1] is not None:
-        lines.append(f"best achievable worst-case Ms = {best_Ms[0]:.4g} (max_Ms = {spec.max_Ms:g}) "
-                     f"at omega_C = {best_Ms[1][0]:.4g}, omega_Q = {best_Ms[1][1]:.4g} rad/s")
+        lines.append(
+            f"best achievable worst-case Ms = {best_Ms[0]:.4g} (max_Ms = {spec.max_Ms:g}) "
+            f"at omega_C = {best_Ms[1][0]:.4g}, omega_Q = {best_Ms[1][1]:.4g} rad/s"
+        )
     if best_disk[1] is not None:
-        lines.append(f"best achievable worst-case disk margin = {best_disk[0]:.4g} "
-                     f"(min_disk_margin = {spec.min_disk_margin:g}) at omega_C = "
-                     f"{best_disk[1][0]:.4g}, omega_Q = {best_disk[1][1]:.4g} rad/s")
+        lines.append(
+            f"best achievable worst-case disk margin = {best_disk[0]:.4g} "
+            f"(min_disk_margin = {spec.min_disk_margin:g}) at omega_C = "
+            f"{best_disk[1][0]:.4g}, omega_Q = {best_disk[1][1]:.4g} rad/s"
+        )
     w = report.worst
     lines.append(
         f"best attempt (omega_C = {best.controller.omega_C:.4g}, omega_Q = "
         f"{float(best.controller.omega_Q or 0):.4g}): verdict {report.verdict}, worst decay rate "
         f"{w['worst_decay_rate'].value:.4g} 1/s (min {spec.min_decay_rate:g}), worst damping "
-        f"{w['worst_damping'].value:.4g} (min {spec.min_damping:g})")
+        f"{w['worst_damping'].value:.4g} (min {spec.min_damping:g})"
+    )
     lines.extend(report.warnings)
     return "\n".join(lines)
 

@@ -50,32 +50,67 @@ _COLUMNS = (
     _Column("kd", "k_d", r"$k_d$", "kd", "derivative gain of C_FB"),
     _Column("q_pole", "a_Q", r"$a_Q$", "1", "Q pole a = exp(-omega_Q T_s)"),
     _Column("q_gain", "1 − a_Q", r"$1-a_Q$", "1", "Q input gain 1 - a"),
-    _Column("stable", "stable", "stable", "bool",
-            "closed loop stable over the whole range (1 = yes)"),
+    _Column(
+        "stable", "stable", "stable", "bool", "closed loop stable over the whole range (1 = yes)"
+    ),
     _Column("objective", "objective", "objective", "objective", "objective value"),
-    _Column("worst_disk_margin", "disk margin", r"$\alpha_{\mathrm{disk}}$", "1",
-            "worst symmetric disk margin 1/||S - 1/2||_inf"),
+    _Column(
+        "worst_disk_margin",
+        "disk margin",
+        r"$\alpha_{\mathrm{disk}}$",
+        "1",
+        "worst symmetric disk margin 1/||S - 1/2||_inf",
+    ),
     _Column("worst_disk_margin_J_L", "at J_L", r"at $J_L$", "inertia", "J_L of that worst case"),
     _Column("worst_Ms", "Ms", r"$M_s$", "1", "worst peak sensitivity ||S||_inf"),
     _Column("worst_Ms_J_L", "at J_L", r"at $J_L$", "inertia", "J_L of that worst case"),
-    _Column("worst_gain_margin_dB", "GM", r"GM", "dB",
-            "worst classical gain margin, either direction: min(upper, -lower) in dB"),
+    _Column(
+        "worst_gain_margin_dB",
+        "GM",
+        r"GM",
+        "dB",
+        "worst classical gain margin, either direction: min(upper, -lower) in dB",
+    ),
     _Column("worst_gain_margin_J_L", "at J_L", r"at $J_L$", "inertia", "J_L of that worst case"),
     _Column("worst_phase_margin_deg", "PM", r"PM", "deg", "worst classical phase margin"),
     _Column("worst_phase_margin_J_L", "at J_L", r"at $J_L$", "inertia", "J_L of that worst case"),
-    _Column("worst_decay_rate", "decay rate", r"$\sigma_{\min}$", "1/s",
-            "slowest closed-loop decay rate -ln|z|/T_s"),
+    _Column(
+        "worst_decay_rate",
+        "decay rate",
+        r"$\sigma_{\min}$",
+        "1/s",
+        "slowest closed-loop decay rate -ln|z|/T_s",
+    ),
     _Column("worst_decay_rate_J_L", "at J_L", r"at $J_L$", "inertia", "J_L of that worst case"),
     _Column("worst_damping", "ζ_min", r"$\zeta_{\min}$", "1", "smallest closed-loop damping"),
     _Column("worst_damping_J_L", "at J_L", r"at $J_L$", "inertia", "J_L of that worst case"),
     _Column("binding", "binding", "binding", "text", "constraint active at the optimum"),
     _Column("binding_J_L", "at J_L", r"at $J_L$", "inertia", "J_L where it binds"),
 )
-_GAIN_KEYS = ("nominal_J_L", "omega_C", "omega_Q", "alpha", "beta", "gamma", "delta", "kp", "ki",
-              "kd", "q_pole")
-_ROBUST_KEYS = ("stable", "worst_disk_margin", "worst_Ms", "worst_gain_margin_dB",
-                "worst_phase_margin_deg", "worst_decay_rate", "worst_damping", "binding",
-                "objective")
+_GAIN_KEYS = (
+    "nominal_J_L",
+    "omega_C",
+    "omega_Q",
+    "alpha",
+    "beta",
+    "gamma",
+    "delta",
+    "kp",
+    "ki",
+    "kd",
+    "q_pole",
+)
+_ROBUST_KEYS = (
+    "stable",
+    "worst_disk_margin",
+    "worst_Ms",
+    "worst_gain_margin_dB",
+    "worst_phase_margin_deg",
+    "worst_decay_rate",
+    "worst_damping",
+    "binding",
+    "objective",
+)
 
 # unit key -> (ASCII for CSV heads and C comments, Markdown, LaTeX)
 _UNITS = {
@@ -158,8 +193,16 @@ def _md_cell(value: object) -> str:
 
 
 _TEX_SPECIAL = {
-    "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
-    "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
 }
 
 
@@ -214,6 +257,7 @@ def _c_identifier(text: str) -> str:
 # ---------------------------------------------------------------------------------------------
 # Writers (strings; the caller writes files)
 
+
 def to_csv(table: GainTable) -> str:
     """One line per row: every scalar column (unit in the head), then the coefficients.
 
@@ -255,8 +299,13 @@ def to_markdown(table: GainTable) -> str:
         for c in columns:
             unit = _unit(c, table.controller)[1]
             heads.append(f"{c.md} ({unit})" if unit else c.md)
-        lines += ["", f"**{title}**", "", "| " + " | ".join(heads) + " |",
-                  "|" + "|".join("---" for _ in heads) + "|"]
+        lines += [
+            "",
+            f"**{title}**",
+            "",
+            "| " + " | ".join(heads) + " |",
+            "|" + "|".join("---" for _ in heads) + "|",
+        ]
         for row in table.rows:
             record = _record(row)
             cells = [f"[{row.J_L_range[0]:.6g}, {row.J_L_range[1]:.6g}]"]
@@ -269,8 +318,10 @@ def to_markdown(table: GainTable) -> str:
 
 def to_latex(table: GainTable) -> str:
     """Two booktabs ``tabular`` environments (gains; robustness) to place in a table float."""
-    parts = [f"% srcdob gain table: controller {table.controller}, "
-             f"sample time {table.implementation.sample_time:g} s (needs \\usepackage{{booktabs}})"]
+    parts = [
+        f"% srcdob gain table: controller {table.controller}, "
+        f"sample time {table.implementation.sample_time:g} s (needs \\usepackage{{booktabs}})"
+    ]
     for title, columns in _grouped(table):
         heads = [r"$J_L$ range / kg\,m$^2$"]
         for c in columns:
@@ -344,7 +395,8 @@ def to_c_header(table: GainTable, prefix: str = "srcdob_gains") -> str:
         f" * Row k covers {prefix}_J_L_lo[k] <= J_L <= {prefix}_J_L_hi[k] (kg*m^2); "
         f"the table spans [{lo!r}, {hi!r}].",
         " * Nominal plant: "
-        + ", ".join(f"{k} = {v!r}" for k, v in table.plant.as_dict().items()) + ".",
+        + ", ".join(f"{k} = {v!r}" for k, v in table.plant.as_dict().items())
+        + ".",
         " * Generated file: regenerate with `srcdob tune` rather than editing. */",
         f"#ifndef {macro}_H",
         f"#define {macro}_H",
@@ -367,4 +419,3 @@ def to_c_header(table: GainTable, prefix: str = "srcdob_gains") -> str:
 
 def _c_comment(text: str) -> str:
     return text.replace("*/", "* /").encode("ascii", "replace").decode("ascii")
-

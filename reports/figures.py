@@ -65,8 +65,9 @@ def _figure(rows: int, height: float) -> tuple[Figure, list[Axes]]:
     fig = Figure(figsize=(7.0, height))
     FigureCanvasAgg(fig)
     # margins in inches (title above, tick and axis labels below), whatever the height
-    fig.subplots_adjust(left=0.12, right=0.97, top=1 - 0.36 / height, bottom=0.55 / height,
-                        hspace=0.25)
+    fig.subplots_adjust(
+        left=0.12, right=0.97, top=1 - 0.36 / height, bottom=0.55 / height, hspace=0.25
+    )
     axes = [fig.add_subplot(rows, 1, i + 1) for i in range(rows)]
     return fig, axes
 
@@ -88,9 +89,7 @@ def _log_ticks(ax: Axes) -> None:
     ax.xaxis.set_minor_formatter(NullFormatter())
 
 
-def bode_figure(
-    data: BodeSet, hz: bool = True, xlim: tuple[float, float] | None = None
-) -> Figure:
+def bode_figure(data: BodeSet, hz: bool = True, xlim: tuple[float, float] | None = None) -> Figure:
     """Magnitude (dB) and phase (deg) of every curve of ``data`` against frequency.
 
     One line per curve on each axis; dashed for continuous, solid for digital.  The magnitude
@@ -104,13 +103,17 @@ def bode_figure(
     shown: list[FloatArray] = []
     for c in data.curves:
         x = c.hz if hz else c.omega
-        style = {"color": _colour(c.group, seen), "linestyle": "-" if c.discrete else "--",
-                 "linewidth": 1.4 if c.discrete else 1.1}
+        style = {
+            "color": _colour(c.group, seen),
+            "linestyle": "-" if c.discrete else "--",
+            "linewidth": 1.4 if c.discrete else 1.1,
+        }
         mag = c.magnitude_db
         ax_mag.semilogx(x, mag, label=c.label, **style)
         ax_ph.semilogx(x, _phase(c), label=c.label, **style)
-        inside = np.isfinite(mag) if xlim is None else np.isfinite(mag) & (x >= xlim[0]) & (
-            x <= xlim[1])
+        inside = (
+            np.isfinite(mag) if xlim is None else np.isfinite(mag) & (x >= xlim[0]) & (x <= xlim[1])
+        )
         shown.append(mag[inside])
     values = np.concatenate(shown)
     if data.ylim_db is not None:
@@ -138,8 +141,14 @@ def _results_style(results: Sequence[SimulationResult]) -> list[dict[str, Any]]:
     for res in results:
         continuous = res.controller.endswith("(continuous)")
         group = res.controller.removesuffix(" (continuous)")
-        styles.append({"color": _colour(group, seen), "linestyle": "--" if continuous else "-",
-                       "linewidth": 1.1 if continuous else 1.4, "label": res.controller})
+        styles.append(
+            {
+                "color": _colour(group, seen),
+                "linestyle": "--" if continuous else "-",
+                "linewidth": 1.1 if continuous else 1.4,
+                "label": res.controller,
+            }
+        )
     return styles
 
 
@@ -170,8 +179,7 @@ def tracking_figure(results: Sequence[SimulationResult], title: str) -> Figure:
     _check(results)
     fig, (ax,) = _figure(1, 3.8)
     first = results[0]
-    ax.plot(first.t, first.r, color="black", linewidth=2.4, alpha=0.35,
-            label="reference θ_L^ref")
+    ax.plot(first.t, first.r, color="black", linewidth=2.4, alpha=0.35, label="reference θ_L^ref")
     for res, style in zip(results, _results_style(results), strict=True):
         ax.plot(res.t, res.theta_L, **style)
     ax.set_title(title)

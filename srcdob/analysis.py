@@ -127,11 +127,18 @@ class BodeSet:
             for w, f, m, ph, h in zip(
                 c.omega, c.hz, c.magnitude_db, c.phase_deg, c.response, strict=True
             ):
-                out.append({
-                    "curve": c.label, "discrete": int(c.discrete), "f_Hz": float(f),
-                    "omega_rad_s": float(w), "magnitude_dB": float(m), "phase_deg": float(ph),
-                    "re": float(h.real), "im": float(h.imag),
-                })
+                out.append(
+                    {
+                        "curve": c.label,
+                        "discrete": int(c.discrete),
+                        "f_Hz": float(f),
+                        "omega_rad_s": float(w),
+                        "magnitude_dB": float(m),
+                        "phase_deg": float(ph),
+                        "re": float(h.real),
+                        "im": float(h.imag),
+                    }
+                )
         return out
 
 
@@ -216,9 +223,7 @@ def psrc_bode(ctrl: Controller, true: TwoInertiaParams, impl: Implementation | N
         )
         gain = variant.observer_gain(omega_Q) if variant is not None else omega_Q
         nominalised = delayed / ((1 - Q) * (1 + gain * delayed)) / (1j * w)
-        curves.append(
-            Curve(f"P_SRC with SRCDOB ({tag})", w, nominalised, ctrl.name, bool(variant))
-        )
+        curves.append(Curve(f"P_SRC with SRCDOB ({tag})", w, nominalised, ctrl.name, bool(variant)))
     return BodeSet("fig08_psrc", "SRC plant P_SRC (Fig. 8)", "P_SRC [rad/(N·m)]", tuple(curves))
 
 
@@ -230,13 +235,23 @@ def psrc_times_s2(data: BodeSet) -> BodeSet:
         for c in data.curves
     )
     # ±20 dB: the ZOH zero at Nyquist would otherwise stretch the axis to −100 dB
-    return BodeSet("fig08b_psrc_times_s2", "P_SRC relative to 1/s² (Fig. 8, normalised)",
-                   "P_SRC·s²", curves, ylim_db=(-20.0, 20.0))
+    return BodeSet(
+        "fig08b_psrc_times_s2",
+        "P_SRC relative to 1/s² (Fig. 8, normalised)",
+        "P_SRC·s²",
+        curves,
+        ylim_db=(-20.0, 20.0),
+    )
 
 
 def _loop_response(
-    ctrl: Controller, plant: TwoInertiaParams, impl: Implementation | None, omega: FloatArray,
-    *, inputs: list[str], outputs: list[str],
+    ctrl: Controller,
+    plant: TwoInertiaParams,
+    impl: Implementation | None,
+    omega: FloatArray,
+    *,
+    inputs: list[str],
+    outputs: list[str],
 ) -> ComplexArray:
     system: StateSpace = closed_loop(ctrl, plant, impl).system
     return system.select(inputs, outputs).freqresp(omega)
@@ -262,10 +277,18 @@ def sensitivities(
             s_m.append(Curve(tag, w, S_M, label, variant is not None))
             s_l.append(Curve(tag, w, S_L, label, variant is not None))
     return (
-        BodeSet("fig09_motor_sensitivity", "Motor-side sensitivity S_M (Fig. 9)",
-                "S_M = −u_M/d_M", tuple(s_m)),
-        BodeSet("fig10_load_sensitivity", "Load-side sensitivity S_L (Fig. 10)",
-                "S_L = −u_L/d_L", tuple(s_l)),
+        BodeSet(
+            "fig09_motor_sensitivity",
+            "Motor-side sensitivity S_M (Fig. 9)",
+            "S_M = −u_M/d_M",
+            tuple(s_m),
+        ),
+        BodeSet(
+            "fig10_load_sensitivity",
+            "Load-side sensitivity S_L (Fig. 10)",
+            "S_L = −u_L/d_L",
+            tuple(s_l),
+        ),
     )
 
 
@@ -287,9 +310,7 @@ def compliances(
         for label, ctrl in ctrls.items():
             for variant in _variants(impl):
                 w = w_d if variant is not None else w_c
-                h = _loop_response(
-                    ctrl, true, variant, w, inputs=[source], outputs=[target]
-                )[0, 0]
+                h = _loop_response(ctrl, true, variant, w, inputs=[source], outputs=[target])[0, 0]
                 curves.append(Curve(f"{label} ({_suffix(variant)})", w, h, label, bool(variant)))
         sets.append(BodeSet(key, f"Compliance {name}", f"{name} [rad/(N·m)]", tuple(curves)))
     return tuple(sets)
@@ -351,8 +372,10 @@ class PlantSummary:
             "rigid_inertia_kg_m2": self.rigid_inertia,
             "rigid_body_pole_rad_s": self.rigid_body_pole,
             "resonance_ratio": self.resonance_ratio,
-            "modal_damping": {"resonance": self.resonance.zeta,
-                              "antiresonance": self.antiresonance.zeta},
+            "modal_damping": {
+                "resonance": self.resonance.zeta,
+                "antiresonance": self.antiresonance.zeta,
+            },
         }
 
     def table(self) -> str:
@@ -383,6 +406,10 @@ def plant_summary(p: TwoInertiaParams, name: str = "nominal") -> PlantSummary:
     rigid = float(rest[np.argmax(np.abs(rest))].real)
     ratio = math.sqrt(1.0 + p.J_L / (p.n**2 * p.J_M))
     return PlantSummary(
-        name, _mode(resonance(p), pair), _mode(antiresonance(p), zeros), p.rigid_inertia,
-        rigid, ratio,
+        name,
+        _mode(resonance(p), pair),
+        _mode(antiresonance(p), zeros),
+        p.rigid_inertia,
+        rigid,
+        ratio,
     )

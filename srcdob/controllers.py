@@ -208,15 +208,25 @@ Controller = SRC | SRCDOB | PIDDOB | PID
 def controller_gains(ctrl: Controller) -> dict[str, float | str | bool | None]:
     """All parameters of a controller as a flat JSON-ready mapping (a gain-table row's part)."""
     return {
-        "controller": ctrl.name, "omega_C": ctrl.omega_C, "omega_Q": ctrl.omega_Q,
+        "controller": ctrl.name,
+        "omega_C": ctrl.omega_C,
+        "omega_Q": ctrl.omega_Q,
         "b_mn_zero": getattr(ctrl, "b_mn_zero", None),
-        "alpha": ctrl.alpha, "beta": ctrl.beta, "gamma": ctrl.gamma, "delta": ctrl.delta,
-        "kp": ctrl.kp, "ki": ctrl.ki, "kd": ctrl.kd,
+        "alpha": ctrl.alpha,
+        "beta": ctrl.beta,
+        "gamma": ctrl.gamma,
+        "delta": ctrl.delta,
+        "kp": ctrl.kp,
+        "ki": ctrl.ki,
+        "kd": ctrl.kd,
     }
 
 
 def make_controller(
-    name: str, nominal: TwoInertiaParams, omega_C: float, omega_Q: float | None = None,
+    name: str,
+    nominal: TwoInertiaParams,
+    omega_C: float,
+    omega_Q: float | None = None,
     b_mn_zero: bool = True,
 ) -> Controller:
     """Build a controller by name (one of :data:`CONTROLLER_NAMES`).

@@ -65,8 +65,14 @@ class _Builder:
         rows = np.array([updates[name] for name in self.states]).reshape(nx, self.size)
         out = np.array(list(outputs.values())).reshape(len(outputs), self.size)
         return StateSpace(
-            rows[:, :nx], rows[:, nx:], out[:, :nx], out[:, nx:], dt,
-            self.inputs, tuple(outputs), tuple(self.states),
+            rows[:, :nx],
+            rows[:, nx:],
+            out[:, :nx],
+            out[:, nx:],
+            dt,
+            self.inputs,
+            tuple(outputs),
+            tuple(self.states),
         )
 
 
@@ -95,7 +101,9 @@ def _state_names(ctrl: Controller, digital: bool) -> list[str]:
 
 
 def controller_ss(
-    ctrl: Controller, impl: Implementation | None, extra_outputs: bool = False,
+    ctrl: Controller,
+    impl: Implementation | None,
+    extra_outputs: bool = False,
     include_delay: bool = False,
 ) -> StateSpace:
     """The controller as an LTI system (see the module docstring for inputs and outputs).
@@ -248,11 +256,10 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
         "n": ctrl.nominal.n,
         "error_weights": (
             {"e_M": ctrl.alpha, "e_L": ctrl.gamma, "I_SRC": 1.0 if use_I else 0.0}
-            if ctrl.alpha is not None else {"e_M": 1.0}
+            if ctrl.alpha is not None
+            else {"e_M": 1.0}
         ),
-        "integrator_weights": (
-            {"e_M": ctrl.beta, "e_L": ctrl.delta} if use_I else {}
-        ),
+        "integrator_weights": ({"e_M": ctrl.beta, "e_L": ctrl.delta} if use_I else {}),
         "blocks": blocks,
     }
     if observer:
@@ -263,9 +270,14 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
         result["observer"] = impl.observer
         result["observer_gain"] = impl.observer_gain(omega_Q)  # w of v = T_M + w p, d̂ = z − w p
         result["momentum_weights"] = (
-            {"omega_M_hat": ctrl.alpha, "theta_M": ctrl.beta, "omega_L_hat": ctrl.gamma,
-             "theta_L": ctrl.delta}
-            if isinstance(ctrl, SRCDOB) else {"omega_M_hat": ctrl.nominal.rigid_inertia}
+            {
+                "omega_M_hat": ctrl.alpha,
+                "theta_M": ctrl.beta,
+                "omega_L_hat": ctrl.gamma,
+                "theta_L": ctrl.delta,
+            }
+            if isinstance(ctrl, SRCDOB)
+            else {"omega_M_hat": ctrl.nominal.rigid_inertia}
         )
     sys = controller_ss(ctrl, impl)
     overall = {}

@@ -79,7 +79,7 @@ class Mode:
 
 def _rows(n: int, offset: int, size: int) -> NDArray[np.float64]:
     block = np.zeros((n, size))
-    block[:, offset:offset + n] = np.eye(n)
+    block[:, offset : offset + n] = np.eye(n)
     return block
 
 
@@ -104,10 +104,12 @@ def interconnect(
     V = {name: _rows(len(externals), nX, N)[i] for i, name in enumerate(externals)}
     zero = np.zeros(N)
     Yp = plant.C @ Xp  # the plant has no feedthrough
-    Uc = np.array([
-        Yp[plant.outputs.index(name)] if name in plant.outputs else V.get(name, zero)
-        for name in ctrl.inputs
-    ])
+    Uc = np.array(
+        [
+            Yp[plant.outputs.index(name)] if name in plant.outputs else V.get(name, zero)
+            for name in ctrl.inputs
+        ]
+    )
     Yc = ctrl.C @ Xc + ctrl.D @ Uc
     T_cmd = Yc[0]
     T_app = W[delay - 1] if delay else T_cmd
@@ -135,8 +137,14 @@ def interconnect(
         outputs = {"L": -T_app}
     Y = np.array(list(outputs.values())).reshape(len(outputs), N)
     return StateSpace(
-        M[:, :nX], M[:, nX:], Y[:, :nX], Y[:, nX:], plant.dt,
-        tuple(externals), tuple(outputs), states,
+        M[:, :nX],
+        M[:, nX:],
+        Y[:, :nX],
+        Y[:, nX:],
+        plant.dt,
+        tuple(externals),
+        tuple(outputs),
+        states,
     )
 
 
@@ -233,7 +241,10 @@ def closed_loop(
         raise InputError("plant", plant, "must be TwoInertiaParams")
     delay = impl.delay_samples if impl is not None else 0
     system = interconnect(
-        _plant_for(plant, impl), controller_ss(ctrl, impl, extra_outputs=True), plant, delay,
+        _plant_for(plant, impl),
+        controller_ss(ctrl, impl, extra_outputs=True),
+        plant,
+        delay,
         closed=True,
     )
     return ClosedLoop(system, ctrl, plant, impl)
@@ -249,8 +260,9 @@ def loop_transfer(
 
 
 def _measured(impl: Implementation | None) -> tuple[str, ...]:
-    return ("theta_M", "theta_L") if impl is not None else (
-        "theta_M", "theta_L", "omega_M", "omega_L")
+    return (
+        ("theta_M", "theta_L") if impl is not None else ("theta_M", "theta_L", "omega_M", "omega_L")
+    )
 
 
 def _zoh_batch(
@@ -264,12 +276,13 @@ def _zoh_batch(
     M[:, :nx, :nx], M[:, :nx, nx] = A * Ts, b * Ts
     # balance each matrix first (as plant.zoh does): exact powers-of-two similarity that keeps
     # the small load-angle entries accurate and lowers the norm (fewer squarings)
-    scale = np.array([scipy.linalg.matrix_balance(m, permute=False, separate=True)[1][0]
-                      for m in M])
+    scale = np.array(
+        [scipy.linalg.matrix_balance(m, permute=False, separate=True)[1][0] for m in M]
+    )
     M = M / scale[:, :, None] * scale[:, None, :]
     norms = np.abs(M).sum(axis=2).max(axis=1)
     squarings = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.5))).astype(int)
-    M = M / (2.0 ** squarings)[:, None, None]
+    M = M / (2.0**squarings)[:, None, None]
     E = np.broadcast_to(np.eye(nx + 1), M.shape).copy()
     for k in range(18, 0, -1):  # Horner: I + M/1 (I + M/2 (I + ...))
         E = np.eye(nx + 1) + (M @ E) / k
@@ -281,7 +294,9 @@ def _zoh_batch(
 
 
 def plant_response(
-    plants: Sequence[TwoInertiaParams], omega: ArrayLike, impl: Implementation | None,
+    plants: Sequence[TwoInertiaParams],
+    omega: ArrayLike,
+    impl: Implementation | None,
     outputs: Sequence[str] = ("theta_M", "theta_L"),
 ) -> NDArray[np.complex128]:
     """Responses from ``T_M`` to ``outputs`` of many plants at once, ``(n_plants, n_out, n_freq)``.
@@ -325,7 +340,9 @@ def plant_response(
 
 
 def loop_response(
-    ctrl: Controller, plants: Sequence[TwoInertiaParams], omega: ArrayLike,
+    ctrl: Controller,
+    plants: Sequence[TwoInertiaParams],
+    omega: ArrayLike,
     impl: Implementation | None,
 ) -> NDArray[np.complex128]:
     """``L(jω)`` for many plant variants at once, shape ``(n_plants, n_freq)``.

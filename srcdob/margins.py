@@ -152,13 +152,13 @@ def _interp(omega: NDArray[np.float64], L: NDArray[np.complex128]) -> LoopFuncti
 
 def _peak(
     g: Callable[[NDArray[np.complex128]], NDArray[np.float64]],
-    omega: NDArray[np.float64], L: NDArray[np.complex128], L_func: LoopFunction | None,
+    omega: NDArray[np.float64],
+    L: NDArray[np.complex128],
+    L_func: LoopFunction | None,
 ) -> tuple[float, float]:
     """Maximum over frequency of ``g(L)``, refined around the three largest grid maxima."""
     values = g(L)
-    interior = np.flatnonzero(
-        (values[1:-1] >= values[:-2]) & (values[1:-1] >= values[2:])
-    ) + 1
+    interior = np.flatnonzero((values[1:-1] >= values[:-2]) & (values[1:-1] >= values[2:])) + 1
     candidates = [*interior[np.argsort(values[interior])[::-1][:3]], int(np.argmax(values))]
     best_value, best_freq = float(values.max()), float(omega[np.argmax(values)])
     for i in candidates:
@@ -172,13 +172,15 @@ def _peak(
                 return -float(g(func(np.array([math.exp(u)])))[0])
 
             res = scipy.optimize.minimize_scalar(
-                objective, bounds=(math.log(lo), math.log(hi)), method="bounded",
+                objective,
+                bounds=(math.log(lo), math.log(hi)),
+                method="bounded",
                 options={"xatol": 1e-10},
             )
             value, freq = -float(res.fun), math.exp(float(res.x))
         else:  # parabola through the three grid points in log frequency
             j = min(max(i, 1), omega.size - 2)
-            x, y = np.log(omega[j - 1:j + 2]), values[j - 1:j + 2]
+            x, y = np.log(omega[j - 1 : j + 2]), values[j - 1 : j + 2]
             c2, c1, c0 = np.polyfit(x, y, 2)
             if c2 >= 0:
                 continue
@@ -190,7 +192,10 @@ def _peak(
 
 
 def margins_from_response(
-    omega: ArrayLike, L: ArrayLike, stable: bool, L_func: LoopFunction | None = None,
+    omega: ArrayLike,
+    L: ArrayLike,
+    stable: bool,
+    L_func: LoopFunction | None = None,
     nyquist: float | None = None,
 ) -> Margins:
     """Margins from ``L`` sampled on an increasing grid ``omega`` (rad/s, > 0).
@@ -226,7 +231,7 @@ def margins_from_response(
     at_nyquist = nyquist is not None and w[-1] >= nyquist * (1 - 1e-9)
     last = w.size - 2 if at_nyquist else w.size - 1
     gain_crossings, gain_margins = [], []
-    for i in np.flatnonzero(np.sign(im[:last]) * np.sign(im[1:last + 1]) <= 0):
+    for i in np.flatnonzero(np.sign(im[:last]) * np.sign(im[1 : last + 1]) <= 0):
         if im[i] == 0 and i > 0:
             continue
         if H[i].real >= 0 and H[i + 1].real >= 0:
@@ -255,18 +260,44 @@ def margins_from_response(
     worst, dm_freq = _peak(lambda x: np.abs((1.0 - x) / (2.0 * (1.0 + x))), w, H, L_func)
     alpha = 1.0 / worst
     common = {
-        "gain_margins": tuple(gain_margins), "gain_crossings": tuple(gain_crossings),
-        "phase_margins": tuple(phase_margins), "phase_crossings": tuple(phase_crossings),
+        "gain_margins": tuple(gain_margins),
+        "gain_crossings": tuple(gain_crossings),
+        "phase_margins": tuple(phase_margins),
+        "phase_crossings": tuple(phase_crossings),
     }
     if not stable:
         nan = math.nan
         return Margins(
-            False, nan, nan, nan, nan, nan, 0.0, dm_freq, (1.0, 1.0), (0.0, 0.0), 0.0,
-            math.inf, Ms_freq, **common,
+            False,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            0.0,
+            dm_freq,
+            (1.0, 1.0),
+            (0.0, 0.0),
+            0.0,
+            math.inf,
+            Ms_freq,
+            **common,
         )
     dgm, dgm_db, dpm = _disk(alpha)
     return Margins(
-        True, gm, _db(gm), gm_freq, pm, pm_freq, alpha, dm_freq, dgm, dgm_db, dpm, Ms, Ms_freq,
+        True,
+        gm,
+        _db(gm),
+        gm_freq,
+        pm,
+        pm_freq,
+        alpha,
+        dm_freq,
+        dgm,
+        dgm_db,
+        dpm,
+        Ms,
+        Ms_freq,
         **common,
     )
 
@@ -286,7 +317,9 @@ def analysis_grid(
 
 
 def margins(
-    ctrl: Controller, plant: TwoInertiaParams, impl: Implementation | None,
+    ctrl: Controller,
+    plant: TwoInertiaParams,
+    impl: Implementation | None,
     omega: ArrayLike | None = None,
 ) -> Margins:
     """Margins of ``ctrl`` on the true ``plant`` (digital with ``impl``, ideal with ``None``):

@@ -106,8 +106,14 @@ class StateSpace:
         import control
 
         return control.ss(
-            self.A, self.B, self.C, self.D, 0 if self.dt is None else self.dt,
-            inputs=list(self.inputs), outputs=list(self.outputs), states=list(self.states),
+            self.A,
+            self.B,
+            self.C,
+            self.D,
+            0 if self.dt is None else self.dt,
+            inputs=list(self.inputs),
+            outputs=list(self.outputs),
+            states=list(self.states),
         )
 
     def frequency_variable(self, omega: ArrayLike) -> ComplexArray:
@@ -146,8 +152,14 @@ class StateSpace:
         """The sub-system from the named inputs to the named outputs (same states)."""
         iu, iy = self._index("inputs", inputs), self._index("outputs", outputs)
         return StateSpace(
-            self.A, self.B[:, iu], self.C[iy, :], self.D[np.ix_(iy, iu)], self.dt,
-            tuple(self.inputs[i] for i in iu), tuple(self.outputs[i] for i in iy), self.states,
+            self.A,
+            self.B[:, iu],
+            self.C[iy, :],
+            self.D[np.ix_(iy, iu)],
+            self.dt,
+            tuple(self.inputs[i] for i in iu),
+            tuple(self.outputs[i] for i in iy),
+            self.states,
         )
 
     def poles(self) -> ComplexArray:
@@ -176,24 +188,30 @@ def plant_matrices(p: TwoInertiaParams) -> tuple[FloatArray, FloatArray, FloatAr
     """``(A, B, C)`` of the two-inertia plant (states :data:`PLANT_STATES`, inputs
     :data:`PLANT_INPUTS`, outputs :data:`PLANT_OUTPUTS`)."""
     J_M, B_M, J_L, B_L, K, n = p.J_M, p.B_M, p.J_L, p.B_L, p.K, p.n
-    A = np.array([
-        [0.0, 1.0, 0.0, 0.0],
-        [-K / J_M, -B_M / J_M, n * K / J_M, 0.0],
-        [0.0, 0.0, 0.0, 1.0],
-        [n * K / J_L, 0.0, -(n**2) * K / J_L, -B_L / J_L],
-    ])
-    B = np.array([
-        [0.0, 0.0, 0.0],
-        [1.0 / J_M, -1.0 / J_M, 0.0],  # d_M opposes T_M
-        [0.0, 0.0, 0.0],
-        [0.0, 0.0, -1.0 / J_L],
-    ])
-    C = np.array([
-        [1.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0, 0.0],
-        [0.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0],
-    ])
+    A = np.array(
+        [
+            [0.0, 1.0, 0.0, 0.0],
+            [-K / J_M, -B_M / J_M, n * K / J_M, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [n * K / J_L, 0.0, -(n**2) * K / J_L, -B_L / J_L],
+        ]
+    )
+    B = np.array(
+        [
+            [0.0, 0.0, 0.0],
+            [1.0 / J_M, -1.0 / J_M, 0.0],  # d_M opposes T_M
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, -1.0 / J_L],
+        ]
+    )
+    C = np.array(
+        [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
     return A, B, C
 
 

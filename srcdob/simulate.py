@@ -119,7 +119,11 @@ def builtin_scenario(name: str, sample_time: float, duration: float | None = Non
     if name == "tracking":
         traj = knee_step_trajectory(sample_time, duration or 4.5)
         return Scenario(
-            name, traj.t, traj.theta_L_ref, np.zeros(traj.t.size), hip_reaction_torque(traj.t),
+            name,
+            traj.t,
+            traj.theta_L_ref,
+            np.zeros(traj.t.size),
+            hip_reaction_torque(traj.t),
             "synthetic knee step cycle with the hip's reaction torque on the load",
         )
     span = duration or 2.0
@@ -134,7 +138,11 @@ def trajectory_scenario(trajectory: Trajectory, name: str = "tracking") -> Scena
     """A tracking scenario from a user's trajectory (no disturbance); time starts at its t[0]."""
     zero = np.zeros(trajectory.t.size)
     return Scenario(
-        name, trajectory.t, trajectory.theta_L_ref, zero, zero,
+        name,
+        trajectory.t,
+        trajectory.theta_L_ref,
+        zero,
+        zero,
         f"trajectory from {trajectory.source}" if trajectory.source else "user trajectory",
     )
 
@@ -210,13 +218,27 @@ def _discrete_sample(sys_A: FloatArray, sys_B: FloatArray, U: FloatArray) -> Flo
 
 
 def _result(
-    scenario: Scenario, controller: str, *, theta_M: FloatArray, theta_L: FloatArray,
-    omega_M: FloatArray, omega_L: FloatArray, T_M: FloatArray,
+    scenario: Scenario,
+    controller: str,
+    *,
+    theta_M: FloatArray,
+    theta_L: FloatArray,
+    omega_M: FloatArray,
+    omega_L: FloatArray,
+    T_M: FloatArray,
 ) -> SimulationResult:
     return SimulationResult(
-        scenario=scenario.name, controller=controller, t=scenario.t, theta_M=theta_M,
-        theta_L=theta_L, omega_M=omega_M, omega_L=omega_L, T_M=T_M, r=scenario.r,
-        d_M=scenario.d_M, d_L=scenario.d_L,
+        scenario=scenario.name,
+        controller=controller,
+        t=scenario.t,
+        theta_M=theta_M,
+        theta_L=theta_L,
+        omega_M=omega_M,
+        omega_L=omega_L,
+        T_M=T_M,
+        r=scenario.r,
+        d_M=scenario.d_M,
+        d_L=scenario.d_L,
     )
 
 
@@ -236,8 +258,13 @@ def _diverged(name: str, scenario: Scenario, signals: list[FloatArray]) -> None:
 def _outputs_result(scenario: Scenario, name: str, y: dict[str, FloatArray]) -> SimulationResult:
     _diverged(name, scenario, [y[k] for k in ("theta_M", "theta_L", "omega_M", "omega_L", "T_M")])
     return _result(
-        scenario, name, theta_M=y["theta_M"], theta_L=y["theta_L"], omega_M=y["omega_M"],
-        omega_L=y["omega_L"], T_M=y["T_M"],
+        scenario,
+        name,
+        theta_M=y["theta_M"],
+        theta_L=y["theta_L"],
+        omega_M=y["omega_M"],
+        omega_L=y["omega_L"],
+        T_M=y["T_M"],
     )
 
 
@@ -369,13 +396,22 @@ def simulate(
     controller_d = controller_ss(ctrl, impl)
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported below
         X, _, applied = _step_loop(
-            plant_d, controller_d, delay=impl.delay_samples, scenario=scenario,
-            torque_limit=impl.torque_limit, q_M=_quantiser(impl.motor_encoder_counts),
+            plant_d,
+            controller_d,
+            delay=impl.delay_samples,
+            scenario=scenario,
+            torque_limit=impl.torque_limit,
+            q_M=_quantiser(impl.motor_encoder_counts),
             q_L=_quantiser(impl.load_encoder_counts),
         )
     _diverged(name, scenario, [X[:, i] for i in range(X.shape[1])] + [applied])
     return _result(
-        scenario, name, theta_M=X[:, 0], theta_L=X[:, 2], omega_M=X[:, 1], omega_L=X[:, 3],
+        scenario,
+        name,
+        theta_M=X[:, 0],
+        theta_L=X[:, 2],
+        omega_M=X[:, 1],
+        omega_L=X[:, 3],
         T_M=applied,
     )
 

@@ -50,8 +50,9 @@ def test_plant_summary_matches_the_closed_forms(name: str) -> None:
     assert_allclose(s.resonance_ratio, w_r / w_a, rtol=1e-12)
     # zeros of J_L s² + B_L s + K n² (eq. (1)): natural ω_a and ζ = B_L/(2 sqrt(J_L K n²))
     assert_allclose(s.antiresonance.omega_natural, w_a, rtol=1e-12)
-    assert_allclose(s.antiresonance.zeta, p.B_L / (2 * math.sqrt(p.J_L * p.K * p.n**2)),
-                    rtol=1e-9, atol=1e-15)
+    assert_allclose(
+        s.antiresonance.zeta, p.B_L / (2 * math.sqrt(p.J_L * p.K * p.n**2)), rtol=1e-9, atol=1e-15
+    )
     assert_allclose(s.rigid_inertia, p.J_M + p.J_L / p.n**2, rtol=1e-15)
     # the real pole is close to (not exactly) that of the rigid body
     assert_allclose(s.rigid_body_pole, -p.rigid_damping / p.rigid_inertia, rtol=2e-2, atol=1e-9)
@@ -77,9 +78,13 @@ def test_plant_bode_matches_python_control(name: str) -> None:
     data = plant_bode(p, impl)
     cont, dig = data.curve("nominal (continuous)"), data.curve("nominal (digital)")
     num = [p.J_L, p.B_L, p.K * p.n**2]  # eq. (1)
-    den = [p.J_M * p.J_L, p.J_M * p.B_L + p.J_L * p.B_M,
-           p.n**2 * p.J_M * p.K + p.J_L * p.K + p.B_M * p.B_L, p.n**2 * p.B_M * p.K + p.B_L * p.K,
-           0.0]  # eq. (5)
+    den = [
+        p.J_M * p.J_L,
+        p.J_M * p.B_L + p.J_L * p.B_M,
+        p.n**2 * p.J_M * p.K + p.J_L * p.K + p.B_M * p.B_L,
+        p.n**2 * p.B_M * p.K + p.B_L * p.K,
+        0.0,
+    ]  # eq. (5)
     h = np.polyval(num, 1j * cont.omega) / np.polyval(den, 1j * cont.omega)
     # far below the mechanics (ω < ω_a/1000, where the grid reaches for damping corners) the
     # state-space solve of a near double integrator loses digits: ~1e-5 for the stiff joint
@@ -91,8 +96,9 @@ def test_plant_bode_matches_python_control(name: str) -> None:
     hd = refd.frequency_response(dig.omega).complex.ravel()
     band_d = dig.omega >= p.n * math.sqrt(p.K / p.J_L) / 1e3
     # the ZOH zero at z = −1 makes the Nyquist value ~0: compare it absolutely
-    assert_allclose(dig.response[band_d], hd[band_d], rtol=1e-6,
-                    atol=1e-9 * np.abs(hd[band_d]).max())
+    assert_allclose(
+        dig.response[band_d], hd[band_d], rtol=1e-6, atol=1e-9 * np.abs(hd[band_d]).max()
+    )
     # digital responses stop at (or, for a slow joint, before) Nyquist; the grid brackets the
     # resonance
     assert dig.omega.max() <= math.pi / impl.sample_time * (1 + 1e-12)
@@ -168,8 +174,7 @@ def test_compliances_low_frequency_limits() -> None:
     src = c.curve("src+srcdob (continuous)")
     assert abs(src.response[0]) < 1e-2 / (TRUE.n**2 * TRUE.K)
     k = int(np.searchsorted(src.omega, 10 * src.omega[0]))  # a decade up: ∝ ω (one zero at 0)
-    assert_allclose(abs(src.response[k] / src.response[0]), src.omega[k] / src.omega[0],
-                    rtol=0.02)
+    assert_allclose(abs(src.response[k] / src.response[0]), src.omega[k] / src.omega[0], rtol=0.02)
     assert set(sets) == {"compliance_dM_thetaL", "compliance_dL_thetaL", "compliance_dM_thetaM"}
 
 
@@ -233,9 +238,17 @@ def test_psrc_nominalisation_matches_the_implemented_observer(impl: Implementati
     band = (curve.omega > 1.0) & (curve.omega < 3000.0)
     w = curve.omega[band]
     loop = closed_loop(SRC, TRUE, impl)
-    resp = {name: loop.freqresp(w, "r", name) for name in
-            ("theta_M", "theta_L", "omega_M", "omega_L", "d_hat",
-             "T_M_cmd" if impl is not None else "T_M")}
+    resp = {
+        name: loop.freqresp(w, "r", name)
+        for name in (
+            "theta_M",
+            "theta_L",
+            "omega_M",
+            "omega_L",
+            "d_hat",
+            "T_M_cmd" if impl is not None else "T_M",
+        )
+    }
     if impl is not None:
         diff = (1 - np.exp(-1j * w * impl.sample_time)) / impl.sample_time  # backward difference
         vel_M, vel_L = diff * resp["theta_M"], diff * resp["theta_L"]
@@ -243,8 +256,12 @@ def test_psrc_nominalisation_matches_the_implemented_observer(impl: Implementati
     else:
         vel_M, vel_L = resp["omega_M"], resp["omega_L"]
         T_prime = resp["T_M"] - resp["d_hat"]
-    p = SRC.alpha * vel_M + SRC.beta * resp["theta_M"] + SRC.gamma * vel_L + (
-        SRC.delta * resp["theta_L"])  # eq. (14)
+    p = (
+        SRC.alpha * vel_M
+        + SRC.beta * resp["theta_M"]
+        + SRC.gamma * vel_L
+        + (SRC.delta * resp["theta_L"])
+    )  # eq. (14)
     assert_allclose(curve.response[band], p / T_prime / (1j * w), rtol=1e-6)
 
 

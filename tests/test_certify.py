@@ -35,8 +35,13 @@ def _decay(ctrl: Controller, J_L: float, impl: Implementation | None) -> float:
 
 @pytest.mark.parametrize(
     ("key", "lo", "hi", "reciprocal"),
-    [("J_L", 0.05, 0.3, True), ("K", 0.5, 2.0, False), ("B_L", 1.0, 20.0, False),
-     ("J_M", 2e-5, 8e-5, True), ("B_M", 0.0, 1e-4, False)],
+    [
+        ("J_L", 0.05, 0.3, True),
+        ("K", 0.5, 2.0, False),
+        ("B_L", 1.0, 20.0, False),
+        ("J_M", 2e-5, 8e-5, True),
+        ("B_M", 0.0, 1e-4, False),
+    ],
     ids=["1/J_L", "K", "B_L", "1/J_M", "B_M"],
 )
 def test_closed_loop_matrix_is_affine(key: str, lo: float, hi: float, reciprocal: bool) -> None:
@@ -161,13 +166,15 @@ def test_splitting_certifies_pieces() -> None:
 def test_pieces_that_cover_the_range_prove_it() -> None:
     """[0.05, 0.0979] needs one split (measured); both halves certify, so the range is proven
     for every constant J_L, and the verdict says that no single P covers it."""
-    c = certify(PAPER, _study(), None, J_L_range=(0.05, 0.0979), max_depth=1, bisections=4,
-                grid_points=5)
+    c = certify(
+        PAPER, _study(), None, J_L_range=(0.05, 0.0979), max_depth=1, bisections=4, grid_points=5
+    )
     assert c.proven
     assert len(c.pieces) == 2
     assert c.intervals == ((0.05, 0.0979),)
     assert c.verdict.startswith(
-        "stable for every constant J_L ∈ [0.05, 0.0979]: quadratically stable on each of 2")
+        "stable for every constant J_L ∈ [0.05, 0.0979]: quadratically stable on each of 2"
+    )
     assert c.decay_rate == min(p.decay_rate for p in c.pieces if p.decay_rate is not None)
 
 
@@ -179,9 +186,14 @@ def test_deterministic() -> None:
 
 @pytest.mark.parametrize(
     ("kwargs", "field"),
-    [({"J_L_range": (0.2, 0.1)}, "J_L_range"), ({"J_L_range": (0.0, 0.1)}, "J_L_range"),
-     ({"solver": "MOSEK"}, "solver"), ({"cells": 0}, "cells"), ({"max_depth": -1}, "max_depth"),
-     ({"grid_points": True}, "grid_points")],
+    [
+        ({"J_L_range": (0.2, 0.1)}, "J_L_range"),
+        ({"J_L_range": (0.0, 0.1)}, "J_L_range"),
+        ({"solver": "MOSEK"}, "solver"),
+        ({"cells": 0}, "cells"),
+        ({"max_depth": -1}, "max_depth"),
+        ({"grid_points": True}, "grid_points"),
+    ],
     ids=["inverted", "zero", "solver", "cells", "depth", "bool"],
 )
 def test_bad_input_names_the_field(kwargs: dict[str, object], field: str) -> None:
@@ -199,11 +211,37 @@ def test_digital_refuses_other_uncertain_parameters() -> None:
 def test_certificate_validation() -> None:
     piece = Piece(0.1, 0.2, False, None, None, "infeasible")
     with pytest.raises(InputError) as err:
-        Certificate("continuous", "src", (0.1, 0.2), "", True, "", "CLARABEL", "", 1.0,
-                    None, (piece,), True, 3)
+        Certificate(
+            "continuous",
+            "src",
+            (0.1, 0.2),
+            "",
+            True,
+            "",
+            "CLARABEL",
+            "",
+            1.0,
+            None,
+            (piece,),
+            True,
+            3,
+        )
     assert err.value.field == "proven"
     with pytest.raises(InputError):
         Piece(0.2, 0.1, False, None, None, "x")
     with pytest.raises(InputError):
-        Certificate("hybrid", "src", (0.1, 0.2), "", False, "", "CLARABEL", "", None,
-                    None, (piece,), True, 3)
+        Certificate(
+            "hybrid",
+            "src",
+            (0.1, 0.2),
+            "",
+            False,
+            "",
+            "CLARABEL",
+            "",
+            None,
+            None,
+            (piece,),
+            True,
+            3,
+        )

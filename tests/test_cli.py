@@ -135,7 +135,11 @@ def test_derivation_tex_is_ascii_and_compiles(tmp_path: Path) -> None:
         pytest.skip("pdflatex not installed: the ASCII check above still ran")
     result = subprocess.run(
         ["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "derivation.tex"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=120, check=False,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
     )
     assert result.returncode == 0, result.stdout[-2000:]
     assert (tmp_path / "derivation.pdf").stat().st_size > 10_000

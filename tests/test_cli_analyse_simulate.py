@@ -29,9 +29,16 @@ def analysed(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
 def test_analyse_writes_figures_data_and_summary(analysed: tuple[Path, str]) -> None:
     out, stdout = analysed
     names = {p.name for p in out.iterdir()}
-    for stem in ("fig04_plant", "fig08_psrc", "fig08b_psrc_times_s2", "fig09_motor_sensitivity",
-                 "fig10_load_sensitivity", "compliance_dM_thetaL", "compliance_dL_thetaL",
-                 "compliance_dM_thetaM"):
+    for stem in (
+        "fig04_plant",
+        "fig08_psrc",
+        "fig08b_psrc_times_s2",
+        "fig09_motor_sensitivity",
+        "fig10_load_sensitivity",
+        "compliance_dM_thetaL",
+        "compliance_dL_thetaL",
+        "compliance_dM_thetaM",
+    ):
         assert f"{stem}.png" in names
         assert f"{stem}.csv" in names
     assert not any(name.endswith((".svg", ".pdf")) for name in names)  # --formats png
@@ -51,8 +58,10 @@ def test_analyse_margins_against_J_L(analysed: tuple[Path, str]) -> None:
     out, stdout = analysed
     assert "margins_vs_J_L.png" in {p.name for p in out.iterdir()}
     lines = (out / "margins_vs_J_L.csv").read_text(encoding="utf-8").splitlines()
-    assert lines[0] == "controller,J_L,stable,Ms,disk_margin,gain_margin_dB,phase_margin_deg," \
+    assert (
+        lines[0] == "controller,J_L,stable,Ms,disk_margin,gain_margin_dB,phase_margin_deg,"
         "decay_rate,damping"
+    )
     rows = [line.split(",") for line in lines[1:]]
     J_L = sorted({float(r[1]) for r in rows})
     assert J_L[0] == pytest.approx(0.05)
@@ -71,8 +80,12 @@ def test_analyse_csv_columns(analysed: tuple[Path, str]) -> None:
     lines = (out / "fig09_motor_sensitivity.csv").read_text(encoding="utf-8").splitlines()
     assert lines[0] == "curve,discrete,f_Hz,omega_rad_s,magnitude_dB,phase_deg,re,im"
     curves = {line.split(",")[0] for line in lines[1:]}
-    assert curves == {"src+srcdob (continuous)", "src+srcdob (digital)",
-                      "pid+dob (continuous)", "pid+dob (digital)"}
+    assert curves == {
+        "src+srcdob (continuous)",
+        "src+srcdob (digital)",
+        "pid+dob (continuous)",
+        "pid+dob (digital)",
+    }
     digital = [float(line.split(",")[3]) for line in lines[1:] if ",1," in line]
     assert max(digital) == pytest.approx(np.pi / TS, rel=1e-9)  # digital stops at Nyquist
 
@@ -81,14 +94,19 @@ def _simulate(out: Path, *extra: str) -> int:
     return main(["simulate", "--out", str(out), "--formats", "png", *extra])
 
 
-def test_simulate_motor_step_is_deterministic(tmp_path: Path, capsys: pytest.CaptureFixture[str]
-                                              ) -> None:
+def test_simulate_motor_step_is_deterministic(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     first, second = tmp_path / "a", tmp_path / "b"
     assert _simulate(first, "--scenario", "motor-step") == 0
     assert _simulate(second, "--scenario", "motor-step") == 0
     names = sorted(p.name for p in first.iterdir())
-    assert names == ["fig11_motor_step.png", "sim_motor-step_pid-dob.csv",
-                     "sim_motor-step_src-srcdob.csv", "simulation.json"]
+    assert names == [
+        "fig11_motor_step.png",
+        "sim_motor-step_pid-dob.csv",
+        "sim_motor-step_src-srcdob.csv",
+        "simulation.json",
+    ]
     for name in names:
         assert (first / name).read_bytes() == (second / name).read_bytes(), name
     header = (first / "sim_motor-step_pid-dob.csv").read_text(encoding="utf-8").splitlines()[0]
@@ -100,12 +118,26 @@ def test_simulate_with_a_user_trajectory(tmp_path: Path) -> None:
     t = np.arange(1001) * TS
     ref = 0.05 * (1 - np.cos(2 * np.pi * 2 * t))
     csv = tmp_path / "traj.csv"
-    csv.write_text("t,theta_L_ref\n" + "".join(f"{a!r},{b!r}\n" for a, b in
-                                               zip(t.tolist(), ref.tolist(), strict=True)),
-                   encoding="utf-8")
+    csv.write_text(
+        "t,theta_L_ref\n"
+        + "".join(f"{a!r},{b!r}\n" for a, b in zip(t.tolist(), ref.tolist(), strict=True)),
+        encoding="utf-8",
+    )
     out = tmp_path / "out"
-    assert _simulate(out, "--scenario", "tracking", "--trajectory", str(csv),
-                     "--torque-limit", "3", "--omega-C", "314.159") == 0
+    assert (
+        _simulate(
+            out,
+            "--scenario",
+            "tracking",
+            "--trajectory",
+            str(csv),
+            "--torque-limit",
+            "3",
+            "--omega-C",
+            "314.159",
+        )
+        == 0
+    )
     data = np.loadtxt(out / "sim_tracking_src-srcdob.csv", delimiter=",", skiprows=1)
     assert data.shape == (1001, 9)
     assert np.allclose(data[:, 1], ref, rtol=1e-11, atol=1e-13)
@@ -145,9 +177,22 @@ def _bad_csv(tmp_path: Path, kind: str) -> str:
         (["--trajectory", "does-not-exist.csv"], "--trajectory"),
         (["--config", "does-not-exist.toml"], "--config"),
     ],
-    ids=["omega-C", "pid-omega-Q", "omega-Q-nan", "JL-factor", "torque-limit", "encoder",
-         "formats", "trajectory-scenario", "csv-missing", "csv-nan", "csv-unsorted", "csv-rate",
-         "csv-absent", "config"],
+    ids=[
+        "omega-C",
+        "pid-omega-Q",
+        "omega-Q-nan",
+        "JL-factor",
+        "torque-limit",
+        "encoder",
+        "formats",
+        "trajectory-scenario",
+        "csv-missing",
+        "csv-nan",
+        "csv-unsorted",
+        "csv-rate",
+        "csv-absent",
+        "config",
+    ],
 )
 def test_simulate_bad_input_exit_2_nothing_written(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], message: str
@@ -189,7 +234,9 @@ def test_simulate_unstable_loop_exit_1_nothing_written(
     config = tmp_path / "slow.toml"
     config.write_text(
         'name = "slow"\n[plant]\nJ_M = 4e-5\nB_M = 1e-5\nJ_L = 0.1\nB_L = 10.0\nK = 1.05\n'
-        "n = 120\n[implementation]\nsample_time = 1e-3\ndelay_samples = 1\n", encoding="utf-8")
+        "n = 120\n[implementation]\nsample_time = 1e-3\ndelay_samples = 1\n",
+        encoding="utf-8",
+    )
     out = tmp_path / "out"
     assert _simulate(out, "--config", str(config), "--scenario", "motor-step") == 1
     err = capsys.readouterr().err

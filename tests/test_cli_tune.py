@@ -49,8 +49,17 @@ def tuned(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path, str]:
 def test_summary_table_on_stdout(tuned: tuple[int, Path, str]) -> None:
     _, _, text = tuned
     lines = text.splitlines()
-    for head in ("ω_C rad/s", "(Hz)", "objective", "Ms", "disk α", "GM dB", "PM deg",
-                 "decay 1/s", "binding constraint (where)"):
+    for head in (
+        "ω_C rad/s",
+        "(Hz)",
+        "objective",
+        "Ms",
+        "disk α",
+        "GM dB",
+        "PM deg",
+        "decay 1/s",
+        "binding constraint (where)",
+    ):
         assert head in lines[0]
     assert lines[1].startswith("robust design for the whole range")
     assert any(line.startswith("paper") and "violates:" in line for line in lines)
@@ -71,19 +80,22 @@ def test_rows_recheckable_from_gains_json(tuned: tuple[int, Path, str]) -> None:
     table = from_json((out / "gains.json").read_text(encoding="utf-8"))
     for row in table.rows:
         ctrl = table.controller_of(row)
-        for key, where, attribute in (("worst_Ms", "worst_Ms_J_L", "Ms"),
-                                      ("worst_disk_margin", "worst_disk_margin_J_L",
-                                       "disk_margin")):
+        for key, where, attribute in (
+            ("worst_Ms", "worst_Ms_J_L", "Ms"),
+            ("worst_disk_margin", "worst_disk_margin_J_L", "disk_margin"),
+        ):
             plant = table.plant.with_values(J_L=getattr(row, where))
             m = margins(ctrl, plant, table.implementation)
             assert m.stable == row.stable
             assert_allclose(getattr(m, attribute), getattr(row, key), rtol=1e-9)
         # the classical margins: |PM| and the gain margin in either direction, min(upper, −lower)
-        m = margins(ctrl, table.plant.with_values(J_L=row.worst_gain_margin_J_L),
-                    table.implementation)
+        m = margins(
+            ctrl, table.plant.with_values(J_L=row.worst_gain_margin_J_L), table.implementation
+        )
         assert_allclose(m.gain_margin_abs_dB, row.worst_gain_margin_dB, rtol=1e-9)
-        m = margins(ctrl, table.plant.with_values(J_L=row.worst_phase_margin_J_L),
-                    table.implementation)
+        m = margins(
+            ctrl, table.plant.with_values(J_L=row.worst_phase_margin_J_L), table.implementation
+        )
         assert_allclose(abs(m.phase_margin_deg), row.worst_phase_margin_deg, rtol=1e-9)
 
 
@@ -107,8 +119,7 @@ def test_infeasible_exit_1_nothing_written(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     config = tmp_path / "hard.toml"
-    config.write_text(STUDY + "max_Ms = 1.05\nomega_C_bounds = [628.3, 1256.6]\n",
-                      encoding="utf-8")
+    config.write_text(STUDY + "max_Ms = 1.05\nomega_C_bounds = [628.3, 1256.6]\n", encoding="utf-8")
     out = tmp_path / "out"
     assert main(["tune", "--config", str(config), "--out", str(out), "--no-schedule"]) == 1
     err = capsys.readouterr().err

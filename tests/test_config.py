@@ -29,7 +29,11 @@ def test_empty_table_gives_the_defaults() -> None:
     spec = TuningSpec.from_mapping({})
     assert spec == TuningSpec()
     assert (spec.controller, spec.objective, spec.bins, spec.b_mn_zero) == (
-        "src+srcdob", "disturbance", 4, True)
+        "src+srcdob",
+        "disturbance",
+        4,
+        True,
+    )
     assert_allclose(spec.omega_C_bounds, (TWO_PI * 5, TWO_PI * 200), rtol=1e-15)
     assert_allclose(spec.omega_Q_bounds, (TWO_PI * 10, TWO_PI * 1500), rtol=1e-15)
 
@@ -40,11 +44,18 @@ def test_default_study_is_accepted_with_its_timing() -> None:
 
 
 def test_study_file_section_is_parsed() -> None:
-    study = parse_study({
-        "plant": default_study().plant.as_dict(),
-        "tuning": {"objective": "mix", "mix_weight": 0.25, "omega_Q_bounds": [100, 2000],
-                   "bins": 3, "max_Ms": 2},
-    })
+    study = parse_study(
+        {
+            "plant": default_study().plant.as_dict(),
+            "tuning": {
+                "objective": "mix",
+                "mix_weight": 0.25,
+                "omega_Q_bounds": [100, 2000],
+                "bins": 3,
+                "max_Ms": 2,
+            },
+        }
+    )
     spec = TuningSpec.from_study(study)
     assert (spec.objective, spec.mix_weight, spec.bins) == ("mix", 0.25, 3)
     assert spec.omega_Q_bounds == (100.0, 2000.0)
@@ -131,8 +142,9 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize(("mapping", "field", "text"), [b[1:] for b in BAD],
-                         ids=[b[0] for b in BAD])
+@pytest.mark.parametrize(
+    ("mapping", "field", "text"), [b[1:] for b in BAD], ids=[b[0] for b in BAD]
+)
 def test_bad_tuning_values_name_the_key(mapping: dict[str, Any], field: str, text: str) -> None:
     with pytest.raises(InputError) as err:
         TuningSpec.from_mapping(mapping)
@@ -142,18 +154,18 @@ def test_bad_tuning_values_name_the_key(mapping: dict[str, Any], field: str, tex
 
 TIMING = [
     ("decay beyond sampling", {"min_decay_rate": 7000.0}, "tuning.min_decay_rate", "6931.47"),
-    ("omega_Q above Nyquist", {"omega_Q_bounds": [100, 40000]}, "tuning.omega_Q_bounds",
-     "Nyquist"),
-    ("omega_C above Nyquist", {"omega_C_bounds": [100, 31416]}, "tuning.omega_C_bounds",
-     "Nyquist"),
+    ("omega_Q above Nyquist", {"omega_Q_bounds": [100, 40000]}, "tuning.omega_Q_bounds", "Nyquist"),
+    ("omega_C above Nyquist", {"omega_C_bounds": [100, 31416]}, "tuning.omega_C_bounds", "Nyquist"),
     ("horizon of a few samples", {"horizon": 5e-4}, "tuning.horizon", "10 sample times"),
 ]
 
 
-@pytest.mark.parametrize(("mapping", "field", "text"), [t[1:] for t in TIMING],
-                         ids=[t[0] for t in TIMING])
-def test_timing_limits_need_the_implementation(mapping: dict[str, Any], field: str,
-                                              text: str) -> None:
+@pytest.mark.parametrize(
+    ("mapping", "field", "text"), [t[1:] for t in TIMING], ids=[t[0] for t in TIMING]
+)
+def test_timing_limits_need_the_implementation(
+    mapping: dict[str, Any], field: str, text: str
+) -> None:
     TuningSpec.from_mapping(mapping)  # without the implementation nothing to compare with
     with pytest.raises(InputError) as err:
         TuningSpec.from_mapping(mapping, Implementation(sample_time=1e-4, delay_samples=1))
@@ -180,29 +192,40 @@ def test_as_dict_reads_back() -> None:
     assert TuningSpec.from_mapping(data) == spec
 
 
-MEETS = {"worst_Ms": 1.9, "worst_disk_margin": 0.55, "worst_gain_margin_dB": math.inf,
-         "worst_phase_margin_deg": 35.0, "worst_decay_rate": 11.0, "worst_damping": 0.04}
+MEETS = {
+    "worst_Ms": 1.9,
+    "worst_disk_margin": 0.55,
+    "worst_gain_margin_dB": math.inf,
+    "worst_phase_margin_deg": 35.0,
+    "worst_decay_rate": 11.0,
+    "worst_damping": 0.04,
+}
 
 
 @pytest.mark.parametrize(
     ("changes", "broken"),
-    [({}, []), ({"worst_Ms": 2.0 * (1 + 1e-12)}, []), ({"worst_Ms": 2.01}, ["max_Ms"]),
-     ({"worst_disk_margin": 0.49}, ["min_disk_margin"]),
-     ({"worst_gain_margin_dB": 5.9}, ["min_gain_margin_dB"]),
-     ({"worst_phase_margin_deg": 29.0}, ["min_phase_margin_deg"]),
-     ({"worst_decay_rate": 4.0, "worst_damping": 0.01}, ["min_decay_rate", "min_damping"]),
-     ({"worst_Ms": math.nan}, ["max_Ms"])],
+    [
+        ({}, []),
+        ({"worst_Ms": 2.0 * (1 + 1e-12)}, []),
+        ({"worst_Ms": 2.01}, ["max_Ms"]),
+        ({"worst_disk_margin": 0.49}, ["min_disk_margin"]),
+        ({"worst_gain_margin_dB": 5.9}, ["min_gain_margin_dB"]),
+        ({"worst_phase_margin_deg": 29.0}, ["min_phase_margin_deg"]),
+        ({"worst_decay_rate": 4.0, "worst_damping": 0.01}, ["min_decay_rate", "min_damping"]),
+        ({"worst_Ms": math.nan}, ["max_Ms"]),
+    ],
     ids=["all met", "Ms at limit", "Ms", "disk", "gain", "phase", "decay and damping", "nan"],
 )
-def test_violated_lists_the_broken_constraints(changes: dict[str, float],
-                                               broken: list[str]) -> None:
+def test_violated_lists_the_broken_constraints(
+    changes: dict[str, float], broken: list[str]
+) -> None:
     assert TuningSpec().violated({**MEETS, **changes}) == broken
 
 
 def test_geometric_bins_of_the_knee_range() -> None:
     bins = geometric_bins(0.05, 0.3, 4)
     ratios = [hi / lo for lo, hi in bins]
-    assert_allclose(ratios, [6 ** 0.25] * 4, rtol=1e-12)
+    assert_allclose(ratios, [6**0.25] * 4, rtol=1e-12)
     assert bins[0][0] == 0.05
     assert bins[-1][1] == 0.3
 
@@ -229,8 +252,12 @@ def test_geometric_points() -> None:
 
 @pytest.mark.parametrize(
     ("args", "field"),
-    [((0.0, 1.0, 2), "low"), ((2.0, 1.0, 2), "range"), ((1.0, 2.0, 0), "count"),
-     ((1.0, 2.0, 2.0), "count")],
+    [
+        ((0.0, 1.0, 2), "low"),
+        ((2.0, 1.0, 2), "range"),
+        ((1.0, 2.0, 0), "count"),
+        ((1.0, 2.0, 2.0), "count"),
+    ],
     ids=["zero low", "inverted", "no bins", "float count"],
 )
 def test_geometric_bins_reject_bad_ranges(args: tuple[Any, ...], field: str) -> None:

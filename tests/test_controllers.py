@@ -37,7 +37,8 @@ def test_pid_places_a_triple_root_at_minus_omega_c(ctrl: SRC | SRCDOB | PIDDOB |
     # closed loop of C_FB around 1/(J s²): J s³ + kd s² + kp s + ki = J (s + ω_C)³
     assert_allclose(
         [ctrl.kd, ctrl.kp, ctrl.ki],
-        [3 * J * ctrl.omega_C, 3 * J * ctrl.omega_C**2, J * ctrl.omega_C**3], rtol=1e-12,
+        [3 * J * ctrl.omega_C, 3 * J * ctrl.omega_C**2, J * ctrl.omega_C**3],
+        rtol=1e-12,
     )
     roots = np.roots([J, ctrl.kd, ctrl.kp, ctrl.ki])
     assert_allclose(roots, -ctrl.omega_C, rtol=1e-4)  # a triple root is ill-conditioned
@@ -47,7 +48,8 @@ def test_src_parameters_follow_eq_11() -> None:
     ctrl = CONTROLLERS["src-bmn"]
     assert_allclose(
         [ctrl.alpha, ctrl.beta, ctrl.gamma, ctrl.delta],
-        [KNEE.J_M, KNEE.B_M, KNEE.J_L / KNEE.n, KNEE.B_L / KNEE.n], rtol=1e-15,
+        [KNEE.J_M, KNEE.B_M, KNEE.J_L / KNEE.n, KNEE.B_L / KNEE.n],
+        rtol=1e-15,
     )
     assert CONTROLLERS["src"].beta == 0.0  # the B_Mn = 0 design of section III-C
     assert CONTROLLERS["src+srcdob"].beta == 0.0
@@ -80,8 +82,18 @@ def test_make_controller_by_name(name: str, has_q: bool) -> None:
         (("pid", 100.0, 10.0), "omega_Q"),
         (("lqr", 100.0, None), "controller"),
     ],
-    ids=["wc-zero", "wc-negative", "wc-nan", "wc-inf", "wc-bool", "wq-zero", "wq-negative",
-         "wq-missing", "wq-extra", "unknown-name"],
+    ids=[
+        "wc-zero",
+        "wc-negative",
+        "wc-nan",
+        "wc-inf",
+        "wc-bool",
+        "wq-zero",
+        "wq-negative",
+        "wq-missing",
+        "wq-extra",
+        "unknown-name",
+    ],
 )
 def test_bad_tunables_name_the_field(args: tuple[str, float, float | None], field: str) -> None:
     with pytest.raises(InputError) as err:

@@ -137,8 +137,9 @@ def test_digital_controller_tends_to_the_ideal_one(ctrl: Controller) -> None:
     w = np.array([3.0, 30.0, 300.0])
     digital = controller_ss(ctrl, fast).freqresp(w)[0]  # from r, θ_M, θ_L
     ideal = controller_ss(ctrl, None).freqresp(w)[0]  # r, θ_M, θ_L, ω_M, ω_L, r_dot
-    expected = np.array([ideal[0] + 1j * w * ideal[5], ideal[1] + 1j * w * ideal[3],
-                         ideal[2] + 1j * w * ideal[4]])
+    expected = np.array(
+        [ideal[0] + 1j * w * ideal[5], ideal[1] + 1j * w * ideal[3], ideal[2] + 1j * w * ideal[4]]
+    )
     assert_allclose(digital, expected, rtol=2e-3)
 
 

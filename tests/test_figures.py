@@ -37,8 +37,9 @@ def _result(name: str, scale: float) -> SimulationResult:
     r = np.sin(t)
     theta = r - scale * 1e-3 * np.cos(5 * t)
     zero = np.zeros_like(t)
-    return SimulationResult("tracking", name, t, 120 * theta, theta, zero, zero, zero, r, zero,
-                            zero)
+    return SimulationResult(
+        "tracking", name, t, 120 * theta, theta, zero, zero, zero, r, zero, zero
+    )
 
 
 def test_bode_figure_structure() -> None:
@@ -47,8 +48,9 @@ def test_bode_figure_structure() -> None:
     ax_mag, ax_ph = fig.axes
     assert len(ax_mag.get_lines()) == 4
     assert len(ax_ph.get_lines()) == 4
-    styles = {line.get_label(): (line.get_linestyle(), line.get_color())
-              for line in ax_mag.get_lines()}
+    styles = {
+        line.get_label(): (line.get_linestyle(), line.get_color()) for line in ax_mag.get_lines()
+    }
     assert styles["src+srcdob (continuous)"][0] == "--"
     assert styles["src+srcdob (digital)"][0] == "-"
     assert styles["src+srcdob (digital)"][1] == styles["src+srcdob (continuous)"][1]
@@ -92,7 +94,10 @@ def test_tracking_figures_structure() -> None:
     fig = tracking_figure(results, "Tracking")
     (ax,) = fig.axes
     assert [line.get_label() for line in ax.get_lines()] == [
-        "reference θ_L^ref", "src+srcdob", "pid+dob"]
+        "reference θ_L^ref",
+        "src+srcdob",
+        "pid+dob",
+    ]
     fig = tracking_error_figure(results, "Error")
     labels = [line.get_label() for line in fig.axes[0].get_lines()]
     assert labels[0].startswith("src+srcdob (RMS ")

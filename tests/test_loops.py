@@ -39,9 +39,16 @@ def test_src_leaves_the_resonance_where_it_is() -> None:
 CASES = {
     f"{ctrl.name}{'-bmn' if getattr(ctrl, 'b_mn_zero', True) is False else ''}"
     f"-wc{ctrl.omega_C:.0f}-{jl}-{'digital' if impl else 'ideal'}": (ctrl, jl, impl)
-    for ctrl in (SRC(KNEE, 50 * math.pi), SRCDOB_PAPER, PIDDOB_PAPER, PID(KNEE, 60 * math.pi),
-                 SRC(KNEE, 50 * math.pi, b_mn_zero=False), PID(KNEE, 4000.0), SRC(KNEE, 2000.0),
-                 SRC(KNEE, 2500.0))
+    for ctrl in (
+        SRC(KNEE, 50 * math.pi),
+        SRCDOB_PAPER,
+        PIDDOB_PAPER,
+        PID(KNEE, 60 * math.pi),
+        SRC(KNEE, 50 * math.pi, b_mn_zero=False),
+        PID(KNEE, 4000.0),
+        SRC(KNEE, 2000.0),
+        SRC(KNEE, 2500.0),
+    )
     for jl in (0.05, 0.2, 0.3, 1.0)  # J_L = 10 J_Ln: the observers' loops become unstable
     for impl in (None, IMPL)
 }
@@ -149,8 +156,9 @@ def test_modes_map_discrete_poles_to_the_s_plane() -> None:
     s = complex(-40.0, 400.0)
     mode = Mode.from_pole(np.exp(s * 1e-4), 1e-4)
     assert_allclose(mode.pole, s, rtol=1e-12)
-    assert_allclose([mode.frequency, mode.damping, mode.decay_rate],
-                    [abs(s), 40 / abs(s), 40.0], rtol=1e-12)
+    assert_allclose(
+        [mode.frequency, mode.damping, mode.decay_rate], [abs(s), 40 / abs(s), 40.0], rtol=1e-12
+    )
     assert Mode.from_pole(0.0, 1e-4).decay_rate == math.inf  # a delay state
     modes = closed_loop(SRCDOB_PAPER, KNEE, IMPL).modes()
     assert len(modes) == closed_loop(SRCDOB_PAPER, KNEE, IMPL).system.A.shape[0]
@@ -159,8 +167,16 @@ def test_modes_map_discrete_poles_to_the_s_plane() -> None:
 def test_closed_loop_signals() -> None:
     ideal = closed_loop(SRCDOB_PAPER, KNEE, None).system
     assert ideal.inputs == ("r", "d_M", "d_L", "r_dot")
-    assert ideal.outputs[:8] == ("theta_M", "theta_L", "omega_M", "omega_L", "T_M", "u_M",
-                                 "u_L", "e_L")
+    assert ideal.outputs[:8] == (
+        "theta_M",
+        "theta_L",
+        "omega_M",
+        "omega_L",
+        "T_M",
+        "u_M",
+        "u_L",
+        "e_L",
+    )
     digital = closed_loop(SRCDOB_PAPER, KNEE, IMPL).system
     assert digital.inputs == ("r", "d_M", "d_L")
     assert "T_M_cmd" in digital.outputs

@@ -82,8 +82,11 @@ def test_reference_loops(sys: object, gm: float, wg: float) -> None:
     assert_allclose(m.disk_margin, 1 / np.max(np.abs(S - 0.5)), rtol=1e-8)
     # without the exact loop: interpolated crossings, parabolic peaks
     rough = margins_from_response(w, L_func(w), stable)
-    assert_allclose([rough.gain_margin, rough.phase_margin_deg, rough.Ms],
-                    [m.gain_margin, m.phase_margin_deg, m.Ms], rtol=2e-3)
+    assert_allclose(
+        [rough.gain_margin, rough.phase_margin_deg, rough.Ms],
+        [m.gain_margin, m.phase_margin_deg, m.Ms],
+        rtol=2e-3,
+    )
 
 
 @pytest.mark.parametrize(("sys", "gm", "wg"), LOOPS.values(), ids=LOOPS.keys())
@@ -124,21 +127,28 @@ def test_bad_grid() -> None:
 
 # (controller, GM closest to 0 dB, upper margin dB, lower margin dB), digital knee at 2 J_Ln
 ONE_SIDED = {
-    "pid+dob (low-frequency phase crossover)": (PIDDOB(KNEE, 60 * math.pi, 50 * math.pi),
-                                                -12.972, 19.576, -12.972),
+    "pid+dob (low-frequency phase crossover)": (
+        PIDDOB(KNEE, 60 * math.pi, 50 * math.pi),
+        -12.972,
+        19.576,
+        -12.972,
+    ),
     "src+srcdob (gain-increase margin binds)": (PINNED, 5.669, 5.669, -24.721),
 }
 
 
-@pytest.mark.parametrize(("ctrl", "gm", "upper", "lower"), ONE_SIDED.values(),
-                         ids=ONE_SIDED.keys())
-def test_one_sided_gain_margins(ctrl: PIDDOB | SRCDOB, gm: float, upper: float,
-                                lower: float) -> None:
+@pytest.mark.parametrize(("ctrl", "gm", "upper", "lower"), ONE_SIDED.values(), ids=ONE_SIDED.keys())
+def test_one_sided_gain_margins(
+    ctrl: PIDDOB | SRCDOB, gm: float, upper: float, lower: float
+) -> None:
     """The reported GM is the one closest to 0 dB; "GM ≥ g dB" bounds both directions:
     ``gain_margin_abs_dB = min(upper, −lower) = |GM dB|`` (measured values, 1e-4 dB)."""
     m = margins(ctrl, TRUE, IMPL)
-    assert_allclose([m.gain_margin_dB, m.gain_margin_upper_dB, m.gain_margin_lower_dB],
-                    [gm, upper, lower], atol=1e-3)
+    assert_allclose(
+        [m.gain_margin_dB, m.gain_margin_upper_dB, m.gain_margin_lower_dB],
+        [gm, upper, lower],
+        atol=1e-3,
+    )
     assert_allclose(m.gain_margin_abs_dB, abs(m.gain_margin_dB), rtol=1e-12)
     data = m.as_dict()
     assert data["gain_margin_upper_dB"] == m.gain_margin_upper_dB

@@ -124,8 +124,14 @@ def test_select_by_name_and_unknown_name() -> None:
 )
 def test_statespace_validation(kwargs: dict[str, object], field: str) -> None:
     args: dict[str, object] = {
-        "A": [[0.0]], "B": [[1.0]], "C": [[1.0]], "D": [[0.0]], "dt": None,
-        "inputs": ("u",), "outputs": ("y",), "states": ("x",),
+        "A": [[0.0]],
+        "B": [[1.0]],
+        "C": [[1.0]],
+        "D": [[0.0]],
+        "dt": None,
+        "inputs": ("u",),
+        "outputs": ("y",),
+        "states": ("x",),
     }
     args.update(kwargs)
     with pytest.raises(InputError) as err:

@@ -40,8 +40,9 @@ def test_refined_worst_not_better_than_grid(paper_report: RobustnessReport) -> N
 def test_undamped_plant_is_never_called_stable() -> None:
     plant = STUDY.plant.with_values(B_M=0.0, B_L=0.0)
     ctrl = SRCDOB(plant, 50 * math.pi, 1200 * math.pi)
-    report = robustness(ctrl, Box(plant, {"J_L": (0.05, 0.3)}), STUDY.implementation, points=3,
-                        refine=False)
+    report = robustness(
+        ctrl, Box(plant, {"J_L": (0.05, 0.3)}), STUDY.implementation, points=3, refine=False
+    )
     assert report.verdict != "stable"
     assert any("damping" in note for note in report.warnings)
     assert math.isnan(report.worst_fields()["worst_Ms"])
@@ -69,13 +70,15 @@ def test_gain_margin_counts_both_directions() -> None:
     from srcdob.optimise.config import TuningSpec
 
     ctrl = paper_controllers(STUDY.plant)["pid+dob"]
-    report = robustness(ctrl, Box(STUDY.plant, {"J_L": (0.2, 0.2)}), STUDY.implementation,
-                        points=2)
+    report = robustness(ctrl, Box(STUDY.plant, {"J_L": (0.2, 0.2)}), STUDY.implementation, points=2)
     m = margins(ctrl, STUDY.plant.with_values(J_L=0.2), STUDY.implementation)
     assert m.gain_margin_dB < 0
     worst = report.worst_fields()
-    assert_allclose(worst["worst_gain_margin_dB"],
-                    min(m.gain_margin_upper_dB, -m.gain_margin_lower_dB), rtol=1e-12)
+    assert_allclose(
+        worst["worst_gain_margin_dB"],
+        min(m.gain_margin_upper_dB, -m.gain_margin_lower_dB),
+        rtol=1e-12,
+    )
     limit = -m.gain_margin_lower_dB + 0.5  # just above the reduction margin
     assert "min_gain_margin_dB" in TuningSpec(min_gain_margin_dB=limit).violated(worst)
     assert "min_gain_margin_dB" not in TuningSpec(min_gain_margin_dB=limit - 1).violated(worst)

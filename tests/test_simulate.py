@@ -31,8 +31,11 @@ CTRLS = paper_controllers(NOMINAL)
 
 
 def _short(name: str, duration: float = 0.8) -> Scenario:
-    return builtin_scenario(name, TS, duration=duration) if name != "tracking" else (
-        builtin_scenario(name, TS, duration=2.0))
+    return (
+        builtin_scenario(name, TS, duration=duration)
+        if name != "tracking"
+        else (builtin_scenario(name, TS, duration=2.0))
+    )
 
 
 @pytest.fixture(scope="module")
@@ -145,10 +148,12 @@ def test_torque_limit_is_respected_and_changes_the_response(load_step: Scenario)
 def test_quantisation_perturbs_little_with_fine_encoders(ctrl: str) -> None:
     sc = _short("load-step")
     ideal = simulate(CTRLS[ctrl], TRUE, IMPL, sc)
-    fine = simulate(CTRLS[ctrl], TRUE, replace(IMPL, motor_encoder_counts=2**20,
-                                               load_encoder_counts=2**22), sc)
-    coarse = simulate(CTRLS[ctrl], TRUE, replace(IMPL, motor_encoder_counts=2**10,
-                                                 load_encoder_counts=2**12), sc)
+    fine = simulate(
+        CTRLS[ctrl], TRUE, replace(IMPL, motor_encoder_counts=2**20, load_encoder_counts=2**22), sc
+    )
+    coarse = simulate(
+        CTRLS[ctrl], TRUE, replace(IMPL, motor_encoder_counts=2**10, load_encoder_counts=2**12), sc
+    )
     fine_dev = np.abs(fine.theta_L - ideal.theta_L).max()
     coarse_dev = np.abs(coarse.theta_L - ideal.theta_L).max()
     assert 0 < fine_dev < coarse_dev
@@ -158,8 +163,13 @@ def test_quantisation_perturbs_little_with_fine_encoders(ctrl: str) -> None:
 
 def test_forcing_the_linear_path_with_nonlinearities_is_refused() -> None:
     with pytest.raises(InputError, match="step_by_step"):
-        simulate(CTRLS["pid+dob"], TRUE, replace(IMPL, torque_limit=1.0), _short("motor-step"),
-                 step_by_step=False)
+        simulate(
+            CTRLS["pid+dob"],
+            TRUE,
+            replace(IMPL, torque_limit=1.0),
+            _short("motor-step"),
+            step_by_step=False,
+        )
 
 
 @pytest.mark.parametrize("ctrl", ["src+srcdob", "pid+dob"])
@@ -169,8 +179,9 @@ def test_continuous_loop_is_close_to_the_digital_one(ctrl: str, load_step: Scena
     assert ideal.controller.endswith("(continuous)")
     # one sample of delay and discrete derivatives cost a little: peaks within 10 %
     assert_allclose(ideal.peak_error, digital.peak_error, rtol=0.1)
-    assert_allclose(ideal.steady_state_error, digital.steady_state_error,
-                    atol=1e-6 * digital.peak_error)
+    assert_allclose(
+        ideal.steady_state_error, digital.steady_state_error, atol=1e-6 * digital.peak_error
+    )
 
 
 def test_result_summary_numbers() -> None:

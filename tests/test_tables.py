@@ -49,8 +49,14 @@ def _blocks(omega_Q: float | None) -> dict[str, DifferenceEquation]:
     return blocks
 
 
-def _row(controller: str, J_L_range: tuple[float, float], omega_C: float,
-         omega_Q: float | None, /, **changes: Any) -> GainRow:
+def _row(
+    controller: str,
+    J_L_range: tuple[float, float],
+    omega_C: float,
+    omega_Q: float | None,
+    /,
+    **changes: Any,
+) -> GainRow:
     """A realistic row: SRC parameters of eq. (11) at the bin's geometric centre, β = 0."""
     lo, hi = J_L_range
     J_Ln = math.sqrt(lo * hi)
@@ -59,19 +65,36 @@ def _row(controller: str, J_L_range: tuple[float, float], omega_C: float,
     kp, ki, kd = pid_gains(omega_C, J)
     a = None if omega_Q is None else math.exp(-omega_Q * TS)
     values: dict[str, Any] = {
-        "J_L_range": J_L_range, "nominal_J_L": J_Ln, "b_mn_zero": True if src else None,
-        "omega_C": omega_C, "omega_Q": omega_Q,
-        "alpha": PLANT.J_M if src else None, "beta": 0.0 if src else None,
-        "gamma": J_Ln / PLANT.n if src else None, "delta": PLANT.B_L / PLANT.n if src else None,
-        "kp": kp, "ki": ki, "kd": kd, "q_pole": a, "q_gain": None if a is None else 1 - a,
-        "stable": True, "objective": 1.25e-7,
-        "worst_disk_margin": 0.61, "worst_disk_margin_J_L": hi,
-        "worst_Ms": 1.83, "worst_Ms_J_L": hi,
-        "worst_gain_margin_dB": math.inf, "worst_gain_margin_J_L": lo,
-        "worst_phase_margin_deg": 41.5, "worst_phase_margin_J_L": J_Ln,
-        "worst_decay_rate": 11.0, "worst_decay_rate_J_L": hi,
-        "worst_damping": 0.04, "worst_damping_J_L": hi,
-        "binding": "max_Ms", "binding_J_L": hi,
+        "J_L_range": J_L_range,
+        "nominal_J_L": J_Ln,
+        "b_mn_zero": True if src else None,
+        "omega_C": omega_C,
+        "omega_Q": omega_Q,
+        "alpha": PLANT.J_M if src else None,
+        "beta": 0.0 if src else None,
+        "gamma": J_Ln / PLANT.n if src else None,
+        "delta": PLANT.B_L / PLANT.n if src else None,
+        "kp": kp,
+        "ki": ki,
+        "kd": kd,
+        "q_pole": a,
+        "q_gain": None if a is None else 1 - a,
+        "stable": True,
+        "objective": 1.25e-7,
+        "worst_disk_margin": 0.61,
+        "worst_disk_margin_J_L": hi,
+        "worst_Ms": 1.83,
+        "worst_Ms_J_L": hi,
+        "worst_gain_margin_dB": math.inf,
+        "worst_gain_margin_J_L": lo,
+        "worst_phase_margin_deg": 41.5,
+        "worst_phase_margin_J_L": J_Ln,
+        "worst_decay_rate": 11.0,
+        "worst_decay_rate_J_L": hi,
+        "worst_damping": 0.04,
+        "worst_damping_J_L": hi,
+        "binding": "max_Ms",
+        "binding_J_L": hi,
         "difference_equations": _blocks(omega_Q),
     }
     values.update(changes)
@@ -81,14 +104,31 @@ def _row(controller: str, J_L_range: tuple[float, float], omega_C: float,
 def _table(controller: str = "src+srcdob", bins: int = 4) -> GainTable:
     observer = controller in ("src+srcdob", "pid+dob")
     omega_Q = 600 * 2 * math.pi if controller == "src+srcdob" else 25 * 2 * math.pi
-    rows = [_row(controller, J_L_RANGE, 50 * math.pi, omega_Q if observer else None,
-                 binding="omega_C_bounds.hi", binding_J_L=None)]
+    rows = [
+        _row(
+            controller,
+            J_L_RANGE,
+            50 * math.pi,
+            omega_Q if observer else None,
+            binding="omega_C_bounds.hi",
+            binding_J_L=None,
+        )
+    ]
     for k, edges in enumerate(geometric_bins(*J_L_RANGE, bins)):
-        rows.append(_row(controller, edges, 50 * math.pi * (1 + 0.1 * k),
-                         omega_Q * (1 + 0.05 * k) if observer else None))
+        rows.append(
+            _row(
+                controller,
+                edges,
+                50 * math.pi * (1 + 0.1 * k),
+                omega_Q * (1 + 0.05 * k) if observer else None,
+            )
+        )
     return GainTable(
-        plant=PLANT, uncertainty={"J_L": J_L_RANGE}, implementation=Implementation(),
-        controller=controller, rows=tuple(rows),
+        plant=PLANT,
+        uncertainty={"J_L": J_L_RANGE},
+        implementation=Implementation(),
+        controller=controller,
+        rows=tuple(rows),
         meta={"objective": "disturbance", "paper": {"omega_C": 50 * math.pi}},
     )
 
@@ -110,9 +150,23 @@ def test_json_round_trip_is_exact(controller: str) -> None:
 def test_json_has_the_design_shape() -> None:
     data = json.loads(to_json(_table()))
     assert {"plant", "uncertainty", "implementation", "controller", "rows"} <= set(data)
-    required = {"J_L_range", "omega_C", "omega_Q", "alpha", "beta", "gamma", "delta", "kp", "ki",
-                "kd", "stable", "worst_disk_margin", "worst_Ms", "worst_gain_margin_dB",
-                "worst_phase_margin_deg"}
+    required = {
+        "J_L_range",
+        "omega_C",
+        "omega_Q",
+        "alpha",
+        "beta",
+        "gamma",
+        "delta",
+        "kp",
+        "ki",
+        "kd",
+        "stable",
+        "worst_disk_margin",
+        "worst_Ms",
+        "worst_gain_margin_dB",
+        "worst_phase_margin_deg",
+    }
     assert all(required <= set(row) for row in data["rows"])
     assert data["rows"][0]["worst_gain_margin_dB"] == "inf"  # srcdob.io convention
     assert data["rows"][1]["difference_equations"]["q filter"]["a"][0] == 1.0
@@ -198,8 +252,9 @@ def test_c_header_compiles_and_round_trips(controller: str, tmp_path: Path) -> N
         encoding="utf-8",
     )
     flags = ["-std=c99", "-Wall", "-Werror", "-Wextra", "-pedantic"]
-    subprocess.run([cc, *flags, "-c", str(program), "-o", str(tmp_path / "main.o")],
-                   check=True, cwd=tmp_path)
+    subprocess.run(
+        [cc, *flags, "-c", str(program), "-o", str(tmp_path / "main.o")], check=True, cwd=tmp_path
+    )
     subprocess.run([cc, str(tmp_path / "main.o"), "-o", str(tmp_path / "main")], check=True)
     out = subprocess.run([str(tmp_path / "main")], check=True, capture_output=True, text=True)
     lines = out.stdout.splitlines()
@@ -233,7 +288,8 @@ def test_c_header_rejects_bad_prefix(prefix: str) -> None:
 
 
 @pytest.mark.parametrize(
-    "writer", [to_json, to_csv, to_markdown, to_latex, to_c_header],
+    "writer",
+    [to_json, to_csv, to_markdown, to_latex, to_c_header],
     ids=["json", "csv", "markdown", "latex", "c"],
 )
 def test_writers_are_deterministic(writer: Any) -> None:
@@ -258,8 +314,9 @@ BAD_ROWS = [
 ]
 
 
-@pytest.mark.parametrize(("changes", "field"), [(c, f) for _, c, f in BAD_ROWS],
-                         ids=[i for i, _, _ in BAD_ROWS])
+@pytest.mark.parametrize(
+    ("changes", "field"), [(c, f) for _, c, f in BAD_ROWS], ids=[i for i, _, _ in BAD_ROWS]
+)
 def test_bad_row_is_named(changes: dict[str, Any], field: str) -> None:
     with pytest.raises(InputError) as err:
         _row("src+srcdob", J_L_RANGE, 50 * math.pi, 600 * 2 * math.pi, **changes)
@@ -267,8 +324,16 @@ def test_bad_row_is_named(changes: dict[str, Any], field: str) -> None:
 
 
 def test_unstable_row_may_have_nan_margins() -> None:
-    row = _row("src+srcdob", J_L_RANGE, 50 * math.pi, 600 * 2 * math.pi, stable=False,
-               worst_Ms=math.nan, worst_Ms_J_L=math.nan, objective=math.inf)
+    row = _row(
+        "src+srcdob",
+        J_L_RANGE,
+        50 * math.pi,
+        600 * 2 * math.pi,
+        stable=False,
+        worst_Ms=math.nan,
+        worst_Ms_J_L=math.nan,
+        objective=math.inf,
+    )
     assert math.isnan(row.worst_Ms_J_L)
     assert math.isnan(from_json(to_json(replace(_table(), rows=(row,)))).rows[0].worst_Ms)
 
@@ -284,8 +349,9 @@ BAD_TABLES = [
 ]
 
 
-@pytest.mark.parametrize(("changes", "field"), [(c, f) for _, c, f in BAD_TABLES],
-                         ids=[i for i, _, _ in BAD_TABLES])
+@pytest.mark.parametrize(
+    ("changes", "field"), [(c, f) for _, c, f in BAD_TABLES], ids=[i for i, _, _ in BAD_TABLES]
+)
 def test_bad_table_is_named(changes: dict[str, Any], field: str) -> None:
     with pytest.raises(InputError) as err:
         replace(_table(), **changes)
@@ -294,8 +360,13 @@ def test_bad_table_is_named(changes: dict[str, Any], field: str) -> None:
 
 @pytest.mark.parametrize(
     ("changes", "field"),
-    [({"kp": 1.0}, "kp"), ({"gamma": 0.1 / 120}, "gamma"), ({"beta": 1e-5}, "beta"),
-     ({"alpha": None}, "alpha"), ({"nominal_J_L": 0.2}, "gamma")],
+    [
+        ({"kp": 1.0}, "kp"),
+        ({"gamma": 0.1 / 120}, "gamma"),
+        ({"beta": 1e-5}, "beta"),
+        ({"alpha": None}, "alpha"),
+        ({"nominal_J_L": 0.2}, "gamma"),
+    ],
     ids=["kp", "gamma of another J_Ln", "beta with B_Mn = 0", "missing alpha", "other J_Ln"],
 )
 def test_gains_must_match_the_design_formulas(changes: dict[str, Any], field: str) -> None:
@@ -339,8 +410,14 @@ def test_rows_must_share_blocks() -> None:
         (lambda d: d["rows"][1].update(omega_C=-1.0), "rows[1].omega_C"),
         (lambda d: d["plant"].update(J_M=-1.0), "plant.J_M"),
     ],
-    ids=["no rows", "unknown top key", "unknown row key", "missing row key", "bad value",
-         "bad plant"],
+    ids=[
+        "no rows",
+        "unknown top key",
+        "unknown row key",
+        "missing row key",
+        "bad value",
+        "bad plant",
+    ],
 )
 def test_from_json_names_the_bad_field(edit: Any, field: str) -> None:
     data = json.loads(to_json(_table()))
@@ -357,8 +434,10 @@ def test_from_json_rejects_non_json() -> None:
 
 def test_c_header_refuses_colliding_block_names() -> None:
     table = _table()
-    blocks = {"q filter": DifferenceEquation(b=(1.0,), a=(1.0,)),
-              "q-filter": DifferenceEquation(b=(1.0,), a=(1.0,))}
+    blocks = {
+        "q filter": DifferenceEquation(b=(1.0,), a=(1.0,)),
+        "q-filter": DifferenceEquation(b=(1.0,), a=(1.0,)),
+    }
     rows = tuple(replace(row, difference_equations=blocks) for row in table.rows)
     with pytest.raises(InputError, match="C identifiers"):
         to_c_header(replace(table, rows=rows))

@@ -35,30 +35,44 @@ OMEGA = np.geomspace(1.0, math.pi / IMPL.sample_time * 0.999, 40)
 @pytest.mark.parametrize("label", ["src+srcdob", "pid+dob"])
 def test_casadi_controller_matches_controller_ss(label: str, observer: str) -> None:
     ctrl = paper_controllers(STUDY.plant)[label]
-    impl = Implementation(sample_time=IMPL.sample_time, delay_samples=IMPL.delay_samples,
-                          observer=observer)
-    ref = controller_ss(ctrl, impl, include_delay=True).select(
-        ["theta_M", "theta_L"], ["T_M"]).freqresp(OMEGA)[0]
+    impl = Implementation(
+        sample_time=IMPL.sample_time, delay_samples=IMPL.delay_samples, observer=observer
+    )
+    ref = (
+        controller_ss(ctrl, impl, include_delay=True)
+        .select(["theta_M", "theta_L"], ["T_M"])
+        .freqresp(OMEGA)[0]
+    )
     J = 1.0 if ctrl.alpha is not None else ctrl.nominal.rigid_inertia
     wC, wQ = ca.SX.sym("wC"), ca.SX.sym("wQ")
-    zi = CasadiComplex(ca.DM(np.cos(OMEGA * IMPL.sample_time)),
-                       ca.DM(-np.sin(OMEGA * IMPL.sample_time)))
-    K_M, K_L = controller_response(ctrl.name, ctrl.nominal, impl, zi, omega_Q=wQ,
-                                   gains=placement_gains_casadi(wC, J), exp=ca.exp)
+    zi = CasadiComplex(
+        ca.DM(np.cos(OMEGA * IMPL.sample_time)), ca.DM(-np.sin(OMEGA * IMPL.sample_time))
+    )
+    K_M, K_L = controller_response(
+        ctrl.name,
+        ctrl.nominal,
+        impl,
+        zi,
+        omega_Q=wQ,
+        gains=placement_gains_casadi(wC, J),
+        exp=ca.exp,
+    )
     f = ca.Function("K", [wC, wQ], [K_M.re, K_M.im, K_L.re, K_L.im])
     parts = [np.array(v).ravel() for v in f(ctrl.omega_C, ctrl.omega_Q)]
     assert_allclose(parts[0] + 1j * parts[1], ref[0], rtol=1e-9)
     assert_allclose(parts[2] + 1j * parts[3], ref[1], rtol=1e-9, atol=1e-9 * np.abs(ref[1]).max())
-    assert_allclose(placement_gains_casadi(ctrl.omega_C, J), pid_gains(ctrl.omega_C, J)[::1],
-                    rtol=1e-14)
+    assert_allclose(
+        placement_gains_casadi(ctrl.omega_C, J), pid_gains(ctrl.omega_C, J)[::1], rtol=1e-14
+    )
 
 
 @pytest.mark.parametrize("label", ["src+srcdob", "pid+dob"])
 def test_surrogate_matches_exact_objective(label: str) -> None:
     ctrl = paper_controllers(STUDY.plant)[label]
     plants = samples_of(Box.from_study(STUDY), 3)
-    model = LoopModel.build(ctrl.name, STUDY.plant, IMPL, plants, horizon=1.0,
-                            motor_weight=1 / 120**2)
+    model = LoopModel.build(
+        ctrl.name, STUDY.plant, IMPL, plants, horizon=1.0, motor_weight=1 / 120**2
+    )
     J = np.array(model.function([math.log(ctrl.omega_C), math.log(ctrl.omega_Q)])[2]).ravel()
     exact = [exact_disturbance(ctrl, p, IMPL, 1.0, 1 / 120**2)[0] for p in plants]
     assert_allclose(J, exact, rtol=3e-3)  # measured ≤ 0.13 %
@@ -73,8 +87,14 @@ def small() -> tuple[TuningSpec, TuningResult]:
 def test_optimum_against_brute_force_grid(small: tuple[TuningSpec, TuningResult]) -> None:
     spec, result = small
     plants = samples_of(Box.from_study(STUDY), spec.grid_points)
-    model = LoopModel.build(spec.controller, STUDY.plant, IMPL, plants, horizon=spec.horizon,
-                            motor_weight=spec.effective_motor_weight(STUDY.plant.n))
+    model = LoopModel.build(
+        spec.controller,
+        STUDY.plant,
+        IMPL,
+        plants,
+        horizon=spec.horizon,
+        motor_weight=spec.effective_motor_weight(STUDY.plant.n),
+    )
     problem = _Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
     best = math.inf
     grid = np.linspace(0, 1, 13)
@@ -82,9 +102,15 @@ def test_optimum_against_brute_force_grid(small: tuple[TuningSpec, TuningResult]
         violation, _, t = problem.scan_point(s)
         if violation <= 0:
             best = min(best, math.exp(t))
-    tuned = math.exp(problem.scan_point(
-        (np.log([result.evaluation.controller.omega_C, result.evaluation.controller.omega_Q])
-          - problem.lo) / (problem.hi - problem.lo))[2])
+    tuned = math.exp(
+        problem.scan_point(
+            (
+                np.log([result.evaluation.controller.omega_C, result.evaluation.controller.omega_Q])
+                - problem.lo
+            )
+            / (problem.hi - problem.lo)
+        )[2]
+    )
     assert tuned <= best * 1.01
     assert result.evaluation.feasible
     assert not spec.violated(result.evaluation.report.worst_fields())
@@ -92,8 +118,14 @@ def test_optimum_against_brute_force_grid(small: tuple[TuningSpec, TuningResult]
 
 def test_infeasible_spec_raises_check_failed() -> None:
     spec = TuningSpec.from_mapping(
-        {"max_Ms": 1.05, "omega_C_bounds": [2 * math.pi * 100, 2 * math.pi * 200],
-         "grid_points": 2, "multistart": 1}, IMPL)
+        {
+            "max_Ms": 1.05,
+            "omega_C_bounds": [2 * math.pi * 100, 2 * math.pi * 200],
+            "grid_points": 2,
+            "multistart": 1,
+        },
+        IMPL,
+    )
     with pytest.raises(CheckFailed, match="best achievable worst-case Ms"):
         tune_range(STUDY, spec)
 

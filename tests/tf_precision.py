@@ -137,8 +137,9 @@ class _Signal:
         return _Signal({k: _scale(_mul(v, num), 1 / lead) for k, v in self.num.items()}, merged)
 
     def __add__(self, other: _Signal) -> _Signal:
-        den = {f: max(self.den.get(f, 0), other.den.get(f, 0))
-               for f in set(self.den) | set(other.den)}
+        den = {
+            f: max(self.den.get(f, 0), other.den.get(f, 0)) for f in set(self.den) | set(other.den)
+        }
         num: dict[str, Poly] = {}
         for part in (self, other):
             extra: Poly = (mp.one,)
@@ -223,8 +224,10 @@ def plant_tf(p: TwoInertiaParams, sample_time: float) -> tuple[Poly, Poly, Poly]
     b = mp.matrix(B_f[:, PLANT_INPUTS.index("T_M")].tolist())
     Phi, Gamma = _expm_zoh(A, b, mp.mpf(sample_time))
     n = Phi.rows
-    rows = {name: mp.matrix([C_f[PLANT_OUTPUTS.index(name)].tolist()])
-            for name in ("theta_M", "theta_L")}
+    rows = {
+        name: mp.matrix([C_f[PLANT_OUTPUTS.index(name)].tolist()])
+        for name in ("theta_M", "theta_L")
+    }
     # adj(zI − Φ) = Σ_k M_k z^(n−k), det(zI − Φ) = Σ c_j z^j (Faddeev–LeVerrier)
     Mk = mp.eye(n)
     char = [mp.one]
@@ -260,8 +263,9 @@ class TFLoop:
         return [complex(r) for r in self.roots]
 
 
-def tf_loop(ctrl: Controller, p: TwoInertiaParams, impl: Implementation,
-            digits: int = DIGITS) -> TFLoop:
+def tf_loop(
+    ctrl: Controller, p: TwoInertiaParams, impl: Implementation, digits: int = DIGITS
+) -> TFLoop:
     """The digital loop of ``ctrl`` on the true plant ``p`` by transfer functions at ``digits``
     significant digits (see the module docstring)."""
     with mp.workdps(digits):
@@ -269,8 +273,7 @@ def tf_loop(ctrl: Controller, p: TwoInertiaParams, impl: Implementation,
         k_M, k_L, d_K = controller_tf(ctrl, impl)
         delay: Poly = (mp.one,) + (mp.zero,) * impl.delay_samples
         # T = z^(−d) (k_M N_M + k_L N_L)/(d_K D) T  ⇒  z^d d_K D − (k_M N_M + k_L N_L) = 0
-        char = _add(_mul(delay, _mul(d_K, D)),
-                    _scale(_add(_mul(k_M, N_M), _mul(k_L, N_L)), -1))
+        char = _add(_mul(delay, _mul(d_K, D)), _scale(_add(_mul(k_M, N_M), _mul(k_L, N_L)), -1))
         coeffs = list(char)
         zeros = 0
         while len(coeffs) > 1 and coeffs[-1] == 0:  # exact roots at z = 0
@@ -279,7 +282,6 @@ def tf_loop(ctrl: Controller, p: TwoInertiaParams, impl: Implementation,
         roots: list[Any] = [mp.mpc(0)] * zeros
         error = mp.zero
         if len(coeffs) > 1:
-            found, error = mpmath.polyroots(
-                coeffs, maxsteps=400, extraprec=4 * digits, error=True)
+            found, error = mpmath.polyroots(coeffs, maxsteps=400, extraprec=4 * digits, error=True)
             roots += list(found)
         return TFLoop(char, tuple(roots), error)

@@ -31,7 +31,14 @@ from srcdob.reports.figures import SWEEP_METRICS, bode_figure, sweep_figure
 __all__ = ["add_arguments", "run"]
 
 _CSV_COLUMNS = (
-    "curve", "discrete", "f_Hz", "omega_rad_s", "magnitude_dB", "phase_deg", "re", "im",
+    "curve",
+    "discrete",
+    "f_Hz",
+    "omega_rad_s",
+    "magnitude_dB",
+    "phase_deg",
+    "re",
+    "im",
 )
 
 
@@ -40,8 +47,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_out(parser)
     add_controller_arguments(parser)
     add_formats_argument(parser)
-    parser.add_argument("--sweep-points", type=int, default=13, metavar="N",
-                        help="J_L samples of the margins-against-J_L sweep (default: 13)")
+    parser.add_argument(
+        "--sweep-points",
+        type=int,
+        default=13,
+        metavar="N",
+        help="J_L samples of the margins-against-J_L sweep (default: 13)",
+    )
 
 
 def _bode_csv(data: BodeSet) -> str:
@@ -53,7 +65,9 @@ def _bode_csv(data: BodeSet) -> str:
 
 
 def _write(
-    stage: StagedOutput, data: BodeSet, formats: tuple[str, ...],
+    stage: StagedOutput,
+    data: BodeSet,
+    formats: tuple[str, ...],
     xlim: tuple[float, float] | None = None,
 ) -> None:
     stage.write_text(f"{data.key}.csv", _bode_csv(data))

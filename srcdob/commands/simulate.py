@@ -73,15 +73,24 @@ def slug(name: str) -> str:
 def add_controller_arguments(parser: argparse.ArgumentParser) -> None:
     for flag, ctrl, param, default in _CONTROLLER_FLAGS:
         parser.add_argument(
-            flag, type=float, default=default, metavar="RAD_S",
+            flag,
+            type=float,
+            default=default,
+            metavar="RAD_S",
             help=f"{param} of {ctrl} in rad/s (default {default:.6g})",
         )
     parser.add_argument(
-        "--b-mn-zero", action=argparse.BooleanOptionalAction, default=True,
+        "--b-mn-zero",
+        action=argparse.BooleanOptionalAction,
+        default=True,
         help="design SRC and SRCDOB with B_Mn = 0 (section III-C; default on)",
     )
     parser.add_argument(
-        "--true-JL-factor", dest="true_JL_factor", type=float, default=2.0, metavar="X",
+        "--true-JL-factor",
+        dest="true_JL_factor",
+        type=float,
+        default=2.0,
+        metavar="X",
         help="the true plant has J_L = X·J_Ln (default 2, as in the paper)",
     )
 
@@ -98,7 +107,10 @@ def controllers_from_args(
         values[ctrl][param] = value
     return {
         name: make_controller(
-            name, nominal, v["omega_C"], v["omega_Q"],
+            name,
+            nominal,
+            v["omega_C"],
+            v["omega_Q"],
             b_mn_zero=bool(args.b_mn_zero) if name == "src+srcdob" else True,
         )
         for name, v in values.items()
@@ -123,7 +135,9 @@ def csv_text(columns: dict[str, Any]) -> str:
 
 def add_formats_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--formats", default="png,svg,pdf", metavar="LIST",
+        "--formats",
+        default="png,svg,pdf",
+        metavar="LIST",
         help="figure formats, comma-separated from png, svg, pdf (default: all three)",
     )
 
@@ -147,23 +161,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_config(parser)
     add_out(parser)
     parser.add_argument(
-        "--scenario", choices=[*SCENARIO_NAMES, "all"], default="all",
+        "--scenario",
+        choices=[*SCENARIO_NAMES, "all"],
+        default="all",
         help="which built-in scenario to run (default: all)",
     )
     parser.add_argument(
-        "--trajectory", metavar="CSV", default=None,
+        "--trajectory",
+        metavar="CSV",
+        default=None,
         help="tracking reference from a CSV file with columns t [s] and theta_L_ref [rad], "
         "sampled at the controller's sample time (replaces the built-in knee cycle)",
     )
     add_controller_arguments(parser)
-    parser.add_argument("--torque-limit", type=float, default=None, metavar="N_M",
-                        help="motor torque saturation in N·m (default: none)")
-    parser.add_argument("--motor-encoder-counts", type=int, default=None, metavar="COUNTS",
-                        help="motor encoder counts per revolution (default: ideal)")
-    parser.add_argument("--load-encoder-counts", type=int, default=None, metavar="COUNTS",
-                        help="load encoder counts per revolution (default: ideal)")
-    parser.add_argument("--with-continuous", action="store_true",
-                        help="also run the ideal continuous-time loops (dashed lines)")
+    parser.add_argument(
+        "--torque-limit",
+        type=float,
+        default=None,
+        metavar="N_M",
+        help="motor torque saturation in N·m (default: none)",
+    )
+    parser.add_argument(
+        "--motor-encoder-counts",
+        type=int,
+        default=None,
+        metavar="COUNTS",
+        help="motor encoder counts per revolution (default: ideal)",
+    )
+    parser.add_argument(
+        "--load-encoder-counts",
+        type=int,
+        default=None,
+        metavar="COUNTS",
+        help="load encoder counts per revolution (default: ideal)",
+    )
+    parser.add_argument(
+        "--with-continuous",
+        action="store_true",
+        help="also run the ideal continuous-time loops (dashed lines)",
+    )
     add_formats_argument(parser)
 
 
@@ -199,14 +235,20 @@ def _scenarios(args: argparse.Namespace, impl: Implementation) -> list[Scenario]
 
 
 def _figures(
-    stage: StagedOutput, scenario: Scenario, results: list[SimulationResult],
+    stage: StagedOutput,
+    scenario: Scenario,
+    results: list[SimulationResult],
     formats: tuple[str, ...],
 ) -> None:
     stem, title = _FIGURES[scenario.name]
     if scenario.name == "tracking":
         figure_files(stage, stem, tracking_figure(results, title), formats)
-        figure_files(stage, "fig14_tracking_error",
-                     tracking_error_figure(results, "Tracking error (Fig. 14)"), formats)
+        figure_files(
+            stage,
+            "fig14_tracking_error",
+            tracking_error_figure(results, "Tracking error (Fig. 14)"),
+            formats,
+        )
     else:
         figure_files(stage, stem, time_response_figure(results, title), formats)
 
@@ -227,8 +269,10 @@ def run(args: argparse.Namespace) -> int:
     }
     for name, ctrl in ctrls.items():
         if not closed_loop(ctrl, true, impl).is_stable:
-            print(f"warning: {name} is unstable on the true plant (closed-loop eigenvalues)",
-                  file=sys.stderr)
+            print(
+                f"warning: {name} is unstable on the true plant (closed-loop eigenvalues)",
+                file=sys.stderr,
+            )
     with staged_output(args.out) as stage:
         print(f"{'scenario':12}{'controller':28}{'steady e_L':>14}{'RMS e_L':>12}{'peak e_L':>12}")
         for scenario in scenarios:
@@ -238,11 +282,14 @@ def run(args: argparse.Namespace) -> int:
                 if args.with_continuous:
                     results.append(simulate_continuous(ctrl, true, scenario))
             for res in results:
-                stage.write_text(f"sim_{scenario.name}_{slug(res.controller)}.csv",
-                                 csv_text(res.columns()))
+                stage.write_text(
+                    f"sim_{scenario.name}_{slug(res.controller)}.csv", csv_text(res.columns())
+                )
                 summary["runs"].append({**res.summary(), "description": scenario.description})
-                print(f"{scenario.name:12}{res.controller:28}{res.steady_state_error:14.4e}"
-                      f"{res.rms_error:12.4e}{res.peak_error:12.4e}")
+                print(
+                    f"{scenario.name:12}{res.controller:28}{res.steady_state_error:14.4e}"
+                    f"{res.rms_error:12.4e}{res.peak_error:12.4e}"
+                )
             _figures(stage, scenario, results, formats)
         stage.write_json("simulation.json", summary)
     return 0

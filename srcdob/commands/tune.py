@@ -22,8 +22,10 @@ __all__ = ["add_arguments", "run", "tune_study"]
 _TWO_PI = 2 * math.pi
 # the paper's hand-picked values (sections IV, VI and the conclusion)
 PAPER_POINTS: dict[str, list[tuple[str, float, float]]] = {
-    "src+srcdob": [("paper, section IV (omega_C = 50π)", 50 * math.pi, 600 * _TWO_PI),
-                   ("paper, conclusion (omega_C = 50·2π)", 50 * _TWO_PI, 600 * _TWO_PI)],
+    "src+srcdob": [
+        ("paper, section IV (omega_C = 50π)", 50 * math.pi, 600 * _TWO_PI),
+        ("paper, conclusion (omega_C = 50·2π)", 50 * _TWO_PI, 600 * _TWO_PI),
+    ],
     "pid+dob": [("paper (omega_C = 30·2π, omega_Q = 25·2π)", 30 * _TWO_PI, 25 * _TWO_PI)],
 }
 
@@ -31,10 +33,15 @@ PAPER_POINTS: dict[str, list[tuple[str, float, float]]] = {
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_config(parser)
     add_out(parser)
-    parser.add_argument("--controller", choices=TUNABLE_CONTROLLERS, default=None,
-                        help="controller to tune (default: [tuning].controller, src+srcdob)")
-    parser.add_argument("--no-schedule", action="store_true",
-                        help="only the robust design for the whole range")
+    parser.add_argument(
+        "--controller",
+        choices=TUNABLE_CONTROLLERS,
+        default=None,
+        help="controller to tune (default: [tuning].controller, src+srcdob)",
+    )
+    parser.add_argument(
+        "--no-schedule", action="store_true", help="only the robust design for the whole range"
+    )
 
 
 def _row(result: TuningResult, study: Study) -> GainRow:
@@ -43,9 +50,13 @@ def _row(result: TuningResult, study: Study) -> GainRow:
     ev = result.evaluation
     blocks = difference_equations(ev.controller, study.implementation)["blocks"]
     return GainRow(
-        J_L_range=result.J_L_range, **gain_fields(ev.controller, study.implementation.sample_time),
-        stable=ev.report.stable, objective=ev.objective, **ev.report.worst_fields(),
-        binding=result.binding, binding_J_L=result.binding_J_L,
+        J_L_range=result.J_L_range,
+        **gain_fields(ev.controller, study.implementation.sample_time),
+        stable=ev.report.stable,
+        objective=ev.objective,
+        **ev.report.worst_fields(),
+        binding=result.binding,
+        binding_J_L=result.binding_J_L,
         difference_equations={k: {"b": v["b"], "a": v["a"]} for k, v in blocks.items()},
     )
 
@@ -53,10 +64,15 @@ def _row(result: TuningResult, study: Study) -> GainRow:
 def _summary(ev: Evaluation) -> dict[str, Any]:
     w = ev.report.worst_fields()
     return {
-        "omega_C": ev.controller.omega_C, "omega_Q": ev.controller.omega_Q,
-        "objective": ev.objective, "disturbance": ev.disturbance,
-        "disturbance_J_L": ev.disturbance_J_L, "steady_state_error": ev.steady_state_error,
-        "verdict": ev.report.verdict, "violated": list(ev.violated), **w,
+        "omega_C": ev.controller.omega_C,
+        "omega_Q": ev.controller.omega_Q,
+        "objective": ev.objective,
+        "disturbance": ev.disturbance,
+        "disturbance_J_L": ev.disturbance_J_L,
+        "steady_state_error": ev.steady_state_error,
+        "verdict": ev.report.verdict,
+        "violated": list(ev.violated),
+        **w,
         "warnings": list(ev.report.warnings),
     }
 
@@ -76,39 +92,59 @@ def tune_study(study: Study, spec: TuningSpec, schedule: bool = True) -> dict[st
         results.append(tune_range(study, spec, (lo, hi), math.sqrt(lo * hi), progress.step))
     rows = [_row(r, study) for r in results]
     comparison: list[dict[str, Any]] = [
-        {"label": f"tuned {spec.controller} (robust, whole range)", "controller": spec.controller,
-         **_summary(robust.evaluation), "binding": robust.binding,
-         "binding_J_L": robust.binding_J_L}]
+        {
+            "label": f"tuned {spec.controller} (robust, whole range)",
+            "controller": spec.controller,
+            **_summary(robust.evaluation),
+            "binding": robust.binding,
+            "binding_J_L": robust.binding_J_L,
+        }
+    ]
     for label, wC, wQ in PAPER_POINTS[spec.controller]:
         ctrl = make_controller(spec.controller, study.plant, wC, wQ, b_mn_zero=spec.b_mn_zero)
-        comparison.append({"label": label, "controller": spec.controller,
-                           **_summary(evaluate(ctrl, study, spec))})
-    base_spec = TuningSpec.from_mapping({**study.tuning, "controller": baseline},
-                                        study.implementation)
+        comparison.append(
+            {"label": label, "controller": spec.controller, **_summary(evaluate(ctrl, study, spec))}
+        )
+    base_spec = TuningSpec.from_mapping(
+        {**study.tuning, "controller": baseline}, study.implementation
+    )
     try:
         base = tune_range(study, base_spec, progress=progress.step)
-        comparison.append({"label": f"tuned {baseline} (same constraints)", "controller": baseline,
-                           **_summary(base.evaluation), "binding": base.binding,
-                           "binding_J_L": base.binding_J_L})
+        comparison.append(
+            {
+                "label": f"tuned {baseline} (same constraints)",
+                "controller": baseline,
+                **_summary(base.evaluation),
+                "binding": base.binding,
+                "binding_J_L": base.binding_J_L,
+            }
+        )
     except CheckFailed as err:  # the baseline may be infeasible where the tuned design is not
-        comparison.append({"label": f"tuned {baseline}", "controller": baseline,
-                           "infeasible": str(err).splitlines()[0]})
+        comparison.append(
+            {
+                "label": f"tuned {baseline}",
+                "controller": baseline,
+                "infeasible": str(err).splitlines()[0],
+            }
+        )
     for label, wC, wQ in PAPER_POINTS[baseline]:
         ctrl = make_controller(baseline, study.plant, wC, wQ, b_mn_zero=spec.b_mn_zero)
-        comparison.append({"label": label, "controller": baseline,
-                           **_summary(evaluate(ctrl, study, base_spec))})
+        comparison.append(
+            {"label": label, "controller": baseline, **_summary(evaluate(ctrl, study, base_spec))}
+        )
     meta = {
         "study": study.name,
         "tuning": spec.as_dict(),
         "objective": _objective_text(spec, study),
-        "rows": ["robust design for the whole range"] + [f"schedule bin {i + 1}" for i in
-                                                         range(len(bins))],
+        "rows": ["robust design for the whole range"]
+        + [f"schedule bin {i + 1}" for i in range(len(bins))],
         "active_constraints": [[list(a) for a in r.active] for r in results],
         "comparison": comparison,
         "warnings": list(study.warnings) + list(robust.evaluation.report.warnings),
     }
-    table = GainTable(study.plant, study.uncertainty, study.implementation, spec.controller,
-                      tuple(rows), meta)
+    table = GainTable(
+        study.plant, study.uncertainty, study.implementation, spec.controller, tuple(rows), meta
+    )
     return {"table": table, "comparison": comparison, "results": results}
 
 
@@ -118,8 +154,9 @@ def _objective_text(spec: TuningSpec, study: Study) -> str:
         f"{spec.objective}: worst case over the J_L samples of T_s·Σ_(k<N) θ_L[k]² after a unit "
         f"step of d_L plus {weight:.6g} × the same for d_M (N = horizon/T_s, horizon = "
         f"{spec.horizon:g} s; digital loop, exact closed-loop simulation)"
-        if spec.objective == "disturbance" else
-        f"{spec.objective} (optimise/config.py TuningSpec); row objective values in those units"
+        if spec.objective == "disturbance"
+        else f"{spec.objective} (optimise/config.py TuningSpec); "
+        "row objective values in those units"
     )
 
 
@@ -131,25 +168,51 @@ def _fmt(value: Any, digits: int = 4) -> str:
 
 def comparison_markdown(comparison: list[dict[str, Any]]) -> str:
     """The tuned designs beside the paper's points, as a Markdown table."""
-    heads = ["design", "omega_C", "omega_Q", "objective", "worst Ms", "worst disk margin",
-             "worst GM dB", "worst PM deg", "worst decay 1/s", "worst damping",
-             "steady-state θ_L per N·m", "violates"]
-    keys = ["omega_C", "omega_Q", "objective", "worst_Ms", "worst_disk_margin",
-            "worst_gain_margin_dB", "worst_phase_margin_deg", "worst_decay_rate",
-            "worst_damping", "steady_state_error"]
+    heads = [
+        "design",
+        "omega_C",
+        "omega_Q",
+        "objective",
+        "worst Ms",
+        "worst disk margin",
+        "worst GM dB",
+        "worst PM deg",
+        "worst decay 1/s",
+        "worst damping",
+        "steady-state θ_L per N·m",
+        "violates",
+    ]
+    keys = [
+        "omega_C",
+        "omega_Q",
+        "objective",
+        "worst_Ms",
+        "worst_disk_margin",
+        "worst_gain_margin_dB",
+        "worst_phase_margin_deg",
+        "worst_decay_rate",
+        "worst_damping",
+        "steady_state_error",
+    ]
     lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
     for entry in comparison:
         if "infeasible" in entry:
             lines.append(f"| {entry['label']} | infeasible: {entry['infeasible']} |")
             continue
-        cells = [entry["label"], *[_fmt(entry.get(k)) for k in keys],
-                 ", ".join(entry.get("violated", [])) or "none"]
+        cells = [
+            entry["label"],
+            *[_fmt(entry.get(k)) for k in keys],
+            ", ".join(entry.get("violated", [])) or "none",
+        ]
         lines.append("| " + " | ".join(cells) + " |")
-    return ("# Tuned designs and the paper's hand-picked values\n\nSame digital implementation, "
-            "same plant samples and constraints. PID+DOB feeds back θ_M only and keeps a "
-            "steady-state load-angle error under a load step, so its objective grows with the "
-            "horizon: compare on the finite horizon and read the steady-state column.\n\n"
-            + "\n".join(lines) + "\n")
+    return (
+        "# Tuned designs and the paper's hand-picked values\n\nSame digital implementation, "
+        "same plant samples and constraints. PID+DOB feeds back θ_M only and keeps a "
+        "steady-state load-angle error under a load step, so its objective grows with the "
+        "horizon: compare on the finite horizon and read the steady-state column.\n\n"
+        + "\n".join(lines)
+        + "\n"
+    )
 
 
 def _binding_text(binding: str, J_L: Any) -> str:
@@ -162,18 +225,37 @@ def _binding_text(binding: str, J_L: Any) -> str:
 def summary_table(table: GainTable, comparison: list[dict[str, Any]]) -> str:
     """The designs in a few readable columns for the terminal: the tuned rows, then the
     paper's points and the baseline (whose last column lists the constraints they break)."""
-    heads = ("design", "ω_C rad/s", "(Hz)", "ω_Q rad/s", "(Hz)", "objective", "Ms", "disk α",
-             "GM dB", "PM deg", "decay 1/s", "binding constraint (where) / violates")
+    heads = (
+        "design",
+        "ω_C rad/s",
+        "(Hz)",
+        "ω_Q rad/s",
+        "(Hz)",
+        "objective",
+        "Ms",
+        "disk α",
+        "GM dB",
+        "PM deg",
+        "decay 1/s",
+        "binding constraint (where) / violates",
+    )
     lines: list[tuple[str, ...]] = []
 
     def cells(label: str, values: dict[str, Any], last: str) -> tuple[str, ...]:
         wQ = values.get("omega_Q")
         return (
-            label, f"{values['omega_C']:.4g}", f"{values['omega_C'] / _TWO_PI:.4g}",
-            _fmt(wQ), "-" if wQ is None else f"{wQ / _TWO_PI:.4g}",
-            f"{values['objective']:.4g}", f"{values['worst_Ms']:.3f}",
-            f"{values['worst_disk_margin']:.3f}", f"{values['worst_gain_margin_dB']:.1f}",
-            f"{values['worst_phase_margin_deg']:.1f}", f"{values['worst_decay_rate']:.3g}", last,
+            label,
+            f"{values['omega_C']:.4g}",
+            f"{values['omega_C'] / _TWO_PI:.4g}",
+            _fmt(wQ),
+            "-" if wQ is None else f"{wQ / _TWO_PI:.4g}",
+            f"{values['objective']:.4g}",
+            f"{values['worst_Ms']:.3f}",
+            f"{values['worst_disk_margin']:.3f}",
+            f"{values['worst_gain_margin_dB']:.1f}",
+            f"{values['worst_phase_margin_deg']:.1f}",
+            f"{values['worst_decay_rate']:.3g}",
+            last,
         )
 
     for row, label in zip(table.rows, table.meta["rows"], strict=True):
@@ -182,8 +264,11 @@ def summary_table(table: GainTable, comparison: list[dict[str, Any]]) -> str:
         if "infeasible" in entry:
             lines.append((entry["label"], *["-"] * 10, f"infeasible: {entry['infeasible']}"))
             continue
-        last = (_binding_text(entry["binding"], entry.get("binding_J_L")) if "binding" in entry
-                else "violates: " + (", ".join(entry["violated"]) or "none"))
+        last = (
+            _binding_text(entry["binding"], entry.get("binding_J_L"))
+            if "binding" in entry
+            else "violates: " + (", ".join(entry["violated"]) or "none")
+        )
         lines.append(cells(entry["label"], entry, last))
     widths = [max(len(r[i]) for r in (heads, *lines)) for i in range(len(heads))]
     text = []
@@ -212,6 +297,8 @@ def run(args: argparse.Namespace) -> int:
         stage.write_text("gains.h", to_c_header(table))
         stage.write_text("comparison.md", comparison_markdown(out["comparison"]))
     print(summary_table(table, out["comparison"]))
-    print(f"wrote {args.out}/gains.json, gains.csv, gains.md, gains.tex, gains.h, comparison.md",
-          file=sys.stderr)
+    print(
+        f"wrote {args.out}/gains.json, gains.csv, gains.md, gains.tex, gains.h, comparison.md",
+        file=sys.stderr,
+    )
     return 0
