@@ -1,13 +1,13 @@
 """The digital loop in (ω_C, ω_Q) for the tuner: controller response, sampled plants, objectives.
 
-The controller side is written once, :func:`controller_response`, from the block formulas of
-:mod:`srcdob.digital` (backward-difference velocities, forward-Euler integrators, the exactly
-discretised Q filter of eq. (21), the velocity-form observer of eq. (16) with the momentum of
-eq. (14) or ``J_t ω̂_M``, ``delay_samples`` of computation delay) and the symbolic multiple-root
-gains of :func:`srcdob.symbolic.placement.pid_multiple_root_gains`.  The same code runs on numpy
-complex arrays (numeric checks) and on :class:`CasadiComplex` pairs of casadi expressions
-(the NLP).  The plant side is numeric per parameter sample: the ZOH plant's frequency response
-on a fixed grid (:func:`srcdob.loops.plant_response`), computed once.
+The controller side is the one frequency-domain model of the controller,
+:func:`srcdob.frequency.controller_response`, on :class:`srcdob.frequency.CasadiComplex` pairs of
+casadi expressions: its parameters are :meth:`srcdob.digital.ControllerParameters.retuned` with
+``ω_C`` and ``ω_Q`` symbolic (the multiple-root gains of
+:func:`srcdob.symbolic.placement.pid_multiple_root_gains`, the Q pole and the observer gain as
+casadi expressions).  The plant side is numeric per parameter sample: the ZOH plant's frequency
+response on a fixed grid (the state-space response of :func:`srcdob.plant.sampled_plant`),
+computed once.
 
 Objective "disturbance" (:class:`optimise.config.TuningSpec`): ``J = T_s Σ_{k<N} θ_L[k]²`` after
 a unit step of ``d_L`` (held by the ZOH), ``N = horizon/T_s``, plus ``motor_weight`` times the
@@ -22,153 +22,46 @@ transform of its transient ``θ_L[k] − h``, ``Σ_{k<N} θ² ≈ N h² + 2 h E(
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cache
 from typing import Any
 
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from srcdob.controllers import Controller
-from srcdob.digital import controller_ss
+from srcdob.controllers import Controller, make_controller
+from srcdob.digital import ControllerParameters, controller_ss
+from srcdob.frequency import CasadiComplex, controller_response, frequency_variable
 from srcdob.loops import interconnect
 from srcdob.params import Implementation, TwoInertiaParams
 from srcdob.plant import StateSpace, frequency_grid
 from srcdob.plant import sampled_plant as _sampled
 
 __all__ = [
-    "CasadiComplex",
     "LoopModel",
-    "controller_response",
     "exact_disturbance",
-    "placement_gains_casadi",
     "sampled_plant",
+    "tunable_parameters",
 ]
 
 FloatArray = NDArray[np.float64]
 
 
-class CasadiComplex:
-    """A complex number as a pair of casadi (or numpy) real expressions ``re + j·im``."""
-
-    __slots__ = ("im", "re")
-
-    def __init__(self, re: Any, im: Any = 0.0) -> None:
-        self.re, self.im = re, im
-
-    @staticmethod
-    def _of(x: Any) -> CasadiComplex:
-        return x if isinstance(x, CasadiComplex) else CasadiComplex(x, 0.0)
-
-    def __add__(self, other: Any) -> CasadiComplex:
-        o = self._of(other)
-        return CasadiComplex(self.re + o.re, self.im + o.im)
-
-    __radd__ = __add__
-
-    def __neg__(self) -> CasadiComplex:
-        return CasadiComplex(-self.re, -self.im)
-
-    def __sub__(self, other: Any) -> CasadiComplex:
-        return self + (-self._of(other))
-
-    def __rsub__(self, other: Any) -> CasadiComplex:
-        return self._of(other) - self
-
-    def __mul__(self, other: Any) -> CasadiComplex:
-        o = self._of(other)
-        return CasadiComplex(self.re * o.re - self.im * o.im, self.re * o.im + self.im * o.re)
-
-    __rmul__ = __mul__
-
-    def __truediv__(self, other: Any) -> CasadiComplex:
-        o = self._of(other)
-        mag = o.re * o.re + o.im * o.im
-        return CasadiComplex(
-            (self.re * o.re + self.im * o.im) / mag, (self.im * o.re - self.re * o.im) / mag
-        )
-
-    def __rtruediv__(self, other: Any) -> CasadiComplex:
-        return self._of(other) / self
-
-    def abs2(self) -> Any:
-        return self.re * self.re + self.im * self.im
-
-
-@cache
-def _placement() -> tuple[Any, Any, dict[str, Any]]:
-    from srcdob.symbolic.placement import pid_multiple_root_gains, placement_symbols
-
-    _, omega_C, J = placement_symbols()
-    return omega_C, J, pid_multiple_root_gains()
-
-
-def placement_gains_casadi(omega_C: Any, J: float) -> tuple[Any, Any, Any]:
-    """``(k_p, k_i, k_d)`` of section IV as casadi expressions of ``ω_C`` (sympy → casadi)."""
-    from srcdob.symbolic.compile import to_casadi
-
-    sym_C, sym_J, gains = _placement()
-    values = {sym_C: omega_C, sym_J: J}
-    kp, ki, kd = (to_casadi(gains[k], values) for k in ("kp", "ki", "kd"))
-    return kp, ki, kd
-
-
-def controller_response(
+def tunable_parameters(
     name: str,
     nominal: TwoInertiaParams,
     impl: Implementation,
-    zi: Any,
+    omega_C: Any,
+    omega_Q: Any | None,
     *,
-    omega_Q: Any,
-    gains: tuple[Any, Any, Any],
-    exp: Callable[[Any], Any],
     b_mn_zero: bool = True,
-) -> tuple[Any, Any]:
-    """``(K_M, K_L)``: applied torque per sampled ``θ_M`` and ``θ_L`` (r = 0), delay included.
-
-    ``zi = e^{−jωT_s}`` (complex array or :class:`CasadiComplex`), ``gains = (k_p, k_i, k_d)``
-    (of ``ω_C``: :func:`placement_gains_casadi` or :func:`srcdob.controllers.pid_gains`),
-    ``exp`` the exponential of the arithmetic in use.  The blocks are those of
-    :func:`srcdob.digital.difference_equations`.
-    """
-    Ts = impl.sample_time
-    kp, ki, kd = gains
-    D = (1 - zi) / Ts  # backward difference ω̂[k] = (θ[k] − θ[k−1]) / T_s
-    Iop = Ts * zi / (1 - zi)  # forward Euler I[k+1] = I[k] + T_s e[k]
-    C_FB = kp + ki * Iop + kd * D
-    if name in ("src", "src+srcdob"):  # eq. (11), (12), (14)
-        alpha, beta = nominal.J_M, 0.0 if b_mn_zero else nominal.B_M
-        gamma, delta = nominal.J_L / nominal.n, nominal.B_L / nominal.n
-        e_M, e_L = -(alpha + beta * Iop), -(gamma + delta * Iop)  # e = e_M θ_M + e_L θ_L
-        p_M, p_L = alpha * D + beta, gamma * D + delta
-    else:  # PID on e_M = n r − θ_M; DOB momentum J_t ω̂_M
-        e_M, e_L = -1.0 + 0 * zi, 0 * zi
-        p_M, p_L = nominal.rigid_inertia * D, 0 * zi
-    if name in ("src+srcdob", "pid+dob"):
-        a = exp(-omega_Q * Ts)
-        Q = (1 - a) * zi / (1 - a * zi)  # z[k+1] = a z[k] + (1 − a) v[k]
-        # T = T_fb + Q(T + w p) − w p  ⇒  T = T_fb/(1 − Q) − w p   (eq. (16)); w = ω_Q, or
-        # (1 − a)/T_s for the matched observer (srcdob.params.Implementation.observer)
-        w = (1 - a) / Ts if impl.observer == "matched" else omega_Q
-        K_M = C_FB * e_M / (1 - Q) - w * p_M
-        K_L = C_FB * e_L / (1 - Q) - w * p_L
-    else:
-        K_M, K_L = C_FB * e_M, C_FB * e_L
-    delay = (
-        zi**impl.delay_samples
-        if not isinstance(zi, CasadiComplex)
-        else _power(zi, impl.delay_samples)
-    )
-    return K_M * delay, K_L * delay
-
-
-def _power(z: CasadiComplex, k: int) -> CasadiComplex:
-    out = CasadiComplex(1.0, 0.0)
-    for _ in range(k):
-        out = out * z
-    return out
+) -> ControllerParameters:
+    """The parameters of controller ``name`` designed on ``nominal`` with ``ω_C``, ``ω_Q``
+    given as numbers or casadi expressions (:meth:`ControllerParameters.retuned`)."""
+    observer = name in ("src+srcdob", "pid+dob")
+    template = make_controller(name, nominal, 1.0, 1.0 if observer else None, b_mn_zero)
+    return ControllerParameters.of(template, impl).retuned(omega_C, omega_Q if observer else None)
 
 
 def sampled_plant(plant: TwoInertiaParams, impl: Implementation) -> StateSpace:
@@ -241,12 +134,8 @@ class LoopModel:
             P_T[:, part], P_dL[:, part] = H[:, 0], H[:, 1]
         u = ca.MX.sym("u", 2)
         omega_C, omega_Q = ca.exp(u[0]), ca.exp(u[1])
-        J = 1.0 if name in ("src", "src+srcdob") else nominal.rigid_inertia
-        gains = placement_gains_casadi(omega_C, J)
-        zi = CasadiComplex(ca.DM(np.cos(omega * Ts)), ca.DM(-np.sin(omega * Ts)))
-        K_M, K_L = controller_response(
-            name, nominal, impl, zi, omega_Q=omega_Q, gains=gains, exp=ca.exp, b_mn_zero=b_mn_zero
-        )
+        par = tunable_parameters(name, nominal, impl, omega_C, omega_Q, b_mn_zero=b_mn_zero)
+        K_M, K_L = controller_response(par, frequency_variable(omega, Ts, casadi=True))
 
         def dm(x: NDArray[Any]) -> CasadiComplex:
             return CasadiComplex(ca.DM(x.real), ca.DM(x.imag))
@@ -265,7 +154,7 @@ class LoopModel:
                 w = grids[v]
                 h = H.re[a]  # final value (read at 0.01 rad/s)
                 E = CasadiComplex(H.re[a:b] - h, H.im[a:b]) / (
-                    1 - CasadiComplex(ca.DM(np.cos(w * Ts)), ca.DM(-np.sin(w * Ts)))
+                    1 - frequency_variable(w, Ts, casadi=True)
                 )
                 E1 = E.re[0]
                 weights = ca.DM(_trapezoid_weights(w) * Ts / math.pi)

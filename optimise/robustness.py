@@ -36,7 +36,7 @@ import scipy.optimize
 from numpy.typing import NDArray
 
 from srcdob.controllers import Controller
-from srcdob.digital import controller_ss
+from srcdob.digital import ControllerParameters, controller_ss
 from srcdob.errors import InputError
 from srcdob.loops import Mode, fixed_poles, interconnect, loop_response
 from srcdob.margins import Margins, analysis_grid, margins, margins_from_response
@@ -202,11 +202,7 @@ class _Loops:
         self.ctrl, self.impl = ctrl, impl
         self.delay = impl.delay_samples if impl is not None else 0
         self.closed_ctrl = controller_ss(ctrl, impl, extra_outputs=True)
-        self.K = (
-            controller_ss(ctrl, impl, include_delay=True).select(["theta_M", "theta_L"], ["T_M"])
-            if impl is not None
-            else None
-        )
+        self.params = ControllerParameters.of(ctrl, impl)
 
     def plant(self, p: TwoInertiaParams) -> StateSpace:
         impl = self.impl
@@ -216,12 +212,10 @@ class _Loops:
         return interconnect(self.plant(p), self.closed_ctrl, p, self.delay, True)
 
     def loop(self, p: TwoInertiaParams, w: NDArray[np.float64]) -> NDArray[np.complex128]:
-        """``L`` at the plant input on the grid ``w`` (r = 0, d = 0)."""
-        if self.K is None:
-            return np.asarray(loop_response(self.ctrl, [p], w, None)[0])
-        K = self.K.freqresp(w)[0]
-        P = self.plant(p).select(["T_M"], ["theta_M", "theta_L"]).freqresp(w)
-        return np.asarray(-(P[0, 0] * K[0] + P[1, 0] * K[1]))
+        """``L`` at the plant input on the grid ``w`` (r = 0, d = 0):
+        :func:`srcdob.loops.loop_response` (the controller's frequency model times the plant's
+        response)."""
+        return np.asarray(loop_response(self.params, [p], w, self.impl)[0])
 
 
 def _modes(

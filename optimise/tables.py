@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from srcdob.controllers import CONTROLLER_NAMES, Controller, make_controller
+from srcdob.digital import q_pole
 from srcdob.errors import InputError
 from srcdob.io import dumps_json
 from srcdob.params import PLANT_KEYS, Implementation, TwoInertiaParams
@@ -234,7 +235,7 @@ def gain_fields(ctrl: Controller, sample_time: float) -> dict[str, Any]:
 
     ``q_pole = exp(−ω_Q T_s)``: the exactly discretised Q filter of DESIGN.md.
     """
-    pole = None if ctrl.omega_Q is None else math.exp(-ctrl.omega_Q * sample_time)
+    pole = None if ctrl.omega_Q is None else q_pole(ctrl.omega_Q, sample_time)
     return {
         "nominal_J_L": ctrl.nominal.J_L,
         "b_mn_zero": getattr(ctrl, "b_mn_zero", None),
@@ -344,7 +345,7 @@ class GainTable:
             need = "given" if observer else "None (no observer)"
             raise InputError("omega_Q", row.omega_Q, f"must be {need} for {self.controller}")
         if row.omega_Q is not None and row.q_pole is not None:
-            pole = math.exp(-row.omega_Q * self.implementation.sample_time)
+            pole = q_pole(row.omega_Q, self.implementation.sample_time)
             if not math.isclose(row.q_pole, pole, rel_tol=_REL):
                 raise InputError("q_pole", row.q_pole, f"must equal exp(-omega_Q T_s) = {pole!r}")
         # the gains must be the formulas' values for the design point, so that a reader of

@@ -33,8 +33,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from srcdob.controllers import Controller
+from srcdob.digital import ControllerParameters
 from srcdob.errors import InputError
-from srcdob.loops import closed_loop, loop_transfer
+from srcdob.frequency import controller_blocks, frequency_variable
+from srcdob.loops import closed_loop, loop_transfer, plant_response
 from srcdob.params import Implementation, TwoInertiaParams
 from srcdob.plant import (
     StateSpace,
@@ -176,53 +178,40 @@ def plant_bode(
     return BodeSet("fig04_plant", "Plant T_M → θ_M (Fig. 4)", "θ_M/T_M [rad/(N·m)]", tuple(curves))
 
 
-def _srcdob_parts(ctrl: Controller) -> tuple[float, float, float, float, float]:
-    if ctrl.alpha is None or ctrl.omega_Q is None:
-        raise InputError("controller", ctrl.name, "P_SRC nominalisation needs src+srcdob")
-    return ctrl.alpha, ctrl.beta or 0.0, ctrl.gamma or 0.0, ctrl.delta or 0.0, ctrl.omega_Q
-
-
 def psrc_bode(ctrl: Controller, true: TwoInertiaParams, impl: Implementation | None) -> BodeSet:
     """Fig. 8: ``1/s²`` (eq. (10)), ``P_SRC`` of the true plant (eq. (13)), and ``P_SRC``
     nominalised by the SRCDOB: ``(θ̇_SRC/T'_M)·(1/s)`` with the observer loop closed.
 
     Continuous: with ``G = s P_SRC`` (eq. (14)) and ``d̂ = Q(T_M − s θ_SRC)`` (eq. (16)),
     ``θ̇_SRC/T' = G/((1 − Q)(1 + ω_Q G))``, which is ``1/s`` for ``G = 1/s`` (eq. (20)).
-    Digital (adapter over :mod:`srcdob.digital`'s definitions): ``G(z)`` is the momentum the
-    controller computes from the sampled angles (backward-difference velocities) of the ZOH
-    plant, the observer sees the torque of the same sample and the plant the torque
-    ``delay_samples`` later; ``Q(z) = (1 − a)/(z − a)``, ω_Q replaced by the observer gain of
-    ``impl.observer``; the result is divided by ``jω``.
+    Digital: the same from the blocks of the controller's frequency model
+    (:func:`srcdob.frequency.controller_blocks`): ``G`` is the momentum the controller computes
+    from the sampled angles of the ZOH plant, the observer sees the torque of the same sample
+    and the plant the torque ``delay_samples`` later, with the implemented ``Q`` and observer
+    gain ``w``; the result is divided by ``jω``.
     """
-    alpha, beta, gamma, delta, omega_Q = _srcdob_parts(ctrl)
+    if ctrl.alpha is None or ctrl.omega_Q is None:
+        raise InputError("controller", ctrl.name, "P_SRC nominalisation needs src+srcdob")
     w_c, w_d = _grids(true, impl)
     sys = plant_ss(true).select(["T_M"], ["theta_M", "theta_L"])
     double_integrator = np.asarray(-1.0 / w_c**2, dtype=complex)  # 1/s² at s = jω
     curves = [Curve("1/s² (nominal)", w_c, double_integrator, "nominal", False)]
     for variant in _variants(impl):
+        par = ControllerParameters.of(ctrl, variant)
         if variant is None:
             w = w_c
             H = sys.freqresp(w)
-            s = 1j * w
-            G = (alpha * s + beta) * H[0, 0] + (gamma * s + delta) * H[1, 0]  # eq. (14)
-            Q = omega_Q / (s + omega_Q)
-            delayed = G
-        else:
+        else:  # the batched ZOH response: accurate to z = −1 (srcdob.loops.plant_response)
             w = w_d
-            Ts = variant.sample_time
-            H = zoh(sys, Ts).freqresp(w)
-            z = np.exp(1j * w * Ts)
-            diff = (1 - 1 / z) / Ts
-            G = (alpha * diff + beta) * H[0, 0] + (gamma * diff + delta) * H[1, 0]
-            a = math.exp(-omega_Q * Ts)
-            Q = (1 - a) / (z - a)
-            delayed = G * z ** (-variant.delay_samples)
+            H = plant_response([true], w, variant)[0][:, None, :]
+        blocks = controller_blocks(par, frequency_variable(w, par.sample_time))
+        G = blocks.momentum_M * H[0, 0] + blocks.momentum_L * H[1, 0]  # eq. (14)
+        delayed = G if variant is None else G * blocks.delay
         tag = _suffix(variant)
         curves.append(
             Curve(f"P_SRC, true plant ({tag})", w, np.asarray(G / (1j * w)), "plant", bool(variant))
         )
-        gain = variant.observer_gain(omega_Q) if variant is not None else omega_Q
-        nominalised = delayed / ((1 - Q) * (1 + gain * delayed)) / (1j * w)
+        nominalised = delayed / ((1 - blocks.Q) * (1 + par.w * delayed)) / (1j * w)
         curves.append(Curve(f"P_SRC with SRCDOB ({tag})", w, nominalised, ctrl.name, bool(variant)))
     return BodeSet("fig08_psrc", "SRC plant P_SRC (Fig. 8)", "P_SRC [rad/(N·m)]", tuple(curves))
 

@@ -17,11 +17,16 @@ no delay.
 
 Outputs: ``T_M``; with ``extra_outputs=True`` also ``e_SRC`` (the PID's error: ``e_SRC`` of
 eq. (12), or ``e_M`` for the PID types) and ``d_hat`` (observer types).
+
+The numbers of the blocks (``α…δ``, ``J``, ``k_p, k_i, k_d``, ``ω_Q``, the Q pole ``a`` and the
+observer gain ``w``) are computed in one place, :class:`ControllerParameters`; the time-domain
+views here and the frequency-domain view of :mod:`srcdob.frequency` read them from there.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -34,8 +39,10 @@ from srcdob.plant import StateSpace
 __all__ = [
     "CONTINUOUS_INPUTS",
     "DIGITAL_INPUTS",
+    "ControllerParameters",
     "controller_ss",
     "difference_equations",
+    "q_pole",
 ]
 
 DIGITAL_INPUTS = ("r", "theta_M", "theta_L")
@@ -74,6 +81,137 @@ class _Builder:
             tuple(outputs),
             tuple(self.states),
         )
+
+
+Scalar = Any
+"""A block parameter: a float, or a casadi expression (casadi ships no type information)."""
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, int | float)
+
+
+def q_pole(omega_Q: Scalar, sample_time: float) -> Scalar:
+    """``a = exp(−ω_Q T_s)``: the pole of the Q filter of eq. (21) discretised exactly for a
+    held input, ``z[k+1] = a z[k] + (1 − a) v[k]``.  The one place this number is computed;
+    ``omega_Q`` may be a casadi expression (the tuner differentiates through it)."""
+    x = -omega_Q * sample_time
+    if _is_number(x):
+        return math.exp(x)
+    import casadi
+
+    return casadi.exp(x)
+
+
+def _observer_gain(omega_Q: Scalar, impl: Implementation) -> Scalar:
+    """``w`` of the velocity-form observer: :meth:`Implementation.observer_gain` for numbers,
+    the same formula in casadi for an expression."""
+    if _is_number(omega_Q):
+        return impl.observer_gain(float(omega_Q))
+    if impl.observer == "matched":
+        import casadi
+
+        return -casadi.expm1(-omega_Q * impl.sample_time) / impl.sample_time
+    return omega_Q
+
+
+@dataclass(frozen=True)
+class ControllerParameters:
+    """The numbers of the controller's blocks (those :func:`difference_equations` lists),
+    computed once from a controller and an implementation.
+
+    ``src``: the SRC error and momentum (eqs. (12), (14)) with ``alpha``, ``beta``, ``gamma``,
+    ``delta`` (eq. (11)); otherwise the PID types' ``e_M`` and, with an observer, the DOB
+    momentum ``J ω̂_M``.  ``J``: the inertia the PID is placed for (1 for SRC, ``J_t`` for the
+    PID types, which is also the DOB's).  ``kp``, ``ki``, ``kd``: ``C_FB``.  ``omega_Q``,
+    ``a`` (:func:`q_pole`) and ``w`` (the observer gain of ``impl.observer``): ``None``
+    without an observer; the ideal loop (``sample_time`` ``None``) has ``a = None`` and
+    ``w = ω_Q``.  ``delay_samples``: 0 for the ideal loop.
+
+    Built by :meth:`of`; :meth:`retuned` replaces ``ω_C`` and ``ω_Q`` by other values or casadi
+    expressions (gains from the symbolic placement of section IV), as the tuner needs.
+    """
+
+    name: str
+    n: float
+    src: bool
+    alpha: float
+    beta: float
+    gamma: float
+    delta: float
+    J: float
+    omega_C: Scalar
+    kp: Scalar
+    ki: Scalar
+    kd: Scalar
+    omega_Q: Scalar | None
+    a: Scalar | None
+    w: Scalar | None
+    sample_time: float | None
+    delay_samples: int
+    observer: str | None
+
+    @classmethod
+    def of(cls, ctrl: Controller, impl: Implementation | None) -> ControllerParameters:
+        """The parameters of ``ctrl`` as implemented by ``impl`` (``None``: the ideal loop)."""
+        src = ctrl.alpha is not None
+        omega_Q = None if ctrl.omega_Q is None else float(ctrl.omega_Q)
+        return cls(
+            name=ctrl.name,
+            n=ctrl.nominal.n,
+            src=src,
+            alpha=float(ctrl.alpha or 0.0),
+            beta=float(ctrl.beta or 0.0),
+            gamma=float(ctrl.gamma or 0.0),
+            delta=float(ctrl.delta or 0.0),
+            J=ctrl.placement_inertia,
+            omega_C=ctrl.omega_C,
+            kp=ctrl.kp,
+            ki=ctrl.ki,
+            kd=ctrl.kd,
+            omega_Q=omega_Q,
+            a=None if omega_Q is None or impl is None else q_pole(omega_Q, impl.sample_time),
+            w=None
+            if omega_Q is None
+            else (impl.observer_gain(omega_Q) if impl is not None else omega_Q),
+            sample_time=None if impl is None else impl.sample_time,
+            delay_samples=0 if impl is None else impl.delay_samples,
+            observer=None if impl is None else impl.observer,
+        )
+
+    @property
+    def digital(self) -> bool:
+        return self.sample_time is not None
+
+    @property
+    def implementation(self) -> Implementation | None:
+        if self.sample_time is None:
+            return None
+        return Implementation(
+            sample_time=self.sample_time,
+            delay_samples=self.delay_samples,
+            observer=self.observer or "velocity",
+        )
+
+    def retuned(self, omega_C: Scalar, omega_Q: Scalar | None = None) -> ControllerParameters:
+        """The same controller with ``ω_C`` (and ``ω_Q``) replaced by numbers or casadi
+        expressions: ``k_p, k_i, k_d`` from :func:`srcdob.symbolic.placement.\
+pid_multiple_root_gains` (sympy → casadi), ``a`` and ``w`` recomputed."""
+        from srcdob.symbolic.compile import to_casadi
+        from srcdob.symbolic.placement import pid_multiple_root_gains, placement_symbols
+
+        _, sym_C, sym_J = placement_symbols()
+        gains = pid_multiple_root_gains()
+        values = {sym_C: omega_C, sym_J: self.J}
+        kp, ki, kd = (to_casadi(gains[k], values) for k in ("kp", "ki", "kd"))
+        if (omega_Q is None) != (self.omega_Q is None):
+            raise InputError("omega_Q", omega_Q, f"{self.name} needs it exactly with an observer")
+        impl = self.implementation
+        a = w = None
+        if omega_Q is not None:
+            a = None if impl is None else q_pole(omega_Q, impl.sample_time)
+            w = omega_Q if impl is None else _observer_gain(omega_Q, impl)
+        return replace(self, omega_C=omega_C, kp=kp, ki=ki, kd=kd, omega_Q=omega_Q, a=a, w=w)
 
 
 def _uses(ctrl: Controller) -> tuple[bool, bool]:
@@ -117,6 +255,7 @@ def controller_ss(
     n = ctrl.nominal.n
     use_I, observer = _uses(ctrl)
     Ts = impl.sample_time if impl is not None else 0.0
+    par = ControllerParameters.of(ctrl, impl)
     if digital:
         omega_M = (b["theta_M"] - b["theta_M_prev"]) / Ts if observer else b.zero()
         omega_L = (b["theta_L"] - b["theta_L_prev"]) / Ts if "theta_L_prev" in states else b.zero()
@@ -125,9 +264,8 @@ def controller_ss(
     e_M = n * b["r"] - b["theta_M"]
     e_L = b["r"] - b["theta_L"]
     I_SRC = b["I_SRC"] if use_I else b.zero()
-    if ctrl.alpha is not None:  # SRC error (eq. (12)) and SRC momentum θ̇_SRC (eq. (14))
-        alpha, beta = ctrl.alpha, ctrl.beta or 0.0
-        gamma, delta = ctrl.gamma or 0.0, ctrl.delta or 0.0
+    if par.src:  # SRC error (eq. (12)) and SRC momentum θ̇_SRC (eq. (14))
+        alpha, beta, gamma, delta = par.alpha, par.beta, par.gamma, par.delta
         e = alpha * e_M + gamma * e_L + I_SRC
         e_I = beta * e_M + delta * e_L
         p = alpha * omega_M + beta * b["theta_M"] + gamma * omega_L + delta * b["theta_L"]
@@ -136,24 +274,23 @@ def controller_ss(
             de = alpha * de_M + gamma * de_L + beta * e_M + delta * e_L
     else:  # PID on the motor error; conventional DOB momentum J_t ω_M
         e = e_M
-        p = ctrl.nominal.rigid_inertia * omega_M
+        p = par.J * omega_M
         if not digital:
             de = n * b["r_dot"] - omega_M
     if digital:
         de = (e - b["e_prev"]) / Ts
-    T_fb = ctrl.kp * e + ctrl.ki * b["I_e"] + ctrl.kd * de
+    T_fb = par.kp * e + par.ki * b["I_e"] + par.kd * de
     updates: dict[str, np.ndarray] = {}
     if observer:
-        omega_Q = float(ctrl.omega_Q)  # type: ignore[arg-type]
-        w = impl.observer_gain(omega_Q) if impl is not None else omega_Q
+        w = par.w
         d_hat = b["z"] - w * p  # velocity form of eq. (16)
         T = T_fb + d_hat
         v = T + w * p
         if digital:
-            a = math.exp(-omega_Q * Ts)
+            a = par.a
             updates["z"] = a * b["z"] + (1 - a) * v
         else:
-            updates["z"] = omega_Q * (v - b["z"])
+            updates["z"] = par.omega_Q * (v - b["z"])
     else:
         T = T_fb
 
@@ -244,7 +381,8 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
             blocks["omega_L_hat"] = _tf(*difference, "theta_L", "omega_L_hat")
     if use_I:
         blocks["I_SRC"] = _tf(*integrator, "e_I", "I_SRC")
-    kp, ki, kd = ctrl.kp, ctrl.ki, ctrl.kd
+    par = ControllerParameters.of(ctrl, impl)
+    kp, ki, kd = par.kp, par.ki, par.kd
     # kp + ki T_s z⁻¹/(1 − z⁻¹) + kd (1 − z⁻¹)/T_s over the common denominator 1 − z⁻¹
     blocks["C_FB"] = _tf(
         [kp + kd / Ts, -kp + ki * Ts - 2 * kd / Ts, kd / Ts], [1.0, -1.0], "e_SRC", "T_fb"
@@ -263,12 +401,11 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
         "blocks": blocks,
     }
     if observer:
-        omega_Q = float(ctrl.omega_Q)  # type: ignore[arg-type]
-        a = math.exp(-omega_Q * Ts)
+        a = par.a
         blocks["Q"] = _tf([0.0, 1.0 - a], [1.0, -a], "v", "z")
-        result["omega_Q"] = omega_Q
+        result["omega_Q"] = par.omega_Q
         result["observer"] = impl.observer
-        result["observer_gain"] = impl.observer_gain(omega_Q)  # w of v = T_M + w p, d̂ = z − w p
+        result["observer_gain"] = par.w  # w of v = T_M + w p, d̂ = z − w p
         result["momentum_weights"] = (
             {
                 "omega_M_hat": ctrl.alpha,
@@ -277,7 +414,7 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
                 "theta_L": ctrl.delta,
             }
             if isinstance(ctrl, SRCDOB)
-            else {"omega_M_hat": ctrl.nominal.rigid_inertia}
+            else {"omega_M_hat": par.J}
         )
     sys = controller_ss(ctrl, impl)
     overall = {}

@@ -26,14 +26,16 @@ import cmath
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from srcdob.controllers import Controller
-from srcdob.digital import controller_ss
+from srcdob.digital import ControllerParameters, controller_ss
 from srcdob.errors import InputError
+from srcdob.frequency import controller_response, frequency_variable
 from srcdob.params import Implementation, TwoInertiaParams
 from srcdob.plant import StateSpace, plant_ss, sampled_plant
 
@@ -259,38 +261,146 @@ def loop_transfer(
     return interconnect(_plant_for(plant, impl), controller_ss(ctrl, impl), plant, delay, False)
 
 
-def _measured(impl: Implementation | None) -> tuple[str, ...]:
-    return (
-        ("theta_M", "theta_L") if impl is not None else ("theta_M", "theta_L", "omega_M", "omega_L")
-    )
+_Poly = list[NDArray[np.float64]]  # coefficients, ascending powers, one value per plant
 
 
-def _zoh_batch(
-    A: NDArray[np.float64], b: NDArray[np.float64], Ts: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """ZOH of a stack of single-input systems: ``expm([[A, b], [0, 0]] T_s)`` for all at once,
-    by scaling and squaring a degree-18 Taylor polynomial (truncation below 1e-22 once scaled
-    to norm ½), so many small matrices do not pay one scipy call each."""
-    nv, nx = b.shape
-    M = np.zeros((nv, nx + 1, nx + 1))
-    M[:, :nx, :nx], M[:, :nx, nx] = A * Ts, b * Ts
-    # balance each matrix first (as plant.zoh does): exact powers-of-two similarity that keeps
-    # the small load-angle entries accurate and lowers the norm (fewer squarings)
-    scale = np.array(
-        [scipy.linalg.matrix_balance(m, permute=False, separate=True)[1][0] for m in M]
-    )
-    M = M / scale[:, :, None] * scale[:, None, :]
-    norms = np.abs(M).sum(axis=2).max(axis=1)
+def _padd(*polys: _Poly) -> _Poly:
+    out: list[Any] = [0.0] * max(len(p) for p in polys)
+    for p in polys:
+        for i, c in enumerate(p):
+            out[i] = out[i] + c
+    return out
+
+
+def _pmul(p: _Poly, q: _Poly) -> _Poly:
+    out: list[Any] = [0.0] * (len(p) + len(q) - 1)
+    for i, a in enumerate(p):
+        for j, b in enumerate(q):
+            out[i + j] = out[i + j] + a * b
+    return out
+
+
+def _expm1(M: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``expm(M) − I`` of a stack of matrices, without the cancellation of forming ``expm``
+    first: scaled by ``2^−s`` to norm ≤ ½, a degree-18 Taylor polynomial of ``e^x − 1``
+    (truncation below 1e-22) and ``s`` squarings ``F ← 2F + F²`` (``(I + F)² − I``).
+
+    No balancing: in the coordinates of :func:`_plant_polynomials` the entries are of
+    comparable size, and balancing (tried) changed the error against 50-digit mpmath by less
+    than a factor 10 either way, on the knee family and on random plants."""
+    N = M.shape[1]
+    B = M
+    norms = np.abs(B).sum(axis=2).max(axis=1)
     squarings = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.5))).astype(int)
-    M = M / (2.0**squarings)[:, None, None]
-    E = np.broadcast_to(np.eye(nx + 1), M.shape).copy()
-    for k in range(18, 0, -1):  # Horner: I + M/1 (I + M/2 (I + ...))
-        E = np.eye(nx + 1) + (M @ E) / k
+    B = B / (2.0**squarings)[:, None, None]
+    eye = np.eye(N)
+    G = np.broadcast_to(eye, B.shape).copy()
+    for k in range(18, 1, -1):  # Horner: (e^x − 1)/x = I + x/2 (I + x/3 (I + ...))
+        G = eye + (B @ G) / k
+    F = B @ G
     for i in range(int(squarings.max(initial=0))):
         todo = squarings > i
-        E[todo] = E[todo] @ E[todo]
-    E = E * scale[:, :, None] / scale[:, None, :]
-    return E[:, :nx, :nx], E[:, :nx, nx]
+        F[todo] = 2 * F[todo] + F[todo] @ F[todo]
+    return F
+
+
+@dataclass(frozen=True)
+class _PlantPolynomials:
+    """The responses ``T_M → θ_M, θ_L`` of many plants as ratios of polynomials in
+    ``w = z − 1`` (ZOH plant) or ``w = s`` (continuous), coefficients ascending, one value per
+    plant: ``θ_M/T_M = num_M(w)/den(w)``, ``θ_L/T_M = num_L(w)/den(w)``."""
+
+    num_M: _Poly
+    num_L: _Poly
+    den: _Poly
+
+    @staticmethod
+    def variable(omega: NDArray[np.float64], sample_time: float | None) -> NDArray[np.complex128]:
+        """``w`` at the angular frequencies: ``e^{jωT_s} − 1`` (by ``expm1``, exact near
+        ``z = 1``) or ``jω``."""
+        if sample_time is None:
+            return np.asarray(1j * omega)
+        return np.asarray(np.expm1(1j * omega * sample_time))
+
+    @staticmethod
+    def horner(p: _Poly, w: NDArray[np.complex128]) -> NDArray[np.complex128]:
+        """``p(w)`` for every plant (rows) and frequency (columns), in place."""
+        acc = np.empty((p[0].shape[0], w.size), dtype=complex)
+        acc[...] = p[-1][:, None]
+        for c in p[-2::-1]:
+            acc *= w[None, :]
+            acc += c.astype(complex)[:, None]
+        return acc
+
+
+def _plant_polynomials(
+    plants: Sequence[TwoInertiaParams], sample_time: float | None
+) -> _PlantPolynomials:
+    """:class:`_PlantPolynomials` of the plants (ZOH at ``sample_time``, or continuous).
+
+    Coordinates ``x = (q, θ_L, ω_M, ω_L)`` with the spring deflection ``q = θ_M − n θ_L``, so
+    that no state depends on ``θ_L`` and the rigid-body integrator is exact: the ``θ_L``
+    column of ``A`` is zero, hence that of ``F = Φ − I`` too.  The ZOH gives ``F`` and ``Γ``
+    from ``expm1([[A, b], [0, 0]] T_s)`` (:func:`_expm1`); ``(zI − Φ) x = Γ`` is
+    ``(w I − F) x = Γ``, ``w = z − 1``, a form without the cancellation of ``z − Φ_ii`` near
+    ``z = 1``.  With angles ``a = (q, θ_L)`` and velocities ``v`` (``F_av ≈ T_s [[1, −n],
+    [0, 1]]``, invertible, ``G = F_av⁻¹``), the angle rows give ``v = G((wI − F_aa) a − Γ_a)``
+    and the velocity rows then ``R(w) a = Γ_v + (wI − F_vv) G Γ_a`` with
+    ``R = (wI − F_vv) G (wI − F_aa) − F_va`` — the discrete analogue of the second-order form
+    ``(M s² + B s + K) θ = b T`` — whose ``θ_L`` column is exactly ``w (wI − F_vv) G e_θL``.
+    Cramer's rule on this 2 × 2 system gives every response as polynomials of degree ≤ 4 in
+    ``w`` (continuous: ``F = A``, ``Γ = b``, ``w = s``).
+    """
+    nv = len(plants)
+    A = np.zeros((nv, 4, 4))
+    b = np.zeros((nv, 4))
+    n = np.array([p.n for p in plants], dtype=float)
+    for k, p in enumerate(plants):
+        A[k, 0, 2], A[k, 0, 3], A[k, 1, 3] = 1.0, -p.n, 1.0  # q̇ = ω_M − n ω_L, θ̇_L = ω_L
+        A[k, 2, 0], A[k, 2, 2] = -p.K / p.J_M, -p.B_M / p.J_M
+        A[k, 3, 0], A[k, 3, 3] = p.n * p.K / p.J_L, -p.B_L / p.J_L
+        b[k, 2] = 1.0 / p.J_M
+    if sample_time is None:
+        F, Gam = A, b
+    else:
+        M = np.zeros((nv, 5, 5))
+        M[:, :4, :4], M[:, :4, 4] = A * sample_time, b * sample_time
+        E = _expm1(M)
+        F, Gam = E[:, :4, :4], E[:, :4, 4]
+    Fav, Fva, Fvv = F[:, :2, 2:], F[:, 2:, :2], F[:, 2:, 2:]
+    det = Fav[:, 0, 0] * Fav[:, 1, 1] - Fav[:, 0, 1] * Fav[:, 1, 0]
+    G = (
+        np.stack(
+            [
+                np.stack([Fav[:, 1, 1], -Fav[:, 0, 1]], 1),
+                np.stack([-Fav[:, 1, 0], Fav[:, 0, 0]], 1),
+            ],
+            1,
+        )
+        / det[:, None, None]
+    )
+    m = G[:, :, 1]  # G e_θL
+    k = np.einsum("vij,vj->vi", G, Gam[:, :2])  # G Γ_a
+    h = np.einsum("vij,vj->vi", G, F[:, :2, 0])  # G F_aa e_q
+    one = np.ones(nv)
+    u = [[[-Fvv[:, 0, 0], one], [-Fvv[:, 0, 1]]], [[-Fvv[:, 1, 0]], [-Fvv[:, 1, 1], one]]]
+    c = [[-h[:, 0], G[:, 0, 0]], [-h[:, 1], G[:, 1, 0]]]  # G (w e_q − F_aa e_q)
+    Rt = [_padd(_pmul(u[i][0], [m[:, 0]]), _pmul(u[i][1], [m[:, 1]])) for i in range(2)]
+    R0 = [_padd(_pmul(u[i][0], c[0]), _pmul(u[i][1], c[1]), [-Fva[:, i, 0]]) for i in range(2)]
+    r = [
+        _padd([Gam[:, 2 + i]], _pmul(u[i][0], [k[:, 0]]), _pmul(u[i][1], [k[:, 1]]))
+        for i in range(2)
+    ]
+    neg = [-1.0 * one]
+    D = _padd(_pmul(R0[0], Rt[1]), _pmul(neg, _pmul(Rt[0], R0[1])))
+    N_q = _padd(_pmul(Rt[1], r[0]), _pmul(neg, _pmul(Rt[0], r[1])))
+    N_L = _padd(_pmul(R0[0], r[1]), _pmul(neg, _pmul(R0[1], r[0])))
+    w = [0.0 * one, one]
+    return _PlantPolynomials(
+        num_M=[np.asarray(x, dtype=float) for x in _padd(_pmul(w, N_q), _pmul([n], N_L))],
+        num_L=[np.asarray(x, dtype=float) for x in N_L],
+        den=[np.asarray(x, dtype=float) for x in _pmul(w, D)],
+    )
 
 
 def plant_response(
@@ -299,61 +409,70 @@ def plant_response(
     impl: Implementation | None,
     outputs: Sequence[str] = ("theta_M", "theta_L"),
 ) -> NDArray[np.complex128]:
-    """Responses from ``T_M`` to ``outputs`` of many plants at once, ``(n_plants, n_out, n_freq)``.
+    """Responses from ``T_M`` to ``outputs`` (``theta_M``, ``theta_L``) of many plants at
+    once, ``(n_plants, n_out, n_freq)``: the ZOH plants with ``impl``, else the continuous ones.
 
-    Per plant: the (ZOH) matrices and their complex Schur form ``A = U T Uᴴ``; then, for all
-    plants and frequencies at once, a back substitution with the triangular ``xI − T``
-    (backward stable, unlike a sum of partial fractions, which loses the small high-frequency
-    responses of the load angle to cancellation).
+    Equal to the state-space responses (:func:`srcdob.plant.sampled_plant`) up to rounding, but
+    more accurate: against 50-digit mpmath (exact physics of the parameters) the knee family is
+    right to ~6e-11 relative at every frequency from 0.01 rad/s to Nyquist (worst at
+    ``z = −1``, where the ZOH zero near −1 makes ``θ_M`` small by cancellation: the error is
+    that of ``Γ``'s rounding, ``|Γ_q| ε / |θ_M(−1)|``), the continuous plants to ~1e-15 — see
+    :func:`_plant_polynomials` for the formulation.
     """
-
-    from srcdob.plant import PLANT_OUTPUTS, plant_matrices
-
     w = np.asarray(omega, dtype=float)
-    idx = [PLANT_OUTPUTS.index(name) for name in outputs]
-    nv, nx = len(plants), 4
-    T = np.empty((nv, nx, nx), dtype=complex)
-    g = np.empty((nv, nx), dtype=complex)
-    cu = np.empty((nv, len(idx), nx), dtype=complex)
-    mats = [plant_matrices(p) for p in plants]
-    A = np.array([m[0] for m in mats])
-    b = np.array([m[1][:, 0] for m in mats])
-    C = mats[0][2][idx]  # the same output map for every plant
-    if impl is not None:
-        A, b = _zoh_batch(A, b, impl.sample_time)
-    for k in range(nv):
-        T[k], U = scipy.linalg.schur(A[k], output="complex")
-        g[k] = U.conj().T @ b[k]
-        cu[k] = C @ U
-    x = (1j * w if impl is None else np.exp(1j * w * impl.sample_time))[None, :]
-    y: list[NDArray[np.complex128]] = [np.empty(0, dtype=complex)] * nx
-    for i in range(nx - 1, -1, -1):
-        acc = np.broadcast_to(g[:, i, None], (nv, w.size)).copy()
-        for j in range(i + 1, nx):
-            acc += T[:, i, j, None] * y[j]
-        y[i] = acc / (x - T[:, i, i, None])
-    H = np.zeros((nv, len(idx), w.size), dtype=complex)
-    for o in range(len(idx)):
-        for i in range(nx):
-            H[:, o] += cu[:, o, i, None] * y[i]
+    for name in outputs:
+        if name not in ("theta_M", "theta_L"):
+            raise InputError("outputs", name, "plant_response gives theta_M and theta_L")
+    Ts = impl.sample_time if impl is not None else None
+    polys = _polynomials(plants, Ts)
+    x = polys.variable(w, Ts)
+    inv = 1.0 / polys.horner(polys.den, x)
+    H = np.empty((len(plants), len(outputs), w.size), dtype=complex)
+    for o, name in enumerate(outputs):
+        H[:, o] = polys.horner(polys.num_M if name == "theta_M" else polys.num_L, x)
+        H[:, o] *= inv
     return H
 
 
+@lru_cache(maxsize=1024)
+def _one_plant_polynomials(p: TwoInertiaParams, sample_time: float | None) -> _PlantPolynomials:
+    """:func:`_plant_polynomials` of one plant, cached (robustness asks for the same plant
+    samples design after design; the arrays are never written to)."""
+    return _plant_polynomials([p], sample_time)
+
+
+def _polynomials(
+    plants: Sequence[TwoInertiaParams], sample_time: float | None
+) -> _PlantPolynomials:
+    if len(plants) == 1:
+        return _one_plant_polynomials(plants[0], sample_time)
+    return _plant_polynomials(plants, sample_time)
+
+
 def loop_response(
-    ctrl: Controller,
+    ctrl: Controller | ControllerParameters,
     plants: Sequence[TwoInertiaParams],
     omega: ArrayLike,
     impl: Implementation | None,
 ) -> NDArray[np.complex128]:
-    """``L(jω)`` for many plant variants at once, shape ``(n_plants, n_freq)``.
-
-    The controller's response is computed once; the plants' responses are vectorised by
-    :func:`plant_response`. Equals :func:`loop_transfer` evaluated plant by plant.
-    """
+    """``L`` at the plant input (r = 0, d = 0) for many plant variants at once, shape
+    ``(n_plants, n_freq)``: the controller's frequency model
+    (:func:`srcdob.frequency.controller_response`, computed once; ``ctrl`` may be given as its
+    :class:`srcdob.digital.ControllerParameters` for ``impl``) times the plants' responses
+    (the polynomials of :func:`plant_response`).  Equals :func:`loop_transfer` evaluated plant
+    by plant."""
     w = np.asarray(omega, dtype=float)
-    measured = _measured(impl)
-    K = controller_ss(ctrl, impl).select(list(measured), ["T_M"]).freqresp(w)[0]  # (n_in, f)
-    if impl is not None:
-        K = K * np.exp(-1j * w * impl.sample_time * impl.delay_samples)
-    P = plant_response(plants, w, impl, measured)
-    return np.asarray(-np.einsum("vof,of->vf", P, K))
+    Ts = impl.sample_time if impl is not None else None
+    par = ctrl if isinstance(ctrl, ControllerParameters) else ControllerParameters.of(ctrl, impl)
+    if par.sample_time != Ts:
+        raise InputError("ctrl", par.name, "parameters of another implementation")
+    K_M, K_L = controller_response(par, frequency_variable(w, Ts))
+    polys = _polynomials(plants, Ts)
+    x = polys.variable(w, Ts)
+    L = polys.horner(polys.num_M, x)
+    L *= -np.asarray(K_M)[None, :]
+    theta_L = polys.horner(polys.num_L, x)
+    theta_L *= np.asarray(K_L)[None, :]
+    L -= theta_L
+    L /= polys.horner(polys.den, x)
+    return L

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.optimize
@@ -178,14 +179,16 @@ def _peak(
                 options={"xatol": 1e-10},
             )
             value, freq = -float(res.fun), math.exp(float(res.x))
-        else:  # parabola through the three grid points in log frequency
+        else:  # parabola through the three grid points in log frequency (Newton form)
             j = min(max(i, 1), omega.size - 2)
-            x, y = np.log(omega[j - 1 : j + 2]), values[j - 1 : j + 2]
-            c2, c1, c0 = np.polyfit(x, y, 2)
+            x0, x1, x2 = (math.log(float(omega[k])) for k in (j - 1, j, j + 1))
+            y0, y1, y2 = (float(values[k]) for k in (j - 1, j, j + 1))
+            d1, d2 = (y1 - y0) / (x1 - x0), (y2 - y1) / (x2 - x1)
+            c2 = (d2 - d1) / (x2 - x0)
             if c2 >= 0:
                 continue
-            xv = float(np.clip(-c1 / (2 * c2), x[0], x[-1]))
-            value, freq = float(c0 + c1 * xv + c2 * xv**2), math.exp(xv)
+            xv = min(max(0.5 * (x0 + x1) - d1 / (2 * c2), x0), x2)
+            value, freq = y0 + (xv - x0) * (d1 + c2 * (xv - x1)), math.exp(xv)
         if value > best_value:
             best_value, best_freq = value, freq
     return best_value, best_freq
@@ -302,12 +305,23 @@ def margins_from_response(
     )
 
 
+@lru_cache(maxsize=1024)
+def _plant_grid(
+    plant: TwoInertiaParams, impl: Implementation | None, n: int
+) -> NDArray[np.float64]:
+    """:func:`srcdob.plant.frequency_grid`, cached (robustness asks for the same plant samples
+    design after design); read-only."""
+    grid = frequency_grid(plant, impl, n)
+    grid.setflags(write=False)
+    return grid
+
+
 def analysis_grid(
     ctrl: Controller, plant: TwoInertiaParams, impl: Implementation | None, n: int = 800
 ) -> NDArray[np.float64]:
     """The plant's grid (:func:`srcdob.plant.frequency_grid`) widened to the controller's
     corners (ω_C/100 to 10·ω_Q), capped at Nyquist for a digital loop."""
-    grid = frequency_grid(plant, impl, n)
+    grid = _plant_grid(plant, impl, n)
     corners = [ctrl.omega_C, *([ctrl.omega_Q] if ctrl.omega_Q is not None else [])]
     lo, hi = min(grid[0], min(corners) / 100), max(grid[-1], 10 * max(corners))
     if impl is not None:

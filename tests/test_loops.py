@@ -12,9 +12,9 @@ from numpy.testing import assert_allclose
 from srcdob.controllers import PID, PIDDOB, SRC, SRCDOB, Controller
 from srcdob.digital import controller_ss
 from srcdob.errors import InputError
-from srcdob.loops import Mode, closed_loop, loop_response, loop_transfer
+from srcdob.loops import Mode, closed_loop, loop_response, loop_transfer, plant_response
 from srcdob.params import Implementation, TwoInertiaParams, knee_params
-from srcdob.plant import frequency_grid, plant_ss, zoh
+from srcdob.plant import frequency_grid, plant_ss
 
 KNEE = knee_params()
 IMPL = Implementation(sample_time=1e-4, delay_samples=1)
@@ -184,18 +184,68 @@ def test_closed_loop_signals() -> None:
         closed_loop(SRCDOB_PAPER, "knee", IMPL)  # type: ignore[arg-type]
 
 
-def test_batched_zoh_matches_scipy_expm() -> None:
-    from srcdob.loops import _zoh_batch
-    from srcdob.plant import plant_matrices
+def _exact_plant(p: TwoInertiaParams, omega: np.ndarray, Ts: float | None) -> np.ndarray:
+    """``T_M → θ_M, θ_L`` in 50-digit mpmath from the parameters (exact physics of the floats:
+    the matrix entries are formed in mpmath, so the rigid-body pole is exactly at s = 0)."""
+    import mpmath as mp
 
-    plants = [KNEE.with_values(J_L=j) for j in (0.05, 0.3)] + [KNEE.with_values(K=100.0)]
-    A = np.array([plant_matrices(p)[0] for p in plants])
-    b = np.array([plant_matrices(p)[1][:, 0] for p in plants])
-    Ad, bd = _zoh_batch(A, b, 1e-4)
-    for k, p in enumerate(plants):
-        ref = zoh(plant_ss(p), 1e-4)
-        assert_allclose(Ad[k], ref.A, rtol=1e-11, atol=1e-15)
-        assert_allclose(bd[k], ref.B[:, 0], rtol=1e-7)
+    with mp.workdps(50):
+        J_M, B_M, J_L, B_L, K, n = (mp.mpf(v) for v in (p.J_M, p.B_M, p.J_L, p.B_L, p.K, p.n))
+        A = mp.matrix(
+            [
+                [0, 1, 0, 0],
+                [-K / J_M, -B_M / J_M, n * K / J_M, 0],
+                [0, 0, 0, 1],
+                [n * K / J_L, 0, -n * n * K / J_L, -B_L / J_L],
+            ]
+        )
+        b = mp.matrix([0, 1 / J_M, 0, 0])
+        if Ts is not None:
+            M = mp.zeros(5, 5)
+            for i in range(4):
+                M[i, 4] = b[i]
+                for j in range(4):
+                    M[i, j] = A[i, j]
+            E = mp.expm(M * mp.mpf(Ts))
+            A, b = E[:4, :4], E[:4, 4]
+        out = np.empty((2, omega.size), dtype=complex)
+        for k, w in enumerate(omega):
+            jw = mp.mpc(0, 1) * mp.mpf(float(w))
+            x = jw if Ts is None else mp.exp(jw * mp.mpf(Ts))
+            X = mp.lu_solve(x * mp.eye(4) - A, b)
+            out[:, k] = complex(X[0]), complex(X[2])
+    return out
+
+
+ACCURACY = {
+    "knee": KNEE,
+    "J_L = 0.05": KNEE.with_values(J_L=0.05),
+    "J_L = 0.3": KNEE.with_values(J_L=0.3),
+    "K = 100": KNEE.with_values(K=100.0),
+    "B_L = 0": KNEE.with_values(J_L=0.3, B_L=0.0),
+}
+
+
+@pytest.mark.parametrize("impl", [IMPL, None], ids=["digital", "continuous"])
+@pytest.mark.parametrize("p", ACCURACY.values(), ids=ACCURACY.keys())
+def test_plant_response_against_50_digits(p: TwoInertiaParams, impl: Implementation | None) -> None:
+    """1e-9 relative at every frequency, Nyquist (z = −1) included, in both channels (the
+    Schur route had 3.8e-6 at z = −1 and 5.7e-5 in θ_L, measured ≤ 1.1e-10 now; the dense
+    solve of the state space has up to 3.7e-7 at z = −1 on these plants)."""
+    top = math.pi / IMPL.sample_time if impl is not None else 1e6
+    w = np.concatenate([np.geomspace(1e-2, top, 40), [top]])
+    exact = _exact_plant(p, w, impl.sample_time if impl is not None else None)
+    ours = plant_response([p], w, impl)[0]
+    assert_allclose(ours, exact, rtol=1e-9, atol=0)
+    if impl is not None:
+        assert w[-1] * impl.sample_time == math.pi  # the Nyquist point itself
+
+
+def test_plant_response_outputs() -> None:
+    H = plant_response([KNEE, KNEE.with_values(J_L=0.2)], [1.0, 10.0], IMPL, ["theta_L"])
+    assert H.shape == (2, 1, 2)
+    with pytest.raises(InputError, match="outputs"):
+        plant_response([KNEE], [1.0], IMPL, ["omega_M"])
 
 
 FIXED = {

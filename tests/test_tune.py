@@ -6,64 +6,20 @@ from __future__ import annotations
 import itertools
 import math
 
-import casadi as ca
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from srcdob.controllers import paper_controllers, pid_gains
-from srcdob.digital import controller_ss
+from srcdob.controllers import paper_controllers
 from srcdob.errors import CheckFailed
 from srcdob.optimise.config import TuningSpec
-from srcdob.optimise.objective import (
-    CasadiComplex,
-    LoopModel,
-    controller_response,
-    exact_disturbance,
-    placement_gains_casadi,
-)
+from srcdob.optimise.objective import LoopModel, exact_disturbance
 from srcdob.optimise.robustness import Box, samples_of
 from srcdob.optimise.tune import TuningResult, _Problem, evaluate, tune_range, with_spec
-from srcdob.params import Implementation, default_study, parse_study
+from srcdob.params import default_study, parse_study
 
 STUDY = default_study()
 IMPL = STUDY.implementation
-OMEGA = np.geomspace(1.0, math.pi / IMPL.sample_time * 0.999, 40)
-
-
-@pytest.mark.parametrize("observer", ["velocity", "matched"])
-@pytest.mark.parametrize("label", ["src+srcdob", "pid+dob"])
-def test_casadi_controller_matches_controller_ss(label: str, observer: str) -> None:
-    ctrl = paper_controllers(STUDY.plant)[label]
-    impl = Implementation(
-        sample_time=IMPL.sample_time, delay_samples=IMPL.delay_samples, observer=observer
-    )
-    ref = (
-        controller_ss(ctrl, impl, include_delay=True)
-        .select(["theta_M", "theta_L"], ["T_M"])
-        .freqresp(OMEGA)[0]
-    )
-    J = 1.0 if ctrl.alpha is not None else ctrl.nominal.rigid_inertia
-    wC, wQ = ca.SX.sym("wC"), ca.SX.sym("wQ")
-    zi = CasadiComplex(
-        ca.DM(np.cos(OMEGA * IMPL.sample_time)), ca.DM(-np.sin(OMEGA * IMPL.sample_time))
-    )
-    K_M, K_L = controller_response(
-        ctrl.name,
-        ctrl.nominal,
-        impl,
-        zi,
-        omega_Q=wQ,
-        gains=placement_gains_casadi(wC, J),
-        exp=ca.exp,
-    )
-    f = ca.Function("K", [wC, wQ], [K_M.re, K_M.im, K_L.re, K_L.im])
-    parts = [np.array(v).ravel() for v in f(ctrl.omega_C, ctrl.omega_Q)]
-    assert_allclose(parts[0] + 1j * parts[1], ref[0], rtol=1e-9)
-    assert_allclose(parts[2] + 1j * parts[3], ref[1], rtol=1e-9, atol=1e-9 * np.abs(ref[1]).max())
-    assert_allclose(
-        placement_gains_casadi(ctrl.omega_C, J), pid_gains(ctrl.omega_C, J)[::1], rtol=1e-14
-    )
 
 
 @pytest.mark.parametrize("label", ["src+srcdob", "pid+dob"])
