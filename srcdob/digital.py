@@ -183,6 +183,12 @@ class ControllerParameters:
     def digital(self) -> bool:
         return self.sample_time is not None
 
+    def observer_numbers(self) -> tuple[Scalar, Scalar, Scalar]:
+        """``(ω_Q, a, w)`` of the observer (``a`` is ``None`` for the ideal loop)."""
+        if self.omega_Q is None or self.w is None:
+            raise InputError("controller", self.name, "has no observer")
+        return self.omega_Q, self.a, self.w
+
     @property
     def implementation(self) -> Implementation | None:
         if self.sample_time is None:
@@ -282,15 +288,14 @@ def controller_ss(
     T_fb = par.kp * e + par.ki * b["I_e"] + par.kd * de
     updates: dict[str, np.ndarray] = {}
     if observer:
-        w = par.w
+        omega_Q, a, w = par.observer_numbers()
         d_hat = b["z"] - w * p  # velocity form of eq. (16)
         T = T_fb + d_hat
         v = T + w * p
-        if digital:
-            a = par.a
+        if a is not None:  # digital
             updates["z"] = a * b["z"] + (1 - a) * v
         else:
-            updates["z"] = par.omega_Q * (v - b["z"])
+            updates["z"] = omega_Q * (v - b["z"])
     else:
         T = T_fb
 
@@ -401,11 +406,11 @@ def difference_equations(ctrl: Controller, impl: Implementation) -> dict[str, An
         "blocks": blocks,
     }
     if observer:
-        a = par.a
+        omega_Q, a, w = par.observer_numbers()
         blocks["Q"] = _tf([0.0, 1.0 - a], [1.0, -a], "v", "z")
-        result["omega_Q"] = par.omega_Q
+        result["omega_Q"] = omega_Q
         result["observer"] = impl.observer
-        result["observer_gain"] = par.w  # w of v = T_M + w p, d̂ = z − w p
+        result["observer_gain"] = w  # w of v = T_M + w p, d̂ = z − w p
         result["momentum_weights"] = (
             {
                 "omega_M_hat": ctrl.alpha,

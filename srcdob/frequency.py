@@ -156,14 +156,12 @@ def controller_blocks(par: ControllerParameters, x: Any) -> ControllerBlocks:
         p_M, p_L = par.J * D, 0 * x
     Q = None
     if par.omega_Q is not None:
-        if Ts is not None:
-            a = par.a
-            Q = (1 - a) * x / (1 - a * x)  # z[k+1] = a z[k] + (1 − a) v[k]
-        else:
-            Q = par.omega_Q / (x + par.omega_Q)
+        omega_Q, a, w = par.observer_numbers()
+        # digital: z[k+1] = a z[k] + (1 − a) v[k]; ideal (a is None): ω_Q/(s + ω_Q)
+        Q = (1 - a) * x / (1 - a * x) if a is not None else omega_Q / (x + omega_Q)
         # T = T_fb + Q(T + w p) − w p  ⇒  T = T_fb/(1 − Q) − w p   (eq. (16))
-        T_M = C_FB * e_M / (1 - Q) - par.w * p_M
-        T_L = C_FB * e_L / (1 - Q) - par.w * p_L
+        T_M = C_FB * e_M / (1 - Q) - w * p_M
+        T_L = C_FB * e_L / (1 - Q) - w * p_L
     else:
         T_M, T_L = C_FB * e_M, C_FB * e_L
     delay = 1.0 if Ts is None else x**par.delay_samples

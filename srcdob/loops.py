@@ -301,7 +301,7 @@ def _expm1(M: NDArray[np.float64]) -> NDArray[np.float64]:
     for i in range(int(squarings.max(initial=0))):
         todo = squarings > i
         F[todo] = 2 * F[todo] + F[todo] @ F[todo]
-    return F
+    return np.asarray(F, dtype=float)
 
 
 @dataclass(frozen=True)

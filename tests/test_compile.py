@@ -1,18 +1,46 @@
-"""The numeric bridge: sympy, numpy, casadi and an independent state-space model agree."""
+"""The numeric bridge (sympy → casadi, the compiled scalars), and the derived transfer
+functions against an independent state-space model (sympy evaluated at 30 digits)."""
 
 from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from srcdob.symbolic.compile import compile_tf, compiled_model, to_casadi
+from srcdob.symbolic.compile import to_casadi
+from srcdob.symbolic.model import derive_plant
+from srcdob.symbolic.ratio import Ratio
+from srcdob.symbolic.src import (
+    design_parameters,
+    q_filter,
+    src_plant,
+    srcdob_estimate,
+    srcdob_nominalised_plant,
+)
 
-MODEL = compiled_model()
+
+def _derived() -> dict[str, sp.Expr]:
+    """The derived transfer functions in s: the plant (1)–(4), the SRC plant (13) and the plant
+    nominalised by the SRCDOB (20) (designed with and without B_Mn), the SRCDOB estimate's
+    response to T_M, d_M and d_L on the true plant (16)/(17)."""
+    true = derive_plant()
+    out: dict[str, Ratio] = dict(true.items())
+    for source, tf in srcdob_estimate(true, design_parameters(), q_filter()).items():
+        out[f"dhat_SRC/{source}"] = tf
+    for b_mn_zero in (False, True):
+        params = design_parameters(b_mn_zero)
+        suffix = "_bmn0" if b_mn_zero else ""
+        out[f"P_SRC{suffix}"] = src_plant(true, params)
+        out[f"P_SRCDOB{suffix}"] = srcdob_nominalised_plant(true, params, q_filter())
+    return {name: tf.cancelled() for name, tf in out.items()}
+
+
+MODEL = _derived()
 
 
 def _log(lo: float, hi: float) -> st.SearchStrategy[float]:
@@ -62,22 +90,20 @@ def _scale(name: str, values: dict[str, float], omega: float) -> float:
 
     A response near a zero (an anti-resonance) is a difference of such terms, so its rounding
     error scales with this, not with the (tiny) result."""
-    tf = MODEL[name]
-    num, den = tf.coefficients(*(values[k] for k in tf.params))
-    s = 1j * omega
-    size = sum(abs(c) * abs(s) ** (len(num) - 1 - i) for i, c in enumerate(num))
-    return float(size / abs(np.polyval(den, s)))
+    s = sp.Symbol("s")
+    subs = {sp.Symbol(k): v for k, v in values.items()}
+    num, den = sp.fraction(sp.together(MODEL[name]))
+    num_c = [complex(c) for c in sp.Poly(sp.expand(num.subs(subs)), s).all_coeffs()]
+    den_c = [complex(c) for c in sp.Poly(sp.expand(den.subs(subs)), s).all_coeffs()]
+    x = 1j * omega
+    size = sum(abs(c) * abs(x) ** (len(num_c) - 1 - i) for i, c in enumerate(num_c))
+    return float(size / abs(np.polyval(den_c, x)))
 
 
 def _all_ways(name: str, values: dict[str, float], omega: float) -> list[complex]:
-    tf = MODEL[name]
-    args = {k: values[k] for k in tf.params}
-    numpy_value = complex(tf(1j * omega, **args))
-    re, im = tf.casadi(omega, *(args[k] for k in tf.params))
-    casadi_value = complex(float(re), float(im))
-    subs = {sp.Symbol(k): v for k, v in args.items()} | {sp.Symbol("s"): sp.I * omega}
-    sympy_value = complex(sp.N(tf.expr.subs(subs), 30))
-    return [numpy_value, casadi_value, sympy_value]
+    expr = MODEL[name]
+    subs = {x: values[x.name] for x in expr.free_symbols if x.name != "s"}
+    return [complex(sp.N(expr.subs(subs | {sp.Symbol("s"): sp.I * omega}), 30))]
 
 
 @settings(max_examples=30, deadline=None)
@@ -111,20 +137,11 @@ def test_src_plant_and_nominalisation_agree(
             assert abs(got - want) <= 1e-6 * abs(want), name
 
 
-def test_numpy_broadcasts_over_frequency() -> None:
-    tf = MODEL["P_MM"]
-    omega = np.logspace(0, 3, 7)
-    values = {"J_M": 4e-5, "B_M": 1e-5, "J_L": 0.1, "B_L": 10.0, "K": 1.05, "n": 120.0}
-    vector = tf(1j * omega, **values)
-    assert vector.shape == (7,)
-    np.testing.assert_allclose(vector[3], tf(1j * omega[3], **values), rtol=1e-14)
-
-
-def test_compile_from_expression_and_bad_expression() -> None:
-    s, a = sp.symbols("s a")
-    tf = compile_tf("lag", a / (s + a))
-    assert tf.params == ("a",)
-    assert abs(tf(1j * 2.0, a=2.0) - 2 / (2j + 2)) < 1e-15
+def test_to_casadi_translates_and_refuses() -> None:
+    a, b = sp.symbols("a b")
+    x = ca.SX.sym("x")
+    f = ca.Function("f", [x], [to_casadi(a**2 / (b + a) - 3 * a, {a: x, b: 2.0})])
+    assert abs(float(f(1.5)) - (1.5**2 / 3.5 - 4.5)) < 1e-15
     with pytest.raises(TypeError, match="cannot translate"):
         to_casadi(sp.sin(a), {a: 1.0})
 

@@ -27,7 +27,7 @@ from srcdob.params import Implementation, knee_params
 
 KNEE = knee_params()
 TS = 1e-4
-CONTROLLERS = {
+CONTROLLERS: dict[str, Controller] = {
     "src": SRC(KNEE, 50 * math.pi),
     "src-bmn": SRC(KNEE, 50 * math.pi, b_mn_zero=False),
     "src+srcdob": SRCDOB(KNEE, 50 * math.pi, 1200 * math.pi),
@@ -49,11 +49,11 @@ def _reference(ctrl: Controller, impl: Implementation | None) -> np.ndarray:
     """``(K_M, K_L)`` from the state space: the applied torque per θ_M and θ_L (r = 0)."""
     if impl is not None:
         sys = controller_ss(ctrl, impl, include_delay=True)
-        return sys.select(["theta_M", "theta_L"], ["T_M"]).freqresp(OMEGA)[0]
+        return np.asarray(sys.select(["theta_M", "theta_L"], ["T_M"]).freqresp(OMEGA)[0])
     H = controller_ss(ctrl, None).select(["theta_M", "theta_L", "omega_M", "omega_L"], ["T_M"])
     K = H.freqresp(OMEGA)[0]
     s = 1j * OMEGA
-    return np.array([K[0] + s * K[2], K[1] + s * K[3]])  # the ideal loop sees ω = s θ
+    return np.asarray([K[0] + s * K[2], K[1] + s * K[3]])  # the ideal loop sees ω = s θ
 
 
 def _assert_matches(ours: tuple[np.ndarray, np.ndarray], ref: np.ndarray) -> None:
@@ -88,7 +88,7 @@ def test_casadi_model_is_the_state_space(ctrl: Controller, impl: Implementation 
 
 def test_parameters_are_the_controllers_and_the_blocks() -> None:
     """The record holds what the controller and difference_equations say, computed once."""
-    ctrl = CONTROLLERS["src+srcdob"]
+    ctrl = SRCDOB(KNEE, 50 * math.pi, 1200 * math.pi)
     impl = IMPLS["matched-d1"]
     par = ControllerParameters.of(ctrl, impl)
     eqs = difference_equations(ctrl, impl)

@@ -187,7 +187,7 @@ def test_closed_loop_signals() -> None:
 def _exact_plant(p: TwoInertiaParams, omega: np.ndarray, Ts: float | None) -> np.ndarray:
     """``T_M → θ_M, θ_L`` in 50-digit mpmath from the parameters (exact physics of the floats:
     the matrix entries are formed in mpmath, so the rigid-body pole is exactly at s = 0)."""
-    import mpmath as mp
+    import mpmath as mp  # type: ignore[import-untyped]
 
     with mp.workdps(50):
         J_M, B_M, J_L, B_L, K, n = (mp.mpf(v) for v in (p.J_M, p.B_M, p.J_L, p.B_L, p.K, p.n))
