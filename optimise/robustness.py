@@ -239,7 +239,8 @@ def _modes(
     )
     damping = min((m.damping for m in modes), default=1.0)
     decay = min((m.decay_rate for m in modes), default=math.inf)
-    return system.is_stable() and not marginal, marginal, damping, decay, fixed
+    stable = system.is_stable(poles=poles)
+    return stable and not marginal, marginal, damping, decay, fixed
 
 
 def _fast_sample(loops: _Loops, plant: TwoInertiaParams, with_margins: bool = True) -> Sample:

@@ -154,6 +154,14 @@ def _plant_for(p: TwoInertiaParams, impl: Implementation | None) -> StateSpace:
     return plant_ss(p) if impl is None else sampled_plant(p, impl.sample_time)
 
 
+@lru_cache(maxsize=1024)
+def _plant_poles(plant: TwoInertiaParams) -> NDArray[np.complex128]:
+    """The continuous plant's poles, cached (read-only)."""
+    poles = plant_ss(plant).poles()
+    poles.setflags(write=False)
+    return poles
+
+
 # relative distance in the s-plane under which a closed-loop pole counts as the plant's own
 FIXED_MODE_TOL = 1e-2
 
@@ -169,7 +177,7 @@ def fixed_poles(
     ``exp(p T_s)``, the poles of the ZOH plant, on a scale that does not depend on ``T_s``.
     """
     z = np.asarray(poles, dtype=complex).ravel()
-    open_poles = plant_ss(plant).poles()
+    open_poles = _plant_poles(plant)
     scale = tol * np.maximum(np.abs(open_poles), 1e-12)
     keep = []
     for pole in z:

@@ -166,12 +166,12 @@ class StateSpace:
         """Eigenvalues of ``A`` (s-plane or z-plane according to ``dt``)."""
         return np.asarray(np.linalg.eigvals(self.A), dtype=complex)
 
-    def is_stable(self, tol: float | None = None) -> bool:
+    def is_stable(self, tol: float | None = None, poles: ArrayLike | None = None) -> bool:
         """Asymptotic stability: all poles in the open left half plane / open unit disk,
         by a margin ``tol`` (default ``1e-12 ‖A_b‖_F`` with ``A_b`` the balanced ``A``: above the
         eigenvalues' rounding level, so that a pole that is exactly at s = 0 / z = 1 in theory
-        never counts as stable)."""
-        poles = self.poles()
+        never counts as stable).  ``poles``: :meth:`poles`, if the caller has them already."""
+        poles = self.poles() if poles is None else np.asarray(poles, dtype=complex)
         if poles.size == 0:
             return True
         if tol is None:
