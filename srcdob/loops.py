@@ -425,7 +425,11 @@ def plant_response(
     right to ~6e-11 relative at every frequency from 0.01 rad/s to Nyquist (worst at
     ``z = −1``, where the ZOH zero near −1 makes ``θ_M`` small by cancellation: the error is
     that of ``Γ``'s rounding, ``|Γ_q| ε / |θ_M(−1)|``), the continuous plants to ~1e-15 — see
-    :func:`_plant_polynomials` for the formulation.
+    :func:`_plant_polynomials` for the formulation.  (The previous route, a complex Schur
+    form and back substitution, was normwise backward stable only: the unitary basis mixes the
+    tiny ``θ_L`` state with the others, 3.8e-6 at ``z = −1`` and 5.7e-5 in ``θ_L``.)  Limit: a
+    motor without damping (``B_M = 0``) puts the ZOH zero within ~1e-12 of ``z = −1``, where
+    ``θ_M(−1) ≈ 4e-16`` is then right to ~4e-5 relative only (4e-5·4e-16 absolute).
     """
     w = np.asarray(omega, dtype=float)
     for name in outputs:
