@@ -250,13 +250,13 @@ def make_controller(
 
 
 def paper_controllers(nominal: TwoInertiaParams) -> dict[str, Controller]:
-    """The paper's settings (sections IV and VI), keyed by a label.
+    """The paper's settings (:data:`srcdob.paper.PAPER_SETTINGS`), keyed by their ``key``.
 
     ``"src+srcdob"``: ω_C = 50π (section IV); ``"src+srcdob (conclusion)"``: ω_C = 50·2π
     (conclusion); both with ω_Q = 600·2π. ``"pid+dob"``: ω_C = 30·2π, ω_Q = 25·2π.
     """
+    from srcdob.paper import PAPER_SETTINGS
+
     return {
-        "src+srcdob": SRCDOB(nominal, 50 * math.pi, 1200 * math.pi),
-        "src+srcdob (conclusion)": SRCDOB(nominal, 100 * math.pi, 1200 * math.pi),
-        "pid+dob": PIDDOB(nominal, 60 * math.pi, 50 * math.pi),
+        s.key: make_controller(s.controller, nominal, s.omega_C, s.omega_Q) for s in PAPER_SETTINGS
     }

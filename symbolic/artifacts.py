@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import partial
 
 import sympy as sp
 
 from srcdob.symbolic.checks import Check, corrected_srcdob_estimate, run_checks
-from srcdob.symbolic.errata import Erratum, errata
+from srcdob.symbolic.errata import Erratum
+from srcdob.symbolic.errata import errata as find_errata
 from srcdob.symbolic.model import NOMINAL, derive_plant
 from srcdob.symbolic.placement import pid_multiple_root_gains
 from srcdob.symbolic.src import (
@@ -145,9 +147,16 @@ def _expressions() -> list[DerivedExpression]:
     return out
 
 
-def derivation(plant: dict[str, float] | None = None) -> Derivation:
+def derivation(
+    plant: dict[str, float] | None = None,
+    *,
+    checks: Sequence[Check] | None = None,
+    errata: Sequence[Erratum] | None = None,
+) -> Derivation:
     """Everything ``srcdob derive`` writes; ``plant`` (nominal SI values) adds the numbers,
-    evaluated by the compiled formulas of :func:`srcdob.symbolic.compile.compiled_scalars`."""
+    evaluated by the compiled formulas of :func:`srcdob.symbolic.compile.compiled_scalars`.
+    ``checks`` and ``errata``, when given, are results of :func:`run_checks` and
+    :func:`srcdob.symbolic.errata.errata` already computed (they are not run again)."""
     study: dict[str, float] = {}
     if plant is not None:
         from srcdob.symbolic.compile import compiled_scalars
@@ -167,7 +176,12 @@ def derivation(plant: dict[str, float] | None = None) -> Derivation:
                 c(**{p: values[p] for p in c.params})
             )
         study["beta (B_Mn = 0 design, the default)"] = 0.0
-    return Derivation(tuple(_expressions()), tuple(run_checks()), tuple(errata()), study)
+    return Derivation(
+        tuple(_expressions()),
+        tuple(checks if checks is not None else run_checks()),
+        tuple(errata if errata is not None else find_errata()),
+        study,
+    )
 
 
 def to_json(d: Derivation) -> dict[str, object]:

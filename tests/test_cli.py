@@ -83,42 +83,78 @@ def test_derive_exits_1_when_a_check_fails(
     assert "a check failed" in capsys.readouterr().err
 
 
-def test_run_goes_on_after_a_failed_stage(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
-    """A CheckFailed in one stage (e.g. an infeasible tuning) gives exit 1 and the stages that
-    need its output are skipped, not the whole job."""
+def test_run_study_goes_on_after_a_failed_stage(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A CheckFailed in one stage (e.g. an infeasible tuning) is recorded, exit code 1, and
+    the stages that need its result are skipped, not the whole job."""
     from types import SimpleNamespace
 
-    from srcdob.commands import run as run_command
+    from srcdob import pipeline
     from srcdob.errors import CheckFailed
+    from srcdob.params import default_study
 
     calls: list[str] = []
 
-    class Stage:
-        def __init__(self, name: str, fail: bool) -> None:
-            self.name, self.fail = name, fail
-
-        def add_arguments(self, parser: object) -> None:
-            parser.add_argument("--out")  # type: ignore[attr-defined]
-            parser.add_argument("--gains")  # type: ignore[attr-defined]
-            parser.add_argument("--fast", action="store_true")  # type: ignore[attr-defined]
-            parser.add_argument("--config")  # type: ignore[attr-defined]
-
-        def run(self, args: object) -> int:
-            calls.append(self.name)
-            if self.fail:
+    def fake(name: str, fail: bool = False) -> object:
+        def stage(*args: object, **kwargs: object) -> object:
+            calls.append(name)
+            if fail:
                 raise CheckFailed("infeasible")
-            return 0
+            return SimpleNamespace(name=name, checks=(), unstable=False)
 
-    modules = {name: Stage(name, fail=name == "tune") for name in run_command.STAGES}
-    fake = SimpleNamespace(import_module=lambda path: modules[path.rsplit(".", 1)[1]])
-    monkeypatch.setattr(run_command, "importlib", fake)
-    assert main(["run", "--out", str(tmp_path)]) == 1
+        return stage
+
+    for name in ("verify", "derive", "analyse", "simulate"):
+        monkeypatch.setattr(pipeline, f"{name}_study", fake(name))
+    monkeypatch.setattr(pipeline, "tune_study", fake("tune", fail=True))
+    monkeypatch.setattr(pipeline, "certify_table", fake("certify"))
+    started: list[str] = []
+    finished: list[tuple[str, object]] = []
+    results = pipeline.run_study(
+        default_study(),
+        started=started.append,
+        finished=lambda stage, result: finished.append((stage, result)),
+    )
     assert calls == ["verify", "derive", "analyse", "simulate", "tune"]
+    assert started == list(pipeline.STAGES)
+    assert [stage for stage, _ in finished] == list(pipeline.STAGES)
+    assert isinstance(dict(finished)["tune"], CheckFailed)
+    assert dict(finished)["certify"] is None  # nothing to certify
+    assert results.analysis is not None
+    assert results.analysis.name == "analyse"
+    assert results.tuning is None
+    assert dict(results.failures) == {"tune": "infeasible"}
+    assert results.exit_code == 1
+
+
+def test_run_reports_a_failed_stage_and_skips_certify(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from srcdob import pipeline
+    from srcdob.errors import CheckFailed
+
+    def infeasible(*args: object, **kwargs: object) -> object:
+        raise CheckFailed("infeasible")
+
+    monkeypatch.setattr(pipeline, "tune_study", infeasible)
+    skips = [a for stage in ("verify", "derive", "analyse", "simulate") for a in ("--skip", stage)]
+    assert main(["run", "--out", str(tmp_path), *skips]) == 1
     captured = capsys.readouterr()
     assert "srcdob tune: infeasible" in captured.err
     assert "certify: skipped" in captured.out
+    assert not any(tmp_path.iterdir())  # nothing was written by the skipped or failed stages
+
+
+def test_run_checks_the_tuning_settings_first(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A bad [tuning] table stops the run before the first stage writes anything."""
+    study = tmp_path / "study.toml"
+    knee = (Path(__file__).parents[1] / "srcdob" / "data" / "knee.toml").read_text("utf-8")
+    study.write_text(knee + "\n[tuning]\nmax_Ms = -1\n", encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["run", "--config", str(study), "--out", str(out)]) == 2
+    assert "max_Ms" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_derivation_tex_is_ascii_and_compiles(tmp_path: Path) -> None:

@@ -1,13 +1,35 @@
-"""Sub-commands of the ``srcdob`` CLI, one module each (``add_arguments`` and ``run``)."""
+"""Sub-commands of the ``srcdob`` CLI, one module each (``add_arguments`` and ``run``).
+
+A command parses its arguments, makes one call into :mod:`srcdob.pipeline`, and hands the
+result to the writers of :mod:`srcdob.reports.outputs`. This module holds the options that
+several commands share.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+from typing import TYPE_CHECKING
 
-from srcdob.params import Study, load_study
+from srcdob.errors import InputError
+from srcdob.paper import PAPER_TRUE_J_L_FACTOR, paper_setting
+from srcdob.params import Study, TwoInertiaParams, load_study
 
-__all__ = ["add_config", "add_out", "print_warnings", "study_from_args"]
+if TYPE_CHECKING:
+    from srcdob.controllers import Controller
+
+__all__ = [
+    "add_config",
+    "add_controller_arguments",
+    "add_formats_argument",
+    "add_out",
+    "controllers_from_args",
+    "formats_from_args",
+    "print_warnings",
+    "study_from_args",
+    "true_JL_factor_from_args",
+]
 
 
 def add_config(parser: argparse.ArgumentParser) -> None:
@@ -39,3 +61,83 @@ def study_from_args(args: argparse.Namespace) -> Study:
     study = load_study(args.config)
     print_warnings(study)
     return study
+
+
+# (flag, controller, parameter, the paper's setting): the controllers that analyse and simulate
+# compare, the paper's values by default
+_SRC, _PID = paper_setting("src+srcdob"), paper_setting("pid+dob")
+_CONTROLLER_FLAGS = (
+    ("--omega-C", "src+srcdob", "omega_C", _SRC.omega_C),
+    ("--omega-Q", "src+srcdob", "omega_Q", _SRC.omega_Q),
+    ("--pid-omega-C", "pid+dob", "omega_C", _PID.omega_C),
+    ("--pid-omega-Q", "pid+dob", "omega_Q", _PID.omega_Q),
+)
+
+
+def add_controller_arguments(parser: argparse.ArgumentParser) -> None:
+    """The compared controllers' ω_C, ω_Q, the B_Mn = 0 design and the true plant."""
+    for flag, ctrl, param, default in _CONTROLLER_FLAGS:
+        parser.add_argument(
+            flag,
+            type=float,
+            default=default,
+            metavar="RAD_S",
+            help=f"{param} of {ctrl} in rad/s (default {default:.6g})",
+        )
+    parser.add_argument(
+        "--b-mn-zero",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="design SRC and SRCDOB with B_Mn = 0 (section III-C; default on)",
+    )
+    parser.add_argument(
+        "--true-JL-factor",
+        dest="true_JL_factor",
+        type=float,
+        default=PAPER_TRUE_J_L_FACTOR,
+        metavar="X",
+        help="the true plant has J_L = X·J_Ln (default 2, as in the paper)",
+    )
+
+
+def _positive_flag(flag: str, value: float, unit: str = "") -> float:
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(flag, value, "must be a finite number > 0" + unit)
+    return value
+
+
+def controllers_from_args(
+    args: argparse.Namespace, nominal: TwoInertiaParams
+) -> dict[str, Controller]:
+    """The two controllers compared in the paper, keyed by name, from the command line."""
+    from srcdob.pipeline import comparison_controllers
+
+    values = {
+        flag: _positive_flag(flag, getattr(args, flag.lstrip("-").replace("-", "_")), " (rad/s)")
+        for flag, *_ in _CONTROLLER_FLAGS
+    }
+    return comparison_controllers(
+        nominal,
+        (values["--omega-C"], values["--omega-Q"]),
+        (values["--pid-omega-C"], values["--pid-omega-Q"]),
+        b_mn_zero=bool(args.b_mn_zero),
+    )
+
+
+def true_JL_factor_from_args(args: argparse.Namespace) -> float:
+    return _positive_flag("--true-JL-factor", args.true_JL_factor)
+
+
+def add_formats_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--formats",
+        default="png,svg,pdf",
+        metavar="LIST",
+        help="figure formats, comma-separated from png, svg, pdf (default: all three)",
+    )
+
+
+def formats_from_args(args: argparse.Namespace) -> tuple[str, ...]:
+    from srcdob.reports.outputs import parse_formats
+
+    return parse_formats(args.formats)

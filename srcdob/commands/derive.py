@@ -6,9 +6,9 @@ import argparse
 import sys
 
 from srcdob.commands import add_config, add_out, study_from_args
-from srcdob.io import StagedOutput, staged_output
+from srcdob.io import staged_output
 
-__all__ = ["add_arguments", "run", "write_derivation"]
+__all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -16,23 +16,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_out(parser)
 
 
-def write_derivation(stage: StagedOutput, plant: dict[str, float]) -> bool:
-    """Add derivation.{tex,md,json} to ``stage``; whether every check holds."""
-    from srcdob.symbolic.artifacts import derivation, to_json, to_latex, to_markdown
-
-    d = derivation(plant)
-    stage.write_text("derivation.tex", to_latex(d))
-    stage.write_text("derivation.md", to_markdown(d))
-    stage.write_json("derivation.json", to_json(d))
-    return all(c.holds for c in d.checks)
-
-
 def run(args: argparse.Namespace) -> int:
     """Write the artifacts; exit 1 (after writing them: they record it) if a check fails."""
-    study = study_from_args(args)
+    from srcdob.pipeline import derive_study
+    from srcdob.reports.outputs import write_derivation
+
+    derivation = derive_study(study_from_args(args))
     with staged_output(args.out) as stage:
-        holds = write_derivation(stage, study.plant.as_dict())
+        write_derivation(stage, derivation)
     print(f"wrote {', '.join(stage.names)} to {args.out}")
+    holds = all(c.holds for c in derivation.checks)
     if not holds:
         print("srcdob derive: a check failed (see the checks in derivation.md)", file=sys.stderr)
     return 0 if holds else 1

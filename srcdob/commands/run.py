@@ -1,36 +1,34 @@
 """``srcdob run``: the main job on a study — verify, derive, analyse, simulate, tune, certify.
 
-Each stage is the sub-command of the same name, writing into its own folder under ``--out``;
-the exit code is the worst of the stages' (1: a check failed or a tuning specification is
-infeasible — later stages still run unless they need the failed stage's output; 2: bad input
-stops at once).
+:func:`srcdob.pipeline.run_study` runs the stages; this command writes each stage's files into
+its own folder under ``--out`` as the stage finishes and prints what the stage's own command
+prints. The exit code is 1 when a check failed, a tuning specification is infeasible or a
+design is unstable (later stages still run unless they need the failed stage's result), 2 on
+bad input (before anything is written).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from pathlib import Path
+from typing import Any
 
-from srcdob.commands import add_config
+from srcdob.commands import add_config, study_from_args
 from srcdob.errors import CheckFailed
+from srcdob.io import staged_output
+from srcdob.pipeline import STAGES
 
-__all__ = ["STAGES", "add_arguments", "run"]
+__all__ = ["FOLDERS", "add_arguments", "run"]
 
-# stage -> extra arguments its sub-command needs besides --config
-STAGES: dict[str, list[str]] = {
-    "verify": [],
-    "derive": ["--out", "{out}/derivation"],
-    "analyse": ["--out", "{out}/analysis"],
-    "simulate": ["--out", "{out}/simulation"],
-    "tune": ["--out", "{out}/tuning"],
-    "certify": ["--gains", "{out}/tuning/gains.json", "--fast", "--out", "{out}/certificates"],
+# stage -> its folder under --out (verify writes nothing)
+FOLDERS = {
+    "derive": "derivation",
+    "analyse": "analysis",
+    "simulate": "simulation",
+    "tune": "tuning",
+    "certify": "certificates",
 }
-
-
-# stage -> the stages that read its output
-NEEDED_BY: dict[str, set[str]] = {"tune": {"certify"}}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,33 +40,57 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--skip",
         action="append",
         default=[],
-        choices=sorted(STAGES),
+        choices=STAGES,
         help="leave out a stage (repeatable)",
     )
 
 
+def _finished(out: Path, stage: str, result: Any) -> None:
+    from srcdob.reports import outputs
+
+    if isinstance(result, CheckFailed):  # e.g. an infeasible tuning spec: report, go on
+        print(f"srcdob {stage}: {result}", file=sys.stderr)
+        return
+    if result is None:
+        print(f"== srcdob {stage}: skipped (it needs the output of a failed stage)")
+        return
+    folder = out / FOLDERS.get(stage, stage)
+    if stage == "verify":
+        print(outputs.verification_text(result))
+        return
+    with staged_output(folder) as files:
+        if stage == "derive":
+            outputs.write_derivation(files, result)
+        elif stage == "analyse":
+            outputs.write_analysis(files, result)
+        elif stage == "simulate":
+            outputs.write_simulation(files, result)
+        elif stage == "tune":
+            outputs.write_tuning(files, result)
+        else:
+            outputs.write_certificates(files, result)
+    text = {
+        "derive": lambda: outputs.derivation_text(result),
+        "analyse": lambda: outputs.analysis_text(result),
+        "simulate": lambda: outputs.simulation_text(result),
+        "tune": lambda: outputs.tuning_text(result),
+        "certify": lambda: outputs.certificates_text(result),
+    }[stage]()
+    print(text)
+    print(f"wrote {', '.join(files.names)} to {folder.as_posix()}", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
-    worst = 0
-    skip = set(args.skip)
-    for stage, extra in STAGES.items():
-        if stage in skip:
-            if stage not in args.skip:
-                print(f"== srcdob {stage}: skipped (it needs the output of a failed stage)")
-            continue
-        print(f"== srcdob {stage}")
-        module = importlib.import_module(f"srcdob.commands.{stage}")
-        parser = argparse.ArgumentParser(prog=f"srcdob {stage}")
-        module.add_arguments(parser)
-        argv = [a.format(out=Path(args.out).as_posix()) for a in extra]
-        if args.config is not None:
-            argv += ["--config", args.config]
-        try:
-            code = int(module.run(parser.parse_args(argv)))
-        except CheckFailed as err:  # e.g. an infeasible tuning spec: report, go on
-            print(f"srcdob {stage}: {err}", file=sys.stderr)
-            code = 1
-        worst = max(worst, code)
-        if code != 0 and stage in NEEDED_BY:
-            skip.update(NEEDED_BY[stage])
-    print(f"== done: results in {args.out}" + ("" if worst == 0 else f" (exit code {worst})"))
-    return worst
+    from srcdob.pipeline import run_study
+
+    study = study_from_args(args)
+    out = Path(args.out)
+    results = run_study(
+        study,
+        skip=args.skip,
+        started=lambda stage: print(f"== srcdob {stage}"),
+        finished=lambda stage, result: _finished(out, stage, result),
+    )
+    code = results.exit_code
+    print(f"== done: results in {args.out}" + ("" if code == 0 else f" (exit code {code})"))
+    return code

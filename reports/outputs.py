@@ -1,0 +1,463 @@
+"""Writers: the result objects of :mod:`srcdob.pipeline` as files and as terminal text.
+
+Each ``write_*`` stages the files of one stage into a :class:`srcdob.io.StagedOutput` (nothing
+reaches the disk until the stage commits); each ``*_text`` is what the command prints. The
+files are pure functions of the results, so a rerun is byte-identical.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import textwrap
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from srcdob.errors import InputError
+from srcdob.io import StagedOutput
+
+if TYPE_CHECKING:
+    from srcdob.analysis import BodeSet
+    from srcdob.optimise.tables import GainTable
+    from srcdob.pipeline import Analysis, CertificateSet, Simulation, Tuning, Verification
+    from srcdob.symbolic.artifacts import Derivation
+
+__all__ = [
+    "FIGURE_FORMATS",
+    "analysis_text",
+    "certificates_markdown",
+    "certificates_text",
+    "comparison_markdown",
+    "csv_text",
+    "derivation_text",
+    "figure_files",
+    "parse_formats",
+    "simulation_text",
+    "slug",
+    "tuning_text",
+    "verification_text",
+    "write_analysis",
+    "write_certificates",
+    "write_derivation",
+    "write_simulation",
+    "write_tuning",
+]
+
+FIGURE_FORMATS = ("png", "svg", "pdf")
+_TWO_PI = 2 * math.pi
+
+
+def parse_formats(text: str, field: str = "--formats") -> tuple[str, ...]:
+    """Figure formats from a comma-separated list (``"png,svg"``), in the order given.
+
+    >>> parse_formats("PNG, svg,png")
+    ('png', 'svg')
+    """
+    chosen = tuple(dict.fromkeys(f.strip().lower() for f in text.split(",") if f.strip()))
+    bad = [f for f in chosen if f not in FIGURE_FORMATS]
+    if bad or not chosen:
+        raise InputError(field, text, f"choose from {', '.join(FIGURE_FORMATS)}")
+    return chosen
+
+
+def figure_files(stage: StagedOutput, stem: str, fig: Any, formats: Sequence[str]) -> None:
+    """Stage a figure in each of ``formats``."""
+    from srcdob.reports.figures import figure_bytes
+
+    for fmt in formats:
+        stage.write_bytes(f"{stem}.{fmt}", figure_bytes(fig, fmt))
+
+
+def slug(name: str) -> str:
+    """A file-name-safe form of a controller label.
+
+    >>> slug("src+srcdob")
+    'src-srcdob'
+    """
+    return re.sub(r"[^a-z0-9]+", "-", name.lower()).strip("-")
+
+
+def csv_text(columns: Mapping[str, Any]) -> str:
+    """Columns of equal length as CSV text with a header (``%.12g``, deterministic).
+
+    >>> csv_text({"t": [0.0, 0.5], "x": [1, 2]})
+    't,x\\n0,1\\n0.5,2\\n'
+    """
+    names = list(columns)
+    data = np.column_stack([np.asarray(columns[name], dtype=float) for name in names])
+    lines = [",".join(names)]
+    lines += [",".join(f"{x:.12g}" for x in row) for row in data.tolist()]
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------------------
+# verify and derive
+
+
+def verification_text(verification: Verification) -> str:
+    """The verification table and the errata list, as ``srcdob verify`` prints them."""
+    checks = [c.as_dict() for c in verification.checks]
+    lines = [f"{'check':<26} {'equations':<14} {'holds':<6} claim"]
+    lines.append("-" * 100)
+    for c in checks:
+        eqs = ", ".join(str(e) for e in c["equations"])  # type: ignore[attr-defined]
+        claim = textwrap.wrap(str(c["claim"]), 52) or [""]
+        lines.append(f"{c['id']:<26} {eqs:<14} {'yes' if c['holds'] else 'NO':<6} {claim[0]}")
+        lines += [" " * 48 + more for more in claim[1:]]
+    failed = [c for c in checks if not c["holds"]]
+    lines.append("")
+    lines.append(f"{len(checks) - len(failed)} of {len(checks)} checks hold")
+    lines.append("")
+    lines.append(f"{'erratum':<10} {'status':<11} note")
+    lines.append("-" * 100)
+    for e in verification.errata:
+        note = textwrap.wrap(e.note, 77) or [""]
+        lines.append(f"{e.equation:<10} {e.status:<11} {note[0]}")
+        lines += [" " * 22 + more for more in note[1:]]
+    statuses = ("holds", "convention", "wrong")
+    counts = {s: sum(e.status == s for e in verification.errata) for s in statuses}
+    lines.append("")
+    lines.append(", ".join(f"{v} {k}" for k, v in counts.items()))
+    return "\n".join(lines)
+
+
+def derivation_text(derivation: Derivation) -> str:
+    """How many checks hold and how the errata are distributed, in one line."""
+    holds = sum(c.holds for c in derivation.checks)
+    statuses = ("holds", "convention", "wrong")
+    counts = ", ".join(f"{sum(e.status == s for e in derivation.errata)} {s}" for s in statuses)
+    return f"{holds} of {len(derivation.checks)} checks hold; errata: {counts}"
+
+
+def write_derivation(stage: StagedOutput, derivation: Derivation) -> None:
+    """``derivation.tex``, ``.md`` and ``.json``."""
+    from srcdob.symbolic.artifacts import to_json, to_latex, to_markdown
+
+    stage.write_text("derivation.tex", to_latex(derivation))
+    stage.write_text("derivation.md", to_markdown(derivation))
+    stage.write_json("derivation.json", to_json(derivation))
+
+
+# ---------------------------------------------------------------------------------------------
+# analyse
+
+_CSV_COLUMNS = (
+    "curve",
+    "discrete",
+    "f_Hz",
+    "omega_rad_s",
+    "magnitude_dB",
+    "phase_deg",
+    "re",
+    "im",
+)
+
+
+def _bode_csv(data: BodeSet) -> str:
+    lines = [",".join(_CSV_COLUMNS)]
+    row_format = "%s,%d" + ",%.12g" * (len(_CSV_COLUMNS) - 2)  # one format per row: fast
+    for row in data.rows():
+        lines.append(row_format % tuple(row[c] for c in _CSV_COLUMNS))
+    return "\n".join(lines) + "\n"
+
+
+def _sweep(analysis: Analysis) -> tuple[str, Any]:
+    """Robustness of each controller against J_L: the CSV text and the figure."""
+    from srcdob.reports.figures import SWEEP_METRICS, sweep_figure
+
+    values: dict[str, Any] = {}
+    metrics: dict[str, dict[str, Any]] = {}
+    lines = ["controller,J_L," + ",".join(["stable", *SWEEP_METRICS])]
+    for name, report in analysis.robustness.items():
+        samples = sorted(report.samples, key=lambda smp: smp.plant.J_L)
+        values[name] = np.array([smp.plant.J_L for smp in samples])
+        metrics[name] = {
+            key: np.array([getattr(smp, key) if smp.stable else np.nan for smp in samples])
+            for key in SWEEP_METRICS
+        }
+        for smp in samples:
+            cells = [f"{getattr(smp, key):.10g}" for key in SWEEP_METRICS]
+            lines.append(f"{name},{smp.plant.J_L:.10g},{int(smp.stable)}," + ",".join(cells))
+    lo, hi = analysis.study.range_of("J_L")
+    title = f"Digital-loop robustness over J_L ∈ [{lo:g}, {hi:g}] kg·m² (limits: [tuning])"
+    fig = sweep_figure("J_L [kg·m²]", values, metrics, dict(analysis.limits), title)
+    return "\n".join(lines) + "\n", fig
+
+
+def write_analysis(
+    stage: StagedOutput, analysis: Analysis, formats: Sequence[str] = FIGURE_FORMATS
+) -> None:
+    """Per Bode set a CSV and its figure; ``summary.json``; the margins-against-J_L CSV and
+    figure."""
+    from srcdob.reports.figures import bode_figure
+
+    Ts = analysis.study.implementation.sample_time
+    for data in analysis.bode:
+        # Fig. 8's curves differ only around the resonance and above: zoom there
+        zoom = (1.0, 0.5 / Ts) if data.key.startswith("fig08") else None
+        stage.write_text(f"{data.key}.csv", _bode_csv(data))
+        figure_files(stage, data.key, bode_figure(data, xlim=zoom), formats)
+    stage.write_json("summary.json", analysis.summary())
+    robust_csv, robust_fig = _sweep(analysis)
+    stage.write_text("margins_vs_J_L.csv", robust_csv)
+    figure_files(stage, "margins_vs_J_L", robust_fig, formats)
+
+
+def analysis_text(analysis: Analysis) -> str:
+    """Plant summaries, the digital margins on the true plant, and robustness over J_L."""
+    lines = [analysis.nominal_summary.table(), analysis.true_summary.table()]
+    for name, per_loop in analysis.margins.items():
+        d = per_loop["digital"].as_dict()
+        lines.append(
+            f"{name:12} digital margins on the true plant: stable={d['stable']}, "
+            f"GM={d['gain_margin_dB']:.2f} dB, PM={d['phase_margin_deg']:.1f} deg, "
+            f"disk={d['disk_margin']:.3f}, Ms={d['Ms']:.3f}"
+        )
+    lines.append("robustness over the J_L range (digital loop; worst case and where):")
+    for name, report in analysis.robustness.items():
+        cells = ", ".join(
+            f"{k.replace('worst_', '')} {w.value:.3g} at J_L = {w.J_L:.3g}"
+            for k, w in report.worst.items()
+        )
+        lines.append(f"  {name:12} {report.verdict}: {cells}")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# simulate
+
+_FIGURES = {
+    "motor-step": ("fig11_motor_step", "Motor-side step disturbance d_M = 1 N·m (Fig. 11)"),
+    "load-step": ("fig12_load_step", "Load-side step disturbance d_L = 120 N·m (Fig. 12)"),
+    "tracking": ("fig13_tracking", "Reference tracking (Fig. 13)"),
+}
+
+
+def write_simulation(
+    stage: StagedOutput, simulation: Simulation, formats: Sequence[str] = FIGURE_FORMATS
+) -> None:
+    """Per run a CSV of its signals; per scenario its figure (Figs. 11–14);
+    ``simulation.json``."""
+    from srcdob.reports.figures import (
+        time_response_figure,
+        tracking_error_figure,
+        tracking_figure,
+    )
+
+    for scenario, results in simulation.runs:
+        for res in results:
+            stage.write_text(
+                f"sim_{scenario.name}_{slug(res.controller)}.csv", csv_text(res.columns())
+            )
+        stem, title = _FIGURES[scenario.name]
+        if scenario.name == "tracking":
+            figure_files(stage, stem, tracking_figure(results, title), formats)
+            figure_files(
+                stage,
+                "fig14_tracking_error",
+                tracking_error_figure(results, "Tracking error (Fig. 14)"),
+                formats,
+            )
+        else:
+            figure_files(stage, stem, time_response_figure(results, title), formats)
+    stage.write_json("simulation.json", simulation.summary())
+
+
+def simulation_text(simulation: Simulation) -> str:
+    """One line per run: steady-state, RMS and peak load-angle error."""
+    lines = [f"{'scenario':12}{'controller':28}{'steady e_L':>14}{'RMS e_L':>12}{'peak e_L':>12}"]
+    for scenario, results in simulation.runs:
+        for res in results:
+            lines.append(
+                f"{scenario.name:12}{res.controller:28}{res.steady_state_error:14.4e}"
+                f"{res.rms_error:12.4e}{res.peak_error:12.4e}"
+            )
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# tune
+
+
+def _fmt(value: Any, digits: int = 4) -> str:
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return "-" if value is None else str(value)
+
+
+def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
+    """The tuned designs beside the paper's points, as a Markdown table."""
+    heads = [
+        "design",
+        "omega_C",
+        "omega_Q",
+        "objective",
+        "worst Ms",
+        "worst disk margin",
+        "worst GM dB",
+        "worst PM deg",
+        "worst decay 1/s",
+        "worst damping",
+        "steady-state θ_L per N·m",
+        "violates",
+    ]
+    keys = [
+        "omega_C",
+        "omega_Q",
+        "objective",
+        "worst_Ms",
+        "worst_disk_margin",
+        "worst_gain_margin_dB",
+        "worst_phase_margin_deg",
+        "worst_decay_rate",
+        "worst_damping",
+        "steady_state_error",
+    ]
+    lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+    for entry in comparison:
+        if "infeasible" in entry:
+            lines.append(f"| {entry['label']} | infeasible: {entry['infeasible']} |")
+            continue
+        cells = [
+            entry["label"],
+            *[_fmt(entry.get(k)) for k in keys],
+            ", ".join(entry.get("violated", [])) or "none",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return (
+        "# Tuned designs and the paper's hand-picked values\n\nSame digital implementation, "
+        "same plant samples and constraints. PID+DOB feeds back θ_M only and keeps a "
+        "steady-state load-angle error under a load step, so its objective grows with the "
+        "horizon: compare on the finite horizon and read the steady-state column.\n\n"
+        + "\n".join(lines)
+        + "\n"
+    )
+
+
+TUNING_FILES = ("gains.json", "gains.csv", "gains.md", "gains.tex", "gains.h", "comparison.md")
+
+
+def write_tuning(stage: StagedOutput, tuning: Tuning) -> None:
+    """The gain table as JSON, CSV, Markdown, LaTeX and a C header, and ``comparison.md``."""
+    from srcdob.optimise.tables import to_json
+    from srcdob.optimise.writers import to_c_header, to_csv, to_latex, to_markdown
+
+    table = tuning.table
+    stage.write_text("gains.json", to_json(table))
+    stage.write_text("gains.csv", to_csv(table))
+    stage.write_text("gains.md", to_markdown(table))
+    stage.write_text("gains.tex", to_latex(table))
+    stage.write_text("gains.h", to_c_header(table))
+    stage.write_text("comparison.md", comparison_markdown(tuning.comparison))
+
+
+def _binding_text(binding: str, J_L: Any) -> str:
+    if binding == "none":
+        return "none (interior optimum)"
+    where = isinstance(J_L, float) and math.isfinite(J_L)
+    return f"{binding} @ J_L={J_L:.3g}" if where else binding
+
+
+def _table_text(table: GainTable, comparison: Sequence[Mapping[str, Any]]) -> str:
+    heads = (
+        "design",
+        "ω_C rad/s",
+        "(Hz)",
+        "ω_Q rad/s",
+        "(Hz)",
+        "objective",
+        "Ms",
+        "disk α",
+        "GM dB",
+        "PM deg",
+        "decay 1/s",
+        "binding constraint (where) / violates",
+    )
+    lines: list[tuple[str, ...]] = []
+
+    def cells(label: str, values: Mapping[str, Any], last: str) -> tuple[str, ...]:
+        wQ = values.get("omega_Q")
+        return (
+            label,
+            f"{values['omega_C']:.4g}",
+            f"{values['omega_C'] / _TWO_PI:.4g}",
+            _fmt(wQ),
+            "-" if wQ is None else f"{wQ / _TWO_PI:.4g}",
+            f"{values['objective']:.4g}",
+            f"{values['worst_Ms']:.3f}",
+            f"{values['worst_disk_margin']:.3f}",
+            f"{values['worst_gain_margin_dB']:.1f}",
+            f"{values['worst_phase_margin_deg']:.1f}",
+            f"{values['worst_decay_rate']:.3g}",
+            last,
+        )
+
+    for row, label in zip(table.rows, table.meta["rows"], strict=True):
+        lines.append(cells(label, row.__dict__, _binding_text(row.binding, row.binding_J_L)))
+    for entry in comparison[1:]:
+        if "infeasible" in entry:
+            lines.append((entry["label"], *["-"] * 10, f"infeasible: {entry['infeasible']}"))
+            continue
+        last = (
+            _binding_text(entry["binding"], entry.get("binding_J_L"))
+            if "binding" in entry
+            else "violates: " + (", ".join(entry["violated"]) or "none")
+        )
+        lines.append(cells(entry["label"], entry, last))
+    widths = [max(len(r[i]) for r in (heads, *lines)) for i in range(len(heads))]
+    text = []
+    for r in (heads, *lines):
+        first = r[0].ljust(widths[0])
+        middle = [r[i].rjust(widths[i]) for i in range(1, len(r) - 1)]
+        text.append("  ".join([first, *middle, r[-1]]).rstrip())
+    return "\n".join(text)
+
+
+def tuning_text(tuning: Tuning) -> str:
+    """The designs in a few readable columns: the tuned rows, then the paper's points and the
+    baseline (whose last column lists the constraints they break)."""
+    return _table_text(tuning.table, tuning.comparison)
+
+
+# ---------------------------------------------------------------------------------------------
+# certify
+
+
+def certificates_markdown(certificates: CertificateSet) -> str:
+    """The certificates as a Markdown table, with the assumptions of each method."""
+    results = certificates.as_dict()["certificates"]
+    lines = [
+        "# Robust-stability certificates",
+        "",
+        "| design | loop | J_L range | proven | decay rate ≥ 1/s | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        lo, hi = r["J_L_range"]
+        rate = "" if r["decay_rate"] is None else f"{r['decay_rate']:.3g}"
+        lines.append(
+            f"| {r['design']} | {r['method']} | [{lo:.4g}, {hi:.4g}] | "
+            f"{'yes' if r['proven'] else 'no'} | {rate} | {r['verdict']} |"
+        )
+    lines += ["", "## Assumptions", ""]
+    for method in ("continuous", "digital"):
+        text = next((r["assumptions"] for r in results if r["method"] == method), None)
+        if text:
+            lines += [f"**{method}**: {text}", ""]
+    return "\n".join(lines) + "\n"
+
+
+def write_certificates(stage: StagedOutput, certificates: CertificateSet) -> None:
+    """``certificates.json`` and ``certificates.md``."""
+    stage.write_json("certificates.json", certificates.as_dict())
+    stage.write_text("certificates.md", certificates_markdown(certificates))
+
+
+def certificates_text(certificates: CertificateSet) -> str:
+    """One line per design and loop: proven or not, and the verdict."""
+    return "\n".join(
+        f"{label:<36} {cert.method:<10} proven={'yes' if cert.proven else 'no ':<3} {cert.verdict}"
+        for label, cert in certificates.certificates
+    )
