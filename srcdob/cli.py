@@ -13,6 +13,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from srcdob._version import __version__
 from srcdob.errors import CheckFailed, InputError
 
 __all__ = ["COMMANDS", "main"]
@@ -41,7 +42,7 @@ def _build_parser(name: str | None) -> tuple[argparse.ArgumentParser, dict[str, 
         "Cancellation control with the SRC disturbance observer (SRC + SRCDOB) against PID + DOB. "
         "Start with `srcdob run` (the main job on the built-in knee study).",
     )
-    parser.add_argument("--version", action="version", version="srcdob 0.1.0")
+    parser.add_argument("--version", action="version", version=f"srcdob {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     modules: dict[str, object] = {}
     for command, help_text in COMMANDS.items():
