@@ -40,6 +40,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from srcdob import validate
 from srcdob.controllers import Controller
 from srcdob.errors import InputError
 from srcdob.loops import closed_loop
@@ -96,8 +97,9 @@ class Piece:
     status: str
 
     def __post_init__(self) -> None:
-        if not (0 < self.J_L_lo <= self.J_L_hi and math.isfinite(self.J_L_hi)):
-            raise InputError("J_L_lo", (self.J_L_lo, self.J_L_hi), "must be 0 < lo <= hi")
+        ends = (self.J_L_lo, self.J_L_hi)
+        why = "must be 0 < lo <= hi"
+        validate.interval("J_L_lo", *ends, sign="positive", reason=why, shown=ends)
         if self.proven and self.decay_rate is None:
             raise InputError("decay_rate", None, "a proven piece needs its decay rate")
 
@@ -129,8 +131,8 @@ class Certificate:
     grid_points: int
 
     def __post_init__(self) -> None:
-        if self.method not in ("continuous", "digital"):
-            raise InputError("method", self.method, "must be 'continuous' or 'digital'")
+        why = "must be 'continuous' or 'digital'"
+        validate.choice("method", self.method, ("continuous", "digital"), reason=why)
         if not self.pieces:
             raise InputError("pieces", self.pieces, "must not be empty")
         if self.proven != all(piece.proven for piece in self.pieces):
@@ -632,18 +634,16 @@ def certify(
     if impl is not None and not isinstance(impl, Implementation):
         raise InputError("impl", impl, "must be an Implementation or None")
     lo, hi = J_L_range if J_L_range is not None else study.range_of("J_L")
-    if not (0 < lo <= hi and math.isfinite(hi)):
-        raise InputError("J_L_range", (lo, hi), "must satisfy 0 < low <= high")
-    if solver not in ("CLARABEL", "SCS"):
-        raise InputError("solver", solver, "must be CLARABEL or SCS")
+    why = "must satisfy 0 < low <= high"
+    validate.interval("J_L_range", lo, hi, sign="positive", reason=why, shown=(lo, hi))
+    validate.choice("solver", solver, ("CLARABEL", "SCS"), reason="must be CLARABEL or SCS")
     for name, value, minimum in (
         ("max_depth", max_depth, 0),
         ("cells", cells, 1),
         ("bisections", bisections, 0),
         ("grid_points", grid_points, 2),
     ):
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise InputError(name, value, f"must be an integer >= {minimum}")
+        validate.integer(name, value, minimum=minimum, reason=f"must be an integer >= {minimum}")
     if impl is not None:
         varying = [
             k

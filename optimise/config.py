@@ -24,12 +24,13 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, cast
 
+from srcdob import validate
 from srcdob.errors import InputError
-from srcdob.params import Implementation, Study, number, unknown_key
+from srcdob.params import Implementation, Study, unknown_key
 
 __all__ = [
     "CONSTRAINTS",
@@ -59,24 +60,12 @@ _SECTION = "tuning"
 _TWO_PI = 2.0 * math.pi
 
 
-def _count(name: str, value: object, minimum: int) -> int:
-    # TOML gives 4 and 4.0 different types; a count written as 4.0 is a typo worth reporting
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise InputError(name, value, "must be an integer")
-    if value < minimum:
-        raise InputError(name, value, f"must be >= {minimum}")
-    return value
-
-
 def _bounds(name: str, value: object) -> tuple[float, float]:
-    if not isinstance(value, list | tuple) or len(value) != 2:
-        raise InputError(name, value, "must be a range [low, high] in rad/s")
-    lo, hi = (number(name, v) for v in value)
-    if lo <= 0 or hi <= 0:
-        raise InputError(name, list(value), "must be > 0 (rad/s)")
-    if lo > hi:
-        raise InputError(name, list(value), "low end exceeds high end")
-    return (lo, hi)
+    lo, hi = validate.pair(name, value, reason="must be a range [low, high] in rad/s")
+    shown = list(cast("Sequence[object]", value))  # a sequence: validate.pair checked it
+    return validate.interval(
+        name, lo, hi, sign="positive", sign_reason="must be > 0 (rad/s)", shown=shown
+    )
 
 
 def max_decay_rate(sample_time: float, delay_samples: int) -> float:
@@ -135,13 +124,11 @@ def geometric_bins(lo: float, hi: float, count: int) -> list[tuple[float, float]
 
 
 def _check_geometric(lo: float, hi: float, count: int, minimum: int) -> None:
-    lo = number("low", lo)
-    hi = number("high", hi)
-    if lo <= 0:
-        raise InputError("low", lo, "must be > 0 for geometric spacing")
-    if lo > hi:
-        raise InputError("range", [lo, hi], "low end exceeds high end")
-    _count("count", count, minimum)
+    lo = validate.number("low", lo)
+    hi = validate.number("high", hi)
+    validate.positive("low", lo, reason="must be > 0 for geometric spacing")
+    validate.interval("range", lo, hi)
+    validate.integer("count", count, minimum=minimum)
 
 
 @dataclass(frozen=True)
@@ -231,17 +218,15 @@ class TuningSpec:
         self._check_numbers()
         for name in ("omega_C_bounds", "omega_Q_bounds"):
             object.__setattr__(self, name, _bounds(name, getattr(self, name)))
-        _count("bins", self.bins, 1)
-        _count("grid_points", self.grid_points, 2)
-        _count("multistart", self.multistart, 1)
-        if not isinstance(self.b_mn_zero, bool):
-            raise InputError("b_mn_zero", self.b_mn_zero, "must be true or false")
+        for name, minimum in (("bins", 1), ("grid_points", 2), ("multistart", 1)):
+            object.__setattr__(
+                self, name, validate.integer(name, getattr(self, name), minimum=minimum)
+            )
+        validate.boolean("b_mn_zero", self.b_mn_zero)
 
     def _check_names(self) -> None:
         for name, allowed in (("controller", TUNABLE_CONTROLLERS), ("objective", OBJECTIVES)):
-            value = getattr(self, name)
-            if value not in allowed:
-                raise InputError(name, value, f"must be one of {', '.join(allowed)}")
+            validate.choice(name, getattr(self, name), allowed)
 
     def _check_numbers(self) -> None:
         # (name, lowest allowed, lowest is allowed?, highest, highest is allowed?, why)
@@ -260,19 +245,13 @@ class TuningSpec:
         )
         for name, lo, lo_ok, hi, hi_ok, why in limits:
             raw = getattr(self, name)
-            value = number(name, raw)
-            if (
-                value < lo
-                or (value == lo and not lo_ok)
-                or value > hi
-                or (value == hi and not hi_ok)
-            ):
-                raise InputError(name, raw, f"must be {why}")
+            validate.number(name, raw)  # "must be finite" before the range's own message
+            value = validate.within(
+                name, raw, lo, hi, low_open=not lo_ok, high_open=not hi_ok, reason=f"must be {why}"
+            )
             object.__setattr__(self, name, value)
         if self.motor_weight is not None:
-            weight = number("motor_weight", self.motor_weight)
-            if weight < 0:
-                raise InputError("motor_weight", self.motor_weight, "must be >= 0")
+            weight = validate.nonnegative("motor_weight", self.motor_weight)
             object.__setattr__(self, "motor_weight", weight)
 
     @classmethod

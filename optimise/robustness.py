@@ -35,6 +35,7 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
 
+from srcdob import validate
 from srcdob.controllers import Controller
 from srcdob.digital import controller_ss
 from srcdob.errors import InputError
@@ -82,14 +83,18 @@ class Box:
         ranges = dict(self.ranges)
         if "J_L" not in ranges:
             raise InputError("uncertainty.J_L", None, "a J_L range is required")
+        checked: dict[str, tuple[float, float]] = {}
         for key, (lo, hi) in ranges.items():
             if key not in PLANT_KEYS or key == "n":
                 raise InputError(f"uncertainty.{key}", [lo, hi], "not an uncertain parameter")
-            if not 0 <= lo <= hi or (key == "J_L" and lo <= 0):
-                raise InputError(f"uncertainty.{key}", [lo, hi], "must satisfy 0 < low <= high")
-        object.__setattr__(
-            self, "ranges", {k: (float(a), float(b)) for k, (a, b) in sorted(ranges.items())}
-        )
+            checked[key] = validate.interval(
+                f"uncertainty.{key}",
+                lo,
+                hi,
+                sign="positive" if key == "J_L" else "nonnegative",
+                reason="must satisfy 0 < low <= high",
+            )
+        object.__setattr__(self, "ranges", dict(sorted(checked.items())))
 
     @classmethod
     def from_study(cls, study: Study, J_L_range: tuple[float, float] | None = None) -> Box:
@@ -354,8 +359,7 @@ def robustness(
         box = study_or_box
     else:
         raise InputError("study_or_box", study_or_box, "must be a Study or a Box")
-    if isinstance(points, bool) or not isinstance(points, int) or points < 2:
-        raise InputError("points", points, "must be an integer >= 2")
+    validate.integer("points", points, minimum=2, reason="must be an integer >= 2")
     plants = samples_of(box, points)
     loops = _Loops(ctrl, impl)
     samples = [_fast_sample(loops, p) for p in plants]

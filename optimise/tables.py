@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import json
 import math
-import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from srcdob import validate
 from srcdob.controllers import CONTROLLER_NAMES, Controller, make_controller
 from srcdob.errors import InputError
 from srcdob.io import dumps_json
@@ -41,13 +41,7 @@ _REL = 1e-12  # consistency of values that are formulas of each other (exact up 
 def _float(name: str, value: object, *, finite: bool = True) -> float:
     if not finite and isinstance(value, str) and value in _NONFINITE:
         return _NONFINITE[value]
-    # numbers.Real admits numpy scalars (converted to float here) and rejects bool only by hand
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InputError(name, value, "must be a number")
-    number = float(value)
-    if finite and not math.isfinite(number):
-        raise InputError(name, value, "must be finite")
-    return number
+    return validate.number(name, value, allow_inf=not finite, allow_nan=not finite)
 
 
 @dataclass(frozen=True)
@@ -130,26 +124,22 @@ class GainRow:
     difference_equations: Mapping[str, DifferenceEquation] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        rng = self.J_L_range
-        if isinstance(rng, str) or not isinstance(rng, Sequence) or len(rng) != 2:
-            raise InputError("J_L_range", rng, "must be a range [low, high]")
-        lo, hi = (_float("J_L_range", v) for v in rng)
-        if lo <= 0 or lo > hi:
-            raise InputError("J_L_range", [lo, hi], "must satisfy 0 < low <= high")
-        object.__setattr__(self, "J_L_range", (lo, hi))
+        lo, hi = validate.pair("J_L_range", self.J_L_range)
+        rng = validate.interval(
+            "J_L_range", lo, hi, sign="positive", reason="must satisfy 0 < low <= high"
+        )
+        object.__setattr__(self, "J_L_range", rng)
         for name in ("nominal_J_L", "omega_C", "kp", "ki", "kd"):
             object.__setattr__(self, name, _float(name, getattr(self, name)))
         for name in ("nominal_J_L", "omega_C"):
-            if getattr(self, name) <= 0:
-                raise InputError(name, getattr(self, name), "must be > 0")
-        if self.b_mn_zero is not None and not isinstance(self.b_mn_zero, bool):
-            raise InputError("b_mn_zero", self.b_mn_zero, "must be true, false or null")
+            validate.positive(name, getattr(self, name))
+        if self.b_mn_zero is not None:
+            validate.boolean("b_mn_zero", self.b_mn_zero, reason="must be true, false or null")
         for name in (*_SRC_PARAMS, *_OBSERVER_PARAMS):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, _float(name, getattr(self, name)))
         self._check_observer()
-        if not isinstance(self.stable, bool):
-            raise InputError("stable", self.stable, "must be true or false")
+        validate.boolean("stable", self.stable)
         self._check_worst_cases()
         if not isinstance(self.binding, str) or not self.binding.strip():
             raise InputError("binding", self.binding, "must be a non-empty string")
@@ -163,10 +153,9 @@ class GainRow:
             raise InputError("omega_Q", self.omega_Q, "omega_Q, q_pole, q_gain: all or none")
         if self.omega_Q is None or self.q_pole is None or self.q_gain is None:
             return
-        if self.omega_Q <= 0:
-            raise InputError("omega_Q", self.omega_Q, "must be > 0")
-        if not 0 < self.q_pole < 1:
-            raise InputError("q_pole", self.q_pole, "must be in (0, 1) (a = exp(-omega_Q T_s))")
+        validate.positive("omega_Q", self.omega_Q)
+        why = "must be in (0, 1) (a = exp(-omega_Q T_s))"
+        validate.within("q_pole", self.q_pole, 0, 1, low_open=True, high_open=True, reason=why)
         if not math.isclose(self.q_gain, 1 - self.q_pole, rel_tol=_REL, abs_tol=1e-15):
             raise InputError("q_gain", self.q_gain, f"must equal 1 - q_pole = {1 - self.q_pole!r}")
 
@@ -182,20 +171,18 @@ class GainRow:
                 object.__setattr__(self, where, at if math.isnan(at) else self._in_range(where))
         if self.stable:
             for name in ("worst_disk_margin", "worst_Ms"):
-                if not math.isfinite(getattr(self, name)):
-                    raise InputError(name, getattr(self, name), "must be finite for a stable row")
-            if not 0 <= self.worst_disk_margin <= 2:
-                raise InputError("worst_disk_margin", self.worst_disk_margin, "must be in [0, 2]")
-            if self.worst_Ms < 1:
-                raise InputError("worst_Ms", self.worst_Ms, "must be >= 1 (Ms = ‖S‖∞)")
+                validate.number(name, getattr(self, name), reason="must be finite for a stable row")
+            validate.within("worst_disk_margin", self.worst_disk_margin, 0, 2)
+            validate.within(
+                "worst_Ms", self.worst_Ms, 1, math.inf, reason="must be >= 1 (Ms = ‖S‖∞)"
+            )
 
     def _in_range(self, name: str) -> float:
         value = _float(name, getattr(self, name))
         lo, hi = self.J_L_range
         slack = 1e-9 * hi  # the worst case may be found at an end up to rounding
-        if not lo - slack <= value <= hi + slack:
-            raise InputError(name, value, f"must lie in the row's J_L_range [{lo!r}, {hi!r}]")
-        return value
+        why = f"must lie in the row's J_L_range [{lo!r}, {hi!r}]"
+        return validate.within(name, value, lo - slack, hi + slack, reason=why)
 
     def _set_difference_equations(self) -> None:
         raw = self.difference_equations
@@ -293,9 +280,7 @@ class GainTable:
         if not isinstance(self.implementation, Implementation):
             raise InputError("implementation", self.implementation, "must be an implementation")
         object.__setattr__(self, "uncertainty", self._checked_uncertainty())
-        if self.controller not in CONTROLLER_NAMES:
-            choices = ", ".join(CONTROLLER_NAMES)
-            raise InputError("controller", self.controller, f"must be one of {choices}")
+        validate.choice("controller", self.controller, CONTROLLER_NAMES)
         rows = tuple(self.rows) if isinstance(self.rows, Sequence) else ()
         if not rows or not all(isinstance(r, GainRow) for r in rows):
             raise InputError("rows", self.rows, "must be a non-empty list of gain rows")
@@ -315,12 +300,8 @@ class GainTable:
             bounds = self.uncertainty[key]
             if key not in PLANT_KEYS:
                 raise InputError(f"uncertainty.{key}", bounds, "not a plant parameter")
-            if isinstance(bounds, str) or not isinstance(bounds, Sequence) or len(bounds) != 2:
-                raise InputError(f"uncertainty.{key}", bounds, "must be a range [low, high]")
-            lo, hi = (_float(f"uncertainty.{key}", v) for v in bounds)
-            if lo > hi:
-                raise InputError(f"uncertainty.{key}", [lo, hi], "low end exceeds high end")
-            out[key] = (lo, hi)
+            lo, hi = validate.pair(f"uncertainty.{key}", bounds)
+            out[key] = validate.interval(f"uncertainty.{key}", lo, hi)
         return out
 
     def controller_of(self, row: GainRow) -> Controller:

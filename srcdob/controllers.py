@@ -18,12 +18,12 @@ and so is ``omega_Q`` when there is no observer.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 from typing import ClassVar
 
+from srcdob import validate
 from srcdob.errors import InputError
 from srcdob.params import TwoInertiaParams
 
@@ -63,24 +63,14 @@ def pid_gains(omega_C: float, J: float) -> tuple[float, float, float]:
     return float(f["kp"](omega_C, J)), float(f["ki"](omega_C, J)), float(f["kd"](omega_C, J))
 
 
-def _positive(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(name, value, "must be a number")
-    number = float(value)
-    if not math.isfinite(number) or number <= 0:
-        raise InputError(name, value, "must be > 0 and finite")
-    return number
-
-
 def _validate(ctrl: object, *positive: str) -> None:
     nominal = getattr(ctrl, "nominal", None)
     if not isinstance(nominal, TwoInertiaParams):
         raise InputError("nominal", nominal, "must be TwoInertiaParams")
     for name in positive:
-        object.__setattr__(ctrl, name, _positive(name, getattr(ctrl, name)))
-    b_mn_zero = getattr(ctrl, "b_mn_zero", True)
-    if not isinstance(b_mn_zero, bool):
-        raise InputError("b_mn_zero", b_mn_zero, "must be true or false")
+        value = validate.positive(name, getattr(ctrl, name), reason="must be > 0 and finite")
+        object.__setattr__(ctrl, name, value)
+    validate.boolean("b_mn_zero", getattr(ctrl, "b_mn_zero", True))
 
 
 class _Feedback:
@@ -235,8 +225,7 @@ def make_controller(
     >>> make_controller("src", knee_params(), 50 * 3.141592653589793).kd > 0
     True
     """
-    if name not in CONTROLLER_NAMES:
-        raise InputError("controller", name, f"unknown; one of {', '.join(CONTROLLER_NAMES)}")
+    validate.choice("controller", name, CONTROLLER_NAMES, reason="unknown; one of {choices}")
     needs_q = name in ("src+srcdob", "pid+dob")
     if needs_q and omega_Q is None:
         raise InputError("omega_Q", omega_Q, f"required for {name}")

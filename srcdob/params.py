@@ -23,7 +23,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from srcdob import validate
 from srcdob.errors import InputError
+from srcdob.validate import number
 
 __all__ = [
     "PLANT_KEYS",
@@ -73,16 +75,6 @@ def unknown_key(
     return InputError(name, shown, f"unknown key{hint}")
 
 
-def number(name: str, value: object) -> float:
-    """``value`` as a finite float, or an :class:`InputError` naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(name, value, "must be a number")
-    result = float(value)
-    if not math.isfinite(result):
-        raise InputError(name, value, "must be finite")
-    return result
-
-
 @dataclass(frozen=True)
 class TwoInertiaParams:
     """Physical parameters of a two-inertia joint (SI units), validated at construction.
@@ -108,13 +100,8 @@ class TwoInertiaParams:
 
     def __post_init__(self) -> None:
         for name in PLANT_KEYS:
-            value = getattr(self, name)
-            checked = number(name, value)
-            if name in _POSITIVE and checked <= 0:
-                raise InputError(name, value, "must be > 0")
-            if name in _NONNEGATIVE and checked < 0:
-                raise InputError(name, value, "must be >= 0")
-            object.__setattr__(self, name, checked)
+            check = validate.positive if name in _POSITIVE else validate.nonnegative
+            object.__setattr__(self, name, check(name, getattr(self, name)))
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, object], section: str = "plant") -> TwoInertiaParams:
@@ -178,22 +165,17 @@ class Implementation:
     observer: str = "velocity"
 
     def __post_init__(self) -> None:
-        ts = number("sample_time", self.sample_time)
-        if ts <= 0:
-            raise InputError("sample_time", self.sample_time, "must be > 0")
-        object.__setattr__(self, "sample_time", ts)
-        _integer("delay_samples", self.delay_samples, minimum=0)
+        object.__setattr__(self, "sample_time", validate.positive("sample_time", self.sample_time))
+        delay = validate.integer("delay_samples", self.delay_samples, minimum=0)
+        object.__setattr__(self, "delay_samples", delay)
         if self.torque_limit is not None:
-            limit = number("torque_limit", self.torque_limit)
-            if limit <= 0:
-                raise InputError("torque_limit", self.torque_limit, "must be > 0")
+            limit = validate.positive("torque_limit", self.torque_limit)
             object.__setattr__(self, "torque_limit", limit)
         for name in ("motor_encoder_counts", "load_encoder_counts"):
             if getattr(self, name) is not None:
-                _integer(name, getattr(self, name), minimum=1)
-        if self.observer not in OBSERVER_FORMS:
-            choices = ", ".join(OBSERVER_FORMS)
-            raise InputError("observer", self.observer, f"must be one of {choices}")
+                counts = validate.integer(name, getattr(self, name), minimum=1)
+                object.__setattr__(self, name, counts)
+        validate.choice("observer", self.observer, OBSERVER_FORMS)
 
     def observer_gain(self, omega_Q: float) -> float:
         """The gain of the observer's velocity form (ω_Q, or (1 − e^(−ω_Q T_s))/T_s)."""
@@ -214,13 +196,6 @@ class Implementation:
 
     def as_dict(self) -> dict[str, object]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
-
-
-def _integer(name: str, value: object, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise InputError(name, value, "must be an integer")
-    if value < minimum:
-        raise InputError(name, value, f"must be >= {minimum}")
 
 
 @dataclass(frozen=True)
@@ -248,8 +223,7 @@ class Study:
             if key not in PLANT_KEYS:
                 raise unknown_key("uncertainty", key, PLANT_KEYS, bounds)
             lo, hi = bounds
-            if lo > hi:
-                raise InputError(f"uncertainty.{key}", [lo, hi], "low end exceeds high end")
+            validate.interval(f"uncertainty.{key}", lo, hi)
             for end in (lo, hi):  # each end must itself be a physical plant
                 try:
                     self.plant.with_values(**{key: end})
@@ -273,12 +247,6 @@ class Study:
 _TOP_KEYS = ("name", "plant", "uncertainty", "implementation", "tuning")
 
 
-def _range(name: str, value: object) -> tuple[float, float]:
-    if not isinstance(value, list | tuple) or len(value) != 2:
-        raise InputError(name, value, "must be a range [low, high]")
-    return (number(name, value[0]), number(name, value[1]))
-
-
 def parse_study(data: Mapping[str, Any]) -> Study:
     """Validate a study given as a mapping (the parsed TOML)."""
     for key in data:
@@ -294,7 +262,7 @@ def parse_study(data: Mapping[str, Any]) -> Study:
     for key, value in data.get("uncertainty", {}).items():
         if key not in PLANT_KEYS:
             raise unknown_key("uncertainty", key, PLANT_KEYS, value)
-        uncertainty[key] = _range(f"uncertainty.{key}", value)
+        uncertainty[key] = validate.pair(f"uncertainty.{key}", value)
     return Study(
         name=data.get("name", "study"),
         plant=plant,

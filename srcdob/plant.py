@@ -22,6 +22,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from srcdob import validate
 from srcdob.errors import InputError
 from srcdob.params import Implementation, TwoInertiaParams
 
@@ -48,18 +49,6 @@ FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 
 
-def _matrix(name: str, value: ArrayLike, shape: tuple[int, int]) -> FloatArray:
-    array = np.array(value, dtype=float, copy=True)
-    if array.size == 0:
-        array = array.reshape(shape)
-    if array.shape != shape:
-        raise InputError(name, array.shape, f"must have shape {shape}")
-    if not np.all(np.isfinite(array)):
-        raise InputError(name, "non-finite entries", "must be finite")
-    array.setflags(write=False)
-    return array
-
-
 @dataclass(frozen=True, eq=False)
 class StateSpace:
     """A named LTI system ``x' = A x + B u, y = C x + D u``.
@@ -83,19 +72,18 @@ class StateSpace:
 
     def __post_init__(self) -> None:
         nx, nu, ny = len(self.states), len(self.inputs), len(self.outputs)
-        object.__setattr__(self, "A", _matrix("A", self.A, (nx, nx)))
-        object.__setattr__(self, "B", _matrix("B", self.B, (nx, nu)))
-        object.__setattr__(self, "C", _matrix("C", self.C, (ny, nx)))
-        object.__setattr__(self, "D", _matrix("D", self.D, (ny, nu)))
+        object.__setattr__(self, "A", validate.array("A", self.A, shape=(nx, nx)))
+        object.__setattr__(self, "B", validate.array("B", self.B, shape=(nx, nu)))
+        object.__setattr__(self, "C", validate.array("C", self.C, shape=(ny, nx)))
+        object.__setattr__(self, "D", validate.array("D", self.D, shape=(ny, nu)))
         for label in ("inputs", "outputs", "states"):
             names = tuple(getattr(self, label))
             if len(set(names)) != len(names):
                 raise InputError(label, names, "names must be unique")
             object.__setattr__(self, label, names)
         if self.dt is not None:
-            if not math.isfinite(self.dt) or self.dt <= 0:
-                raise InputError("dt", self.dt, "must be > 0 and finite (None: continuous)")
-            object.__setattr__(self, "dt", float(self.dt))
+            why = "must be > 0 and finite (None: continuous)"
+            object.__setattr__(self, "dt", validate.positive("dt", self.dt, reason=why))
 
     @property
     def is_discrete(self) -> bool:
@@ -231,8 +219,7 @@ def zoh(sys: StateSpace, Ts: float) -> StateSpace:
     balanced, every entry is right to about 1e-15 (checked against 50-digit mpmath)."""
     if sys.dt is not None:
         raise InputError("sys", f"dt={sys.dt}", "is already discrete")
-    if not math.isfinite(Ts) or Ts <= 0:
-        raise InputError("sample_time", Ts, "must be > 0")
+    Ts = validate.positive("sample_time", Ts, reason="must be > 0")
     nx, nu = sys.B.shape
     M = np.zeros((nx + nu, nx + nu))
     M[:nx, :nx], M[:nx, nx:] = sys.A, sys.B
@@ -279,8 +266,7 @@ def frequency_grid(
     anti-resonance and resonance whose spacing resolves the modal damping. With ``impl`` the grid
     ends at the Nyquist frequency ``π/T_s`` (included) instead.
     """
-    if isinstance(n, bool) or not isinstance(n, int) or n < 10:
-        raise InputError("n", n, "must be an integer >= 10")
+    validate.integer("n", n, minimum=10, reason="must be an integer >= 10")
     w_a, w_r = antiresonance(p), resonance(p)
     corners = [p.B_M / p.J_M, p.B_L / p.J_L, p.rigid_damping / p.rigid_inertia]
     # corners far below the mechanics (almost no damping) would only waste points

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from srcdob import validate
 from srcdob.controllers import Controller
 from srcdob.digital import controller_ss
 from srcdob.errors import CheckFailed, InputError
@@ -53,14 +54,9 @@ _STEADY_FRACTION = 0.1
 
 
 def _frozen(values: object, name: str, size: int | None = None) -> FloatArray:
-    array = np.array(values, dtype=float, copy=True)
-    if array.ndim != 1:
-        raise InputError(name, array.shape, "must be one-dimensional")
+    array = validate.array(name, values, ndim=1)
     if size is not None and array.size != size:
         raise InputError(name, array.size, f"length must equal that of t ({size})")
-    if not np.all(np.isfinite(array)):
-        raise InputError(name, "non-finite entries", "must be finite")
-    array.setflags(write=False)
     return array
 
 
@@ -114,8 +110,7 @@ def builtin_scenario(name: str, sample_time: float, duration: float | None = Non
       :func:`srcdob.trajectory.knee_step_trajectory` with the hip's reaction torque
       :func:`srcdob.trajectory.hip_reaction_torque` as ``d_L``; 4.5 s.
     """
-    if name not in SCENARIO_NAMES:
-        raise InputError("scenario", name, f"unknown; choose from {', '.join(SCENARIO_NAMES)}")
+    validate.choice("scenario", name, SCENARIO_NAMES, reason="unknown; choose from {choices}")
     if name == "tracking":
         traj = knee_step_trajectory(sample_time, duration or 4.5)
         return Scenario(

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from srcdob import validate
 from srcdob.errors import InputError
 
 __all__ = [
@@ -68,13 +69,11 @@ class Segment:
     target: float
 
     def __post_init__(self) -> None:
-        for name in ("start", "duration", "target"):
-            if not math.isfinite(getattr(self, name)):
-                raise InputError(name, getattr(self, name), "must be finite")
-        if self.start < 0:
-            raise InputError("start", self.start, "must be >= 0")
-        if self.duration <= 0:
-            raise InputError("duration", self.duration, "must be > 0")
+        for name in ("start", "duration", "target"):  # first: is each a finite number?
+            validate.number(name, getattr(self, name))
+        checks = (validate.nonnegative, validate.positive, validate.number)
+        for name, check in zip(("start", "duration", "target"), checks, strict=True):
+            object.__setattr__(self, name, check(name, getattr(self, name)))
 
 
 def piecewise_minimum_jerk(
@@ -147,10 +146,8 @@ def knee_step_trajectory(sample_time: float, duration: float = 4.5) -> Trajector
 
 
 def _grid(sample_time: float, duration: float) -> FloatArray:
-    if not (math.isfinite(sample_time) and sample_time > 0):
-        raise InputError("sample_time", sample_time, "must be > 0")
-    if not (math.isfinite(duration) and duration > 0):
-        raise InputError("duration", duration, "must be > 0")
+    sample_time = validate.positive("sample_time", sample_time, reason="must be > 0")
+    duration = validate.positive("duration", duration, reason="must be > 0")
     steps = round(duration / sample_time)
     return np.arange(steps + 1, dtype=float) * sample_time
 
@@ -164,8 +161,9 @@ class Trajectory:
     source: str = ""
 
     def __post_init__(self) -> None:
-        t = np.asarray(self.t, dtype=float)
-        ref = np.asarray(self.theta_L_ref, dtype=float)
+        # read-only copies: the caller's arrays are neither shared nor frozen
+        t = validate.array("t", self.t, finite=False)
+        ref = validate.array("theta_L_ref", self.theta_L_ref, finite=False)
         if t.ndim != 1 or t.size < 2:
             raise InputError("t", t.size, "needs at least two samples")
         if ref.shape != t.shape:
@@ -183,8 +181,6 @@ class Trajectory:
         if np.any(uneven):
             k = int(np.flatnonzero(uneven)[0])
             raise InputError("t", t[k + 1], f"times not uniformly spaced at data row {k + 2}")
-        t.setflags(write=False)
-        ref.setflags(write=False)
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "theta_L_ref", ref)
 
