@@ -10,9 +10,12 @@ Two rules hold everywhere:
 
 * a ``bool`` is never a number (Python treats ``True`` as the integer 1; a user who writes
   ``true`` for an inertia made a mistake), and neither is a string;
-* ``reason=`` replaces the message for a value of the right type that is out of range or not
-  finite; the type error ("must be a number") keeps its wording, except in :func:`integer`, whose
-  callers state the whole requirement in one message ("must be an integer >= 2").
+* for numbers (:func:`number`, :func:`within`, :func:`positive`, :func:`nonnegative`,
+  :func:`interval`), ``reason=`` replaces the message for a value of the right type that is out
+  of range or not finite, while the type error keeps "must be a number"; in :func:`integer` it
+  replaces every message, since its callers state the whole requirement in one ("must be an
+  integer >= 2"); :func:`pair`, :func:`choice` and :func:`boolean` have one message each, which
+  ``reason=`` replaces.
 
 A core module: it imports only :mod:`srcdob.errors`, numpy and the standard library.
 """
