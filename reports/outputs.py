@@ -56,8 +56,7 @@ def parse_formats(text: str, field: str = "--formats") -> tuple[str, ...]:
     ('png', 'svg')
     """
     chosen = tuple(dict.fromkeys(f.strip().lower() for f in text.split(",") if f.strip()))
-    bad = [f for f in chosen if f not in FIGURE_FORMATS]
-    if bad or not chosen:
+    if not chosen or any(f not in FIGURE_FORMATS for f in chosen):
         raise InputError(field, text, f"choose from {', '.join(FIGURE_FORMATS)}")
     return chosen
 

@@ -34,6 +34,7 @@ from srcdob.controllers import Controller, make_controller, paper_controllers
 from srcdob.errors import CheckFailed, InputError
 from srcdob.paper import PAPER_SETTINGS, PAPER_TRUE_J_L_FACTOR
 from srcdob.params import Implementation, Study, TwoInertiaParams
+from srcdob.validate import choice, integer, positive
 
 if TYPE_CHECKING:
     from srcdob.analysis import BodeSet, PlantSummary
@@ -149,11 +150,8 @@ def comparison_controllers(
 
 def true_plant(study: Study, J_L_factor: float = PAPER_TRUE_J_L_FACTOR) -> TwoInertiaParams:
     """The study's nominal plant with ``J_L`` scaled by ``J_L_factor`` (the paper: 2)."""
-    if isinstance(J_L_factor, bool) or not (
-        isinstance(J_L_factor, int | float) and math.isfinite(J_L_factor) and J_L_factor > 0
-    ):
-        raise InputError("true_JL_factor", J_L_factor, "must be a finite number > 0")
-    return study.plant.with_values(J_L=J_L_factor * study.plant.J_L)
+    factor = positive("true_JL_factor", J_L_factor, reason="must be a finite number > 0")
+    return study.plant.with_values(J_L=factor * study.plant.J_L)
 
 
 @dataclass(frozen=True)
@@ -229,8 +227,7 @@ def analyse_study(
     ctrls = dict(controllers) if controllers is not None else comparison_controllers(study.plant)
     if "src+srcdob" not in ctrls:
         raise InputError("controllers", sorted(ctrls), "must include src+srcdob (Fig. 8)")
-    if isinstance(sweep_points, bool) or not isinstance(sweep_points, int) or sweep_points < 2:
-        raise InputError("sweep_points", sweep_points, "must be an integer >= 2")
+    integer("sweep_points", sweep_points, minimum=2, reason="must be an integer >= 2")
     impl = study.implementation
     true = true_plant(study, true_JL_factor)
     psrc = psrc_bode(ctrls["src+srcdob"], true, impl)
@@ -548,8 +545,7 @@ class CertificateSet:
 def _loops(loops: Loop | Sequence[Loop]) -> tuple[Loop, ...]:
     chosen = (loops,) if isinstance(loops, str) else tuple(loops)
     for loop in chosen:
-        if loop not in LOOPS:
-            raise InputError("loop", loop, "must be digital or continuous")
+        choice("loop", loop, LOOPS, reason="must be digital or continuous")
     return chosen
 
 
@@ -672,9 +668,8 @@ def run_study(
     (:class:`srcdob.errors.InputError`) stops at once: the tuning settings are checked before
     the first stage.
     """
-    unknown = [s for s in skip if s not in STAGES]
-    if unknown:
-        raise InputError("skip", unknown[0], f"unknown stage; one of {', '.join(STAGES)}")
+    for name in skip:
+        choice("skip", name, STAGES, reason="unknown stage; one of {choices}")
     _check_study(study)
     spec = tuning_spec(study)  # bad [tuning] settings stop the run before anything is done
     done: dict[str, Any] = {}

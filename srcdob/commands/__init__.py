@@ -8,13 +8,12 @@ several commands share.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from typing import TYPE_CHECKING
 
-from srcdob.errors import InputError
 from srcdob.paper import PAPER_TRUE_J_L_FACTOR, paper_setting
 from srcdob.params import Study, TwoInertiaParams, load_study
+from srcdob.validate import positive
 
 if TYPE_CHECKING:
     from srcdob.controllers import Controller
@@ -101,9 +100,7 @@ def add_controller_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _positive_flag(flag: str, value: float, unit: str = "") -> float:
-    if not (math.isfinite(value) and value > 0):
-        raise InputError(flag, value, "must be a finite number > 0" + unit)
-    return value
+    return positive(flag, value, reason="must be a finite number > 0" + unit)
 
 
 def controllers_from_args(

@@ -14,8 +14,8 @@ from srcdob.commands import (
     study_from_args,
     true_JL_factor_from_args,
 )
-from srcdob.errors import InputError
 from srcdob.io import staged_output
+from srcdob.validate import integer
 
 __all__ = ["add_arguments", "run"]
 
@@ -42,8 +42,7 @@ def run(args: argparse.Namespace) -> int:
     ctrls = controllers_from_args(args, study.plant)
     factor = true_JL_factor_from_args(args)
     formats = formats_from_args(args)
-    if args.sweep_points < 2:
-        raise InputError("--sweep-points", args.sweep_points, "must be an integer >= 2")
+    integer("--sweep-points", args.sweep_points, minimum=2, reason="must be an integer >= 2")
     analysis = analyse_study(study, ctrls, true_JL_factor=factor, sweep_points=args.sweep_points)
     with staged_output(args.out) as stage:
         write_analysis(stage, analysis, formats)
