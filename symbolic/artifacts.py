@@ -222,19 +222,19 @@ def to_markdown(d: Derivation) -> str:
             f"{_md_escape(c.claim)} |"
         )
     lines += ["", "## Errata", "", "| equation | status | note |", "|---|---|---|"]
-    for e in d.errata:
-        lines.append(f"| {e.equation} | {e.status} | {_md_escape(e.note)} |")
+    for er in d.errata:
+        lines.append(f"| {er.equation} | {er.status} | {_md_escape(er.note)} |")
     lines += ["", "### Printed and derived forms", ""]
-    for e in d.errata:
-        if e.status != "holds":
+    for er in d.errata:
+        if er.status != "holds":
             lines += [
-                f"**({e.equation})** printed:",
+                f"**({er.equation})** printed:",
                 "",
-                f"$$ {e.printed} $$",
+                f"$$ {er.printed} $$",
                 "",
                 "derived:",
                 "",
-                f"$$ {e.derived} $$",
+                f"$$ {er.derived} $$",
                 "",
             ]
     if d.study:
@@ -318,16 +318,16 @@ def to_latex(d: Derivation) -> str:
         r"equation & status & note \\",
         r"\midrule",
     ]
-    for e in d.errata:
-        lines.append(rf"{_tex_text(e.equation)} & {e.status} & {_tex_text(e.note)} \\")
+    for er in d.errata:
+        lines.append(rf"{_tex_text(er.equation)} & {er.status} & {_tex_text(er.note)} \\")
     lines += [r"\bottomrule", r"\end{longtable}", r"\subsection*{Printed and derived forms}"]
-    for e in d.errata:
-        if e.status != "holds":
+    for er in d.errata:
+        if er.status != "holds":
             lines += [
-                rf"\paragraph{{({_tex_text(e.equation)}) printed:}}",
-                rf"\begin{{dmath*}}{{}}{e.printed}\end{{dmath*}}",  # {{}}: not breqn's [options]
+                rf"\paragraph{{({_tex_text(er.equation)}) printed:}}",
+                rf"\begin{{dmath*}}{{}}{er.printed}\end{{dmath*}}",  # {{}}: not breqn's [options]
                 "derived:",
-                rf"\begin{{dmath*}}{{}}{e.derived}\end{{dmath*}}",
+                rf"\begin{{dmath*}}{{}}{er.derived}\end{{dmath*}}",
             ]
     lines.append(r"\end{document}")
     return "\n".join(lines) + "\n"

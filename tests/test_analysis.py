@@ -19,7 +19,7 @@ from srcdob.analysis import (
     psrc_times_s2,
     sensitivities,
 )
-from srcdob.controllers import PIDDOB, SRCDOB
+from srcdob.controllers import PIDDOB, SRCDOB, Controller
 from srcdob.errors import InputError
 from srcdob.loops import closed_loop
 from srcdob.params import Implementation, TwoInertiaParams, knee_params
@@ -29,7 +29,7 @@ TRUE = NOMINAL.with_values(J_L=2 * NOMINAL.J_L)
 IMPL = Implementation(sample_time=1e-4, delay_samples=1)
 SRC = SRCDOB(NOMINAL, 50 * math.pi, 1200 * math.pi)
 PID = PIDDOB(NOMINAL, 60 * math.pi, 50 * math.pi)
-CTRLS = {"src+srcdob": SRC, "pid+dob": PID}
+CTRLS: dict[str, Controller] = {"src+srcdob": SRC, "pid+dob": PID}
 
 PLANTS = {
     "knee": NOMINAL,
@@ -178,13 +178,20 @@ def test_compliances_low_frequency_limits() -> None:
     assert set(sets) == {"compliance_dM_thetaL", "compliance_dL_thetaL", "compliance_dM_thetaM"}
 
 
+def _number(row: dict[str, float | str], key: str) -> float:
+    value = row[key]
+    assert isinstance(value, float), f"{key} = {value!r} is not a float"
+    return value
+
+
 def test_rows_long_format() -> None:
     w = np.array([1.0, 10.0])
     data = BodeSet("k", "t", "q", (Curve("a", w, np.array([1.0, 0.1j]), "g", False),))
     rows = data.rows()
     assert len(rows) == 2
-    assert_allclose([rows[0]["magnitude_dB"], rows[1]["magnitude_dB"]], [0.0, -20.0], atol=1e-12)
-    assert_allclose(rows[1]["phase_deg"], 90.0, rtol=1e-12)
+    magnitudes = [_number(row, "magnitude_dB") for row in rows]
+    assert_allclose(magnitudes, [0.0, -20.0], atol=1e-12)
+    assert_allclose(_number(rows[1], "phase_deg"), 90.0, rtol=1e-12)
     with pytest.raises(InputError):
         data.curve("b")
 

@@ -50,7 +50,7 @@ def test_closed_loop_matrix_is_affine(key: str, lo: float, hi: float, reciprocal
     mid = 2.0 / (1.0 / lo + 1.0 / hi) if reciprocal else 0.5 * (lo + hi)
     ends = family_matrices(PAPER, [KNEE.with_values(**{key: v}) for v in (lo, hi)], None)
     (middle,) = family_matrices(PAPER, [KNEE.with_values(**{key: mid})], None)
-    scale = max(np.linalg.norm(A) for A in ends)
+    scale = max(float(np.linalg.norm(A)) for A in ends)
     assert_allclose(middle, 0.5 * (ends[0] + ends[1]), atol=1e-9 * scale, rtol=0)
 
 
@@ -61,7 +61,7 @@ def test_multi_affine_in_J_L_and_K_together() -> None:
     vertices = family_matrices(PAPER, cert.vertex_plants(study, (0.05, 0.3)), None)
     assert len(vertices) == 4
     (centre,) = family_matrices(PAPER, [KNEE.with_values(J_L=2 / (20 + 1 / 0.3), K=1.05)], None)
-    scale = max(np.linalg.norm(A) for A in vertices)
+    scale = max(float(np.linalg.norm(A)) for A in vertices)
     assert_allclose(centre, np.mean(vertices, axis=0), atol=1e-9 * scale, rtol=0)
 
 
@@ -115,7 +115,7 @@ def test_cell_bound_covers_the_true_loop() -> None:
         A_true = closed_loop(PAPER, KNEE.with_values(J_L=1 / th), IMPL).system.A
         diff = W @ A_true @ np.linalg.inv(W) - (cell.A + (th - centre) / half * cell.dA)
         delta = np.linalg.pinv(E) @ diff @ np.linalg.pinv(G)
-        assert_allclose(E @ delta @ G, diff, atol=1e-9 * max(1.0, np.linalg.norm(diff)))
+        assert_allclose(E @ delta @ G, diff, atol=1e-9 * max(1.0, float(np.linalg.norm(diff))))
         worst = max(worst, float(np.linalg.norm(delta, 2)))
     assert 0 < worst <= cell.radius
     assert cell.radius < 100 * worst  # the bound is not vacuous

@@ -50,13 +50,18 @@ def test_verify_exits_1_when_a_check_fails(
 
 def test_fixed_modes_fails_on_a_zero_characteristic(monkeypatch: pytest.MonkeyPatch) -> None:
     """A zero determinant would 'divide' anything: the check must not pass on it."""
-    from srcdob.symbolic.ratio import poly_ring
-    from srcdob.symbolic.src import LoopResponses
+    from srcdob.symbolic.model import Plant
+    from srcdob.symbolic.ratio import Ratio, poly_ring
+    from srcdob.symbolic.src import LoopResponses, closed_loop
 
-    real = checks.closed_loop
-
-    def zero_characteristic(*args: object, **kwargs: object) -> LoopResponses:
-        loop = real(*args, **kwargs)  # type: ignore[arg-type]
+    def zero_characteristic(
+        controller: str,
+        true: Plant,
+        params: SRCParameters | None = None,
+        observer: bool = True,
+        C: Ratio | None = None,
+    ) -> LoopResponses:
+        loop = closed_loop(controller, true, params, observer, C)
         return LoopResponses(loop.matrix, poly_ring().zero)
 
     monkeypatch.setattr(checks, "closed_loop", zero_characteristic)

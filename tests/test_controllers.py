@@ -14,6 +14,7 @@ from srcdob.controllers import (
     PIDDOB,
     SRC,
     SRCDOB,
+    Controller,
     controller_gains,
     make_controller,
     paper_controllers,
@@ -22,9 +23,10 @@ from srcdob.errors import InputError
 from srcdob.params import knee_params
 
 KNEE = knee_params()
-CONTROLLERS = {
+SRC_BMN = SRC(KNEE, 50 * math.pi, b_mn_zero=False)
+CONTROLLERS: dict[str, Controller] = {
     "src": SRC(KNEE, 50 * math.pi),
-    "src-bmn": SRC(KNEE, 50 * math.pi, b_mn_zero=False),
+    "src-bmn": SRC_BMN,
     "src+srcdob": SRCDOB(KNEE, 100 * math.pi, 1200 * math.pi),
     "pid+dob": PIDDOB(KNEE, 60 * math.pi, 50 * math.pi),
     "pid": PID(KNEE, 60 * math.pi),
@@ -32,7 +34,7 @@ CONTROLLERS = {
 
 
 @pytest.mark.parametrize("ctrl", CONTROLLERS.values(), ids=CONTROLLERS.keys())
-def test_pid_places_a_triple_root_at_minus_omega_c(ctrl: SRC | SRCDOB | PIDDOB | PID) -> None:
+def test_pid_places_a_triple_root_at_minus_omega_c(ctrl: Controller) -> None:
     J = 1.0 if ctrl.alpha is not None else KNEE.J_M + KNEE.J_L / KNEE.n**2
     # closed loop of C_FB around 1/(J s²): J s³ + kd s² + kp s + ki = J (s + ω_C)³
     assert_allclose(
@@ -45,7 +47,7 @@ def test_pid_places_a_triple_root_at_minus_omega_c(ctrl: SRC | SRCDOB | PIDDOB |
 
 
 def test_src_parameters_follow_eq_11() -> None:
-    ctrl = CONTROLLERS["src-bmn"]
+    ctrl = SRC_BMN
     assert_allclose(
         [ctrl.alpha, ctrl.beta, ctrl.gamma, ctrl.delta],
         [KNEE.J_M, KNEE.B_M, KNEE.J_L / KNEE.n, KNEE.B_L / KNEE.n],
@@ -112,9 +114,13 @@ def test_direct_construction_validates() -> None:
 
 def test_paper_settings() -> None:
     ctrls = paper_controllers(KNEE)
-    assert_allclose(ctrls["src+srcdob"].omega_C, 50 * math.pi)
+    src_dob, pid_dob = ctrls["src+srcdob"], ctrls["pid+dob"]
+    assert isinstance(src_dob, SRCDOB)
+    assert isinstance(ctrls["src+srcdob (conclusion)"], SRCDOB)
+    assert isinstance(pid_dob, PIDDOB)
+    assert_allclose(src_dob.omega_C, 50 * math.pi)
     assert_allclose(ctrls["src+srcdob (conclusion)"].omega_C, 50 * 2 * math.pi)
-    assert_allclose(ctrls["src+srcdob"].omega_Q, 600 * 2 * math.pi)
-    assert_allclose(ctrls["pid+dob"].omega_C, 30 * 2 * math.pi)
-    assert_allclose(ctrls["pid+dob"].omega_Q, 25 * 2 * math.pi)
+    assert_allclose(src_dob.omega_Q, 600 * 2 * math.pi)
+    assert_allclose(pid_dob.omega_C, 30 * 2 * math.pi)
+    assert_allclose(pid_dob.omega_Q, 25 * 2 * math.pi)
     assert ctrls["pid+dob"].name == "pid+dob"

@@ -18,10 +18,11 @@ from srcdob.params import Implementation, knee_params
 
 KNEE = knee_params()
 IMPL = Implementation(sample_time=1e-4, delay_samples=1)
-CONTROLLERS = {
+SRC_DOB = SRCDOB(KNEE, 50 * math.pi, 1200 * math.pi)
+CONTROLLERS: dict[str, Controller] = {
     "src": SRC(KNEE, 50 * math.pi),
     "src-bmn": SRC(KNEE, 50 * math.pi, b_mn_zero=False),
-    "src+srcdob": SRCDOB(KNEE, 50 * math.pi, 1200 * math.pi),
+    "src+srcdob": SRC_DOB,
     "src+srcdob-bmn": SRCDOB(KNEE, 50 * math.pi, 1200 * math.pi, b_mn_zero=False),
     "pid+dob": PIDDOB(KNEE, 60 * math.pi, 50 * math.pi),
     "pid": PID(KNEE, 60 * math.pi),
@@ -32,7 +33,8 @@ class _Filter:
     """Direct-form difference equation a(z⁻¹) y = b(z⁻¹) x, stepped by hand."""
 
     def __init__(self, block: dict[str, Any]) -> None:
-        self.b, self.a = block["b"], block["a"]
+        self.b: list[float] = block["b"]
+        self.a: list[float] = block["a"]
         self.x = [0.0] * len(self.b)
         self.y = [0.0] * len(self.a)
 
@@ -117,7 +119,7 @@ def test_overall_polynomials_equal_scipy_ss2tf(ctrl: Controller) -> None:
 
 
 def test_block_coefficients() -> None:
-    ctrl = CONTROLLERS["src+srcdob"]
+    ctrl = SRC_DOB
     blocks = difference_equations(ctrl, IMPL)["blocks"]
     a = math.exp(-ctrl.omega_Q * IMPL.sample_time)
     assert_allclose(blocks["Q"]["b"], [0.0, 1 - a], rtol=1e-15)
@@ -144,7 +146,7 @@ def test_digital_controller_tends_to_the_ideal_one(ctrl: Controller) -> None:
 
 
 def test_delay_option_multiplies_by_z_to_the_minus_d() -> None:
-    ctrl = CONTROLLERS["src+srcdob"]
+    ctrl = SRC_DOB
     impl = Implementation(sample_time=1e-4, delay_samples=2)
     w = np.geomspace(1.0, 3e4, 20)
     plain = controller_ss(ctrl, impl).freqresp(w)

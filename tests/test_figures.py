@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
 from srcdob.analysis import BodeSet, Curve
 from srcdob.errors import InputError
@@ -21,19 +22,23 @@ from srcdob.simulate import SimulationResult
 W = np.geomspace(1.0, 1e4, 50)
 
 
+def _complex(values: NDArray[np.complexfloating]) -> NDArray[np.complex128]:
+    return np.asarray(values, dtype=np.complex128)
+
+
 def _bode() -> BodeSet:
     s = 1j * W
     curves = (
-        Curve("src+srcdob (continuous)", W, 1 / (1 + 100 / s), "src+srcdob", False),
-        Curve("src+srcdob (digital)", W, 1.1 / (1 + 100 / s), "src+srcdob", True),
-        Curve("pid+dob (continuous)", W, 1 / (1 + 10 / s), "pid+dob", False),
-        Curve("pid+dob (digital)", W, 1.1 / (1 + 10 / s), "pid+dob", True),
+        Curve("src+srcdob (continuous)", W, _complex(1 / (1 + 100 / s)), "src+srcdob", False),
+        Curve("src+srcdob (digital)", W, _complex(1.1 / (1 + 100 / s)), "src+srcdob", True),
+        Curve("pid+dob (continuous)", W, _complex(1 / (1 + 10 / s)), "pid+dob", False),
+        Curve("pid+dob (digital)", W, _complex(1.1 / (1 + 10 / s)), "pid+dob", True),
     )
     return BodeSet("fig09_motor_sensitivity", "Motor-side sensitivity", "S_M", curves)
 
 
 def _result(name: str, scale: float) -> SimulationResult:
-    t = np.arange(200) * 1e-3
+    t = np.arange(200, dtype=np.float64) * 1e-3
     r = np.sin(t)
     theta = r - scale * 1e-3 * np.cos(5 * t)
     zero = np.zeros_like(t)
@@ -65,7 +70,7 @@ def test_bode_figure_structure() -> None:
 
 
 def test_bode_phase_of_a_double_integrator_reads_minus_180() -> None:
-    curve = Curve("1/s²", W, -1 / W**2 + 0j, "nominal", False)
+    curve = Curve("1/s²", W, _complex(-1 / W**2 + 0j), "nominal", False)
     fig = bode_figure(BodeSet("k", "t", "P", (curve,)))
     phase = fig.axes[1].get_lines()[0].get_ydata()
     assert np.allclose(phase, -180.0)
@@ -99,7 +104,7 @@ def test_tracking_figures_structure() -> None:
         "pid+dob",
     ]
     fig = tracking_error_figure(results, "Error")
-    labels = [line.get_label() for line in fig.axes[0].get_lines()]
+    labels = [str(line.get_label()) for line in fig.axes[0].get_lines()]
     assert labels[0].startswith("src+srcdob (RMS ")
     assert "mrad" in labels[1]
 

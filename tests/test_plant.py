@@ -96,9 +96,10 @@ def test_knee_resonances_match_table_one() -> None:
 
 def test_stability_and_poles() -> None:
     assert not plant_ss(KNEE).is_stable()  # the rigid-body integrator θ = ∫ω
-    stable = StateSpace([[-1.0]], [[1.0]], [[1.0]], [[0.0]], None, ("u",), ("y",), ("x",))
+    one, zero = np.ones((1, 1)), np.zeros((1, 1))
+    stable = StateSpace(-one, one, one, zero, None, ("u",), ("y",), ("x",))
     assert stable.is_stable()
-    discrete = StateSpace([[1.5]], [[1.0]], [[1.0]], [[0.0]], 0.1, ("u",), ("y",), ("x",))
+    discrete = StateSpace(1.5 * one, one, one, zero, 0.1, ("u",), ("y",), ("x",))
     assert not discrete.is_stable()
 
 

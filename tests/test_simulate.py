@@ -73,8 +73,9 @@ def test_tracking_scenario_has_reference_and_reaction() -> None:
 )
 def test_scenario_validation(kwargs: dict[str, np.ndarray], field: str) -> None:
     base = {"t": np.arange(4) * TS, "r": np.zeros(4), "d_M": np.zeros(4), "d_L": np.zeros(4)}
+    signals = {**base, **kwargs}
     with pytest.raises(InputError) as err:
-        Scenario("x", **{**base, **kwargs})
+        Scenario("x", signals["t"], signals["r"], signals["d_M"], signals["d_L"])
     assert err.value.field == field
 
 
@@ -185,7 +186,7 @@ def test_continuous_loop_is_close_to_the_digital_one(ctrl: str, load_step: Scena
 
 
 def test_result_summary_numbers() -> None:
-    t = np.arange(10) * TS
+    t = np.arange(10, dtype=np.float64) * TS
     r = np.ones(10)
     theta = np.array([0.0, 0.5, 1.5, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.9])
     zero = np.zeros(10)
@@ -198,7 +199,7 @@ def test_result_summary_numbers() -> None:
 
 
 def test_trajectory_scenario_runs_from_a_user_reference() -> None:
-    t = np.arange(2001) * TS
+    t = np.arange(2001, dtype=np.float64) * TS
     # a 2 Hz swing of 0.1 rad that starts at rest
     traj = Trajectory(t=t, theta_L_ref=0.05 * (1 - np.cos(2 * np.pi * 2 * t)), source="unit")
     sc = trajectory_scenario(traj)

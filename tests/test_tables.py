@@ -176,7 +176,9 @@ def test_row_values_follow_the_formulas() -> None:
     """The paper's knee point: α = J_M, γ = J_Ln/n, δ = B_Ln/n, kp = 3ω_C² (J = 1)."""
     row = _row("src+srcdob", (0.1, 0.1), 50 * math.pi, 600 * 2 * math.pi)
     omega_C = 50 * math.pi
-    got = [row.alpha, row.beta, row.gamma, row.delta, row.kp, row.ki, row.kd]
+    src_terms = [v for v in (row.alpha, row.beta, row.gamma, row.delta) if v is not None]
+    assert len(src_terms) == 4  # an SRC row has all four parameters of eq. (11)
+    got = [*src_terms, row.kp, row.ki, row.kd]
     want = [4e-5, 0.0, 0.1 / 120, 10 / 120, 3 * omega_C**2, omega_C**3, 3 * omega_C]
     assert_allclose(got, want, rtol=1e-14)  # exact formulas, rounding only
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from srcdob.controllers import paper_controllers, pid_gains
+from srcdob.controllers import PIDDOB, SRCDOB, paper_controllers, pid_gains
 from srcdob.digital import controller_ss
 from srcdob.errors import CheckFailed
 from srcdob.optimise.config import TuningSpec
@@ -35,6 +35,7 @@ OMEGA = np.geomspace(1.0, math.pi / IMPL.sample_time * 0.999, 40)
 @pytest.mark.parametrize("label", ["src+srcdob", "pid+dob"])
 def test_casadi_controller_matches_controller_ss(label: str, observer: str) -> None:
     ctrl = paper_controllers(STUDY.plant)[label]
+    assert isinstance(ctrl, SRCDOB | PIDDOB)  # the observer types: ω_Q is a number
     impl = Implementation(
         sample_time=IMPL.sample_time, delay_samples=IMPL.delay_samples, observer=observer
     )
@@ -69,6 +70,7 @@ def test_casadi_controller_matches_controller_ss(label: str, observer: str) -> N
 @pytest.mark.parametrize("label", ["src+srcdob", "pid+dob"])
 def test_surrogate_matches_exact_objective(label: str) -> None:
     ctrl = paper_controllers(STUDY.plant)[label]
+    assert isinstance(ctrl, SRCDOB | PIDDOB)  # the observer types: ω_Q is a number
     plants = samples_of(Box.from_study(STUDY), 3)
     model = LoopModel.build(
         ctrl.name, STUDY.plant, IMPL, plants, horizon=1.0, motor_weight=1 / 120**2
@@ -102,12 +104,11 @@ def test_optimum_against_brute_force_grid(small: tuple[TuningSpec, TuningResult]
         violation, _, t = problem.scan_point(s)
         if violation <= 0:
             best = min(best, math.exp(t))
+    tuned_ctrl = result.evaluation.controller
+    assert isinstance(tuned_ctrl, SRCDOB)  # the default spec tunes SRC + SRCDOB
     tuned = math.exp(
         problem.scan_point(
-            (
-                np.log([result.evaluation.controller.omega_C, result.evaluation.controller.omega_Q])
-                - problem.lo
-            )
+            (np.log([tuned_ctrl.omega_C, tuned_ctrl.omega_Q]) - problem.lo)
             / (problem.hi - problem.lo)
         )[2]
     )
