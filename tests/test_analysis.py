@@ -68,7 +68,9 @@ def test_knee_summary_numbers_and_table() -> None:
     assert "anti-resonance" in text
     data = s.as_dict()
     assert set(data) >= {"resonance", "antiresonance", "rigid_inertia_kg_m2", "resonance_ratio"}
-    assert data["resonance"]["f_damped_Hz"] == pytest.approx(66.46, abs=0.01)  # type: ignore[index]
+    resonance = data["resonance"]
+    assert isinstance(resonance, dict)
+    assert resonance["f_damped_Hz"] == pytest.approx(66.46, abs=0.01)
 
 
 @pytest.mark.parametrize("name", list(PLANTS))

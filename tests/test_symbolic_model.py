@@ -59,8 +59,11 @@ def test_srcdob_estimate_detects_modelling_error() -> None:
 def test_final_value_pole_at_zero() -> None:
     s = gen("s")
     assert final_value(Ratio.of(1) / s) is None
-    assert final_value(s / (s + 1)).is_zero()  # type: ignore[union-attr]
-    assert final_value((s + 2) / (s + 4)).equals(Ratio.of(1) / 2)  # type: ignore[union-attr]
+    zero, half = final_value(s / (s + 1)), final_value((s + 2) / (s + 4))
+    assert zero is not None
+    assert zero.is_zero()
+    assert half is not None
+    assert half.equals(Ratio.of(1) / 2)
 
 
 def test_pid_dob_load_step_error_is_transmission_deflection() -> None:
