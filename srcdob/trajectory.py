@@ -50,8 +50,10 @@ def minimum_jerk(tau: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     values outside the segment.
 
     >>> s, ds, dds = minimum_jerk(np.array([0.0, 0.5, 1.0]))
-    >>> s.tolist(), ds.tolist(), dds.tolist()
-    ([0.0, 0.5, 1.0], [0.0, 1.875, 0.0], [0.0, 0.0, 0.0])
+    >>> s.tolist(), ds.tolist()
+    ([0.0, 0.5, 1.0], [0.0, 1.875, 0.0])
+    >>> bool(np.all(dds == 0.0))  # at rest at both ends, inflexion at τ = 1/2 (τ = 1 gives −0.0)
+    True
     """
     x = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
     s = x**3 * (10.0 - 15.0 * x + 6.0 * x**2)
