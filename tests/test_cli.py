@@ -93,13 +93,15 @@ def test_run_study_goes_on_after_a_failed_stage(monkeypatch: pytest.MonkeyPatch)
     from srcdob.params import default_study
 
     calls: list[str] = []
+    made: dict[str, object] = {}
 
     def fake(name: str, fail: bool = False) -> object:
         def stage(*args: object, **kwargs: object) -> object:
             calls.append(name)
             if fail:
                 raise CheckFailed("infeasible")
-            return SimpleNamespace(name=name, checks=(), unstable=False)
+            made[name] = SimpleNamespace(name=name, checks=(), unstable=False)
+            return made[name]
 
         return stage
 
@@ -120,7 +122,7 @@ def test_run_study_goes_on_after_a_failed_stage(monkeypatch: pytest.MonkeyPatch)
     assert isinstance(dict(finished)["tune"], CheckFailed)
     assert dict(finished)["certify"] is None  # nothing to certify
     assert results.analysis is not None
-    assert results.analysis.name == "analyse"
+    assert results.analysis is made["analyse"]
     assert results.tuning is None
     assert dict(results.failures) == {"tune": "infeasible"}
     assert results.exit_code == 1
