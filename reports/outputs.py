@@ -97,15 +97,15 @@ def csv_text(columns: Mapping[str, Any]) -> str:
 
 def verification_text(verification: Verification) -> str:
     """The verification table and the errata list, as ``srcdob verify`` prints them."""
-    checks = [c.as_dict() for c in verification.checks]
+    checks = verification.checks
     lines = [f"{'check':<26} {'equations':<14} {'holds':<6} claim"]
     lines.append("-" * 100)
     for c in checks:
-        eqs = ", ".join(str(e) for e in c["equations"])  # type: ignore[attr-defined]
-        claim = textwrap.wrap(str(c["claim"]), 52) or [""]
-        lines.append(f"{c['id']:<26} {eqs:<14} {'yes' if c['holds'] else 'NO':<6} {claim[0]}")
+        eqs = ", ".join(c.equations)
+        claim = textwrap.wrap(c.claim, 52) or [""]
+        lines.append(f"{c.id:<26} {eqs:<14} {'yes' if c.holds else 'NO':<6} {claim[0]}")
         lines += [" " * 48 + more for more in claim[1:]]
-    failed = [c for c in checks if not c["holds"]]
+    failed = [c for c in checks if not c.holds]
     lines.append("")
     lines.append(f"{len(checks) - len(failed)} of {len(checks)} checks hold")
     lines.append("")

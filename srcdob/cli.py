@@ -12,6 +12,8 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from types import ModuleType
+from typing import NoReturn
 
 from srcdob._version import __version__
 from srcdob.errors import CheckFailed, InputError
@@ -31,11 +33,11 @@ COMMANDS: dict[str, str] = {
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _build_parser(name: str | None) -> tuple[argparse.ArgumentParser, dict[str, object]]:
+def _build_parser(name: str | None) -> tuple[argparse.ArgumentParser, dict[str, ModuleType]]:
     parser = _Parser(
         prog="srcdob",
         description="Robust resonance suppression for two-inertia servo joints: Self Resonance "
@@ -44,7 +46,7 @@ def _build_parser(name: str | None) -> tuple[argparse.ArgumentParser, dict[str, 
     )
     parser.add_argument("--version", action="version", version=f"srcdob {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    modules: dict[str, object] = {}
+    modules: dict[str, ModuleType] = {}
     for command, help_text in COMMANDS.items():
         command_parser = sub.add_parser(command, help=help_text, description=help_text)
         if command == name:  # only the chosen command's module is imported
@@ -68,7 +70,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(stop.code or 0)
     module = modules[args.command]
     try:
-        return int(module.run(args))  # type: ignore[attr-defined]
+        return int(module.run(args))
     except InputError as err:
         print(f"srcdob {args.command}: error: {err}", file=sys.stderr)
         return 2

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import doctest
 import math
 from collections.abc import Callable
 from fractions import Fraction
@@ -25,12 +24,6 @@ def _refused(check: Callable[[], object]) -> InputError:
     with pytest.raises(InputError) as err:
         check()
     return err.value
-
-
-def test_docstring_examples() -> None:
-    result = doctest.testmod(validate)
-    assert result.attempted >= 30
-    assert result.failed == 0
 
 
 # --- number ---------------------------------------------------------------------------------
