@@ -72,7 +72,7 @@ def worker() -> None:
 
 def _exact(p: Any, omega: np.ndarray) -> np.ndarray:
     """``T_M → θ_M, θ_L`` of the ZOH plant in 50-digit mpmath from the parameters."""
-    import mpmath as mp  # type: ignore[import-untyped]
+    import mpmath as mp
 
     with mp.workdps(50):
         J_M, B_M, J_L, B_L, K, n = (mp.mpf(v) for v in (p.J_M, p.B_M, p.J_L, p.B_L, p.K, p.n))

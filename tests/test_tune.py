@@ -1,5 +1,6 @@
-"""Tests of optimise/tune.py and optimise/objective.py: the casadi loop equals the digital
-controller, the surrogate equals the exact objective, the optimum against a brute-force grid."""
+"""Tests of optimise/tune.py and optimise/objective.py: the surrogate equals the exact
+objective, the optimum against a brute-force grid (the casadi controller model against the
+digital controller: test_frequency.py)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from srcdob.controllers import paper_controllers
+from srcdob.controllers import PIDDOB, SRCDOB, paper_controllers
 from srcdob.errors import CheckFailed
 from srcdob.optimise.config import TuningSpec
 from srcdob.optimise.objective import LoopModel, exact_disturbance
@@ -25,6 +26,7 @@ IMPL = STUDY.implementation
 @pytest.mark.parametrize("label", ["src+srcdob", "pid+dob"])
 def test_surrogate_matches_exact_objective(label: str) -> None:
     ctrl = paper_controllers(STUDY.plant)[label]
+    assert isinstance(ctrl, SRCDOB | PIDDOB)  # the observer types: ω_Q is a number
     plants = samples_of(Box.from_study(STUDY), 3)
     model = LoopModel.build(
         ctrl.name, STUDY.plant, IMPL, plants, horizon=1.0, motor_weight=1 / 120**2
@@ -58,12 +60,11 @@ def test_optimum_against_brute_force_grid(small: tuple[TuningSpec, TuningResult]
         violation, _, t = problem.scan_point(s)
         if violation <= 0:
             best = min(best, math.exp(t))
+    tuned_ctrl = result.evaluation.controller
+    assert isinstance(tuned_ctrl, SRCDOB)  # the default spec tunes SRC + SRCDOB
     tuned = math.exp(
         problem.scan_point(
-            (
-                np.log([result.evaluation.controller.omega_C, result.evaluation.controller.omega_Q])
-                - problem.lo
-            )
+            (np.log([tuned_ctrl.omega_C, tuned_ctrl.omega_Q]) - problem.lo)
             / (problem.hi - problem.lo)
         )[2]
     )
