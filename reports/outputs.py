@@ -154,11 +154,23 @@ _CSV_COLUMNS = (
 )
 
 
+def _csv_field(text: str) -> str:
+    """A text field quoted as RFC 4180 wants when it holds a comma, a quote or a line break.
+
+    >>> _csv_field("P_SRC, true plant (digital)")
+    '"P_SRC, true plant (digital)"'
+    """
+    if any(c in text for c in ',"\r\n'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
+
+
 def _bode_csv(data: BodeSet) -> str:
     lines = [",".join(_CSV_COLUMNS)]
     row_format = "%s,%d" + ",%.12g" * (len(_CSV_COLUMNS) - 2)  # one format per row: fast
     for row in data.rows():
-        lines.append(row_format % tuple(row[c] for c in _CSV_COLUMNS))
+        cells = tuple(row[c] for c in _CSV_COLUMNS)
+        lines.append(row_format % (_csv_field(str(cells[0])), *cells[1:]))
     return "\n".join(lines) + "\n"
 
 

@@ -90,6 +90,27 @@ def test_analyse_csv_columns(analysed: tuple[Path, str]) -> None:
     assert max(digital) == pytest.approx(np.pi / TS, rel=1e-9)  # digital stops at Nyquist
 
 
+def test_analyse_csvs_parse_with_a_csv_reader(analysed: tuple[Path, str]) -> None:
+    """Every CSV has the header's number of fields on every row (labels with commas quoted)
+    and numbers where numbers belong."""
+    import csv
+
+    out, _ = analysed
+    files = sorted(out.glob("*.csv"))
+    assert len(files) >= 9
+    labels = set()
+    for path in files:
+        with path.open(encoding="utf-8", newline="") as handle:
+            rows = list(csv.reader(handle))
+        header = rows[0]
+        assert all(len(row) == len(header) for row in rows[1:]), path.name
+        if header[0] == "curve":
+            labels |= {row[0] for row in rows[1:]}
+            for row in rows[1:]:
+                [float(x) for x in row[2:]]
+    assert any("," in label for label in labels)  # Fig. 8's "P_SRC, true plant (...)"
+
+
 def _simulate(out: Path, *extra: str) -> int:
     return main(["simulate", "--out", str(out), "--formats", "png", *extra])
 
