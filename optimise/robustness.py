@@ -41,7 +41,7 @@ from srcdob.digital import ControllerParameters, controller_ss
 from srcdob.errors import InputError
 from srcdob.loops import Mode, fixed_poles, interconnect, loop_response
 from srcdob.margins import Margins, analysis_grid, margins, margins_from_response
-from srcdob.params import PLANT_KEYS, Implementation, Study, TwoInertiaParams
+from srcdob.params import LOOPS, PLANT_KEYS, Implementation, Loop, Study, TwoInertiaParams
 from srcdob.plant import StateSpace, plant_ss, resonance_damping, sampled_plant
 
 __all__ = [
@@ -344,16 +344,28 @@ def robustness(
     impl: Implementation | None = None,
     points: int = 9,
     refine: bool = True,
+    *,
+    loop: Loop = "digital",
 ) -> RobustnessReport:
-    """Robustness of ``ctrl`` over the box (digital with ``impl``; a :class:`Study` given
-    alone uses its implementation).  See the module docstring."""
+    """Robustness of ``ctrl`` over a study's uncertainty box or a :class:`Box` (see the module
+    docstring).
+
+    The digital loop by default: a :class:`Study`'s own implementation (or ``impl``, to try
+    another); a :class:`Box` has none, so it needs ``impl``. ``loop="continuous"`` analyses
+    the ideal continuous loop (then ``impl`` must be ``None``)."""
+    validate.choice("loop", loop, LOOPS, reason="must be digital or continuous")
     if isinstance(study_or_box, Study):
         box = Box.from_study(study_or_box)
-        impl = study_or_box.implementation if impl is None else impl
+        own = study_or_box.implementation_for(loop)
     elif isinstance(study_or_box, Box):
-        box = study_or_box
+        box, own = study_or_box, None
     else:
         raise InputError("study_or_box", study_or_box, "must be a Study or a Box")
+    if loop == "continuous" and impl is not None:
+        raise InputError("impl", impl, "the continuous loop has no implementation")
+    impl = impl if impl is not None else own
+    if loop == "digital" and impl is None:
+        raise InputError("impl", None, "a Box has no implementation: give impl, or loop=continuous")
     validate.integer("points", points, minimum=2, reason="must be an integer >= 2")
     plants = samples_of(box, points)
     loops = _Loops(ctrl, impl)

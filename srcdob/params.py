@@ -21,15 +21,22 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from srcdob import validate
 from srcdob.errors import InputError
 from srcdob.validate import number
 
+# the loop a study-level analysis looks at: the study's digital implementation (the default
+# everywhere) or, asked for by name, the ideal continuous loop
+Loop = Literal["digital", "continuous"]
+LOOPS: tuple[Loop, ...] = ("digital", "continuous")
+
 __all__ = [
+    "LOOPS",
     "PLANT_KEYS",
     "Implementation",
+    "Loop",
     "Study",
     "TwoInertiaParams",
     "default_study",
@@ -242,6 +249,16 @@ class Study:
             return self.uncertainty[key]
         value = float(getattr(self.plant, key))
         return (value, value)
+
+    def implementation_for(self, loop: Loop) -> Implementation | None:
+        """The implementation that ``loop`` analyses: the study's own for ``"digital"``,
+        ``None`` (the ideal continuous loop) for ``"continuous"``.
+
+        >>> default_study().implementation_for("continuous") is None
+        True
+        """
+        validate.choice("loop", loop, LOOPS, reason="must be digital or continuous")
+        return self.implementation if loop == "digital" else None
 
 
 _TOP_KEYS = ("name", "plant", "uncertainty", "implementation", "tuning")

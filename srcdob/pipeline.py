@@ -28,12 +28,12 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 from srcdob.controllers import Controller, make_controller, paper_controllers
 from srcdob.errors import CheckFailed, InputError
 from srcdob.paper import PAPER_SETTINGS, PAPER_TRUE_J_L_FACTOR
-from srcdob.params import Implementation, Study, TwoInertiaParams
+from srcdob.params import LOOPS, Implementation, Loop, Study, TwoInertiaParams
 from srcdob.validate import choice, integer, positive
 
 if TYPE_CHECKING:
@@ -71,8 +71,8 @@ __all__ = [
     "verify_study",
 ]
 
-Loop = Literal["digital", "continuous"]
-LOOPS: tuple[Loop, ...] = ("continuous", "digital")
+# the order in which certificates are listed
+CERTIFIED_LOOPS: tuple[Loop, ...] = ("continuous", "digital")
 
 
 def _frozen(mapping: Mapping[str, Any]) -> Mapping[str, Any]:
@@ -561,7 +561,7 @@ def _certify(
     out = []
     for label, ctrl, J_L_range in designs:
         for loop in chosen:
-            impl = study.implementation if loop == "digital" else None
+            impl = study.implementation_for(loop)
             cert = certify(ctrl, study, impl, J_L_range=J_L_range, bisections=0 if fast else 10)
             out.append((label, cert))
     return CertificateSet(study, tuple(out))
@@ -572,7 +572,7 @@ def certify_design(
     ctrl: Controller | None = None,
     *,
     label: str | None = None,
-    loops: Loop | Sequence[Loop] = LOOPS,
+    loops: Loop | Sequence[Loop] = CERTIFIED_LOOPS,
     J_L_range: tuple[float, float] | None = None,
     fast: bool = False,
 ) -> CertificateSet:
@@ -600,7 +600,7 @@ def study_of_table(table: GainTable, name: str) -> Study:
 def certify_table(
     table: GainTable,
     *,
-    loops: Loop | Sequence[Loop] = LOOPS,
+    loops: Loop | Sequence[Loop] = CERTIFIED_LOOPS,
     fast: bool = False,
     name: str = "gain table",
 ) -> CertificateSet:

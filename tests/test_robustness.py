@@ -82,3 +82,21 @@ def test_gain_margin_counts_both_directions() -> None:
     limit = -m.gain_margin_lower_dB + 0.5  # just above the reduction margin
     assert "min_gain_margin_dB" in TuningSpec(min_gain_margin_dB=limit).violated(worst)
     assert "min_gain_margin_dB" not in TuningSpec(min_gain_margin_dB=limit - 1).violated(worst)
+
+
+def test_one_rule_for_the_loop() -> None:
+    """A study's digital implementation by default, the ideal loop asked for by name; a Box has
+    no implementation of its own."""
+    ctrl = paper_controllers(STUDY.plant)["src+srcdob"]
+    digital = robustness(ctrl, STUDY, points=2, refine=False)
+    assert digital.impl == STUDY.implementation
+    continuous = robustness(ctrl, STUDY, points=2, refine=False, loop="continuous")
+    assert continuous.impl is None
+    box = Box(STUDY.plant, {"J_L": (0.05, 0.3)})
+    assert robustness(ctrl, box, loop="continuous", points=2, refine=False).impl is None
+    with pytest.raises(InputError, match="a Box has no implementation"):
+        robustness(ctrl, box, points=2)
+    with pytest.raises(InputError, match="continuous loop has no implementation"):
+        robustness(ctrl, STUDY, STUDY.implementation, loop="continuous")
+    with pytest.raises(InputError, match="loop = 'ideal'"):
+        robustness(ctrl, STUDY, loop="ideal")  # type: ignore[arg-type]

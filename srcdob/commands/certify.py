@@ -21,7 +21,7 @@ from srcdob.params import Study
 
 if TYPE_CHECKING:
     from srcdob.optimise.tables import GainTable
-    from srcdob.pipeline import Loop
+    from srcdob.params import Loop
 
 __all__ = ["add_arguments", "run"]
 
@@ -78,11 +78,11 @@ def _check_agrees(args: argparse.Namespace, study: Study, tuned_for: Study) -> N
 
 
 def run(args: argparse.Namespace) -> int:
-    from srcdob.pipeline import LOOPS, certify_design, certify_table, study_of_table
+    from srcdob.pipeline import CERTIFIED_LOOPS, certify_design, certify_table, study_of_table
     from srcdob.reports.outputs import certificates_text, write_certificates
 
     study = study_from_args(args)
-    loops: tuple[Loop, ...] = LOOPS if args.loop == "both" else (args.loop,)
+    loops: tuple[Loop, ...] = CERTIFIED_LOOPS if args.loop == "both" else (args.loop,)
     if args.gains is None:
         certificates = certify_design(study, loops=loops, fast=args.fast)
     else:
