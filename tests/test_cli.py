@@ -34,7 +34,7 @@ def test_derive_is_byte_identical(tmp_path: Path) -> None:
     assert main(["derive", "--out", str(tmp_path / "a")]) == 0
     assert main(["derive", "--out", str(tmp_path / "b")]) == 0
     names = sorted(p.name for p in (tmp_path / "a").iterdir())
-    assert names == ["derivation.json", "derivation.md", "derivation.tex"]
+    assert names == [".srcdob-output", "derivation.json", "derivation.md", "derivation.tex"]
     for name in names:
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
     data = json.loads((tmp_path / "a" / "derivation.json").read_text())

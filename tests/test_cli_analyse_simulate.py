@@ -121,7 +121,7 @@ def test_simulate_motor_step_is_deterministic(
     first, second = tmp_path / "a", tmp_path / "b"
     assert _simulate(first, "--scenario", "motor-step") == 0
     assert _simulate(second, "--scenario", "motor-step") == 0
-    names = sorted(p.name for p in first.iterdir())
+    names = sorted(p.name for p in first.iterdir() if p.name != ".srcdob-output")
     assert names == [
         "fig11_motor_step.png",
         "sim_motor-step_pid-dob.csv",

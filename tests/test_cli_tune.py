@@ -68,7 +68,7 @@ def test_summary_table_on_stdout(tuned: tuple[int, Path, str]) -> None:
 def test_writes_every_table(tuned: tuple[int, Path, str]) -> None:
     code, out, _ = tuned
     assert code == 0
-    names = sorted(p.name for p in out.iterdir())
+    names = sorted(p.name for p in out.iterdir() if p.name != ".srcdob-output")
     assert names == ["comparison.md", "gains.csv", "gains.h", "gains.json", "gains.md", "gains.tex"]
     data = json.loads((out / "gains.json").read_text(encoding="utf-8"))
     assert len(data["rows"]) == 3  # robust + 2 bins
