@@ -14,7 +14,8 @@ run that wrote it.  Block types (``{"type": …}``):
 * ``fig`` (``id``, ``svg``: the figure, ``caption``: inline).
 
 Inline content is a list of runs: a string (plain text), ``{"m": tree}`` (mathematics),
-``{"b": text}`` (bold), ``{"code": text}`` (monospace), ``{"ref": id, "t": text}`` (a link to a
+``{"dm": lines}`` (displayed mathematics, a list of trees, e.g. in a table cell), ``{"b":
+text}`` (bold), ``{"code": text}`` (monospace), ``{"ref": id, "t": text}`` (a link to a
 section, table or figure).  A table cell is inline content, or ``{"c": inline, "v": number,
 "src": "file:path"}`` when it shows a number of an output file (``"gains:rows/0/omega_C"``:
 ``rows[0]["omega_C"]`` of ``gains.json``); the HTML keeps ``v`` exactly in ``data-value`` so
@@ -131,6 +132,8 @@ def _inline_html(content: Inline) -> str:
             out.append(_e(run))
         elif "m" in run:
             out.append(to_mathml(run["m"]))
+        elif "dm" in run:
+            out.append(to_mathml(run["dm"][0], display=True, lines=run["dm"]))
         elif "b" in run:
             out.append(f"<strong>{_e(run['b'])}</strong>")
         elif "code" in run:
@@ -228,7 +231,7 @@ def to_html(report: Mapping[str, Any]) -> str:
     title = report["title"]
     numbers = _numbers(report["sections"])
     toc = []
-    for section, number in zip(report["sections"], numbers, strict=True):
+    for section in report["sections"]:
         if section["level"] == 1:
             toc.append(f'<li><a href="#{_e(section["id"])}">{_e(section["title"])}</a></li>')
     counters = {"table": 0, "figure": 0}
@@ -275,6 +278,7 @@ _TYPST_PREAMBLE = """#set page(paper: "a4", margin: (x: 2cm, top: 2.2cm, bottom:
 #show figure.caption: set text(size: 9pt)
 #show figure.caption: set align(left)
 #set table(stroke: none, inset: (x: 4pt, y: 2.6pt))
+#show table: set par(justify: false)
 #show table.cell.where(y: 0): set text(weight: "semibold")
 #show link: set text(fill: rgb("#8a1c1c"))
 #let note(fill, stroke, label, body) = block(width: 100%, fill: fill,
@@ -314,6 +318,8 @@ def _inline_typst(content: Inline) -> str:
             out.append(_t(run.replace("\n", " ")))
         elif "m" in run:
             out.append(to_typst(run["m"]))
+        elif "dm" in run:
+            out.append(to_typst(run["dm"][0], display=True, lines=run["dm"]))
         elif "b" in run:
             out.append(f"#strong({typst_string(run['b'])})")
         elif "code" in run:
@@ -341,9 +347,8 @@ def _table_typst(block: Block) -> str:
         "table.header(" + ", ".join(_cell_typst(c) for c in block["head"]) + ")",
         "table.hline(stroke: 0.5pt)",
     ]
-    for k, row in enumerate(block["rows"]):
-        fill = "" if k % 2 == 0 else ""
-        rows.append(", ".join(_cell_typst(c) for c in row) + fill)
+    for row in block["rows"]:
+        rows.append(", ".join(_cell_typst(c) for c in row))
     rows.append("table.hline(stroke: 0.9pt)")
     size = "7.5pt" if block.get("size") == "small" else "9pt"
     body = ",\n    ".join(rows)
@@ -360,15 +365,16 @@ def _block_typst(block: Block, figures: dict[str, str]) -> str:
         return _inline_typst(block["content"])
     if kind == "note":
         fill, stroke, label = {
-            "warning": ("rgb(\"#fff6e0\")", "rgb(\"#946200\")", "Warning."),
-            "error": ("rgb(\"#fdecec\")", "rgb(\"#a3191f\")", "Attention."),
-            "ok": ("rgb(\"#eaf6ec\")", "rgb(\"#1f6b32\")", "Verified."),
+            "warning": ('rgb("#fff6e0")', 'rgb("#946200")', "Warning."),
+            "error": ('rgb("#fdecec")', 'rgb("#a3191f")', "Attention."),
+            "ok": ('rgb("#eaf6ec")', 'rgb("#1f6b32")', "Verified."),
         }[block["level"]]
         return f"#note({fill}, {stroke}, [{label}], [{_inline_typst(block['content'])}])"
     if kind == "ul":
         return "\n".join(f"- {_inline_typst(item)}" for item in block["items"])
     if kind == "pre":
-        return f"#block(width: 100%, fill: luma(246), inset: 6pt, raw(block: true, {typst_string(block['text'])}))"
+        text = typst_string(block["text"])
+        return f"#block(width: 100%, fill: luma(246), inset: 6pt, raw(block: true, {text}))"
     if kind == "eq":
         math = to_typst(block["lines"][0], display=True, lines=block["lines"])
         if block["tag"]:
@@ -395,14 +401,14 @@ def to_typst_source(report: Mapping[str, Any], date: Sequence[int]) -> tuple[str
     figures: dict[str, str] = {}
     y, mo, d, h, mi, s = date
     lines = [
-        f"#set document(title: {typst_string(report['title'])}, author: \"srcdob\", "
+        f'#set document(title: {typst_string(report["title"])}, author: "srcdob", '
         f"date: datetime(year: {y}, month: {mo}, day: {d}, hour: {h}, minute: {mi}, "
         f"second: {s}))",
         f"#let report-title = {typst_string(report['title'])}",
         f"#let report-date = {typst_string(report['date'])}",
         _TYPST_PREAMBLE,
         "#align(left)[",
-        f"  #text(size: 20pt, weight: \"bold\")[{_t(report['title'])}]",
+        f'  #text(size: 20pt, weight: "bold")[{_t(report["title"])}]',
         "  #v(2pt)",
         *(f"  #text(fill: luma(70))[{_inline_typst(line)}] \\" for line in report["subtitle"]),
         "]",

@@ -23,6 +23,7 @@ Nothing here ever evaluates text: user-provided strings never become mathematics
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -33,6 +34,7 @@ __all__ = [
     "GREEK",
     "Node",
     "break_lines",
+    "factored",
     "from_latex",
     "from_sympy",
     "identifier",
@@ -78,8 +80,20 @@ def identifier(name: str) -> Node:
     base, _, sub = name.partition("_")
     node: Node = ["i", GREEK.get(base, base)]
     if sub:
-        return ["sub", node, ["i", GREEK.get(sub, sub)]]
+        return ["sub", node, subscript(GREEK.get(sub, sub))]
     return node
+
+
+def subscript(text: str) -> Node:
+    """A subscript: letters in italic one by one (``Mn``, ``LM``), an abbreviation of three
+    capitals or more upright (``SRC`` in ``SRCn``).
+
+    >>> subscript("SRCn")
+    ['row', [['i', 'SRC'], ['i', 'n']]]
+    """
+    parts: list[Node] = [["i", part] for part in re.findall(r"[A-Z]{3,}|\d+|.", text)]
+    parts = [["n", p[1]] if p[1].isdigit() else p for p in parts]
+    return parts[0] if len(parts) == 1 else ["row", parts]
 
 
 def _row(nodes: Sequence[Node]) -> Node:
@@ -122,6 +136,12 @@ def width(node: Node) -> float:
 
 # ---------------------------------------------------------------------------------------------
 # sympy -> tree
+
+
+@functools.lru_cache(maxsize=256)
+def factored(expr: sp.Expr) -> sp.Expr:
+    """``factor(cancel(expr))``, remembered (the report asks for the same ones twice)."""
+    return sp.factor(sp.cancel(expr))
 
 
 def _number(value: sp.Expr) -> Node:
@@ -237,29 +257,35 @@ class _Printer:
     def expression(self, expr: sp.Expr) -> Node:
         if expr is sp.oo:
             return ["i", "∞"]
-        num, den = sp.fraction(sp.factor(sp.cancel(expr)))
+        num, den = sp.fraction(factored(expr))
         negative = _is_negative(num)
         if negative:
             num = -num
         den_node: Node | None = None
-        expanded = sp.expand(den)
+        factors = sp.Mul.make_args(den)
         for name, value in self.names.items():
-            # den·s^k = q·D_M: print q D_M, with s^k moved to the numerator
-            for k in range(3):
-                quotient, remainder = sp.div(expanded * self.var**k, value, self.var)
-                if remainder == 0 and quotient != 0:
-                    num = num * self.var**k
-                    factored = sp.factor(quotient)
-                    den_node = identifier(name)
-                    if factored != 1:
-                        rest = self.factored(factored)
-                        if factored.is_Add:
-                            rest = _paren(rest)
-                        den_node = _row([rest, ["sp", 0.17], den_node])
-                    break
-            if den_node is not None:
-                break
-        top = self.factored(sp.factor(num))
+            # a named polynomial s^m·core whose core is a factor of the denominator: print
+            # the rest times the name, with any missing power of s moved to the numerator
+            m = min(sp.Poly(value, self.var).monoms())[0]
+            core = sp.expand(value / self.var**m)
+            match = next((f for f in factors if f.is_Add and sp.expand(f) == core), None)
+            if match is None:
+                continue
+            rest = den / match
+            power = min(sp.Poly(rest, self.var).monoms())[0] if rest.has(self.var) else 0
+            if power >= m:
+                rest = rest / self.var**m
+            else:
+                rest = rest / self.var**power
+                num = num * self.var ** (m - power)
+            den_node = identifier(name)
+            if rest != 1:
+                rest_node = self.factored(rest)
+                if rest.is_Add:
+                    rest_node = _paren(rest_node)
+                den_node = _row([rest_node, ["sp", 0.17], den_node])
+            break
+        top = self.factored(num)
         if den == 1:
             node = top
         else:
@@ -284,9 +310,8 @@ def from_sympy(
     quotient times the name (``s D_M``).  A polynomial by itself is collected, not named.
     """
     printer = _Printer(sp.Symbol(var), names or {})
-    expanded = sp.expand(expr)
-    if expanded.is_polynomial(printer.var) and expanded.has(printer.var):
-        node, _ = _Printer(printer.var, {}).polynomial(expanded)
+    if expr.has(printer.var) and expr.is_polynomial(printer.var):
+        node, _ = _Printer(printer.var, {}).polynomial(expr)
         return node
     return printer.expression(expr)
 
@@ -398,9 +423,9 @@ class _Latex:
 
 
 def _subscript(node: Node) -> Node:
-    """Subscript letters as one upright name (``_{Mn}`` like sympy's ``J_Mn``)."""
+    """Subscript letters as :func:`subscript` prints them (``_{Mn}`` like sympy's ``J_Mn``)."""
     if node[0] == "row" and node[1] and all(n[0] == "i" and n[1].isalpha() for n in node[1]):
-        return ["i", "".join(n[1] for n in node[1])]
+        return subscript("".join(n[1] for n in node[1]))
     return node
 
 
@@ -433,15 +458,28 @@ def _factor_sympy(node: Node) -> sp.Expr | None:
     if kind == "i" and len(node[1]) == 1 and node[1] != "∞":
         name = next((k for k, v in GREEK.items() if v == node[1]), node[1])
         return sp.Symbol(name)
-    if kind == "sub" and node[1][0] == "i" and node[2][0] == "i":
+    if kind == "sub" and node[1][0] == "i":
+        sub = _plain(node[2])
+        if sub is None:
+            return None
         base = next((k for k, v in GREEK.items() if v == node[1][1]), node[1][1])
-        return sp.Symbol(f"{base}_{node[2][1]}")
+        return sp.Symbol(f"{base}_{sub}")
     if kind in ("sup", "subsup"):
         exponent = node[-1]
         if exponent[0] != "n" or not exponent[1].isdigit():
             return None
         base = _factor_sympy(node[1] if kind == "sup" else ["sub", node[1], node[2]])
         return None if base is None else base ** int(exponent[1])
+    return None
+
+
+def _plain(node: Node) -> str | None:
+    """The letters of a subscript tree, or ``None``."""
+    if node[0] in ("i", "n"):
+        return str(node[1])
+    if node[0] == "row":
+        parts = [_plain(n) for n in node[1]]
+        return None if any(p is None for p in parts) else "".join(p for p in parts if p)
     return None
 
 
@@ -505,7 +543,7 @@ def from_latex(text: str, *, names: Mapping[str, sp.Expr] | None = None) -> Node
 
 def break_lines(node: Node, limit: float) -> list[Node]:
     """A long equation as lines: the first up to and including its first ``=``, the right
-    side broken before a ``+`` or ``−`` of its top level where the width passes ``limit``.
+    side broken before a ``+`` or ``−`` outside brackets where the width passes ``limit``.
     Lines after the first start with the operator.  A short equation is one line."""
     if width(node) <= limit or node[0] != "row":
         return [node]
@@ -515,22 +553,38 @@ def break_lines(node: Node, limit: float) -> list[Node]:
     if len(rest) == 1 and rest[0][0] == "row":
         rest = rest[0][1]
     lines: list[list[Node]] = [list(head)]
-    used = sum(width(p) for p in head)
-    for part in rest:
-        if part[0] == "o" and part[1] in ("+", _MINUS) and used + width(part) > limit * 0.6:
-            # break where the next term would not fit
+    used, depth = sum(width(p) for p in head), 0
+    for k, part in enumerate(rest):
+        if part[0] == "o" and part[1] in "([{":
+            depth += 1
+        elif part[0] == "o" and part[1] in ")]}":
+            depth -= 1
+        if (
+            depth == 0
+            and part[0] == "o"
+            and part[1] in ("+", _MINUS)
+            and used + _next_term(rest, k) > limit
+            and lines[-1]
+        ):
             lines.append([])
-            used = sum(width(p) for p in head)
+            used = 2.0  # the indent of a continuation line
         lines[-1].append(part)
         used += width(part)
-    # re-pack greedily: join lines while they fit
-    packed: list[list[Node]] = []
-    for line in lines:
-        if packed and packed[-1] and width(_row(packed[-1] + line)) <= limit and len(packed) > 1:
-            packed[-1].extend(line)
-        else:
-            packed.append(line)
-    return [_row(line) for line in packed if line]
+    return [_row(line) for line in lines if line]
+
+
+def _next_term(parts: Sequence[Node], start: int) -> float:
+    """The width of the term that starts at ``parts[start]`` (to the next top-level + or −)."""
+    total, depth = width(parts[start]), 0
+    for part in parts[start + 1 :]:
+        if part[0] == "o" and part[1] in "([{":
+            depth += 1
+        elif part[0] == "o" and part[1] in ")]}":
+            depth -= 1
+        elif depth == 0 and part[0] == "o" and part[1] in ("+", _MINUS):
+            break
+        total += width(part)
+    return total
 
 
 # ---------------------------------------------------------------------------------------------
@@ -661,7 +715,9 @@ def to_typst(node: Node, *, display: bool = False, lines: Sequence[Node] | None 
     """typst math of the tree (``$ … $`` for display, ``$…$`` inline); ``lines`` as aligned
     lines whose later lines are indented."""
     if lines is not None and len(lines) > 1:
-        body = " \\\n  ".join(("& " if k == 0 else "& quad ") + _typst(n) for k, n in enumerate(lines))
+        body = " \\\n  ".join(
+            ("& " if k == 0 else "& quad ") + _typst(n) for k, n in enumerate(lines)
+        )
         return f"$ {body} $"
     text = _typst(node)
     return f"$ {text} $" if display else f"${text}$"

@@ -56,7 +56,15 @@ from srcdob._version import __version__
 from srcdob.errors import InputError
 from srcdob.io import dumps_json
 from srcdob.reports.document import Block, Inline, to_html, to_typst_source
-from srcdob.reports.maths import Node, break_lines, from_latex, from_sympy, identifier
+from srcdob.reports.maths import (
+    Node,
+    break_lines,
+    factored,
+    from_latex,
+    from_sympy,
+    identifier,
+    subscript,
+)
 
 if TYPE_CHECKING:
     import sympy as sp
@@ -71,6 +79,7 @@ __all__ = [
     "REPORT_DATA",
     "Extras",
     "complete",
+    "has_content",
     "load_report_data",
     "render_html",
     "render_pdf",
@@ -171,20 +180,91 @@ def _m(node: Node) -> dict[str, Node]:
     return {"m": node}
 
 
+class User(str):
+    """A user-provided string (study name, file name, a warning quoting a value): always
+    shown as plain text, never read for notation."""
+
+    __slots__ = ()
+
+
+# X_Y, θ_L^ref, ΔP_XY, d̂_SRC, θ̇_SRC, ω_a² in the program's own prose
+_NOTATION = re.compile(
+    r"(?<![\w/.\-])(Δ?)([A-Za-zα-ωθ])([\u0302\u0307]?)_([A-Za-z0-9]+)"
+    r"(?:\^([A-Za-z0-9]+)|([²³]))?(?![\w])"
+)
+_GREEK_NAMES = {"α", "β", "γ", "δ", "ζ", "θ", "ω", "λ"}
+
+
+def _notation(match: re.Match[str]) -> Node:
+    delta, base, accent, sub, sup, sup_digit = match.groups()
+    node: Node = ["i", base]
+    if accent:
+        node = ["acc", "hat" if accent == "\u0302" else "dot", node]
+    sub_node = subscript(sub)
+    exponent: Node | None = None
+    if sup:
+        exponent = ["n", sup] if sup.isdigit() else ["i", sup]
+    elif sup_digit:
+        exponent = ["n", "23"["²³".index(sup_digit)]]
+    tree: Node = (
+        ["sub", node, sub_node] if exponent is None else ["subsup", node, sub_node, exponent]
+    )
+    return ["row", [["i", "Δ"], tree]] if delta else tree
+
+
+def rich(text: str) -> Inline:
+    """The program's prose with its notation typeset: ``J_L`` becomes J with subscript L
+    (user strings, :class:`User`, are kept as they are).
+
+    >>> rich("at J_L = 0.3")
+    ['at ', {'m': ['sub', ['i', 'J'], ['i', 'L']]}, ' = 0.3']
+    """
+    if isinstance(text, User):
+        return [str(text)]
+    out: Inline = []
+    pos = 0
+    for match in _NOTATION.finditer(text):
+        if match.start() > pos:
+            out.append(text[pos : match.start()])
+        out.append(_m(_notation(match)))
+        pos = match.end()
+    if pos < len(text):
+        out.append(text[pos:])
+    return out
+
+
+def _runs(runs: Sequence[Any]) -> Inline:
+    out: Inline = []
+    for run in runs:
+        if isinstance(run, str):
+            out.extend(rich(run))
+        else:
+            out.append(run)
+    return out
+
+
 def _sym(name: str) -> dict[str, Node]:
     return _m(identifier(name))
 
 
 def _p(*runs: Any) -> Block:
-    return {"type": "p", "content": list(runs)}
+    return {"type": "p", "content": _runs(runs)}
 
 
 def _note(level: str, *runs: Any) -> Block:
-    return {"type": "note", "level": level, "content": list(runs)}
+    return {"type": "note", "level": level, "content": _runs(runs)}
 
 
 def _ul(items: Sequence[Inline]) -> Block:
-    return {"type": "ul", "items": [list(i) for i in items]}
+    return {"type": "ul", "items": [_runs(i) for i in items]}
+
+
+def _cellify(c: Any) -> Any:
+    if isinstance(c, dict) and "c" in c:
+        return c
+    if isinstance(c, str):
+        return rich(c)
+    return _runs(c)
 
 
 def _eq(node: Node, tag: str = "") -> Block:
@@ -197,6 +277,7 @@ def _table(
     head: Sequence[Any],
     rows: Sequence[Sequence[Any]],
     align: str,
+    *,
     size: str = "",
 ) -> Block:
     if len(align) != len(head) or any(len(r) != len(head) for r in rows):
@@ -204,9 +285,9 @@ def _table(
     return {
         "type": "table",
         "id": ident,
-        "caption": list(caption),
-        "head": [h if isinstance(h, list) else [h] for h in head],
-        "rows": [[c if isinstance(c, dict | list) else [c] for c in r] for r in rows],
+        "caption": _runs(caption),
+        "head": [_cellify(h) for h in head],
+        "rows": [[_cellify(c) for c in r] for r in rows],
         "align": align,
         "size": size,
     }
@@ -238,7 +319,7 @@ _CONSTRAINT_TEXT = {
 def _binding_text(binding: str, where: Any) -> str:
     if binding == "none":
         return "none (interior optimum)"
-    name = binding.split(".")[0]
+    name = binding.split(".", maxsplit=1)[0]
     text = _CONSTRAINT_TEXT[name][1] + " limit" if name in _CONSTRAINT_TEXT else binding
     if binding.endswith(".lo"):
         text = f"lower bound of {name.removesuffix('_bounds')}"
@@ -276,7 +357,7 @@ def _svg(fig: Any, prefix: str) -> str:
 
 
 def _fig(ident: str, fig: Any, caption: Inline) -> Block:
-    return {"type": "fig", "id": ident, "svg": _svg(fig, ident), "caption": list(caption)}
+    return {"type": "fig", "id": ident, "svg": _svg(fig, ident), "caption": _runs(caption)}
 
 
 def _sweep_figure(results: StudyResults) -> Any:
@@ -334,13 +415,21 @@ class _Builder:
         out: list[Inline] = []
         r = self.r
         for stage, message in r.failures.items():
-            first, *rest = message.splitlines()
-            out.append([{"b": f"{stage} failed: "}, first, *[f" {line}" for line in rest]])
+            if stage == "tune":
+                continue  # said at the top
+            out.append([{"b": f"{stage} failed: "}, User(message.replace("\n", " "))])
         for note in self.study.warnings:
-            out.append(["Study file: ", note])
+            out.append(["Study file: ", User(note)])
         if r.tuning is not None:
             for note in r.tuning.results[0].evaluation.report.warnings:
-                out.append(["Tuned design: ", note, " (SRC cancels this resonance, it does not damp it)."])
+                out.append(
+                    [
+                        "Tuned design: ",
+                        note.split(": ", 1)[-1],
+                        " — SRC cancels this resonance from its apparent plant, it does not "
+                        "damp it.",
+                    ]
+                )
             rows = r.tuning.table.rows[1:]
             for k in range(len(rows) - 1):
                 a, b = rows[k].omega_C, rows[k + 1].omega_C
@@ -359,13 +448,13 @@ class _Builder:
         if r.analysis is not None:
             for name, report in r.analysis.robustness.items():
                 for note in report.warnings:
-                    out.append([f"Paper's {name}: ", note])
+                    out.append([f"Paper's {name}: ", note.split(": ", 1)[-1], "."])
         if r.verification is not None and not r.verification.holds:
             out.append([{"b": "A check of the derivation does not hold "}, "(Table 6)."])
         if r.certificates is not None:
             for label, cert in r.certificates.certificates:
                 if not cert.proven:
-                    out.append([f"{label}, {cert.method} loop: not proven — ", cert.verdict])
+                    out.append([f"{label}, {cert.method} loop: not proven — {cert.verdict}"])
         return out
 
     def build_summary(self) -> None:
@@ -422,6 +511,8 @@ class _Builder:
                     + ".",
                 )
             )
+        if r.tuning is not None:
+            blocks.append(self.recommended_table())
         if r.certificates is not None:
             certs = r.certificates.certificates
             proven = sum(c.proven for _, c in certs)
@@ -443,10 +534,8 @@ class _Builder:
         comparison = self.comparison_table()
         if comparison is not None:
             blocks.append(comparison)
-        warnings = self.warnings()
-        if warnings:
-            blocks.append(_p({"b": "Warnings."}))
-            blocks.append(_ul(warnings))
+        for warning in self.warnings():
+            blocks.append(_note("warning", *warning))
         if r.verification is not None:
             holds = sum(c.holds for c in r.verification.checks)
             wrong = sum(e.status == "wrong" for e in r.verification.errata)
@@ -461,6 +550,49 @@ class _Builder:
             )
         self.section("summary", "Summary", blocks)
 
+    def recommended_table(self) -> Block:
+        assert self.r.tuning is not None
+        table = self.r.tuning.table
+        rows = []
+        for k, row in enumerate(table.rows):
+            src = f"gains:rows/{k}"
+            rows.append(
+                [
+                    "robust" if k == 0 else f"bin {k}",
+                    _range(*row.J_L_range),
+                    _cell(row.omega_C, f"{src}/omega_C"),
+                    _cell(row.omega_Q, f"{src}/omega_Q"),
+                    _cell(row.kp, f"{src}/kp"),
+                    _cell(row.ki, f"{src}/ki"),
+                    _cell(row.kd, f"{src}/kd"),
+                    _cell(row.worst_Ms, f"{src}/worst_Ms", 3),
+                    _cell(row.worst_phase_margin_deg, f"{src}/worst_phase_margin_deg", 3),
+                    _binding_text(row.binding, row.binding_J_L).replace(" (interior optimum)", ""),
+                ]
+            )
+        return _table(
+            "recommended",
+            [
+                "Recommended gains: the robust row for the whole range, then the schedule (C_FB "
+                "gains k_p in 1/s², k_i in 1/s³, k_d in 1/s; worst case over each row's range)."
+            ],
+            [
+                "row",
+                "J_L range (kg·m²)",
+                "ω_C (rad/s)",
+                "ω_Q (rad/s)",
+                "k_p",
+                "k_i",
+                "k_d",
+                "Ms",
+                "PM (°)",
+                "binds",
+            ],
+            rows,
+            "llrrrrrrrl",
+            size="small",
+        )
+
     def comparison_table(self) -> Block | None:
         r = self.r
         if r.tuning is None or self.gains is None:
@@ -472,7 +604,13 @@ class _Builder:
             if "infeasible" in entry:
                 rows.append([label, *["–"] * 7, "infeasible"])
                 continue
-            violated = ", ".join(entry.get("violated", [])) or "none"
+            violated = (
+                ", ".join(
+                    _CONSTRAINT_TEXT[v][1] if v in _CONSTRAINT_TEXT else v
+                    for v in entry.get("violated", [])
+                )
+                or "none"
+            )
             rows.append(
                 [
                     label,
@@ -483,7 +621,7 @@ class _Builder:
                     _cell(entry["worst_disk_margin"], f"{src}/worst_disk_margin", 3),
                     _cell(entry["worst_gain_margin_dB"], f"{src}/worst_gain_margin_dB", 3),
                     _cell(entry["worst_phase_margin_deg"], f"{src}/worst_phase_margin_deg", 3),
-                    violated.replace("max_", "").replace("min_", ""),
+                    violated,
                 ]
             )
         return _table(
@@ -508,7 +646,7 @@ class _Builder:
             ],
             rows,
             "lrrrrrrrl",
-            "small",
+            size="small",
         )
 
     # -- plant --------------------------------------------------------------------------------
@@ -597,11 +735,20 @@ class _Builder:
                 ["The digital implementation (the study's [implementation])."],
                 ["setting", "value"],
                 [
-                    ["sample time T_s", f"{fmt(impl.sample_time)} s ({fmt(1 / impl.sample_time)} Hz)"],
+                    [
+                        "sample time T_s",
+                        f"{fmt(impl.sample_time)} s ({fmt(1 / impl.sample_time)} Hz)",
+                    ],
                     ["delay between measurement and torque", f"{impl.delay_samples} sample(s)"],
                     ["observer form", impl.observer],
-                    ["torque limit (simulations)", fmt(impl.torque_limit) + (" N·m" if impl.torque_limit else "")],
-                    ["motor / load encoder counts per rev", f"{fmt(impl.motor_encoder_counts)} / {fmt(impl.load_encoder_counts)}"],
+                    [
+                        "torque limit (simulations)",
+                        fmt(impl.torque_limit) + (" N·m" if impl.torque_limit else ""),
+                    ],
+                    [
+                        "motor / load encoder counts per rev",
+                        f"{fmt(impl.motor_encoder_counts)} / {fmt(impl.load_encoder_counts)}",
+                    ],
                 ],
                 "ll",
             )
@@ -655,7 +802,7 @@ class _Builder:
         names = {"D_M": D_M}
 
         def poly_factor(expr: sp.Expr, part: int) -> sp.Expr:
-            factors = sp.Mul.make_args(sp.fraction(sp.factor(expr))[part])
+            factors = sp.Mul.make_args(sp.fraction(factored(expr))[part])
             polys = [f for f in factors if f.is_Add and f.has(s) and sp.degree(f, s) >= 3]
             return max(polys, key=lambda f: len(f.args))
 
@@ -671,6 +818,7 @@ class _Builder:
         def poly(name: str, expr: sp.Expr, tag: str = "") -> Block:
             return _eq(_eqn(name, from_sympy(expr)), tag)
 
+        corrected_17 = next(e.derived for e in d.errata if e.equation == "17")
         hat = ["acc", "hat", ["i", "d"]]
         dhat = ["sub", hat, ["i", "SRC"]]
 
@@ -688,7 +836,11 @@ class _Builder:
                     r"J_M \ddot\theta_M + B_M \dot\theta_M = T_M - d_M - K(\theta_M - n\theta_L)"
                 )
             ),
-            _eq(from_latex(r"J_L \ddot\theta_L + B_L \dot\theta_L = n K(\theta_M - n\theta_L) - d_L")),
+            _eq(
+                from_latex(
+                    r"J_L \ddot\theta_L + B_L \dot\theta_L = n K(\theta_M - n\theta_L) - d_L"
+                )
+            ),
         ]
         tf = [
             ("P_MM", "1", "θ_M/T_M"),
@@ -718,12 +870,21 @@ class _Builder:
                 "which the nominal apparent plant is a double integrator (10) are (11):"
             ),
             _eq(
-                ["row", [
-                    _eqn("alpha", rhs("alpha")), ["o", ","], ["sp", 1.0],
-                    _eqn("beta", rhs("beta")), ["o", ","], ["sp", 1.0],
-                    _eqn("gamma", rhs("gamma")), ["o", ","], ["sp", 1.0],
-                    _eqn("delta", rhs("delta")),
-                ]],
+                [
+                    "row",
+                    [
+                        _eqn("alpha", rhs("alpha")),
+                        ["o", ","],
+                        ["sp", 1.0],
+                        _eqn("beta", rhs("beta")),
+                        ["o", ","],
+                        ["sp", 1.0],
+                        _eqn("gamma", rhs("gamma")),
+                        ["o", ","],
+                        ["sp", 1.0],
+                        _eqn("delta", rhs("delta")),
+                    ],
+                ],
                 "(11)",
             ),
             _eq(_eqn("P_SRCn", rhs("P_SRCn")), "(10)"),
@@ -737,39 +898,54 @@ class _Builder:
                 "poles stay closed-loop poles. The PID places three roots at −ω_C (section IV):"
             ),
             _eq(
-                ["row", [
-                    _eqn("k_d", rhs("kd")), ["o", ","], ["sp", 1.0],
-                    _eqn("k_p", rhs("kp")), ["o", ","], ["sp", 1.0],
-                    _eqn("k_i", rhs("ki")),
-                ]],
+                [
+                    "row",
+                    [
+                        _eqn("k_d", rhs("kd")),
+                        ["o", ","],
+                        ["sp", 1.0],
+                        _eqn("k_p", rhs("kp")),
+                        ["o", ","],
+                        ["sp", 1.0],
+                        _eqn("k_i", rhs("ki")),
+                    ],
+                ],
                 "(IV)",
             ),
             _p("with J = 1 for SRC (P_SRCn = 1/s²) and J = J_Mn + J_Ln/n² for PID+DOB."),
         ]
         Q_node = from_latex(r"Q = \frac{\omega_Q}{s+\omega_Q}")
         dob: list[Block] = [
-            _p("The SRCDOB (16) with the Q filter (21) estimates the disturbance from the SRC "
-               "momentum:"),
+            _p(
+                "The SRCDOB (16) with the Q filter (21) estimates the disturbance from the SRC "
+                "momentum:"
+            ),
             _eq(from_latex(r"\hat d_{SRC} = Q(T_M - s\dot\theta_{SRC})"), "(16)"),
             _eq(Q_node, "(21)"),
             _p("Without modelling error it sees exactly the disturbances, filtered by Q (19):"),
             _eq(
                 _eqn(
                     dhat,
-                    ["row", [rhs("dhat_SRC/d_M (nominal)"), ["sp", 0.17], identifier("d_M"),
-                             ["o", "+"], rhs("dhat_SRC/d_L (nominal)"), ["sp", 0.17],
-                             identifier("d_L")]],
+                    [
+                        "row",
+                        [
+                            rhs("dhat_SRC/d_M (nominal)"),
+                            ["sp", 0.17],
+                            identifier("d_M"),
+                            ["o", "+"],
+                            rhs("dhat_SRC/d_L (nominal)"),
+                            ["sp", 0.17],
+                            identifier("d_L"),
+                        ],
+                    ],
                 ),
                 "(19)",
             ),
-            _p("With modelling errors ΔP_XY = P_XY − P_XYn (18) the estimate is the corrected "
-               "(17) (erratum (17)):"),
-            _eq(
-                from_latex(
-                    r"\hat d_{SRC} = -Q T_M s\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{LM}(s\gamma+\delta)\} + Q d_M[1+s\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{LM}(s\gamma+\delta)\}] + Q\frac{d_L}{n}[1+n s\{\Delta P_{ML}(s\alpha+\beta)+\Delta P_{LL}(s\gamma+\delta)\}]"
-                ),
-                "(17)",
+            _p(
+                "With modelling errors ΔP_XY = P_XY − P_XYn (18) the estimate is the corrected "
+                "(17) (erratum (17)):"
             ),
+            _eq(from_latex(corrected_17), "(17)"),
             _p("that is, input by input, with the polynomials N given below:"),
             _eq(_eqn(ratio(dhat, "T_M"), rhs("dhat_SRC/T_M"))),
             _eq(_eqn(ratio(dhat, "d_M"), rhs("dhat_SRC/d_M"))),
@@ -779,24 +955,32 @@ class _Builder:
             _p("With T_M = T′ + d̂_SRC the SRCDOB nominalises the plant seen by C_FB (20):"),
             _eq(
                 _eqn(
-                    ["frac", ["sub", ["acc", "dot", ["i", "θ"]], ["i", "SRC"]],
-                     ["i", "T′"]],
+                    ["frac", ["sub", ["acc", "dot", ["i", "θ"]], ["i", "SRC"]], ["i", "T′"]],
                     rhs("thetadot_SRC/T_M'"),
                 ),
                 "(20)",
             ),
             poly("D_20", D_20),
-            _p("which tends to 1/s (the nominal P_SRCn·s) as Q → 1. Final load-angle error after "
-               "a unit load step (final-value theorem on the true plant, section III-C):"),
-            _eq(_eqn(["t", "SRC+SRCDOB, B_Mn = 0:  e_L(∞)/d_L"],
-                     rhs("e_L(inf)/d_L, SRC+SRCDOB, B_Mn = 0"))),
-            _eq(_eqn(["t", "SRC+SRCDOB, B_Mn ≠ 0:  e_L(∞)/d_L"],
-                     rhs("e_L(inf)/d_L, SRC+SRCDOB, B_Mn != 0"))),
+            _p(
+                "which tends to 1/s (the nominal P_SRCn·s) as Q → 1. Final load-angle error after "
+                "a unit load step (final-value theorem on the true plant, section III-C):"
+            ),
+            _eq(
+                _eqn(
+                    ["t", "SRC+SRCDOB, B_Mn = 0:  e_L(∞)/d_L"],
+                    rhs("e_L(inf)/d_L, SRC+SRCDOB, B_Mn = 0"),
+                )
+            ),
+            _eq(
+                _eqn(
+                    ["t", "SRC+SRCDOB, B_Mn ≠ 0:  e_L(∞)/d_L"],
+                    rhs("e_L(inf)/d_L, SRC+SRCDOB, B_Mn != 0"),
+                )
+            ),
             _eq(_eqn(["t", "PID+DOB:  e_L(∞)/d_L"], rhs("e_L(inf)/d_L, PID+DOB"))),
         ]
         checks = [
-            [c.id, ", ".join(c.equations), "yes" if c.holds else "NO", c.claim]
-            for c in d.checks
+            [c.id, ", ".join(c.equations), "yes" if c.holds else "NO", c.claim] for c in d.checks
         ]
         verification = [
             _p(
@@ -805,35 +989,51 @@ class _Builder:
             ),
             _table(
                 "checks",
-                [f"The verification table: {sum(c.holds for c in d.checks)} of {len(d.checks)} "
-                 "checks hold."],
+                [
+                    f"The verification table: {sum(c.holds for c in d.checks)} of {len(d.checks)} "
+                    "checks hold."
+                ],
                 ["check", "eq.", "holds", "claim"],
                 checks,
                 "llcl",
-                "small",
+                size="small",
             ),
         ]
         errata_rows = [[e.equation, e.status, e.note] for e in d.errata]
         errata: list[Block] = [
             _table(
                 "errata-table",
-                ["Errata of the paper: each status computed (holds: the printed form equals "
-                 "the derived one; convention: it does in another stated convention; wrong: "
-                 "otherwise)."],
+                [
+                    "Errata of the paper: each status computed (holds: the printed form equals "
+                    "the derived one; convention: it does in another stated convention; wrong: "
+                    "otherwise)."
+                ],
                 ["where", "status", "finding"],
                 errata_rows,
                 "lll",
-                "small",
+                size="small",
             ),
-            _p("Printed and corrected forms of the equations that do not hold as printed:"),
         ]
+        forms = []
         for e in d.errata:
             if e.status == "holds":
                 continue
-            errata.append(_p({"b": f"({e.equation}) "}, f"{e.status}: printed"))
-            errata.append(_eq(from_latex(e.printed, names=names)))
-            errata.append(_p("derived (corrected)"))
-            errata.append(_eq(from_latex(e.derived, names=names)))
+            printed = break_lines(from_latex(e.printed, names=names), _LINE - 8)
+            derived = break_lines(from_latex(e.derived, names=names), _LINE - 8)
+            forms.append([f"({e.equation})", e.status, "printed", [{"dm": printed}]])
+            forms.append(["", "", "corrected", [{"dm": derived}]])
+        errata.append(
+            _table(
+                "errata-forms",
+                [
+                    "Printed and corrected (derived) forms of the equations that do not hold as "
+                    "printed; D_M is the denominator (5)."
+                ],
+                ["where", "status", "form", ""],
+                forms,
+                "lllc",
+            )
+        )
         self.section("derivation", "Derivation", blocks)
         self.section("transfer-functions", "The plant's transfer functions", blocks_plant, 2)
         self.section("src-plant", "The SRC plant", src, 2)
@@ -869,20 +1069,30 @@ class _Builder:
             _fig(
                 "fig-psrc",
                 bode_figure(bode["fig08_psrc"], xlim=(1.0, 0.5 / Ts)),
-                ["The SRC plant P_SRC (Fig. 8 analogue): nominal, perturbed (J_L = 2 J_Ln) and "
-                 "nominalised by the SRCDOB."],
+                [
+                    "The SRC plant P_SRC (Fig. 8 analogue): nominal, perturbed (J_L = 2 J_Ln) and "
+                    "nominalised by the SRCDOB."
+                ],
             ),
         ]
         sens = self.x.sensitivities
         if sens is not None:
             blocks.append(
-                _fig("fig-sm", bode_figure(sens[0]),
-                     ["Motor-side sensitivity S_M = −u_M/d_M = 1/(1 + L) (Fig. 9 analogue)."])
+                _fig(
+                    "fig-sm",
+                    bode_figure(sens[0]),
+                    ["Motor-side sensitivity S_M = −u_M/d_M = 1/(1 + L) (Fig. 9 analogue)."],
+                )
             )
             blocks.append(
-                _fig("fig-sl", bode_figure(sens[1]),
-                     ["Load-side sensitivity S_L = −u_L/d_L (Fig. 10 analogue): ∝ s at low "
-                      "frequency for PID+DOB (steady load error), ∝ s² for SRC+SRCDOB."])
+                _fig(
+                    "fig-sl",
+                    bode_figure(sens[1]),
+                    [
+                        "Load-side sensitivity S_L = −u_L/d_L (Fig. 10 analogue): ∝ s at low "
+                        "frequency for PID+DOB (steady load error), ∝ s² for SRC+SRCDOB."
+                    ],
+                )
             )
         rows = []
         for name, per_loop in self.summary["margins"].items():
@@ -904,18 +1114,33 @@ class _Builder:
         blocks.append(
             _table(
                 "margins-true",
-                ["Margins of the paper's controllers on the true plant J_L = 2 J_Ln, loop "
-                 "broken at the motor torque."],
-                ["controller", "loop", "stable", "GM (dB)", "PM (°)", "disk α", "Ms",
-                 "crossover (Hz)"],
+                [
+                    "Margins of the paper's controllers on the true plant J_L = 2 J_Ln, loop "
+                    "broken at the motor torque."
+                ],
+                [
+                    "controller",
+                    "loop",
+                    "stable",
+                    "GM (dB)",
+                    "PM (°)",
+                    "disk α",
+                    "Ms",
+                    "crossover (Hz)",
+                ],
                 rows,
                 "llcrrrrr",
             )
         )
         blocks.append(
-            _fig("fig-sweep", _sweep_figure(self.r),
-                 ["Margins against J_L over the study's range (digital loop), with the tuning "
-                  "limits dotted."])
+            _fig(
+                "fig-sweep",
+                _sweep_figure(self.r),
+                [
+                    "Margins against J_L over the study's range (digital loop), with the tuning "
+                    "limits dotted."
+                ],
+            )
         )
         rows = []
         reports = dict(self.summary["robustness_vs_J_L"])
@@ -928,16 +1153,24 @@ class _Builder:
                     rep["verdict"],
                     *[
                         _cell(w[key]["value"], f"{src}/{key}/value", 3)
-                        for key in ("worst_Ms", "worst_disk_margin", "worst_gain_margin_dB",
-                                    "worst_phase_margin_deg", "worst_decay_rate", "worst_damping")
+                        for key in (
+                            "worst_Ms",
+                            "worst_disk_margin",
+                            "worst_gain_margin_dB",
+                            "worst_phase_margin_deg",
+                            "worst_decay_rate",
+                            "worst_damping",
+                        )
                     ],
                 ]
             )
         blocks.append(
             _table(
                 "margins-range",
-                ["Worst case over the J_L range of the paper's controllers (13 samples, worst "
-                 "cases refined)."],
+                [
+                    "Worst case over the J_L range of the paper's controllers (13 samples, worst "
+                    "cases refined)."
+                ],
                 ["controller", "verdict", "Ms", "disk α", "GM (dB)", "PM (°)", "decay (1/s)", "ζ"],
                 rows,
                 "llrrrrrr",
@@ -966,9 +1199,7 @@ class _Builder:
                 f"{spec.grid_points} plant samples of J_L ∈ {_range(lo, hi)} kg·m².",
             ),
         ]
-        objective = (
-            r.tuning.table.meta["objective"] if r.tuning is not None else spec.objective
-        )
+        objective = r.tuning.table.meta["objective"] if r.tuning is not None else spec.objective
         blocks.append(_p({"b": "Objective: "}, objective, "."))
         rows = []
         for name, (what, symbol, sense, unit) in _CONSTRAINT_TEXT.items():
@@ -984,9 +1215,12 @@ class _Builder:
             )
         )
         if r.tuning is None:
-            message = r.failures.get("tune", "the tune stage was not run")
-            blocks.append(_note("error", {"b": "No feasible design. "}, message.splitlines()[0]))
-            blocks.append(_ul([[line] for line in message.splitlines()[1:]]))
+            if "tune" in r.failures:
+                first, *rest = r.failures["tune"].splitlines()
+                blocks.append(_note("error", {"b": "No feasible design. "}, User(first)))
+                blocks.append(_ul([[User(line)] for line in rest]))
+            else:
+                blocks.append(_p("The tune stage was not run."))
             self.section("tuning", "The tuning problem", blocks)
             return
         table = r.tuning.table
@@ -1006,19 +1240,27 @@ class _Builder:
         blocks.append(
             _table(
                 "tuning-result",
-                ["Result of the tuning: the robust row and the schedule; the binding constraint "
-                 "is the one active at the optimum (relative slack below 0.2 %), and where."],
-                ["row", "J_L range (kg·m²)", "ω_C (rad/s)", "ω_Q (rad/s)", "objective",
-                 "binding constraint (where)"],
+                [
+                    "Result of the tuning: the robust row and the schedule; the binding constraint "
+                    "is the one active at the optimum (relative slack below 0.2 %), and where."
+                ],
+                [
+                    "row",
+                    "J_L range (kg·m²)",
+                    "ω_C (rad/s)",
+                    "ω_Q (rad/s)",
+                    "objective",
+                    "binding constraint (where)",
+                ],
                 rows,
                 "llrrrl",
-                "small",
+                size="small",
             )
         )
         runs = r.tuning.results[0].runs
         best = r.tuning.results[0].evaluation.controller
         rows = []
-        for (s0, s1, status) in runs:
+        for s0, s1, status in runs:
             rows.append([fmt(s0[0]), fmt(s0[1]), fmt(s1[0]), fmt(s1[1]), status.replace("_", " ")])
         spread = max(
             max(abs(e[0] / best.omega_C - 1), abs(e[1] / (best.omega_Q or 1) - 1))
@@ -1040,7 +1282,7 @@ class _Builder:
                 ["start ω_C", "start ω_Q", "end ω_C", "end ω_Q", "solver status"],
                 rows,
                 "rrrrl",
-                "small",
+                size="small",
             )
         )
         self.section("tuning", "The tuning problem", blocks)
@@ -1050,8 +1292,14 @@ class _Builder:
     def build_certificates(self) -> None:
         c = self.r.certificates
         if c is None or self.certs is None:
-            why = "the tuning is infeasible: there is no gain table to certify" if "tune" in self.r.failures else "the certify stage was not run"
-            self.section("certificates", "Robust-stability certificates", [_p(f"No certificate: {why}.")])
+            why = (
+                "the tuning is infeasible: there is no gain table to certify"
+                if "tune" in self.r.failures
+                else "the certify stage was not run"
+            )
+            self.section(
+                "certificates", "Robust-stability certificates", [_p(f"No certificate: {why}.")]
+            )
             return
         entries = self.certs["certificates"]
         rows = []
@@ -1128,20 +1376,43 @@ class _Builder:
         ]
         rows = []
         captions = {
-            "motor-step": ("fig-motor-step", "Motor-side step disturbance d_M = 1 N·m at 0.5 s (Fig. 11 analogue)."),
-            "load-step": ("fig-load-step", "Load-side step disturbance d_L = 120 N·m at 0.5 s (Fig. 12 analogue)."),
+            "motor-step": (
+                "fig-motor-step",
+                "Motor-side step disturbance d_M = 1 N·m at 0.5 s (Fig. 11 analogue).",
+            ),
+            "load-step": (
+                "fig-load-step",
+                "Load-side step disturbance d_L = 120 N·m at 0.5 s (Fig. 12 analogue).",
+            ),
         }
         for scenario, results in sim.runs:
             all_results = ([tuned[scenario.name]] if scenario.name in tuned else []) + list(results)
             if scenario.name in captions:
                 ident, caption = captions[scenario.name]
-                blocks.append(_fig(ident, time_response_figure(all_results, caption.split(" (")[0]), [caption]))
+                blocks.append(
+                    _fig(
+                        ident, time_response_figure(all_results, caption.split(" (")[0]), [caption]
+                    )
+                )
             elif scenario.name == "tracking":
-                blocks.append(_fig("fig-tracking", tracking_figure(all_results, "Reference tracking"),
-                                   ["Tracking of the synthetic knee cycle (Fig. 13 analogue): minimum-jerk moves "
-                                    "to 0.3 rad, two flexions to 0.8 rad and back, with a hip-reaction load torque."]))
-                blocks.append(_fig("fig-tracking-error", tracking_error_figure(all_results, "Tracking error"),
-                                   ["Load-angle tracking error (Fig. 14 analogue), RMS in the legend."]))
+                blocks.append(
+                    _fig(
+                        "fig-tracking",
+                        tracking_figure(all_results, "Reference tracking"),
+                        [
+                            "Tracking of the synthetic knee cycle (Fig. 13 analogue): minimum-jerk "
+                            "moves to 0.3 rad, two flexions to 0.8 rad and back, with a "
+                            "hip-reaction load torque."
+                        ],
+                    )
+                )
+                blocks.append(
+                    _fig(
+                        "fig-tracking-error",
+                        tracking_error_figure(all_results, "Tracking error"),
+                        ["Load-angle tracking error (Fig. 14 analogue), RMS in the legend."],
+                    )
+                )
             for res in all_results:
                 rows.append(
                     [
@@ -1155,15 +1426,19 @@ class _Builder:
         blocks.append(
             _table(
                 "simulation-table",
-                ["Load-angle error e_L = θ_L^ref − θ_L per run: steady state (mean over the "
-                 "last 10 %), RMS and peak, in mrad."],
+                [
+                    "Load-angle error e_L = θ_L^ref − θ_L per run: steady state (mean over the "
+                    "last 10 %), RMS and peak, in mrad."
+                ],
                 ["scenario", "controller", "steady (mrad)", "RMS (mrad)", "peak (mrad)"],
                 rows,
                 "llrrr",
             )
         )
         if sim.unstable:
-            blocks.insert(0, _note("error", "Unstable on the true plant: ", ", ".join(sim.unstable)))
+            blocks.insert(
+                0, _note("error", "Unstable on the true plant: ", ", ".join(sim.unstable))
+            )
         self.section("simulation", "Time responses", blocks)
 
     # -- gain tables --------------------------------------------------------------------------
@@ -1171,11 +1446,13 @@ class _Builder:
     def build_gains(self) -> None:
         r = self.r
         if r.tuning is None or self.gains is None:
-            self.section("gains", "Gain tables", [_p("No gain table: the tuning did not produce one.")])
+            self.section(
+                "gains", "Gain tables", [_p("No gain table: the tuning did not produce one.")]
+            )
             return
         table = r.tuning.table
         gains_rows, robust_rows = [], []
-        for k, (row, label) in enumerate(zip(table.rows, table.meta["rows"], strict=True)):
+        for k, row in enumerate(table.rows):
             src = f"gains:rows/{k}"
             name = "robust" if k == 0 else f"bin {k}"
             gains_rows.append(
@@ -1208,7 +1485,8 @@ class _Builder:
         first = table.rows[0]
         blocks: list[Block] = [
             _p(
-                f"Controller {table.controller}, sample time {fmt(self.study.implementation.sample_time)} s; "
+                f"Controller {table.controller}, sample time "
+                f"{fmt(self.study.implementation.sample_time)} s; "
                 f"the same for every row: α = {fmt(first.alpha)} kg·m², β = {fmt(first.beta)} "
                 f"N·m·s/rad (B_Mn = 0 design), δ = {fmt(first.delta)} N·m·s/rad. As in "
                 "tuning/gains.md; the C header tuning/gains.h holds the same rows with the "
@@ -1216,22 +1494,43 @@ class _Builder:
             ),
             _table(
                 "gain-table",
-                ["Gains of each row. γ in kg·m², k_p in 1/s², k_i in 1/s³, k_d in 1/s; a_Q = "
-                 "exp(−ω_Q T_s) is the pole of the discretised Q filter."],
-                ["row", "J_L range (kg·m²)", "J_Ln (kg·m²)", "ω_C (rad/s)", "ω_Q (rad/s)", "γ",
-                 "k_p", "k_i", "k_d", "a_Q"],
+                [
+                    "Gains of each row. γ in kg·m², k_p in 1/s², k_i in 1/s³, k_d in 1/s; a_Q = "
+                    "exp(−ω_Q T_s) is the pole of the discretised Q filter."
+                ],
+                [
+                    "row",
+                    "J_L range (kg·m²)",
+                    "J_Ln (kg·m²)",
+                    "ω_C (rad/s)",
+                    "ω_Q (rad/s)",
+                    "γ",
+                    "k_p",
+                    "k_i",
+                    "k_d",
+                    "a_Q",
+                ],
                 gains_rows,
                 "llrrrrrrrr",
-                "small",
+                size="small",
             ),
             _table(
                 "robustness-table",
                 ["Worst-case robustness of each row over its J_L range."],
-                ["row", "stable", "disk α", "Ms", "GM (dB)", "PM (°)", "decay (1/s)", "ζ_min",
-                 "binding"],
+                [
+                    "row",
+                    "stable",
+                    "disk α",
+                    "Ms",
+                    "GM (dB)",
+                    "PM (°)",
+                    "decay (1/s)",
+                    "ζ_min",
+                    "binding",
+                ],
                 robust_rows,
                 "lcrrrrrrl",
-                "small",
+                size="small",
             ),
         ]
         self.section("gains", "Gain tables", blocks)
@@ -1240,8 +1539,18 @@ class _Builder:
 
     def build_reproducibility(self, study_text: str, source: str, command: str) -> None:
         digest = hashlib.sha256(study_text.encode("utf-8")).hexdigest()
-        packages = ["srcdob", "numpy", "scipy", "sympy", "casadi", "cvxpy", "clarabel",
-                    "matplotlib", "control", "typst"]
+        packages = [
+            "srcdob",
+            "numpy",
+            "scipy",
+            "sympy",
+            "casadi",
+            "cvxpy",
+            "clarabel",
+            "matplotlib",
+            "control",
+            "typst",
+        ]
         rows = [["Python", sys.version.split()[0]]]
         for name in packages:
             try:
@@ -1251,9 +1560,16 @@ class _Builder:
             rows.append([name, version])
         blocks: list[Block] = [
             _p("Command: ", {"code": command}),
-            _p("Study: ", source, "; SHA-256 of the study file's text (UTF-8): ",
-               {"code": digest}, "."),
-            _table("versions", ["Package versions of the run."], ["package", "version"], rows, "ll"),
+            _p(
+                "Study: ",
+                source,
+                "; SHA-256 of the study file's text (UTF-8): ",
+                {"code": digest},
+                ".",
+            ),
+            _table(
+                "versions", ["Package versions of the run."], ["package", "version"], rows, "ll"
+            ),
             _p("The study file:"),
             {"type": "pre", "text": study_text},
             _p(
@@ -1283,10 +1599,25 @@ def _canonical_toml(study: Any) -> str:
     lines += ["", "[uncertainty]"]
     lines += [f"{k} = {value(list(v))}" for k, v in study.uncertainty.items()]
     lines += ["", "[implementation]"]
-    lines += [f"{k} = {value(v)}" for k, v in study.implementation.as_dict().items() if v is not None]
+    lines += [
+        f"{k} = {value(v)}" for k, v in study.implementation.as_dict().items() if v is not None
+    ]
     lines += ["", "[tuning]"]
     lines += [f"{k} = {value(v)}" for k, v in study.tuning.items()]
     return "\n".join(lines) + "\n"
+
+
+def has_content(results: StudyResults) -> bool:
+    """Whether a stage produced something to report (every stage skipped or failed: no)."""
+    stages = (
+        results.verification,
+        results.derivation,
+        results.analysis,
+        results.simulation,
+        results.tuning,
+        results.certificates,
+    )
+    return any(stage is not None for stage in stages)
 
 
 def report_data(
@@ -1320,17 +1651,23 @@ def report_data(
     b.build_gains()
     b.build_reproducibility(text, where, command)
     stamp = date.astimezone(_dt.UTC)
-    status = "infeasible specification" if "tune" in results.failures else (
-        "all checks hold" if results.exit_code == 0 else "see the warnings"
+    status = (
+        "infeasible specification"
+        if "tune" in results.failures
+        else ("all checks hold" if results.exit_code == 0 else "see the warnings")
     )
     return {
         "format": FORMAT,
         "title": f"Design report: {study.name}",
         "subtitle": [
-            ["Self Resonance Cancellation control with the SRC disturbance observer (SRC + "
-             "SRCDOB) for a two-inertia servo joint, against PID + DOB"],
-            [f"Study “{study.name}” · {status} · srcdob {__version__} · "
-             f"{stamp.strftime('%Y-%m-%d %H:%M UTC')}"],
+            [
+                "Self Resonance Cancellation control with the SRC disturbance observer (SRC + "
+                "SRCDOB) for a two-inertia servo joint, against PID + DOB"
+            ],
+            [
+                f"Study “{study.name}” · {status} · srcdob {__version__} · "
+                f"{stamp.strftime('%Y-%m-%d %H:%M UTC')}"
+            ],
         ],
         "date": stamp.strftime("%Y-%m-%d"),
         "timestamp": [stamp.year, stamp.month, stamp.day, stamp.hour, stamp.minute, stamp.second],
@@ -1382,9 +1719,7 @@ def _check(data: Mapping[str, Any]) -> None:
         raise InputError("report.json", found, f"not report data of format {FORMAT}")
 
 
-def write_report(
-    out: str | Path, data: Mapping[str, Any], *, save_data: bool = True
-) -> list[Path]:
+def write_report(out: str | Path, data: Mapping[str, Any], *, save_data: bool = True) -> list[Path]:
     """``out/report.html``, ``out/report.pdf`` and (``save_data``) ``out/report/report.json``.
     Both documents are printed before anything is written."""
     from srcdob.io import atomic_write_bytes
@@ -1408,8 +1743,12 @@ def load_report_data(run_dir: str | Path) -> dict[str, Any]:
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as err:
-        raise InputError("--from", str(run_dir), f"no report data ({path.as_posix()}: "
-                         f"{err.strerror or 'cannot be read'}); run srcdob run first") from None
+        raise InputError(
+            "--from",
+            str(run_dir),
+            f"no report data ({path.as_posix()}: "
+            f"{err.strerror or 'cannot be read'}); run srcdob run first",
+        ) from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as err:

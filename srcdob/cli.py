@@ -29,6 +29,7 @@ COMMANDS: dict[str, str] = {
     "simulate": "time simulation of the digital controllers (disturbance steps, tracking)",
     "tune": "tune omega_C and omega_Q over the uncertainty range and write gain tables",
     "certify": "robust-stability certificates (LMIs) of designs over their J_L ranges",
+    "report": "the design report (HTML and PDF) of a study, or rebuilt from a finished run",
 }
 
 

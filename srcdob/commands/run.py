@@ -2,9 +2,10 @@
 
 :func:`srcdob.pipeline.run_study` runs the stages; this command writes each stage's files into
 its own folder under ``--out`` as the stage finishes and prints what the stage's own command
-prints. The exit code is 1 when a check failed, a tuning specification is infeasible or a
-design is unstable (later stages still run unless they need the failed stage's result), 2 on
-bad input (before anything is written).
+prints, and ends with the design report ``report.html`` and ``report.pdf`` (its data in
+``report/report.json``, :mod:`srcdob.commands.report`). The exit code is 1 when a check
+failed, a tuning specification is infeasible or a design is unstable (later stages still run
+unless they need the failed stage's result), 2 on bad input (before anything is written).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from srcdob.commands import add_config, study_from_args
+from srcdob.commands.report import StageProgress, add_quiet, quiet_stderr, write_study_report
 from srcdob.errors import CheckFailed
 from srcdob.io import staged_output
 from srcdob.pipeline import STAGES
@@ -43,6 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=STAGES,
         help="leave out a stage (repeatable)",
     )
+    add_quiet(parser)
 
 
 def _finished(out: Path, stage: str, result: Any) -> None:
@@ -85,12 +88,20 @@ def run(args: argparse.Namespace) -> int:
 
     study = study_from_args(args)
     out = Path(args.out)
-    results = run_study(
-        study,
-        skip=args.skip,
-        started=lambda stage: print(f"== srcdob {stage}"),
-        finished=lambda stage, result: _finished(out, stage, result),
-    )
+    progress = StageProgress(len(STAGES) - len(set(args.skip)) + 1, "srcdob run", quiet=args.quiet)
+
+    def started(stage: str) -> None:
+        progress.started(stage)
+        print(f"== srcdob {stage}")
+
+    def finished(stage: str, result: Any) -> None:
+        _finished(out, stage, result)
+        progress.finished(stage, result)
+
+    with quiet_stderr(args.quiet):
+        results = run_study(study, skip=args.skip, started=started, finished=finished)
+    for path in write_study_report(results, out, args, "run", progress):  # report.html, .pdf
+        print(f"wrote {path.as_posix()}", file=sys.stderr)
     code = results.exit_code
     print(f"== done: results in {args.out}" + ("" if code == 0 else f" (exit code {code})"))
     return code

@@ -1,0 +1,202 @@
+"""``srcdob report``: the design report (``report.html`` and ``report.pdf``) of a study.
+
+``srcdob report [--config F] --out DIR`` runs every stage of the study in memory
+(:func:`srcdob.pipeline.run_study`) and writes only the report: ``DIR/report.html``,
+``DIR/report.pdf`` and the report's data ``DIR/report/report.json``.  ``srcdob report --from
+DIR`` prints the report again from the data a finished ``srcdob run --out DIR`` (or ``srcdob
+report``) saved, without recomputing; it writes into ``DIR`` unless ``--out`` says otherwise.
+The exit code is the run's (1 when a stage failed, e.g. an infeasible tuning specification,
+whose report says so at the top); 2 on bad input.
+
+While the study runs, a progress line per stage (and the tuner's own bar) goes to stderr when
+it is a terminal; ``--quiet`` silences both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import time
+from collections.abc import Iterator
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TextIO
+
+from srcdob.commands import add_config, study_from_args
+from srcdob.errors import InputError
+from srcdob.pipeline import STAGES
+
+if TYPE_CHECKING:
+    from srcdob.pipeline import StudyResults
+
+__all__ = [
+    "StageProgress",
+    "add_arguments",
+    "command_line",
+    "quiet_stderr",
+    "run",
+    "study_source",
+    "write_study_report",
+]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_config(parser)
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="directory to write report.html, report.pdf and report/report.json into "
+        "(required unless --from is given; default with --from: that directory)",
+    )
+    parser.add_argument(
+        "--from",
+        dest="from_dir",
+        metavar="DIR",
+        default=None,
+        help="rebuild the report of a finished run from DIR/report/report.json, without "
+        "recomputing",
+    )
+    add_quiet(parser)
+
+
+def add_quiet(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--quiet", action="store_true", help="no progress display on stderr")
+
+
+class StageProgress:
+    """One line per stage on ``stream`` (stderr): ``[k/N] stage … done in 1.2 s``, only when
+    it is a terminal and not ``quiet``."""
+
+    def __init__(
+        self, stages: int, label: str, *, quiet: bool = False, stream: TextIO | None = None
+    ) -> None:
+        self.stream = sys.stderr if stream is None else stream
+        tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.enabled = tty and not quiet
+        self.total, self.label, self.count = stages, label, 0
+        self.start = time.perf_counter()
+
+    def started(self, stage: str) -> None:
+        self.count += 1
+        self.start = time.perf_counter()
+        self.write(f"{self.label}: [{self.count}/{self.total}] {stage} …")
+
+    def finished(self, stage: str, result: Any = None) -> None:
+        from srcdob.errors import CheckFailed
+
+        outcome = "failed" if isinstance(result, CheckFailed) else "done"
+        seconds = time.perf_counter() - self.start
+        self.write(
+            f"{self.label}: [{self.count}/{self.total}] {stage} {outcome} in {seconds:.1f} s"
+        )
+
+    def write(self, line: str) -> None:
+        if self.enabled:
+            self.stream.write(line + "\n")
+            self.stream.flush()
+
+
+class _NotATerminal:
+    """stderr as the tuner's progress bar sees it under ``--quiet``: not a terminal."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+
+    def isatty(self) -> bool:
+        return False
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def quiet_stderr(quiet: bool) -> Iterator[None]:
+    """Under ``quiet``, stderr reports that it is not a terminal (the tuner's progress bar,
+    :class:`srcdob.optimise.tune.Progress`, stays silent); what is written still appears."""
+    if not quiet:
+        yield
+        return
+    saved = sys.stderr
+    sys.stderr = _NotATerminal(saved)  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        sys.stderr = saved
+
+
+def study_source(config: str | None) -> tuple[str, str]:
+    """The study file's text and where it came from (the built-in study's own file)."""
+    if config is None:
+        text = resources.files("srcdob").joinpath("data/knee.toml").read_text(encoding="utf-8")
+        return text, "the built-in knee study (Table I of the paper, read as SI values)"
+    try:
+        text = Path(config).read_text(encoding="utf-8")
+    except OSError as err:
+        raise InputError("--config", config, err.strerror or "cannot be read") from None
+    return text, f"study file {config}"
+
+
+def command_line(command: str, args: argparse.Namespace) -> str:
+    """The command as it can be typed again (from the parsed options, not from sys.argv)."""
+    import shlex
+
+    parts = ["srcdob", command]
+    if getattr(args, "config", None) is not None:
+        parts += ["--config", args.config]
+    if getattr(args, "out", None) is not None:
+        parts += ["--out", args.out]
+    for stage in getattr(args, "skip", None) or []:
+        parts += ["--skip", stage]
+    return shlex.join(parts)
+
+
+def write_study_report(
+    results: StudyResults,
+    out: Path,
+    args: argparse.Namespace,
+    command: str,
+    progress: StageProgress | None = None,
+) -> list[Path]:
+    """Build the report of ``results`` and write it into ``out`` (the step ``srcdob run``
+    ends with); nothing when no stage produced a result."""
+    from srcdob.reports.report import has_content, report_data, roundtrip, write_report
+
+    if not has_content(results):
+        return []
+    text, source = study_source(getattr(args, "config", None))
+    if progress is not None:
+        progress.started("report")
+    data = report_data(results, study_text=text, source=source, command=command_line(command, args))
+    written = write_report(out, roundtrip(data))
+    if progress is not None:
+        progress.finished("report")
+    return written
+
+
+def run(args: argparse.Namespace) -> int:
+    from srcdob.pipeline import run_study
+    from srcdob.reports.report import load_report_data, write_report
+
+    if args.from_dir is not None:
+        if args.config is not None:
+            raise InputError("--config", args.config, "not with --from (the run's study is used)")
+        data = load_report_data(args.from_dir)
+        out = Path(args.out if args.out is not None else args.from_dir)
+        written = write_report(out, data, save_data=out != Path(args.from_dir))
+        print(f"wrote {', '.join(p.as_posix() for p in written)}", file=sys.stderr)
+        return 0
+    if args.out is None:
+        raise InputError("--out", None, "required (or --from DIR to rebuild a finished run)")
+    study = study_from_args(args)
+    progress = StageProgress(len(STAGES) + 1, "srcdob report", quiet=args.quiet)
+    with quiet_stderr(args.quiet):
+        results = run_study(study, started=progress.started, finished=progress.finished)
+    for stage, message in results.failures.items():
+        print(f"srcdob report: {stage}: {message}", file=sys.stderr)
+    written = write_study_report(results, Path(args.out), args, "report", progress)
+    if not written:
+        raise InputError("--out", args.out, "no stage produced a result: nothing to report")
+    print(f"wrote {', '.join(p.as_posix() for p in written)}", file=sys.stderr)
+    return results.exit_code
