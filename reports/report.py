@@ -544,7 +544,9 @@ class _Builder:
                     {"b": "Derivation. "},
                     f"{holds} of {len(r.verification.checks)} identities of the derivation hold "
                     f"exactly; the paper has {wrong} errata (",
-                    {"ref": "errata", "t": "section 3.5"},
+                    {"ref": "errata", "t": "section 3.5"}
+                    if r.derivation is not None
+                    else {"ref": "derivation", "t": "section 3"},
                     ").",
                 )
             )
