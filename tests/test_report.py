@@ -8,6 +8,7 @@ The default study runs once per module (``run_study``, ~15 s); every test reuses
 from __future__ import annotations
 
 import base64
+import contextlib
 import dataclasses
 import io
 import json
@@ -15,7 +16,6 @@ import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -54,7 +54,7 @@ class Built:
 
 
 @pytest.fixture(scope="module")
-def built() -> Iterator[Built]:
+def built() -> Built:
     results = run_study(load_study(None))
     extras = rep.complete(results)
     with pytest.MonkeyPatch.context() as mp:
@@ -70,14 +70,15 @@ def built() -> Iterator[Built]:
         )
     from srcdob.optimise.tables import to_json
 
-    assert results.tuning is not None and results.certificates is not None
+    assert results.tuning is not None
+    assert results.certificates is not None
     assert results.analysis is not None
     files = {
         "gains": json.loads(to_json(results.tuning.table)),
         "certificates": json.loads(dumps_json(results.certificates.as_dict())),
         "summary": json.loads(dumps_json(results.analysis.summary())),
     }
-    yield Built(results, extras, data, rep.render_html(data), rep.render_pdf(data), files)
+    return Built(results, extras, data, rep.render_html(data), rep.render_pdf(data), files)
 
 
 def _parse(html: str) -> Any:
@@ -112,18 +113,21 @@ def test_html_parses_and_holds_every_section_in_order(built: Built) -> None:
     every_id = [e.get("id") for e in doc.iter() if e.get("id")]
     assert len(every_id) == len(set(every_id)), "duplicate element ids"
     for a in doc.iter("a"):  # every link points inside the document
-        assert a.get("href", "").startswith("#") and a.get("href")[1:] in every_id
+        assert a.get("href", "").startswith("#")
+        assert a.get("href")[1:] in every_id
 
 
 def test_html_is_self_contained(built: Built) -> None:
     doc = _parse(built.html)
     assert not list(doc.iter("script"))
     assert not list(doc.iter("link"))
-    assert not list(doc.iter("img")) and not list(doc.iter("iframe"))
+    assert not list(doc.iter("img"))
+    assert not list(doc.iter("iframe"))
     for element in doc.iter():
         for name, value in element.attrib.items():
             assert not (name in ("src", "href") and "://" in value), (element.tag, value)
-    assert "@import" not in built.html and "url(http" not in built.html
+    assert "@import" not in built.html
+    assert "url(http" not in built.html
     assert len(_all(doc, "svg")) >= 9  # figures inline
     assert len(_all(doc, "math")) >= 50  # equations as MathML
 
@@ -151,7 +155,7 @@ def test_html_numbers_equal_the_output_files(built: Built) -> None:
         assert value == node, src
         digits = rep.fmt(node, 3), rep.fmt(node, 4), rep.fmt(node, 6)
         assert shown.strip() in digits, (src, shown, digits)
-    robust = built.files["gains"]["rows"][0]
+    built.files["gains"]["rows"][0]
     sources = {src for src, _, _ in cells}
     for key in ("omega_C", "omega_Q", "kp", "ki", "kd", "worst_Ms", "worst_disk_margin"):
         assert f"gains:rows/0/{key}" in sources
@@ -162,12 +166,15 @@ def test_summary_comes_first_and_says_what_matters(built: Built) -> None:
     summary = next(s for s in doc.iter("section") if s.get("id") == "summary")
     text = _text(summary)
     row = built.results.tuning.table.rows[0]  # type: ignore[union-attr]
-    assert rep.fmt(row.omega_C) in text and rep.fmt(row.omega_Q) in text
-    assert "What binds" in text and "Certificates" in text
+    assert rep.fmt(row.omega_C) in text
+    assert rep.fmt(row.omega_Q) in text
+    assert "What binds" in text
+    assert "Certificates" in text
     for label in ("paper, section IV", "tuned pid+dob", "paper (ωC = 30·2π"):
         assert label in text, label
     # the default schedule jumps from ω_C ≈ 717 to ≈ 57 rad/s between bins 3 and 4
-    assert "differ strongly" in text and "factor 12.5" in text
+    assert "differ strongly" in text
+    assert "factor 12.5" in text
     assert "not moved by the feedback" in text  # the resonance SRC leaves undamped
 
 
@@ -279,10 +286,8 @@ class _DevTools:
             self.events.append(self._read())
 
     def close(self) -> None:
-        try:
+        with contextlib.suppress(EOFError, BrokenPipeError, RuntimeError):
             self.call("Browser.close")
-        except (EOFError, BrokenPipeError, RuntimeError):
-            pass
         try:
             self.proc.wait(timeout=20)
         except subprocess.TimeoutExpired:
@@ -358,8 +363,10 @@ def test_html_renders_in_headless_chromium_offline(built: Built, tmp_path: Path)
     assert size["height"] > 5000  # the whole report, not a stub
     assert 0.02 < _non_blank(png) < 0.6
     # laid out as mathematics: fractions stacked, subscripts lowered, display math as blocks
-    assert layout["fracs"] > 30 and layout["stacked"] == layout["fracs"], layout
-    assert layout["subs"] > 100 and layout["lowered"] == layout["subs"], layout
+    assert layout["fracs"] > 30, layout
+    assert layout["stacked"] == layout["fracs"], layout
+    assert layout["subs"] > 100, layout
+    assert layout["lowered"] == layout["subs"], layout
     assert layout["display"] == "block math", layout
     assert layout["figures"] >= 9, layout
     errors = [
@@ -479,13 +486,15 @@ def test_an_infeasible_study_says_so_at_the_top(tmp_path: Path) -> None:
 
     study = parse_study(tomllib.loads(text))
     results = run_study(study, skip=("derive", "analyse", "simulate"))
-    assert "tune" in results.failures and results.tuning is None
+    assert "tune" in results.failures
+    assert results.tuning is None
     data = rep.roundtrip(rep.report_data(results, study_text=text))
     html = rep.render_html(data)
     doc = _parse(html)
     summary = next(s for s in doc.iter("section") if s.get("id") == "summary")
     first = next(e for e in summary.iter("div"))
-    assert "infeasible" in _text(first) and "error" in first.get("class")
+    assert "infeasible" in _text(first)
+    assert "error" in first.get("class")
     assert "best achievable worst-case Ms" in _text(summary)  # the best achievable values
     text_pdf = _pdf_text(rep.render_pdf(data))
     assert text_pdf.index("infeasible") < text_pdf.index("2 The plant")
@@ -537,4 +546,5 @@ def test_progress_is_quiet_unless_a_terminal() -> None:
         progress.started("verify")
         progress.finished("verify")
     assert "[1/2] verify done in" in tty.getvalue()
-    assert pipe.getvalue() == "" and quiet_tty.getvalue() == ""
+    assert pipe.getvalue() == ""
+    assert quiet_tty.getvalue() == ""
