@@ -96,6 +96,7 @@ tbody tr:nth-child(even) td { background: #f7f8fa; }
 .eq .tag { color: var(--muted); white-space: nowrap; }
 math[display="block"] { margin: .2rem 0; }
 mtable.lines mtd { text-align: left; padding: .1rem 0; }
+mtable.lines mtd.lhs { text-align: right; }
 figure { margin: 1.2rem 0; text-align: center; break-inside: avoid; }
 figure svg { width: 100%; max-width: 46rem; height: auto; }
 figure svg * { stroke-linejoin: round; stroke-linecap: butt; }
@@ -341,7 +342,7 @@ _ALIGN = {"l": "left", "r": "right", "c": "center"}
 
 def _table_typst(block: Block) -> str:
     cols = len(block["head"])
-    align = ", ".join(_ALIGN[a] for a in block["align"])
+    align = ", ".join(f"{_ALIGN[a]} + horizon" for a in block["align"])
     rows = [
         "table.hline(stroke: 0.9pt)",
         "table.header(" + ", ".join(_cell_typst(c) for c in block["head"]) + ")",
@@ -388,10 +389,8 @@ def _block_typst(block: Block, figures: dict[str, str]) -> str:
     if kind == "fig":
         name = f"{block['id']}.svg"
         figures[name] = block["svg"]
-        return (
-            f'#figure(image("{name}", width: 100%), caption: [{_inline_typst(block["caption"])}])'
-            f" <{block['id']}>"
-        )
+        caption = _inline_typst(block["caption"])
+        return f'#figure(image("{name}", width: 86%), caption: [{caption}]) <{block["id"]}>'
     raise ValueError(f"unknown block type {kind!r}")
 
 

@@ -628,15 +628,33 @@ def _mathml(node: Node) -> str:
     raise ValueError(f"unknown node {kind!r}")
 
 
+def _split_at_equals(line: Node) -> tuple[Node, Node] | None:
+    """``(left side, "=" and right side)`` of a row with an ``=``."""
+    if line[0] != "row":
+        return None
+    parts = line[1]
+    k = next((i for i, p in enumerate(parts) if p == ["o", "="]), None)
+    if k is None or k == 0:
+        return None
+    return _row(parts[:k]), _row(parts[k:])
+
+
 def to_mathml(node: Node, *, display: bool = False, lines: Sequence[Node] | None = None) -> str:
-    """MathML (Core) of the tree; ``lines`` (from :func:`break_lines`) as a left-aligned
-    table whose later lines are indented."""
+    """MathML (Core) of the tree; ``lines`` (from :func:`break_lines`) as a table aligned at
+    the first line's ``=``, later lines indented after it."""
     attrs = ' display="block"' if display else ""
     if lines is not None and len(lines) > 1:
+        split = _split_at_equals(lines[0])
         rows = []
         for k, line in enumerate(lines):
-            indent = '<mspace width="2em"></mspace>' if k else ""
-            rows.append(f"<mtr><mtd>{indent}{_mathml(line)}</mtd></mtr>")
+            if k == 0 and split is not None:
+                left, right = split
+                cells = f'<mtd class="lhs">{_mathml(left)}</mtd><mtd>{_mathml(right)}</mtd>'
+            else:
+                indent = '<mspace width="2em"></mspace>' if k else ""
+                first = '<mtd class="lhs"></mtd>' if split is not None else ""
+                cells = f"{first}<mtd>{indent}{_mathml(line)}</mtd>"
+            rows.append(f"<mtr>{cells}</mtr>")
         body = '<mtable class="lines">' + "".join(rows) + "</mtable>"
         return f"<math{attrs}>{body}</math>"
     return f"<math{attrs}>{_mathml(node)}</math>"
@@ -687,7 +705,15 @@ def _typst(node: Node) -> str:
     if kind == "sp":
         return {0.17: "thin", 0.33: "med", 1.0: "quad"}.get(node[1], "thin")
     if kind == "row":
-        return " ".join(_typst(n) for n in node[1])
+        out, previous = "", ""
+        for part in (_typst(n) for n in node[1]):
+            # a string and a letter touch: typst spaces "SRC" n, not "SRC"n
+            touch = (previous.endswith('"') and part.isalpha() and len(part) == 1) or (
+                part.startswith('"') and previous.isalpha() and len(previous) == 1
+            )
+            out += ("" if not out or touch else " ") + part
+            previous = part
+        return out
     if kind == "frac":
         return f"frac({_typst(node[1])}, {_typst(node[2])})"
     if kind == "sub":
@@ -712,12 +738,17 @@ def _typst_base(node: Node) -> str:
 
 
 def to_typst(node: Node, *, display: bool = False, lines: Sequence[Node] | None = None) -> str:
-    """typst math of the tree (``$ … $`` for display, ``$…$`` inline); ``lines`` as aligned
-    lines whose later lines are indented."""
+    """typst math of the tree (``$ … $`` for display, ``$…$`` inline); ``lines`` aligned at
+    the first line's ``=``, later lines indented after it."""
     if lines is not None and len(lines) > 1:
-        body = " \\\n  ".join(
-            ("& " if k == 0 else "& quad ") + _typst(n) for k, n in enumerate(lines)
-        )
+        split = _split_at_equals(lines[0])
+        out = []
+        for k, line in enumerate(lines):
+            if k == 0 and split is not None:
+                out.append(f"{_typst(split[0])} & {_typst(split[1])}")
+            else:
+                out.append(("& quad " if k else "& ") + _typst(line))
+        body = " \\\n  ".join(out)
         return f"$ {body} $"
     text = _typst(node)
     return f"$ {text} $" if display else f"${text}$"

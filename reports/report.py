@@ -92,7 +92,7 @@ FORMAT = "srcdob-report/1"
 REPORT_DATA = "report/report.json"  # under the run's directory
 TUNED = "tuned src+srcdob"
 _TWO_PI = 2 * math.pi
-_LINE = 44.0  # width of a display line, in em (see maths.width)
+_LINE = 40.0  # width of a display line, in em (see maths.width)
 _RATIO_WARN = 3.0  # neighbouring schedule rows whose ω_C differ by more than this are flagged
 
 
@@ -137,11 +137,14 @@ def complete(results: StudyResults) -> Extras:
 _SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 
 
-def fmt(value: Any, digits: int = 4) -> str:
-    """A number for a table: ``digits`` significant figures, powers of ten as ×10ⁿ.
+def fmt(value: Any, digits: int = 4, *, zeros: bool = False) -> str:
+    """A number for a table: ``digits`` significant figures, powers of ten as ×10ⁿ;
+    ``zeros`` keeps trailing zeros (a measured 2.00 is not a limit of 2).
 
-    >>> fmt(65.4524880896181), fmt(1.7056e-10), fmt(None), fmt(math.inf)
-    ('65.45', '1.706×10⁻¹⁰', '–', '∞')
+    >>> fmt(65.4524880896181), fmt(1.7056e-10), fmt(None), fmt(math.inf), fmt(1.99986, 3)
+    ('65.45', '1.706×10⁻¹⁰', '–', '∞', '2')
+    >>> fmt(1.99986, 3, zeros=True)
+    '2.00'
     """
     if value is None:
         return "–"
@@ -156,19 +159,23 @@ def fmt(value: Any, digits: int = 4) -> str:
         return "∞" if x > 0 else "−∞"
     if x == 0:
         return "0"
+    alt = "#" if zeros else ""
     if 1e-3 <= abs(x) < 1e6:
-        text = f"{x:.{digits}g}"
+        text = f"{x:{alt}.{digits}g}".rstrip(".")
         if "e" not in text:
             return text.replace("-", "−")
     mantissa, exponent = f"{x:.{digits - 1}e}".split("e")
-    mantissa = mantissa.rstrip("0").rstrip(".") if "." in mantissa else mantissa
+    if not zeros and "." in mantissa:
+        mantissa = mantissa.rstrip("0").rstrip(".")
     power = f"10{str(int(exponent)).translate(_SUPERSCRIPT)}"
     text = power if mantissa in ("1", "-1") else f"{mantissa}×{power}"
     return ("−" + text if mantissa == "-1" else text).replace("-", "−")
 
 
 def _cell(value: Any, src: str | None = None, digits: int = 4, unit: str = "") -> dict[str, Any]:
-    cell: dict[str, Any] = {"c": [fmt(value, digits) + unit]}
+    """A table cell showing a number (3 digits: a measured value, trailing zeros kept) and
+    holding it exactly, with the output file and path it comes from (``src``)."""
+    cell: dict[str, Any] = {"c": [fmt(value, digits, zeros=digits <= 3) + unit]}
     if isinstance(value, int | float) and not isinstance(value, bool):
         cell["v"] = float(value) if math.isfinite(float(value)) else repr(float(value))
     if src is not None:
@@ -762,7 +769,7 @@ class _Builder:
                     [
                         "The spring sits on the motor side of the gear (the timing belt between "
                         "motor and harmonic gear); K is the belt stiffness seen at the motor and "
-                        "the spring torque is K(θ_M − nθ_L). With Table I this puts the resonance "
+                        "the spring torque is K(θ_M − n θ_L). With Table I this puts the resonance "
                         "at 67.0 Hz and the anti-resonance at 61.9 Hz; equations (1), (2), (5) "
                         "are exactly this model's transfer functions."
                     ],
@@ -817,6 +824,9 @@ class _Builder:
         def rhs(key: str) -> Node:
             return from_sympy(E[key], names=named)
 
+        def _dm(key: str) -> list[dict[str, list[Node]]]:
+            return [{"dm": [rhs(key)]}]
+
         def poly(name: str, expr: sp.Expr, tag: str = "") -> Block:
             return _eq(_eqn(name, from_sympy(expr)), tag)
 
@@ -862,8 +872,9 @@ class _Builder:
                 "P_MM:"
             )
         )
-        sub.append(_eq(_eqn(["sup", identifier("omega_a"), ["n", "2"]], rhs("omega_a_squared"))))
-        sub.append(_eq(_eqn(["sup", identifier("omega_r"), ["n", "2"]], rhs("omega_r_squared"))))
+        for name in ("a", "r"):
+            square = ["subsup", ["i", "ω"], ["i", name], ["n", "2"]]
+            sub.append(_eq(_eqn(square, rhs(f"omega_{name}_squared"))))
         blocks_plant = sub
         src: list[Block] = [
             _p(
@@ -964,22 +975,26 @@ class _Builder:
             ),
             poly("D_20", D_20),
             _p(
-                "which tends to 1/s (the nominal P_SRCn·s) as Q → 1. Final load-angle error after "
-                "a unit load step (final-value theorem on the true plant, section III-C):"
+                "which tends to 1/s (the nominal P_SRCn·s) as Q → 1. The final-value theorem on "
+                "the true plant gives the steady load-angle error after a load step:"
             ),
-            _eq(
-                _eqn(
-                    ["t", "SRC+SRCDOB, B_Mn = 0:  e_L(∞)/d_L"],
-                    rhs("e_L(inf)/d_L, SRC+SRCDOB, B_Mn = 0"),
-                )
+            _table(
+                "final-values",
+                ["Final load-angle error after a unit load-side step, per N·m (section III-C)."],
+                ["design", [{"m": from_latex(r"e_L(\infty)/d_L")}]],
+                [
+                    [
+                        "SRC+SRCDOB designed with B_Mn = 0 (the default)",
+                        _dm("e_L(inf)/d_L, SRC+SRCDOB, B_Mn = 0"),
+                    ],
+                    [
+                        "SRC+SRCDOB designed with B_Mn ≠ 0",
+                        _dm("e_L(inf)/d_L, SRC+SRCDOB, B_Mn != 0"),
+                    ],
+                    ["PID+DOB", _dm("e_L(inf)/d_L, PID+DOB")],
+                ],
+                "lc",
             ),
-            _eq(
-                _eqn(
-                    ["t", "SRC+SRCDOB, B_Mn ≠ 0:  e_L(∞)/d_L"],
-                    rhs("e_L(inf)/d_L, SRC+SRCDOB, B_Mn != 0"),
-                )
-            ),
-            _eq(_eqn(["t", "PID+DOB:  e_L(∞)/d_L"], rhs("e_L(inf)/d_L, PID+DOB"))),
         ]
         checks = [
             [c.id, ", ".join(c.equations), "yes" if c.holds else "NO", c.claim] for c in d.checks

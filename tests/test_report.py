@@ -153,7 +153,7 @@ def test_html_numbers_equal_the_output_files(built: Built) -> None:
         for key in path.split("/"):
             node = node[int(key)] if isinstance(node, list) else node[key]
         assert value == node, src
-        digits = rep.fmt(node, 3), rep.fmt(node, 4), rep.fmt(node, 6)
+        digits = rep.fmt(node, 3, zeros=True), rep.fmt(node, 4), rep.fmt(node, 6)
         assert shown.strip() in digits, (src, shown, digits)
     built.files["gains"]["rows"][0]
     sources = {src for src, _, _ in cells}
