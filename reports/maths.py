@@ -354,7 +354,7 @@ class _Latex:
         """The text of ``{…}`` (for ``\\text`` and ``\\mathrm``), white space kept."""
         if self.take() != "{":
             raise ValueError("expected {")
-        depth, parts = 1, []
+        depth, parts = 1, list[str]()
         while True:
             if self.pos >= len(self.tokens):
                 raise ValueError("unexpected end of the LaTeX text")
@@ -696,9 +696,9 @@ def _typst(node: Node) -> str:
             return name if name.isalpha() or name == "∞" else _typst_string(name)
         return _typst_string(name)
     if kind == "n":
-        return node[1]
+        return str(node[1])
     if kind == "o":
-        op = node[1]
+        op = str(node[1])
         return _TYPST_OPERATORS.get(op, op)
     if kind == "t":
         return _typst_string(node[1])

@@ -562,7 +562,7 @@ class _Builder:
     def recommended_table(self) -> Block:
         assert self.r.tuning is not None
         table = self.r.tuning.table
-        rows = []
+        rows: list[list[Any]] = []
         for k, row in enumerate(table.rows):
             src = f"gains:rows/{k}"
             rows.append(
@@ -606,7 +606,7 @@ class _Builder:
         r = self.r
         if r.tuning is None or self.gains is None:
             return None
-        rows = []
+        rows: list[list[Any]] = []
         for k, entry in enumerate(r.tuning.comparison):
             src = f"gains:meta/comparison/{k}"
             label = entry["label"].replace("omega_C", "ω_C").replace("omega_Q", "ω_Q")
@@ -670,7 +670,7 @@ class _Builder:
             "K": ("belt stiffness seen at the motor", "N·m/rad"),
             "n": ("gear ratio", "–"),
         }
-        rows = []
+        rows: list[list[Any]] = []
         for key, (meaning, unit) in units.items():
             rng = self.study.uncertainty.get(key)
             rows.append(
@@ -1111,7 +1111,7 @@ class _Builder:
                     ],
                 )
             )
-        rows = []
+        rows: list[list[Any]] = []
         for name, per_loop in self.summary["margins"].items():
             for loop in ("digital", "continuous"):
                 m = per_loop[loop]
@@ -1218,7 +1218,7 @@ class _Builder:
         ]
         objective = r.tuning.table.meta["objective"] if r.tuning is not None else spec.objective
         blocks.append(_p({"b": "Objective: "}, objective, "."))
-        rows = []
+        rows: list[list[Any]] = []
         for name, (what, symbol, sense, unit) in _CONSTRAINT_TEXT.items():
             value = getattr(spec, name)
             rows.append([what, f"{symbol} {sense} {fmt(value)}{unit}", name])
@@ -1319,17 +1319,17 @@ class _Builder:
             )
             return
         entries = self.certs["certificates"]
-        rows = []
+        rows: list[list[Any]] = []
         for k, (entry, (_label, cert)) in enumerate(zip(entries, c.certificates, strict=True)):
             src = f"certificates:certificates/{k}"
-            pieces = len(cert.pieces)
+            count = len(cert.pieces)
             rows.append(
                 [
                     entry["design"],
                     entry["method"],
                     _range(*entry["J_L_range"]),
                     "yes" if entry["proven"] else "NO",
-                    str(pieces),
+                    str(count),
                     _cell(entry["condition_number"], f"{src}/condition_number", 3),
                 ]
             )
@@ -1354,7 +1354,7 @@ class _Builder:
                 "lllcrr",
             ),
         ]
-        pieces = []
+        pieces: list[Inline] = []
         for label, cert in c.certificates:
             spans = ", ".join(_range(p.J_L_lo, p.J_L_hi) for p in cert.pieces)
             pieces.append([f"{label}, {cert.method}: ", spans])
@@ -1391,7 +1391,7 @@ class _Builder:
                 "pid+dob (ω_C = 30·2π, ω_Q = 25·2π rad/s)."
             )
         ]
-        rows = []
+        rows: list[list[Any]] = []
         captions = {
             "motor-step": (
                 "fig-motor-step",
@@ -1712,7 +1712,8 @@ def render_pdf(data: Mapping[str, Any]) -> bytes:
     _check(data)
     stamp = data["timestamp"]
     source, figures = to_typst_source(data, stamp)
-    when = _dt.datetime(*stamp, tzinfo=_dt.UTC)
+    year, month, day, hour, minute, second = (int(v) for v in stamp)
+    when = _dt.datetime(year, month, day, hour, minute, second, tzinfo=_dt.UTC)
     with tempfile.TemporaryDirectory(prefix="srcdob-report-") as tmp:
         root = Path(tmp)
         for name, svg in figures.items():

@@ -119,7 +119,7 @@ def quiet_stderr(quiet: bool) -> Iterator[None]:
         yield
         return
     saved = sys.stderr
-    sys.stderr = _NotATerminal(saved)  # type: ignore[assignment]
+    sys.stderr = _NotATerminal(saved)
     try:
         yield
     finally:
