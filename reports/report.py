@@ -323,6 +323,11 @@ _CONSTRAINT_TEXT = {
 }
 
 
+def _tuner_text(text: str) -> str:
+    """The tuner's message (its own words and numbers) with ω for omega."""
+    return text.replace("omega_C", "ω_C").replace("omega_Q", "ω_Q")
+
+
 def _binding_text(binding: str, where: Any) -> str:
     if binding == "none":
         return "none (interior optimum)"
@@ -474,12 +479,12 @@ class _Builder:
                     "error",
                     {"b": "The tuning specification is infeasible. "},
                     "No design meets every constraint of the study's [tuning]: ",
-                    first.split(": ", 1)[-1],
+                    _tuner_text(first.split(": ", 1)[-1]),
                     ". The best achievable values are listed below; there is no gain table "
                     "and no certificate.",
                 )
             )
-            blocks.append(_ul([[line] for line in rest]))
+            blocks.append(_ul([[_tuner_text(line)] for line in rest]))
         if r.tuning is not None and self.gains is not None:
             row = r.tuning.table.rows[0]
             blocks.append(
@@ -1234,8 +1239,8 @@ class _Builder:
         if r.tuning is None:
             if "tune" in r.failures:
                 first, *rest = r.failures["tune"].splitlines()
-                blocks.append(_note("error", {"b": "No feasible design. "}, User(first)))
-                blocks.append(_ul([[User(line)] for line in rest]))
+                blocks.append(_note("error", {"b": "No feasible design. "}, _tuner_text(first)))
+                blocks.append(_ul([[_tuner_text(line)] for line in rest]))
             else:
                 blocks.append(_p("The tune stage was not run."))
             self.section("tuning", "The tuning problem", blocks)

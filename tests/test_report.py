@@ -433,11 +433,19 @@ def test_pdf_pages_render_and_are_not_blank(built: Built, tmp_path: Path) -> Non
 
 
 def test_pdf_embeds_vector_figures(built: Built) -> None:
+    """Each figure is a vector form (an SVG drawn by typst), none a raster image."""
     pypdf = pytest.importorskip("pypdf")
     reader = pypdf.PdfReader(io.BytesIO(built.pdf))
-    images = sum(len(page.images) for page in reader.pages)
-    assert images == 0  # no raster: the figures are vector drawings
-    assert sum("/XObject" in str(page.get("/Resources", {})) for page in reader.pages) >= 8
+    assert sum(len(page.images) for page in reader.pages) == 0
+    forms = 0
+    for page in reader.pages:
+        xobjects = page.get("/Resources", {}).get("/XObject")
+        if xobjects is not None:
+            xobjects = xobjects.get_object()
+            forms += sum(xobjects[k].get_object().get("/Subtype") == "/Form" for k in xobjects)
+    figures = sum(b["type"] == "fig" for s in built.data["sections"] for b in s["blocks"])
+    assert figures == 9
+    assert forms == figures
 
 
 # ---------------------------------------------------------------------------------------------
