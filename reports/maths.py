@@ -62,8 +62,9 @@ _LATEX_SYMBOLS = {
     "geq": "≥",
     "approx": "≈",
     "pm": "±",
+    "sum": "∑",
 }
-_OPERATORS = set("+−-=,;:/()[]{}|<>") | {"≠", "→", "×", "·", "≤", "≥", "≈", "±", "∈"}
+_OPERATORS = set("+−-=,;:/()[]{}|<>") | {"≠", "→", "×", "·", "≤", "≥", "≈", "±", "∈", "∑"}
 _MINUS = "−"
 
 
@@ -399,6 +400,8 @@ class _Latex:
             return ["sp", {",": 0.17, " ": 0.33, "quad": 1.0}[name]]
         if name in ("{", "}"):
             return ["o", name]
+        if name == "max":
+            return ["t", "max"]
         raise ValueError(f"unknown LaTeX command \\{name}")
 
     def sequence(self, stop: str | None = None) -> list[Node]:
@@ -734,7 +737,8 @@ def _typst(node: Node) -> str:
 
 def _typst_base(node: Node) -> str:
     text = _typst(node)
-    return text if node[0] in ("i", "n", "acc", "paren", "sub") else f"({text})"
+    atomic = node[0] in ("i", "n", "t", "acc", "paren", "sub") or node == ["o", "∑"]
+    return text if atomic else f"({text})"
 
 
 def to_typst(node: Node, *, display: bool = False, lines: Sequence[Node] | None = None) -> str:

@@ -1222,7 +1222,23 @@ class _Builder:
             ),
         ]
         objective = r.tuning.table.meta["objective"] if r.tuning is not None else spec.objective
-        blocks.append(_p({"b": "Objective: "}, objective, "."))
+        if spec.objective == "disturbance":
+            weight = spec.effective_motor_weight(self.study.plant.n)
+            blocks.append(
+                _p(
+                    {"b": "Objective: "},
+                    "the worst case over the plant samples of the integrated squared load-angle "
+                    f"error over the horizon N T_s = {fmt(spec.horizon)} s after a unit load-side "
+                    f"step, plus w = {fmt(weight)} (1/n², load-referred) times the same after a "
+                    "unit motor-side step (x_L[k] and x_M[k] the load angle θ_L at sample k after "
+                    "each step; exact closed-loop simulation of the digital loop):",
+                )
+            )
+            blocks.append(
+                _eq(from_latex(r"J = \max_{J_L} T_s \sum_{k<N} (x_L^2[k] + w\, x_M^2[k])"))
+            )
+        else:
+            blocks.append(_p({"b": "Objective: "}, objective, "."))
         rows: list[list[Any]] = []
         for name, (what, symbol, sense, unit) in _CONSTRAINT_TEXT.items():
             value = getattr(spec, name)
@@ -1294,7 +1310,7 @@ class _Builder:
                 f"IPOPT started from the {len(runs)} best points of a 7 × 7 scan of the box; "
                 "the reported design is the best end point, re-evaluated exactly (eigenvalues "
                 "and all margins over the range, worst case refined between samples). The end "
-                f"points lie within {100 * spread:.2g} % of it (robust row):",
+                f"points lie within {fmt(100 * spread, 2)} % of it (robust row):",
             )
         )
         blocks.append(
