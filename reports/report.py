@@ -71,6 +71,7 @@ if TYPE_CHECKING:
 
     from srcdob.analysis import BodeSet
     from srcdob.controllers import Controller
+    from srcdob.io import StagedOutput
     from srcdob.pipeline import Simulation, StudyResults
     from srcdob.simulate import SimulationResult
 
@@ -1758,17 +1759,28 @@ def _check(data: Mapping[str, Any]) -> None:
         raise InputError("report.json", found, f"not report data of format {FORMAT}")
 
 
+def report_files(data: Mapping[str, Any], *, save_data: bool = True) -> dict[str, bytes]:
+    """``report.html``, ``report.pdf`` and (``save_data``) ``report/report.json`` as bytes."""
+    files = {"report.html": render_html(data).encode("utf-8"), "report.pdf": render_pdf(data)}
+    if save_data:
+        files[REPORT_DATA] = dumps_json(data).encode("utf-8")
+    return files
+
+
+def stage_report(stage: StagedOutput, data: Mapping[str, Any], *, save_data: bool = True) -> None:
+    """Add the report's files (:func:`report_files`) to an output being staged."""
+    for name, payload in report_files(data, save_data=save_data).items():
+        stage.write_bytes(name, payload)
+
+
 def write_report(out: str | Path, data: Mapping[str, Any], *, save_data: bool = True) -> list[Path]:
-    """``out/report.html``, ``out/report.pdf`` and (``save_data``) ``out/report/report.json``.
-    Both documents are printed before anything is written."""
+    """``out/report.html``, ``out/report.pdf`` and (``save_data``) ``out/report/report.json``
+    written beside a finished run's other files (``srcdob report --from``), each replaced
+    atomically. Both documents are printed before anything is written."""
     from srcdob.io import atomic_write_bytes
 
     root = Path(out)
-    html_text = render_html(data).encode("utf-8")
-    pdf = render_pdf(data)
-    files = {"report.html": html_text, "report.pdf": pdf}
-    if save_data:
-        files[REPORT_DATA] = dumps_json(data).encode("utf-8")
+    files = report_files(data, save_data=save_data)
     written = []
     for name, payload in sorted(files.items()):
         atomic_write_bytes(root / name, payload)

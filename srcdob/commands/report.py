@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 from srcdob.commands import add_config, study_from_args
 from srcdob.errors import InputError
+from srcdob.io import StagedOutput, check_output_folder, staged_output
 from srcdob.pipeline import STAGES
 
 if TYPE_CHECKING:
@@ -36,8 +37,8 @@ __all__ = [
     "command_line",
     "quiet_stderr",
     "run",
+    "stage_study_report",
     "study_source",
-    "write_study_report",
 ]
 
 
@@ -152,16 +153,16 @@ def command_line(command: str, args: argparse.Namespace) -> str:
     return shlex.join(parts)
 
 
-def write_study_report(
+def stage_study_report(
     results: StudyResults,
-    out: Path,
+    stage: StagedOutput,
     args: argparse.Namespace,
     command: str,
     progress: StageProgress | None = None,
-) -> list[Path]:
-    """Build the report of ``results`` and write it into ``out`` (the step ``srcdob run``
-    ends with); nothing when no stage produced a result."""
-    from srcdob.reports.report import has_content, report_data, roundtrip, write_report
+) -> list[str]:
+    """Build the report of ``results`` and add its files to ``stage`` (the step ``srcdob run``
+    ends with); their names, none when no stage produced a result."""
+    from srcdob.reports.report import has_content, report_data, roundtrip, stage_report
 
     if not has_content(results):
         return []
@@ -169,34 +170,42 @@ def write_study_report(
     if progress is not None:
         progress.started("report")
     data = report_data(results, study_text=text, source=source, command=command_line(command, args))
-    written = write_report(out, roundtrip(data))
+    before = set(stage.names)
+    stage_report(stage, roundtrip(data))
     if progress is not None:
         progress.finished("report")
-    return written
+    return sorted(set(stage.names) - before)
 
 
 def run(args: argparse.Namespace) -> int:
     from srcdob.pipeline import run_study
-    from srcdob.reports.report import load_report_data, write_report
+    from srcdob.reports.report import load_report_data, stage_report, write_report
 
     if args.from_dir is not None:
         if args.config is not None:
             raise InputError("--config", args.config, "not with --from (the run's study is used)")
         data = load_report_data(args.from_dir)
-        out = Path(args.out if args.out is not None else args.from_dir)
-        written = write_report(out, data, save_data=out != Path(args.from_dir))
-        print(f"wrote {', '.join(p.as_posix() for p in written)}", file=sys.stderr)
+        if args.out is None or Path(args.out).resolve() == Path(args.from_dir).resolve():
+            # beside the run's other files: the three report files replaced, each atomically
+            written = [p.as_posix() for p in write_report(args.from_dir, data, save_data=False)]
+        else:
+            with staged_output(args.out) as files:
+                stage_report(files, data)
+            written = [Path(args.out, name).as_posix() for name in files.names]
+        print(f"wrote {', '.join(written)}", file=sys.stderr)
         return 0
     if args.out is None:
         raise InputError("--out", None, "required (or --from DIR to rebuild a finished run)")
     study = study_from_args(args)
+    check_output_folder(args.out)
     progress = StageProgress(len(STAGES) + 1, "srcdob report", quiet=args.quiet)
     with quiet_stderr(args.quiet):
         results = run_study(study, started=progress.started, finished=progress.finished)
     for stage, message in results.failures.items():
         print(f"srcdob report: {stage}: {message}", file=sys.stderr)
-    written = write_study_report(results, Path(args.out), args, "report", progress)
-    if not written:
-        raise InputError("--out", args.out, "no stage produced a result: nothing to report")
-    print(f"wrote {', '.join(p.as_posix() for p in written)}", file=sys.stderr)
+    with staged_output(args.out) as files:
+        written = stage_study_report(results, files, args, "report", progress)
+        if not written:
+            raise InputError("--out", args.out, "no stage produced a result: nothing to report")
+    print(f"wrote {', '.join(written)} to {Path(args.out).as_posix()}", file=sys.stderr)
     return results.exit_code

@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from srcdob.commands import add_config, study_from_args
-from srcdob.commands.report import StageProgress, add_quiet, quiet_stderr, write_study_report
+from srcdob.commands.report import StageProgress, add_quiet, quiet_stderr, stage_study_report
 from srcdob.errors import CheckFailed
-from srcdob.io import staged_output
+from srcdob.io import StagedOutput, staged_output
 from srcdob.pipeline import STAGES
 
 __all__ = ["FOLDERS", "add_arguments", "run"]
@@ -48,7 +48,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_quiet(parser)
 
 
-def _finished(out: Path, stage: str, result: Any) -> None:
+def _finished(files: StagedOutput, stage: str, result: Any) -> None:
+    """Stage the files of a finished stage and print what its own command prints."""
     from srcdob.reports import outputs
 
     if isinstance(result, CheckFailed):  # e.g. an infeasible tuning spec: report, go on
@@ -57,51 +58,50 @@ def _finished(out: Path, stage: str, result: Any) -> None:
     if result is None:
         print(f"== srcdob {stage}: skipped (it needs the output of a failed stage)")
         return
-    folder = out / FOLDERS.get(stage, stage)
     if stage == "verify":
         print(outputs.verification_text(result))
         return
-    with staged_output(folder) as files:
-        if stage == "derive":
-            outputs.write_derivation(files, result)
-        elif stage == "analyse":
-            outputs.write_analysis(files, result)
-        elif stage == "simulate":
-            outputs.write_simulation(files, result)
-        elif stage == "tune":
-            outputs.write_tuning(files, result)
-        else:
-            outputs.write_certificates(files, result)
-    text = {
-        "derive": lambda: outputs.derivation_text(result),
-        "analyse": lambda: outputs.analysis_text(result),
-        "simulate": lambda: outputs.simulation_text(result),
-        "tune": lambda: outputs.tuning_text(result),
-        "certify": lambda: outputs.certificates_text(result),
-    }[stage]()
-    print(text)
-    print(f"wrote {', '.join(files.names)} to {folder.as_posix()}", file=sys.stderr)
+    folder = files.folder(FOLDERS[stage])
+    if stage == "derive":
+        outputs.write_derivation(folder, result)
+        print(outputs.derivation_text(result))
+    elif stage == "analyse":
+        outputs.write_analysis(folder, result)
+        print(outputs.analysis_text(result))
+    elif stage == "simulate":
+        outputs.write_simulation(folder, result)
+        print(outputs.simulation_text(result))
+    elif stage == "tune":
+        outputs.write_tuning(folder, result)
+        print(outputs.tuning_text(result))
+    else:
+        outputs.write_certificates(folder, result)
+        print(outputs.certificates_text(result))
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the stages, stage every file of the run (and the report) in memory, and move the
+    whole set into ``--out`` at the end: an error or Ctrl-C leaves the previous results."""
     from srcdob.pipeline import run_study
 
     study = study_from_args(args)
-    out = Path(args.out)
     progress = StageProgress(len(STAGES) - len(set(args.skip)) + 1, "srcdob run", quiet=args.quiet)
 
     def started(stage: str) -> None:
         progress.started(stage)
         print(f"== srcdob {stage}")
 
-    def finished(stage: str, result: Any) -> None:
-        _finished(out, stage, result)
-        progress.finished(stage, result)
+    with staged_output(args.out) as files:
 
-    with quiet_stderr(args.quiet):
-        results = run_study(study, skip=args.skip, started=started, finished=finished)
-    for path in write_study_report(results, out, args, "run", progress):  # report.html, .pdf
-        print(f"wrote {path.as_posix()}", file=sys.stderr)
+        def finished(stage: str, result: Any) -> None:
+            _finished(files, stage, result)
+            progress.finished(stage, result)
+
+        with quiet_stderr(args.quiet):
+            results = run_study(study, skip=args.skip, started=started, finished=finished)
+        stage_study_report(results, files, args, "run", progress)  # report.html, .pdf
+    for name in sorted({n.split("/")[0] for n in files.names}):
+        print(f"wrote {Path(args.out, name).as_posix()}", file=sys.stderr)
     code = results.exit_code
     print(f"== done: results in {args.out}" + ("" if code == 0 else f" (exit code {code})"))
     return code
