@@ -412,7 +412,9 @@ def to_typst_source(report: Mapping[str, Any], date: Sequence[int]) -> tuple[str
         *(f"  #text(fill: luma(70))[{_inline_typst(line)}] \\" for line in report["subtitle"]),
         "]",
         "#line(length: 100%, stroke: 1pt)",
-        "#outline(title: [Contents], indent: auto, depth: 2)",
+        "#v(0.6em)",
+        '#text(size: 14pt, weight: "bold")[Contents]',  # not a heading: no page break
+        "#outline(title: none, indent: auto, depth: 2)",
         "",
     ]
     for section in report["sections"]:
