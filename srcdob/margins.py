@@ -424,10 +424,13 @@ def loop_end_value(loop: StateSpace, end: str) -> float | None:
     frequency) of a discrete loop, ``ω → ∞`` of a continuous one (``L(∞) = D``, always finite).
     The value is ``C (x₀ I − A)⁻¹ B + D``, real; ``None`` when ``x₀ I − A`` is singular to
     working precision (σ_min ≤ 1e-12 σ_max after balancing): ``A`` has an eigenvalue at ``x₀``,
-    e.g. an integrator, and ``|L(x₀)| = ∞``. An eigenvalue at ``x₀`` that ``L`` does not show
-    (an uncontrollable or unobservable mode) would also give ``None``; such a mode stays a
-    closed-loop pole at ``x₀`` for every gain, on the stability boundary, so it never occurs in
-    a loop whose closed loop is asymptotically stable — the only loops whose margins count.
+    e.g. an integrator, and ``|L(x₀)| = ∞``. The threshold sits well above the rounding of a
+    structural integrator (σ_min/σ_max ≤ 1e-18 on the knee's loops); a genuine pole within
+    about 1e-12 ``‖A‖`` of ``x₀`` counts as one at ``x₀``. An eigenvalue at ``x₀`` that ``L``
+    does not show (an uncontrollable or unobservable mode) also gives ``None``; such a mode
+    stays a closed-loop pole at ``x₀`` for every gain, on the stability boundary, so it never
+    occurs in a loop whose closed loop is asymptotically stable — the only loops whose margins
+    count.
     """
     if loop.B.shape[1] != 1 or loop.C.shape[0] != 1:
         raise InputError("loop", loop.D.shape, "must be SISO (one input, one output)")
