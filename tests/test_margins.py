@@ -240,6 +240,12 @@ def test_gain_crossover_at_an_end() -> None:
     assert not m.stable
     assert (m.phase_margins, m.gain_margins) == ((0.0,), (1.0,))
     assert m.phase_crossings == m.gain_crossings == (math.pi,)
+    # |L(−1)| = 1 up to rounding (one ulp above 1) after |L| > 1: still a crossover at the end
+    w = np.linspace(0.1, math.pi, 50)
+    L = -np.linspace(1.5, 1.0, 50) * np.exp(1j * (w - math.pi))
+    L[-1] = -np.nextafter(1.0, 2.0)
+    m = margins_from_response(w, L, False, nyquist=math.pi)
+    assert (m.phase_margins, m.phase_crossings) == ((0.0,), (math.pi,))
 
 
 @pytest.mark.parametrize("impl", [None, IMPL], ids=["ideal", "digital"])
