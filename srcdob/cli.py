@@ -3,7 +3,8 @@
 Each sub-command lives in ``srcdob.commands.<name>`` with ``add_arguments(parser)`` and
 ``run(args) -> int``; modules are imported only when their command runs, so ``srcdob verify``
 never pays for casadi or matplotlib.  Exit codes: 0 success, 1 a check failed or a
-specification is infeasible, 2 bad input (one line on stderr, no traceback).
+specification is infeasible, 2 bad input or a path the system refuses (one line on stderr, no
+traceback), 130 interrupted (Ctrl-C; nothing half-written).
 """
 
 from __future__ import annotations
@@ -78,6 +79,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CheckFailed as err:
         print(f"srcdob {args.command}: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        # staged outputs are moved into place only at the end: nothing half-written is left
+        print(
+            f"srcdob {args.command}: interrupted; previous results left as they were",
+            file=sys.stderr,
+        )
+        return 130
+    except OSError as err:  # an input or output path the system refuses
+        where = f"{err.filename}: " if err.filename is not None else ""
+        print(f"srcdob {args.command}: error: {where}{err.strerror or err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -181,3 +181,38 @@ def test_derivation_tex_is_ascii_and_compiles(tmp_path: Path) -> None:
     )
     assert result.returncode == 0, result.stdout[-2000:]
     assert (tmp_path / "derivation.pdf").stat().st_size > 10_000
+
+
+def test_ctrl_c_is_one_line_and_exit_130(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from srcdob import pipeline
+
+    def interrupted(*args: object, **kwargs: object) -> object:
+        raise KeyboardInterrupt
+
+    out = tmp_path / "out"
+    assert main(["derive", "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    capsys.readouterr()
+    monkeypatch.setattr(pipeline, "derive_study", interrupted)
+    assert main(["derive", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "interrupted" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_os_error_names_the_path(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from srcdob import pipeline
+
+    def refused(*args: object, **kwargs: object) -> object:
+        raise PermissionError(13, "Permission denied", "/some/where")
+
+    monkeypatch.setattr(pipeline, "derive_study", refused)
+    assert main(["derive", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err == "srcdob derive: error: /some/where: Permission denied\n"
+    assert not (tmp_path / "out").exists()
