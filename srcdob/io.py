@@ -15,11 +15,15 @@ from typing import Any
 from srcdob.errors import InputError
 
 __all__ = [
+    "GAINS_FILE_LIMIT",
     "MANIFEST",
+    "STUDY_FILE_LIMIT",
+    "TRAJECTORY_FILE_LIMIT",
     "StagedOutput",
     "atomic_write_bytes",
     "check_output_folder",
     "dumps_json",
+    "read_text_file",
     "staged_output",
 ]
 
@@ -40,6 +44,40 @@ def _clean(value: Any) -> Any:
 def dumps_json(data: Any) -> str:
     """Deterministic, readable JSON (sorted keys, two-space indent, trailing newline)."""
     return json.dumps(_clean(data), indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+
+
+# the largest input files read (bytes): a study, a gains.json, a trajectory CSV
+STUDY_FILE_LIMIT = 1 << 20
+GAINS_FILE_LIMIT = 16 << 20
+TRAJECTORY_FILE_LIMIT = 256 << 20
+
+
+def read_text_file(path: str | Path, field: str, limit: int, what: str = "file") -> str:
+    """The text of a UTF-8 file (a byte-order mark is allowed), or an :class:`InputError`
+    naming ``field`` and the path: unreadable, larger than ``limit`` bytes (checked while
+    reading, so ``/dev/zero`` is no problem), or not UTF-8.
+
+    >>> read_text_file("/dev/zero", "--config", 1024, "study")
+    Traceback (most recent call last):
+    ...
+    srcdob.errors.InputError: --config = '/dev/zero': larger than 1024 bytes, the limit for a study
+    """
+    text_path = str(path)
+    try:
+        with open(path, "rb") as handle:
+            payload = handle.read(limit + 1)
+    except OSError as err:
+        raise InputError(field, text_path, err.strerror or "cannot be read") from None
+    if len(payload) > limit:
+        raise InputError(field, text_path, f"larger than {limit} bytes, the limit for a {what}")
+    try:
+        return payload.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise InputError(
+            field,
+            text_path,
+            f"not UTF-8 text (byte {err.start}: {payload[err.start : err.start + 1]!r})",
+        ) from None
 
 
 MANIFEST = ".srcdob-output"  # in every folder srcdob writes: the files it wrote there

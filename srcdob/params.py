@@ -295,15 +295,16 @@ def load_study(path: str | Path | None = None) -> Study:
         text = resources.files("srcdob").joinpath("data/knee.toml").read_text(encoding="utf-8")
         source = "built-in knee study"
     else:
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as err:
-            raise InputError("--config", str(path), err.strerror or "cannot be read") from None
+        from srcdob.io import STUDY_FILE_LIMIT, read_text_file
+
+        text = read_text_file(path, "--config", STUDY_FILE_LIMIT, "study")
         source = str(path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise InputError("--config", source, f"not valid TOML ({err})") from None
+    except RecursionError:
+        raise InputError("--config", source, "not valid TOML (nested too deeply)") from None
     return parse_study(data)
 
 

@@ -226,10 +226,9 @@ def parse_trajectory_csv(text: str, source: str = "<text>") -> Trajectory:
 
 def load_trajectory_csv(path: str | Path, sample_time: float | None = None) -> Trajectory:
     """Read a trajectory CSV; with ``sample_time``, also check it is sampled at that rate."""
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as err:
-        raise InputError("--trajectory", str(path), err.strerror or "cannot be read") from None
+    from srcdob.io import TRAJECTORY_FILE_LIMIT, read_text_file
+
+    text = read_text_file(path, "--trajectory", TRAJECTORY_FILE_LIMIT, "trajectory file")
     trajectory = parse_trajectory_csv(text, source=str(path))
     if sample_time is not None:
         trajectory.check_sample_time(sample_time)

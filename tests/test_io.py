@@ -133,3 +133,55 @@ def test_empty_and_own_folders_are_accepted(tmp_path: Path) -> None:
     with staged_output(tmp_path / "out") as stage:
         stage.write_text("a", "1")
     assert check_output_folder(tmp_path / "out") == tmp_path / "out"
+
+
+@pytest.mark.parametrize(
+    ("payload", "expected"),
+    [
+        (b"name = 'x'\n", "name = 'x'\n"),
+        (b"\xef\xbb\xbfname = 'x'\n", "name = 'x'\n"),  # a byte-order mark is fine
+    ],
+)
+def test_read_text_file_utf8(tmp_path: Path, payload: bytes, expected: str) -> None:
+    from srcdob.io import read_text_file
+
+    (tmp_path / "f").write_bytes(payload)
+    assert read_text_file(tmp_path / "f", "--config", 100) == expected
+
+
+@pytest.mark.parametrize(
+    ("payload", "problem"),
+    [
+        (b"name = '\xe9'\n", "not UTF-8 text"),  # Latin-1
+        (b"\xff\xfen\x00a\x00", "not UTF-8 text"),  # UTF-16
+        (b"x" * 101, "larger than 100 bytes"),
+    ],
+)
+def test_read_text_file_refuses(tmp_path: Path, payload: bytes, problem: str) -> None:
+    from srcdob.io import read_text_file
+
+    (tmp_path / "f").write_bytes(payload)
+    with pytest.raises(InputError, match=problem) as err:
+        read_text_file(tmp_path / "f", "--config", 100)
+    assert err.value.field == "--config"
+
+
+def test_hostile_study_files_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Deep nesting, a non-UTF-8 file, /dev/zero and a folder: one line each, exit 2."""
+    from srcdob.cli import main
+
+    deep = tmp_path / "deep.toml"
+    deep.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n", encoding="utf-8")
+    latin = tmp_path / "latin.toml"
+    latin.write_bytes(b"name = '\xe9'\n")
+    for path, problem in (
+        (deep, "nested too deeply"),
+        (latin, "not UTF-8"),
+        (Path("/dev/zero"), "larger than"),
+        (tmp_path, "Is a directory"),
+    ):
+        assert main(["verify", "--config", str(path)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1, err
+        assert problem in err
+        assert "--config" in err

@@ -54,14 +54,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _table(path: str) -> GainTable:
+    from srcdob.io import GAINS_FILE_LIMIT, read_text_file
     from srcdob.optimise.tables import from_json
 
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as err:
-        raise InputError("--gains", path, err.strerror or "cannot be read") from None
+    text = read_text_file(path, "--gains", GAINS_FILE_LIMIT, "gains file")
     try:
         return from_json(text)
+    except RecursionError:
+        raise InputError(
+            "--gains", path, "not a gains.json of srcdob tune (nested too deeply)"
+        ) from None
     except (ValueError, KeyError, TypeError) as err:
         raise InputError("--gains", path, f"not a gains.json of srcdob tune ({err})") from None
 
