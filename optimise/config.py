@@ -25,7 +25,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any, cast
 
 from srcdob import validate
@@ -40,6 +40,7 @@ __all__ = [
     "geometric_bins",
     "geometric_points",
     "max_decay_rate",
+    "sampling_defaults",
 ]
 
 TUNABLE_CONTROLLERS = ("src+srcdob", "pid+dob")
@@ -66,6 +67,30 @@ def _bounds(name: str, value: object) -> tuple[float, float]:
     return validate.interval(
         name, lo, hi, sign="positive", sign_reason="must be > 0 (rad/s)", shown=shown
     )
+
+
+def sampling_defaults(sample_time: float) -> dict[str, tuple[float, float]]:
+    """The frequency bounds of the search when ``[tuning]`` does not give them, from the drive's
+    sampling frequency ``f_s = 1/T_s`` (the rule of :class:`TuningSpec`'s defaults, scaled down
+    on slower drives; at ``f_s ≥ 10 kHz`` they are the fixed defaults):
+
+    * ``omega_C_bounds = 2π·[min(5 Hz, f_s/2000), min(200 Hz, f_s/50)]``: the feedback at least
+      50× below the sampling;
+    * ``omega_Q_bounds = 2π·[min(10 Hz, f_s/1000), min(1500 Hz, 0.15 f_s)]``: the observer at
+      most 0.15 f_s (below Nyquist, where the velocity estimate lags ``ω T_s/2 ≤ 27°``).
+
+    >>> b = sampling_defaults(1e-3)  # a 1 kHz drive
+    >>> [round(x / (2 * math.pi), 6) for x in (*b["omega_C_bounds"], *b["omega_Q_bounds"])]
+    [0.5, 20.0, 1.0, 150.0]
+    >>> sampling_defaults(1e-4) == {"omega_C_bounds": TuningSpec.omega_C_bounds,
+    ...                             "omega_Q_bounds": TuningSpec.omega_Q_bounds}
+    True
+    """
+    fs = 1.0 / validate.positive("sample_time", sample_time)
+    return {
+        "omega_C_bounds": (_TWO_PI * min(5.0, fs / 2000), _TWO_PI * min(200.0, fs / 50)),
+        "omega_Q_bounds": (_TWO_PI * min(10.0, fs / 1000), _TWO_PI * min(1500.0, fs * 3 / 20)),
+    }
 
 
 def max_decay_rate(sample_time: float, delay_samples: int) -> float:
@@ -212,6 +237,8 @@ class TuningSpec:
     grid_points: int = 9
     multistart: int = 6
     b_mn_zero: bool = True
+    # the settings the user did not give that were derived from the study (not a [tuning] key)
+    derived: tuple[str, ...] = field(default=(), compare=False)
 
     def __post_init__(self) -> None:
         self._check_names()
@@ -262,12 +289,19 @@ class TuningSpec:
 
         Errors name ``tuning.<key>`` and the value.
         """
-        allowed = tuple(f.name for f in fields(cls))
-        for key in mapping:
+        allowed = tuple(f.name for f in fields(cls) if f.name != "derived")
+        # "derived" (as_dict's record of what was derived) is recomputed, not read
+        values = {k: v for k, v in mapping.items() if k != "derived"}
+        for key, value in values.items():
             if key not in allowed:
-                raise unknown_key(_SECTION, key, allowed, mapping[key])
+                raise unknown_key(_SECTION, key, allowed, value)
+        if implementation is not None:
+            defaults = sampling_defaults(implementation.sample_time)
+            missing = tuple(k for k in defaults if k not in values)
+            values |= {k: defaults[k] for k in missing}
+            values["derived"] = missing
         try:
-            spec = cls(**mapping)
+            spec = cls(**values)
             if implementation is not None:
                 spec._check_timing(implementation)
         except InputError as err:

@@ -427,9 +427,18 @@ def _table_text(table: GainTable, comparison: Sequence[Mapping[str, Any]]) -> st
 
 
 def tuning_text(tuning: Tuning) -> str:
-    """The designs in a few readable columns: the tuned rows, then the paper's points and the
-    baseline (whose last column lists the constraints they break)."""
-    return _table_text(tuning.table, tuning.comparison)
+    """The settings derived from the study, then the designs in a few readable columns: the
+    tuned rows, then the paper's points and the baseline (whose last column lists the
+    constraints they break)."""
+    spec = tuning.spec
+    fs = 1.0 / tuning.study.implementation.sample_time
+    lines = [
+        f"{name} = [{lo:.6g}, {hi:.6g}] rad/s (not in [tuning]: derived from the {fs:g} Hz "
+        "sampling, see optimise.config.sampling_defaults)"
+        for name in spec.derived
+        for lo, hi in [getattr(spec, name)]
+    ]
+    return "\n".join([*lines, _table_text(tuning.table, tuning.comparison)])
 
 
 # ---------------------------------------------------------------------------------------------

@@ -49,6 +49,10 @@ def tuned(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path, str]:
 def test_summary_table_on_stdout(tuned: tuple[int, Path, str]) -> None:
     _, _, text = tuned
     lines = text.splitlines()
+    # first the search bounds the study did not give, derived from its 10 kHz sampling
+    assert lines[0].startswith("omega_C_bounds = [31.4159, 1256.64] rad/s (not in [tuning]")
+    assert lines[1].startswith("omega_Q_bounds = [62.8319, 9424.78] rad/s (not in [tuning]")
+    lines = lines[2:]
     for head in (
         "ω_C rad/s",
         "(Hz)",

@@ -98,6 +98,10 @@ STIFF = parse_study({
     "name": "stiff", "plant": {**STUDY.plant.as_dict(), "K": 3.0},
     "uncertainty": {"J_L": [0.05, 0.3]},
     "implementation": {"sample_time": 2e-4, "delay_samples": 1},
+    # the fixed 10 kHz bounds the regressions below were found with (the 5 kHz sampling would
+    # derive [2π·2.5, 2π·100] and [2π·5, 2π·750])
+    "tuning": {"omega_C_bounds": [2 * math.pi * 5, 2 * math.pi * 200],
+               "omega_Q_bounds": [2 * math.pi * 10, 2 * math.pi * 1500]},
 })  # fmt: skip
 
 
