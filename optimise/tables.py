@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from srcdob import validate
-from srcdob.controllers import CONTROLLER_NAMES, Controller, make_controller
+from srcdob.controllers import CONTROLLER_NAMES, Controller, controller_gains, make_controller
 from srcdob.digital import q_pole
 from srcdob.errors import InputError
 from srcdob.io import dumps_json
@@ -223,18 +223,10 @@ def gain_fields(ctrl: Controller, sample_time: float) -> dict[str, Any]:
     ``q_pole = exp(−ω_Q T_s)``: the exactly discretised Q filter of DESIGN.md.
     """
     pole = None if ctrl.omega_Q is None else q_pole(ctrl.omega_Q, sample_time)
+    gains = {k: v for k, v in controller_gains(ctrl).items() if k != "controller"}
     return {
         "nominal_J_L": ctrl.nominal.J_L,
-        "b_mn_zero": getattr(ctrl, "b_mn_zero", None),
-        "omega_C": ctrl.omega_C,
-        "omega_Q": ctrl.omega_Q,
-        "alpha": ctrl.alpha,
-        "beta": ctrl.beta,
-        "gamma": ctrl.gamma,
-        "delta": ctrl.delta,
-        "kp": ctrl.kp,
-        "ki": ctrl.ki,
-        "kd": ctrl.kd,
+        **gains,
         "q_pole": pole,
         "q_gain": None if pole is None else 1.0 - pole,
     }
