@@ -24,9 +24,9 @@ def main() -> None:
         "conclusion (omega_C=100pi)": SRCDOB(study.plant, 100 * math.pi, 1200 * math.pi),
     }
     for label, ctrl in designs.items():
-        for impl in (None, study.implementation):
+        for loop in ("continuous", "digital"):
             start = time.perf_counter()
-            cert = certify(ctrl, study, impl)
+            cert = certify(ctrl, study, loop=loop)
             wall = time.perf_counter() - start
             proven = sum(p.proven for p in cert.pieces)
             print(

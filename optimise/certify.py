@@ -44,7 +44,7 @@ from srcdob import validate
 from srcdob.controllers import Controller
 from srcdob.errors import InputError
 from srcdob.loops import closed_loop
-from srcdob.params import Implementation, Study, TwoInertiaParams
+from srcdob.params import Implementation, Loop, Study, TwoInertiaParams
 from srcdob.plant import PLANT_STATES, plant_matrices
 
 __all__ = [
@@ -613,8 +613,9 @@ def _verdict(
 def certify(
     ctrl: Controller,
     study: Study,
-    impl: Implementation | None = None,
     *,
+    loop: Loop = "digital",
+    impl: Implementation | None = None,
     J_L_range: tuple[float, float] | None = None,
     solver: str = DEFAULT_SOLVER,
     max_depth: int = 5,
@@ -624,15 +625,21 @@ def certify(
 ) -> Certificate:
     """Certify robust stability of ``ctrl`` over the study's J_L range (or ``J_L_range``).
 
-    Continuous loop for ``impl=None`` (vertex LMI), digital loop otherwise (cells of ``1/J_L``
-    with a perturbation bound; only J_L may be uncertain). When the LMI over an interval fails,
-    the interval is split at its geometric mean up to ``max_depth`` times. ``bisections``
-    steps refine the certified decay rate. Deterministic for the same inputs and solver.
+    The study's digital loop by default (``impl`` to try another implementation), the ideal
+    continuous loop with ``loop="continuous"``. Continuous: a vertex LMI; digital: cells of
+    ``1/J_L`` with a perturbation bound (only J_L may be uncertain). When the LMI over an
+    interval fails, the interval is split at its geometric mean up to ``max_depth`` times.
+    ``bisections`` steps refine the certified decay rate. Deterministic for the same inputs and
+    solver.
     """
     if not isinstance(study, Study):
         raise InputError("study", study, "must be a Study")
     if impl is not None and not isinstance(impl, Implementation):
         raise InputError("impl", impl, "must be an Implementation or None")
+    if loop == "continuous" and impl is not None:
+        raise InputError("impl", impl, "the continuous loop has no implementation")
+    own = study.implementation_for(loop)  # checks loop
+    impl = impl if impl is not None else own
     lo, hi = J_L_range if J_L_range is not None else study.range_of("J_L")
     why = "must satisfy 0 < low <= high"
     validate.interval("J_L_range", lo, hi, sign="positive", reason=why, shown=(lo, hi))

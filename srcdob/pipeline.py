@@ -561,8 +561,9 @@ def _certify(
     out = []
     for label, ctrl, J_L_range in designs:
         for loop in chosen:
-            impl = study.implementation_for(loop)
-            cert = certify(ctrl, study, impl, J_L_range=J_L_range, bisections=0 if fast else 10)
+            cert = certify(
+                ctrl, study, loop=loop, J_L_range=J_L_range, bisections=0 if fast else 10
+            )
             out.append((label, cert))
     return CertificateSet(study, tuple(out))
 

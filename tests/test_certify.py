@@ -13,7 +13,7 @@ from srcdob.errors import InputError
 from srcdob.loops import closed_loop
 from srcdob.optimise import certify as cert
 from srcdob.optimise.certify import Certificate, Piece, certify, family_matrices
-from srcdob.params import Implementation, Study, knee_params
+from srcdob.params import Implementation, Loop, Study, knee_params
 
 KNEE = knee_params()
 IMPL = Implementation(sample_time=1e-4, delay_samples=1)
@@ -77,9 +77,10 @@ def test_problems_are_dpp() -> None:
 
 @pytest.mark.parametrize("impl", [None, IMPL], ids=["continuous", "digital"])
 def test_narrow_range_around_nominal_is_certified(impl: Implementation | None) -> None:
+    loop: Loop = "continuous" if impl is None else "digital"
     """The paper's SRC + SRCDOB on J_L in [0.095, 0.105]: proven; the certified decay rate is
     positive and no larger than the eigenvalue decay rate at the range ends."""
-    c = certify(PAPER, _study(), impl, J_L_range=NARROW, cells=2, bisections=6, max_depth=0)
+    c = certify(PAPER, _study(), loop=loop, J_L_range=NARROW, cells=2, bisections=6, max_depth=0)
     assert c.proven, c.verdict
     assert c.verdict.startswith("quadratically stable on J_L ∈ [0.095, 0.105]")
     assert c.intervals == (NARROW,)
@@ -94,7 +95,8 @@ def test_narrow_range_around_nominal_is_certified(impl: Implementation | None) -
 def test_one_point_range(impl: Implementation | None) -> None:
     """A range [a, a] (allowed in a study) is one plant: certified by the LMI at that plant
     (regression: the digital cell slope divided by the zero width of the range)."""
-    c = certify(PAPER, _study(), impl, J_L_range=(0.1, 0.1), bisections=4)
+    loop: Loop = "continuous" if impl is None else "digital"
+    c = certify(PAPER, _study(), loop=loop, J_L_range=(0.1, 0.1), bisections=4)
     assert c.proven, c.verdict
     assert c.intervals == ((0.1, 0.1),)
     assert c.decay_rate is not None
@@ -124,7 +126,7 @@ def test_cell_bound_covers_the_true_loop() -> None:
 def test_unstable_vertex_is_not_proven() -> None:
     """J_L up to 3 (30 J_Ln) destabilises the paper's continuous loop: proven False, no
     splitting, a verdict that says the loop is not stable."""
-    c = certify(PAPER, _study(J_L=(0.1, 3.0)), None, grid_points=5)
+    c = certify(PAPER, _study(J_L=(0.1, 3.0)), loop="continuous", grid_points=5)
     assert not c.proven
     assert not c.grid_stable
     assert len(c.pieces) == 1
@@ -133,7 +135,7 @@ def test_unstable_vertex_is_not_proven() -> None:
 
 
 def test_digital_unstable_design_is_not_proven() -> None:
-    c = certify(FAST, _study(), IMPL, J_L_range=NARROW, cells=2, grid_points=3)
+    c = certify(FAST, _study(), impl=IMPL, J_L_range=NARROW, cells=2, grid_points=3)
     assert not c.proven
     assert not c.grid_stable
     assert "NOT stable" in c.verdict
@@ -143,7 +145,7 @@ def test_conservative_test_says_so() -> None:
     """Over the whole default range one common P does not exist (the resonance moves from
     about 240 to 590 rad/s with little damping): without splitting the verdict says the test
     is conservative, that the grid is stable, and that robust stability is NOT proven."""
-    c = certify(PAPER, _study(), None, max_depth=0, grid_points=9)
+    c = certify(PAPER, _study(), loop="continuous", max_depth=0, grid_points=9)
     assert not c.proven
     assert c.grid_stable
     assert c.verdict.startswith("LMI infeasible: the common quadratic Lyapunov function")
@@ -155,7 +157,7 @@ def test_conservative_test_says_so() -> None:
 def test_splitting_certifies_pieces() -> None:
     """Split twice at geometric means: the lowest quarter [0.05, 0.0783] certifies on its own,
     the others do not yet (measured); not proven overall, and the verdict lists the piece."""
-    c = certify(PAPER, _study(), None, max_depth=2, bisections=4, grid_points=9)
+    c = certify(PAPER, _study(), loop="continuous", max_depth=2, bisections=4, grid_points=9)
     assert len(c.pieces) == 4
     assert [p.proven for p in c.pieces] == [True, False, False, False]
     assert_allclose(c.pieces[0].J_L_hi, (0.05**3 * 0.3) ** 0.25, rtol=1e-12)
@@ -167,7 +169,13 @@ def test_pieces_that_cover_the_range_prove_it() -> None:
     """[0.05, 0.0979] needs one split (measured); both halves certify, so the range is proven
     for every constant J_L, and the verdict says that no single P covers it."""
     c = certify(
-        PAPER, _study(), None, J_L_range=(0.05, 0.0979), max_depth=1, bisections=4, grid_points=5
+        PAPER,
+        _study(),
+        loop="continuous",
+        J_L_range=(0.05, 0.0979),
+        max_depth=1,
+        bisections=4,
+        grid_points=5,
     )
     assert c.proven
     assert len(c.pieces) == 2
@@ -179,8 +187,12 @@ def test_pieces_that_cover_the_range_prove_it() -> None:
 
 
 def test_deterministic() -> None:
-    first = certify(PAPER, _study(), None, J_L_range=NARROW, bisections=4, grid_points=3)
-    second = certify(PAPER, _study(), None, J_L_range=NARROW, bisections=4, grid_points=3)
+    first = certify(
+        PAPER, _study(), loop="continuous", J_L_range=NARROW, bisections=4, grid_points=3
+    )
+    second = certify(
+        PAPER, _study(), loop="continuous", J_L_range=NARROW, bisections=4, grid_points=3
+    )
     assert first.as_dict() == second.as_dict()
 
 
@@ -198,13 +210,13 @@ def test_deterministic() -> None:
 )
 def test_bad_input_names_the_field(kwargs: dict[str, object], field: str) -> None:
     with pytest.raises(InputError) as err:
-        certify(PAPER, _study(), None, **kwargs)  # type: ignore[arg-type]
+        certify(PAPER, _study(), loop="continuous", **kwargs)  # type: ignore[arg-type]
     assert err.value.field == field
 
 
 def test_digital_refuses_other_uncertain_parameters() -> None:
     with pytest.raises(InputError) as err:
-        certify(PAPER, _study(J_L=(0.05, 0.3), K=(1.0, 1.1)), IMPL)
+        certify(PAPER, _study(J_L=(0.05, 0.3), K=(1.0, 1.1)), impl=IMPL)
     assert err.value.field == "uncertainty.K"
 
 
