@@ -257,3 +257,15 @@ def test_certificate_validation() -> None:
             True,
             3,
         )
+
+
+def test_one_rule_for_the_loop() -> None:
+    """The study's digital loop unless the continuous one is asked for by name."""
+    study = Study("test", KNEE, uncertainty={"J_L": NARROW}, implementation=IMPL)
+    fast = {"max_depth": 0, "bisections": 0, "grid_points": 2}
+    assert certify(PAPER, study, **fast).method == "digital"  # type: ignore[arg-type]
+    assert certify(PAPER, study, loop="continuous", **fast).method == "continuous"  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="continuous loop has no implementation"):
+        certify(PAPER, study, loop="continuous", impl=IMPL)
+    with pytest.raises(InputError, match="loop = 'ideal'"):
+        certify(PAPER, study, loop="ideal")  # type: ignore[arg-type]
