@@ -40,6 +40,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from srcdob._threads import single_blas_thread
 from srcdob.controllers import Controller
 from srcdob.errors import InputError
 from srcdob.loops import closed_loop
@@ -608,6 +609,7 @@ def _verdict(
     )
 
 
+@single_blas_thread
 def certify(
     ctrl: Controller,
     study: Study,

@@ -35,6 +35,7 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
 
+from srcdob._threads import single_blas_thread
 from srcdob.controllers import Controller
 from srcdob.digital import controller_ss
 from srcdob.errors import InputError
@@ -338,6 +339,7 @@ def _refine(
     return found if worse else grid[index]
 
 
+@single_blas_thread
 def robustness(
     ctrl: Controller,
     study_or_box: Study | Box,

@@ -41,6 +41,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from srcdob._threads import single_blas_thread
 from srcdob.controllers import Controller, make_controller
 from srcdob.errors import CheckFailed
 from srcdob.optimise.config import TuningSpec
@@ -122,6 +123,7 @@ def objective_value(spec: TuningSpec, disturbance: float, omega_C: float, omega_
     return float((1 - w) * math.log(disturbance) - w * band)
 
 
+@single_blas_thread
 def evaluate(
     ctrl: Controller,
     study: Study,
@@ -250,6 +252,7 @@ def _modes_ok(
     )
 
 
+@single_blas_thread
 def tune_range(
     study: Study,
     spec: TuningSpec,

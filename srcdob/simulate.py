@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from srcdob._threads import single_blas_thread
 from srcdob.controllers import Controller
 from srcdob.digital import controller_ss
 from srcdob.errors import CheckFailed, InputError
@@ -365,6 +366,7 @@ def _linear_run(system: StateSpace, scenario: Scenario) -> dict[str, FloatArray]
     return {name: Y[:, i] for i, name in enumerate(system.outputs)}
 
 
+@single_blas_thread
 def simulate(
     ctrl: Controller,
     plant: TwoInertiaParams,

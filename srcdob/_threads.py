@@ -1,0 +1,86 @@
+"""One BLAS thread around small-matrix work, without touching the user's environment.
+
+srcdob's numerics are many small matrices (4–20 states): a ZOH, an eigenvalue problem or a
+batched solve takes micro- to milliseconds, and OpenBLAS's thread pool only adds wake-up and
+synchronisation costs to them — 1.3–3× slower whenever another core is busy (one ZOH inside
+:func:`srcdob.optimise.robustness.robustness` costs 6–8 ms with the default threads and
+0.15 ms with one).  :func:`single_blas_thread` (a decorator) and :func:`one_blas_thread` (a
+context manager) limit every loaded BLAS library to one thread for the duration of a call and
+restore the previous limits on exit (also when the call raises), through threadpoolctl's public
+API; environment variables such as ``OPENBLAS_NUM_THREADS`` would leak into the user's process
+and only act before the library is loaded.
+
+Re-entrant: nested uses in the same thread cost a counter increment and leave the limit to the
+outermost one.  The :class:`threadpoolctl.ThreadpoolController` (a scan of the loaded shared
+libraries, ~1 ms) is built once and rebuilt only when modules have been imported since (a new
+BLAS library may have come with them), so a call costs ~15 µs.  OpenBLAS's limit is
+process-wide: two Python threads inside at once share it, and the first to leave restores the
+previous one (results are the same either way, only the speed differs).
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import ParamSpec, TypeVar
+
+from threadpoolctl import ThreadpoolController
+
+__all__ = ["blas_controller", "one_blas_thread", "single_blas_thread"]
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+class _State(threading.local):
+    depth = 0  # nesting level of one_blas_thread in this thread
+
+
+_lock = threading.Lock()
+_cache: dict[str, tuple[int, ThreadpoolController]] = {}
+_state = _State()
+
+
+def blas_controller() -> ThreadpoolController:
+    """The BLAS libraries loaded in this process (cached; rebuilt after new imports)."""
+    modules = len(sys.modules)
+    cached = _cache.get("blas")
+    if cached is not None and cached[0] == modules:
+        return cached[1]
+    with _lock:
+        cached = _cache.get("blas")
+        if cached is None or cached[0] != modules:
+            cached = (modules, ThreadpoolController().select(user_api="blas"))
+            _cache["blas"] = cached
+        return cached[1]
+
+
+@contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """Context manager: every BLAS library limited to one thread inside the block (see the
+    module docstring); the previous limits are back when the block ends or raises."""
+    depth = _state.depth
+    _state.depth = depth + 1
+    try:
+        if depth:  # an outer block holds the limit already
+            yield
+        else:
+            with blas_controller().limit(limits=1, user_api="blas"):
+                yield
+    finally:
+        _state.depth = depth
+
+
+def single_blas_thread(func: Callable[_P, _R]) -> Callable[_P, _R]:
+    """Decorator: run ``func`` with every BLAS library limited to one thread (see the module
+    docstring); the previous limits are back when it returns or raises."""
+
+    @functools.wraps(func)
+    def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        with one_blas_thread():
+            return func(*args, **kwargs)
+
+    return wrapper
