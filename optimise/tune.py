@@ -39,15 +39,19 @@ from typing import Any, TextIO
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
 from numpy.typing import NDArray
 
 from srcdob._threads import single_blas_thread
 from srcdob.controllers import Controller, make_controller
+from srcdob.digital import controller_ss
 from srcdob.errors import CheckFailed
+from srcdob.loops import Mode, interconnect
 from srcdob.optimise.config import TuningSpec
 from srcdob.optimise.objective import LoopModel, exact_disturbance
-from srcdob.optimise.robustness import Box, RobustnessReport, modes_meet, robustness, samples_of
-from srcdob.params import Study, TwoInertiaParams
+from srcdob.optimise.robustness import _MARGINAL, Box, RobustnessReport, robustness, samples_of
+from srcdob.params import Implementation, Study, TwoInertiaParams
+from srcdob.plant import plant_ss, sampled_plant
 
 __all__ = ["Evaluation", "Progress", "TuningResult", "evaluate", "objective_value", "tune_range"]
 
@@ -208,6 +212,22 @@ class _Problem:
     def scan_point(self, s: Any) -> tuple[float, float, float]:
         """(violation, objective surrogate, ln worst J) at scaled ``s``."""
         one_plus, one_minus, J = (np.array(v).ravel() for v in self.values([*s, 0.0]))
+        return self._score(s, one_plus, one_minus, J)
+
+    def scan_points(self, points: Sequence[Any]) -> list[tuple[float, float, float]]:
+        """:meth:`scan_point` of many points, the loop model evaluated for all in one call
+        (``map``: the same function on each column, so the same numbers)."""
+        if not points:
+            return []
+        X = np.array([[*s, 0.0] for s in points], dtype=float).T
+        one_plus, one_minus, J = (np.array(v) for v in self.values.map(len(points))(X))
+        return [
+            self._score(s, one_plus[:, k], one_minus[:, k], J[:, k]) for k, s in enumerate(points)
+        ]
+
+    def _score(
+        self, s: Any, one_plus: FloatArray, one_minus: FloatArray, J: FloatArray
+    ) -> tuple[float, float, float]:
         Ms = 1 / math.sqrt(one_plus.min())
         disk = float(np.min(2 * np.sqrt(one_plus / one_minus)))
         violation = max(Ms / self.spec.max_Ms - 1, self.spec.min_disk_margin / disk - 1, 0.0)
@@ -244,12 +264,63 @@ class _Problem:
         return float(math.exp(u[0])), float(math.exp(u[1]))
 
 
+def _modes_pass(
+    ctrl: Controller,
+    plants: Sequence[TwoInertiaParams],
+    impl: Implementation | None,
+    min_damping: float,
+    min_decay_rate: float,
+) -> bool:
+    """:func:`optimise.robustness.modes_meet` with the eigenvalues of all plants' closed loops
+    in one batched call: the same closed-loop matrices (:func:`srcdob.loops.interconnect`),
+    the same LAPACK routine on each (``np.linalg.eigvals`` of a stack runs it matrix by matrix,
+    so the poles are bit for bit those of :meth:`StateSpace.poles`), the same stability test
+    (:meth:`StateSpace.is_stable`: rounding margin from the balanced matrix), marginality and
+    mode limits (:meth:`srcdob.loops.Mode.from_pole`), hence the same decision."""
+    if not plants:
+        return True
+    delay = impl.delay_samples if impl is not None else 0
+    dt = float(impl.sample_time) if impl is not None else None
+    closed_ctrl = controller_ss(ctrl, impl, extra_outputs=True)
+    A = np.stack(
+        [
+            interconnect(
+                plant_ss(p) if impl is None else sampled_plant(p, impl.sample_time),
+                closed_ctrl,
+                p,
+                delay,
+                True,
+            ).A
+            for p in plants
+        ]
+    )
+    all_poles = np.asarray(np.linalg.eigvals(A), dtype=complex)
+    for A_k, poles in zip(A, all_poles, strict=True):
+        magnitude = np.abs(poles)
+        if dt is None:
+            if np.any(np.abs(poles.real) <= _MARGINAL * magnitude):
+                return False
+        elif np.any(np.abs(magnitude - 1) <= _MARGINAL):
+            return False
+        if poles.size:
+            balanced, _ = scipy.linalg.matrix_balance(A_k, permute=False)
+            margin = 1e-12 * max(float(np.linalg.norm(balanced)), 1.0)
+            inside = poles.real < -margin if dt is None else magnitude < 1 - margin
+            if not np.all(inside):
+                return False
+        modes = [Mode.from_pole(pole, dt) for pole in poles]
+        modes = [m for m in modes if math.isfinite(m.decay_rate)]
+        damping = min((m.damping for m in modes), default=1.0)
+        decay = min((m.decay_rate for m in modes), default=math.inf)
+        if damping < min_damping or decay < min_decay_rate:
+            return False
+    return True
+
+
 def _modes_ok(
     ctrl: Controller, plants: Sequence[TwoInertiaParams], study: Study, spec: TuningSpec
 ) -> bool:
-    return bool(
-        modes_meet(ctrl, plants, study.implementation, spec.min_damping, spec.min_decay_rate)
-    )
+    return _modes_pass(ctrl, plants, study.implementation, spec.min_damping, spec.min_decay_rate)
 
 
 @single_blas_thread
@@ -285,27 +356,43 @@ def tune_range(
     evaluations: list[Evaluation] = []
     runs: list[tuple[tuple[float, float], tuple[float, float], str]] = []
     problem = _Problem(model, spec, Ms, disk)
+    checked: dict[tuple[float, ...], bool] = {}
+
+    def modes_ok(s: Any) -> bool:
+        """The eigenvalue check of the design at scaled ``s``, once per point (the box, hence
+        the design at ``s``, is the same for every round's problem)."""
+        key = tuple(float(v) for v in s)
+        if key not in checked:
+            checked[key] = _modes_ok(design(s, problem), plants, study, spec)
+        return checked[key]
+
     grid = [(i + 0.5) / _SCAN for i in range(_SCAN)]
+    points = list(itertools.product(grid, grid))
     scanned = sorted(
-        ((problem.scan_point(s), s) for s in itertools.product(grid, grid)),
+        zip(problem.scan_points(points), points, strict=True),
         key=lambda item: (item[0][0] > 0, item[0][0] if item[0][0] > 0 else item[0][1]),
     )
     # the surrogate knows nothing of closed-loop stability: start from the best-ranked scan
-    # points whose modes pass the eigenvalue check, and only then from the others
-    passing = [_modes_ok(design(s, problem), plants, study, spec) for _, s in scanned]
-    starts = [s for ok, (_, s) in zip(passing, scanned, strict=True) if ok]
-    starts += [s for ok, (_, s) in zip(passing, scanned, strict=True) if not ok]
+    # points whose modes pass the eigenvalue check, and only then from the others; only the
+    # first ``multistart`` starts are used, so the screening stops once that many pass
+    passing: list[Any] = []
+    failing: list[Any] = []
+    for _, s in scanned:
+        (passing if modes_ok(s) else failing).append(s)
+        if len(passing) >= spec.multistart:
+            break
+    starts = passing + failing
     for _round in range(3):
         candidates = []
         for s in starts[: spec.multistart]:
             end, status = problem.solve(s)
-            start_ok = _modes_ok(design(s, problem), plants, study, spec)
-            end_ok = _modes_ok(design(end, problem), plants, study, spec)
+            start_ok = modes_ok(s)
+            end_ok = modes_ok(end)
             if not end_ok and start_ok:
                 lo, hi = np.asarray(s), end  # cut back towards the checked start
                 for _ in range(10):
                     mid = (lo + hi) / 2
-                    if _modes_ok(design(mid, problem), plants, study, spec):
+                    if modes_ok(mid):
                         lo = mid
                     else:
                         hi = mid
@@ -373,7 +460,7 @@ def _binding(
 
 def _stable(ctrl: Controller, plants: Sequence[TwoInertiaParams], study: Study) -> bool:
     """Asymptotic stability on every plant sample (eigenvalues; no damping or decay limit)."""
-    return bool(modes_meet(ctrl, plants, study.implementation, 0.0, 1e-9))
+    return _modes_pass(ctrl, plants, study.implementation, 0.0, 1e-9)
 
 
 def _infeasible_message(

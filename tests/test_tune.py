@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from srcdob.controllers import paper_controllers, pid_gains
+from srcdob.controllers import make_controller, paper_controllers, pid_gains
 from srcdob.digital import controller_ss
 from srcdob.errors import CheckFailed
 from srcdob.optimise.config import TuningSpec
@@ -22,8 +22,15 @@ from srcdob.optimise.objective import (
     exact_disturbance,
     placement_gains_casadi,
 )
-from srcdob.optimise.robustness import Box, samples_of
-from srcdob.optimise.tune import TuningResult, _Problem, evaluate, tune_range, with_spec
+from srcdob.optimise.robustness import Box, modes_meet, samples_of
+from srcdob.optimise.tune import (
+    TuningResult,
+    _modes_pass,
+    _Problem,
+    evaluate,
+    tune_range,
+    with_spec,
+)
 from srcdob.params import Implementation, default_study, parse_study
 
 STUDY = default_study()
@@ -163,3 +170,63 @@ def test_infeasible_message_quotes_stable_designs_only() -> None:
     text = str(err.value)
     quoted = float(text.split("best achievable worst-case Ms = ")[1].split(maxsplit=1)[0])
     assert quoted > 1.05
+
+
+@pytest.mark.parametrize("label", ["src+srcdob", "pid+dob"])
+@pytest.mark.parametrize("digital", [True, False])
+def test_batched_mode_check_decides_as_modes_meet(label: str, digital: bool) -> None:
+    """The tuner's batched eigenvalue screening takes modes_meet's decision, design by
+    design, for passing and failing designs alike (and the stability-only variant)."""
+    impl = IMPL if digital else None
+    spec = TuningSpec.from_study(STUDY)
+    plants = samples_of(Box.from_study(STUDY), 5)
+    decisions = []
+    for wC, wQ in itertools.product(
+        np.geomspace(*spec.omega_C_bounds, 6), np.geomspace(*spec.omega_Q_bounds, 6)
+    ):
+        ctrl = make_controller(label, STUDY.plant, float(wC), float(wQ))
+        limits = ((spec.min_damping, spec.min_decay_rate), (0.0, 1e-9), (0.3, 50.0))
+        for damping, decay in limits:
+            expected = modes_meet(ctrl, plants, impl, damping, decay)
+            assert _modes_pass(ctrl, plants, impl, damping, decay) == expected, (wC, wQ)
+            decisions.append(expected)
+    assert any(decisions)
+    assert not all(decisions)
+
+
+def test_lazy_screening_keeps_the_starts() -> None:
+    """Only as many scan points are screened as starts are needed: the starts are still the
+    best-ranked scan points that pass the eigenvalue check (checked against all 49)."""
+    spec = TuningSpec.from_mapping({"grid_points": 3, "multistart": 3}, IMPL)
+    rng = (0.05, 0.0783)
+    nominal = STUDY.plant.with_values(J_L=math.sqrt(rng[0] * rng[1]))
+    plants = samples_of(Box.from_study(STUDY, rng), spec.grid_points)
+    model = LoopModel.build(
+        spec.controller,
+        nominal,
+        IMPL,
+        plants,
+        horizon=spec.horizon,
+        motor_weight=spec.effective_motor_weight(STUDY.plant.n),
+    )
+    problem = _Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
+    grid = [(i + 0.5) / 7 for i in range(7)]
+    points = list(itertools.product(grid, grid))
+    scores = [problem.scan_point(s) for s in points]
+    assert problem.scan_points(points) == scores
+    ranked = [
+        s
+        for _, s in sorted(
+            zip(scores, points, strict=True),
+            key=lambda item: (item[0][0] > 0, item[0][0] if item[0][0] > 0 else item[0][1]),
+        )
+    ]
+
+    def ok(s: tuple[float, float]) -> bool:
+        ctrl = make_controller(spec.controller, nominal, *problem.omega(s))
+        return modes_meet(ctrl, plants, IMPL, spec.min_damping, spec.min_decay_rate)
+
+    expected = ([s for s in ranked if ok(s)] + [s for s in ranked if not ok(s)])[:3]
+    result = tune_range(STUDY, spec, rng, nominal_J_L=nominal.J_L)
+    starts = [start for start, _, _ in result.runs[:3]]
+    assert starts == [problem.omega(s) for s in expected]
