@@ -31,6 +31,7 @@ certified on its own; the verdict says plainly what is and what is not proven.
 from __future__ import annotations
 
 import math
+import threading
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -255,14 +256,40 @@ def continuous_problem(n_states: int, n_vertices: int) -> tuple[Any, dict[str, A
     return problem, params, P
 
 
-def _solve(problem: Any, solver: str) -> str:
+class _Compiled(threading.local):
+    """The vertex problems built so far, by shape ``(n_states, n_vertices)``, per thread (a
+    cvxpy problem holds its variables' values: not to be shared between threads)."""
+
+    def __init__(self) -> None:
+        self.continuous: dict[tuple[int, int], tuple[Any, dict[str, Any], Any]] = {}
+
+
+_COMPILED = _Compiled()
+
+
+def _continuous_problem_cached(n_states: int, n_vertices: int) -> tuple[Any, dict[str, Any], Any]:
+    """:func:`continuous_problem`, built once per shape and thread: cvxpy compiles a DPP
+    problem once and later solves only substitute the parameter values, with the same problem
+    data as a freshly built problem."""
+    cache = _COMPILED.continuous
+    key = (n_states, n_vertices)
+    if key not in cache:
+        if len(cache) >= 8:
+            cache.clear()
+        cache[key] = continuous_problem(n_states, n_vertices)
+    return cache[key]
+
+
+def _solve(problem: Any, solver: str, fresh: bool = False) -> str:
+    """Solve; ``fresh``: from a new solver instance and no previous point (as a problem built
+    anew), the first solve of a piece; later solves of a piece may reuse the solver."""
     import cvxpy as cp
 
     with warnings.catch_warnings():
         # the status already says "optimal_inaccurate"; the float64 re-check decides anyway
         warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
         try:
-            problem.solve(solver=solver)
+            problem.solve(solver=solver, warm_start=not fresh)
         except cp.error.SolverError as err:
             return f"solver_error: {err}"
     return str(problem.status)
@@ -291,13 +318,16 @@ def _continuous_piece(
     R = _frame(np.mean(normal, axis=0), discrete=False)
     Rinv = np.linalg.inv(R)
     normal = [R @ A @ Rinv for A in normal]
-    problem, params, P = continuous_problem(len(t), len(normal))
+    problem, params, P = _continuous_problem_cached(len(t), len(normal))
     for i, A in enumerate(normal):
         params[f"A{i}"].value = A
+    solves = 0
 
     def attempt(lam: float) -> tuple[str, FloatArray | None]:
+        nonlocal solves
         params["lam"].value = lam
-        status = _solve(problem, solver)
+        status = _solve(problem, solver, fresh=solves == 0)
+        solves += 1
         if status in ("optimal", "optimal_inaccurate") and P.value is not None:
             value = np.asarray(_sym(P.value), dtype=float)
             if _continuous_check(normal, value, lam):

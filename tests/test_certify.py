@@ -184,6 +184,31 @@ def test_deterministic() -> None:
     assert first.as_dict() == second.as_dict()
 
 
+def test_reused_vertex_problem_gives_the_fresh_result(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The vertex problem is compiled once per shape and reused: a piece certified after other
+    pieces (other parameter values, a failed solve, bisection solves) is bit for bit the piece
+    certified with a problem built anew."""
+
+    def run() -> list[dict[str, object]]:
+        return [
+            certify(PAPER, _study(), None, J_L_range=rng, bisections=b, grid_points=3).as_dict()
+            for rng, b in ((NARROW, 3), ((0.05, 0.3), 0), ((0.06, 0.09), 2), (NARROW, 3))
+        ]
+
+    reused = run()
+    assert reused[0] == reused[-1]
+    built: list[object] = []
+    original = cert.continuous_problem
+
+    def fresh(n_states: int, n_vertices: int) -> tuple[object, dict[str, object], object]:
+        built.append((n_states, n_vertices))
+        return original(n_states, n_vertices)
+
+    monkeypatch.setattr(cert, "_continuous_problem_cached", fresh)
+    assert run() == reused
+    assert len(built) > 4  # every piece built its own problem
+
+
 @pytest.mark.parametrize(
     ("kwargs", "field"),
     [
