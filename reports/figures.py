@@ -7,9 +7,17 @@ curve's group (controller or plant); continuous-time responses are dashed, digit
 
 from __future__ import annotations
 
+import atexit
+import collections
 import io
+import os
+import pickle
+import subprocess
+import sys
+import threading
 from collections.abc import Sequence
-from typing import Any
+from concurrent.futures import Future
+from typing import IO, Any
 
 import matplotlib as mpl
 import numpy as np
@@ -20,12 +28,16 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from srcdob.analysis import BodeSet, Curve, FloatArray
 from srcdob.errors import InputError
+from srcdob.io import StagedOutput
 from srcdob.simulate import SimulationResult
 
 __all__ = [
     "FORMATS",
+    "FigureFiles",
     "bode_figure",
     "figure_bytes",
+    "figure_files",
+    "render_figure",
     "sweep_figure",
     "time_response_figure",
     "tracking_error_figure",
@@ -81,10 +93,15 @@ def _phase(c: Curve) -> FloatArray:
     return phase
 
 
+def _plain_label(x: float, _pos: int | None = None) -> str:
+    return f"{x:g}"
+
+
 def _log_ticks(ax: Axes) -> None:
     # plain labels (0.01, 1, 100) and minor ticks at 2 and 5 only: mathtext labels such as
-    # 10^{-2} and the eight minor ticks per decade are most of the cost of a save
-    ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+    # 10^{-2} and the eight minor ticks per decade are most of the cost of a save (a module
+    # function, not a lambda: the figure must pickle to be rendered by the worker)
+    ax.xaxis.set_major_formatter(FuncFormatter(_plain_label))
     ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0)))
     ax.xaxis.set_minor_formatter(NullFormatter())
 
@@ -271,3 +288,336 @@ def figure_bytes(fig: Figure, fmt: str) -> bytes:
     with mpl.rc_context({"svg.hashsalt": "srcdob", "svg.fonttype": "path"}):
         fig.savefig(buffer, format=fmt, dpi=120, metadata=_METADATA[fmt])
     return buffer.getvalue()
+
+
+# ---------------------------------------------------------------------------------------------
+# drawing in a worker process
+#
+# A save is matplotlib drawing every artist again (ticks, tick labels and their layout, text,
+# lines): ~0.1 s per format and figure with nothing in particular dominating (PNG encoding,
+# PDF fonts and path simplification are a few per cent; the first figure also loads the fonts,
+# the first log-scale axis the mathtext parser), so the way to spend less time is to draw
+# elsewhere.  The worker is a separate interpreter (``python -c``: never a fork of this
+# process, never importing its ``__main__``), started on first use and reused, that draws
+# pickled copies of figures.  Its bytes are those of :func:`figure_bytes` here (same
+# matplotlib, fonts and rcParams, which are sent along), so where a file is drawn never
+# changes it.  A job waits in a queue until the worker is ready and free, and its owner takes
+# it back and draws it here rather than wait; without a worker (failed, not a POSIX system)
+# or for a figure that does not pickle, everything is drawn here.
+
+_BOOT = """
+import pickle, sys
+def _read(n):
+    data = b""
+    while len(data) < n:
+        chunk = sys.stdin.buffer.read(n - len(data))
+        if not chunk:
+            raise SystemExit(0)
+        data += chunk
+    return data
+sys.path[:] = pickle.loads(_read(int.from_bytes(_read(8), "big")))
+from srcdob.reports.figures import _serve
+_serve()
+"""
+_TIMEOUT = 600.0  # seconds to wait for the worker's figure before drawing it here instead
+_LOCAL = ("png",)  # what render_figure draws here while the worker draws the other formats
+
+
+def _send(stream: IO[bytes], payload: bytes) -> None:
+    stream.write(len(payload).to_bytes(8, "big") + payload)
+    stream.flush()
+
+
+def _read_exactly(stream: IO[bytes], size: int) -> bytes:
+    data = bytearray()
+    while len(data) < size:
+        chunk = stream.read(size - len(data))
+        if not chunk:
+            raise EOFError("the stream ended")
+        data += chunk
+    return bytes(data)
+
+
+def _read_frame(stream: IO[bytes]) -> bytes:
+    return _read_exactly(stream, int.from_bytes(_read_exactly(stream, 8), "big"))
+
+
+def _payload(fig: Figure, formats: Sequence[str]) -> bytes | None:
+    """A job for the worker: the rcParams a save reads, the figure and the formats (``None``
+    when the figure does not pickle, e.g. a lambda tick formatter)."""
+    skip = {"backend", "backend_fallback", "interactive"}
+    rc = {key: value for key, value in dict.items(mpl.rcParams) if key not in skip}
+    try:
+        return pickle.dumps((rc, fig, list(formats)), protocol=pickle.HIGHEST_PROTOCOL)
+    except (pickle.PicklingError, TypeError, AttributeError):
+        return None
+
+
+def _draw_job(payload: bytes) -> dict[str, bytes]:
+    rc, fig, formats = pickle.loads(payload)
+    with mpl.rc_context(rc):
+        return {fmt: figure_bytes(fig, fmt) for fmt in formats}
+
+
+def _serve() -> None:
+    """The worker's loop: jobs of :func:`_payload` in, ``("ok", bytes by format)`` or
+    ``("error", message)`` out, in order, until the parent closes the pipe."""
+    stdin, stdout = sys.stdin.buffer, sys.stdout.buffer
+    sys.stdout = sys.stderr  # nothing but frames on the pipe
+    import matplotlib.backends.backend_pdf
+    import matplotlib.backends.backend_svg  # noqa: F401
+
+    stdout.write(b"R")
+    stdout.flush()
+    while True:
+        try:
+            job = _read_frame(stdin)
+        except EOFError:
+            return
+        try:
+            answer: tuple[str, Any] = ("ok", _draw_job(job))
+        except Exception as err:
+            answer = ("error", f"{type(err).__name__}: {err}")
+        _send(stdout, pickle.dumps(answer, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+class _Job:
+    """A figure to draw: ``state`` is ``"queued"`` (anyone may take it), ``"sent"`` (the
+    worker has it; its answer comes in ``future``) or ``"taken"`` (drawn by its owner)."""
+
+    __slots__ = ("future", "payload", "state", "worker")
+
+    def __init__(self, payload: bytes, worker: _Worker) -> None:
+        self.payload, self.worker = payload, worker
+        self.state = "queued"
+        self.future: Future[dict[str, bytes]] = Future()
+
+
+class _Worker:
+    """The worker process, its queue of jobs and two threads (one sends the jobs, one receives
+    the answers, so neither side waits on a full pipe).  A job waits in the queue until the
+    worker is ready and free; until then its owner may take it back and draw it itself, so
+    nobody ever waits for the worker to start or to finish somebody else's figure.  Given up
+    for good after any failure (its jobs are then drawn by their owners)."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Condition()
+        self.queue: collections.deque[_Job] = collections.deque()
+        self.sent: collections.deque[_Job] = collections.deque()
+        self.state = "idle" if os.name == "posix" else "broken"  # starting, ready, closing
+        self.process: subprocess.Popen[bytes] | None = None
+
+    def submit(self, payload: bytes) -> _Job:
+        """Queue a job (starting the worker on first use)."""
+        job = _Job(payload, self)
+        with self.lock:
+            if self.state == "idle":
+                self._start()
+            if self.state in ("starting", "ready"):
+                self.queue.append(job)
+                self.lock.notify_all()
+        return job
+
+    def start(self) -> None:
+        with self.lock:
+            if self.state == "idle":
+                self._start()
+
+    def claim(self, job: _Job) -> bool:
+        """Take a job back if the worker has not got it yet."""
+        with self.lock:
+            if job.state != "queued":
+                return False
+            job.state = "taken"
+            if job in self.queue:
+                self.queue.remove(job)
+            return True
+
+    def _start(self) -> None:
+        try:
+            self.process = subprocess.Popen(
+                [sys.executable, "-c", _BOOT],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.DEVNULL,
+                bufsize=0,
+            )
+        except (OSError, ValueError):
+            self.state = "broken"
+            return
+        self.state = "starting"
+        for loop in (self._send_loop, self._receive_loop):
+            threading.Thread(target=loop, name="srcdob-figures", daemon=True).start()
+        atexit.register(self.close)
+
+    def _next(self) -> _Job | None:
+        """The next job for the worker, once it is ready and has answered the previous one
+        (so that the others stay in the queue, free to be taken back)."""
+        with self.lock:
+            while self.state in ("starting", "ready") and (
+                self.state == "starting" or self.sent or not self.queue
+            ):
+                self.lock.wait()
+            if self.state != "ready":
+                return None
+            job = self.queue.popleft()
+            job.state = "sent"
+            self.sent.append(job)
+            return job
+
+    def _send_loop(self) -> None:
+        process = self.process
+        if process is None or process.stdin is None:
+            return
+        try:
+            _send(process.stdin, pickle.dumps(list(sys.path)))
+            while (job := self._next()) is not None:
+                _send(process.stdin, job.payload)
+            process.stdin.close()
+        except OSError:
+            self.fail()
+
+    def _receive_loop(self) -> None:
+        process = self.process
+        if process is None or process.stdout is None:
+            return
+        try:
+            if process.stdout.read(1) != b"R":
+                raise EOFError("the figure worker did not start")
+            with self.lock:
+                if self.state == "starting":
+                    self.state = "ready"
+                self.lock.notify_all()
+            while True:
+                status, value = pickle.loads(_read_frame(process.stdout))
+                with self.lock:
+                    job = self.sent.popleft()
+                    self.lock.notify_all()
+                if status == "ok":
+                    job.future.set_result(value)
+                else:
+                    job.future.set_exception(RuntimeError(value))
+        except (OSError, EOFError, IndexError, ValueError, pickle.UnpicklingError):
+            self.fail()
+
+    def fail(self) -> None:
+        with self.lock:
+            self.state = "broken"
+            sent, self.sent = list(self.sent), collections.deque()
+            self.lock.notify_all()
+        for job in sent:
+            if not job.future.done():
+                job.future.set_exception(RuntimeError("the figure worker stopped"))
+        if self.process is not None and self.process.poll() is None:
+            self.process.kill()
+
+    def close(self) -> None:
+        """Stop the worker (at interpreter exit): queued jobs stay with their owners."""
+        with self.lock:
+            if self.state not in ("starting", "ready"):
+                return
+            self.state = "closing"
+            self.lock.notify_all()
+        if self.process is not None:
+            try:
+                self.process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+        self.fail()
+
+
+_WORKER = _Worker()
+
+
+def _after_fork() -> None:
+    """A forked child has neither the worker's threads nor its pipes: a new (idle) worker."""
+    global _WORKER  # noqa: PLW0603
+    _WORKER = _Worker()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork)
+
+
+def _collect(job: _Job) -> dict[str, bytes]:
+    """The job's bytes: drawn here if the worker has not got it yet (or failed, or belongs to
+    the parent of a fork), else the worker's answer."""
+    if job.worker is _WORKER and not job.worker.claim(job):
+        try:
+            return job.future.result(timeout=_TIMEOUT)
+        except (RuntimeError, TimeoutError):
+            job.worker.fail()
+    return _draw_job(job.payload)
+
+
+def _formats(formats: Sequence[str]) -> list[str]:
+    wanted = list(dict.fromkeys(formats))
+    for fmt in wanted:
+        if fmt not in FORMATS:
+            raise InputError("format", fmt, f"choose from {', '.join(FORMATS)}")
+    return wanted
+
+
+def render_figure(fig: Figure, formats: Sequence[str], parallel: bool = True) -> dict[str, bytes]:
+    """The figure in each of ``formats`` (the bytes of :func:`figure_bytes`, in that order).
+
+    With ``parallel`` and several formats, the PNG is drawn here while the worker process
+    draws the others (if it is not ready or busy by then, they are drawn here too)."""
+    wanted = _formats(formats)
+    remote = [fmt for fmt in wanted if fmt not in _LOCAL] if len(wanted) > 1 else []
+    payload = _payload(fig, remote) if parallel and remote else None
+    job = _WORKER.submit(payload) if payload is not None else None
+    done = {fmt: figure_bytes(fig, fmt) for fmt in wanted if job is None or fmt not in remote}
+    if job is not None:
+        done.update(_collect(job))
+    return {fmt: done[fmt] for fmt in wanted}
+
+
+def figure_files(stage: StagedOutput, stem: str, fig: Figure, formats: Sequence[str]) -> None:
+    """Stage ``stem.<fmt>`` for each of ``formats`` (:func:`render_figure`)."""
+    for fmt, data in render_figure(fig, formats).items():
+        stage.write_bytes(f"{stem}.{fmt}", data)
+
+
+class FigureFiles:
+    """Figures staged without waiting for them to be drawn: :meth:`add` queues a copy of the
+    figure (as it is then) for the worker process and returns; :meth:`wait` (or leaving the
+    ``with`` block without an error) stages every file, drawing here, newest first, whatever
+    the worker has not got by then.  The files are those of :func:`figure_files`.
+
+    >>> with staged_output(out) as stage, FigureFiles(stage) as figures:  # doctest: +SKIP
+    ...     figures.add("fig04_plant", fig, ("png", "svg", "pdf"))
+    """
+
+    def __init__(self, stage: StagedOutput, parallel: bool = True) -> None:
+        self.stage, self.parallel = stage, parallel
+        self.jobs: list[tuple[str, _Job]] = []
+        if parallel:
+            _WORKER.start()  # it boots while the caller computes the first figure
+
+    def add(self, stem: str, fig: Figure, formats: Sequence[str]) -> None:
+        wanted = _formats(formats)
+        payload = _payload(fig, wanted) if self.parallel else None
+        if payload is None:  # drawn here and now
+            for fmt in wanted:
+                self.stage.write_bytes(f"{stem}.{fmt}", figure_bytes(fig, fmt))
+            return
+        self.jobs.append((stem, _WORKER.submit(payload)))
+
+    def wait(self) -> None:
+        jobs, self.jobs = self.jobs, []
+        drawn = {stem: _collect(job) for stem, job in reversed(jobs)}
+        for stem, _ in jobs:
+            for fmt, data in drawn[stem].items():
+                self.stage.write_bytes(f"{stem}.{fmt}", data)
+
+    def __enter__(self) -> FigureFiles:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, *_: object) -> None:
+        if kind is None:
+            self.wait()
+        else:
+            for _stem, job in self.jobs:
+                job.worker.claim(job)
+            self.jobs = []

@@ -2,16 +2,27 @@
 
 from __future__ import annotations
 
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import matplotlib as mpl
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
 from srcdob.analysis import BodeSet, Curve
 from srcdob.errors import InputError
+from srcdob.io import StagedOutput
+from srcdob.reports import figures
 from srcdob.reports.figures import (
     FORMATS,
+    FigureFiles,
     bode_figure,
     figure_bytes,
+    figure_files,
+    render_figure,
     time_response_figure,
     tracking_error_figure,
     tracking_figure,
@@ -150,3 +161,105 @@ def test_sweep_figure_structure() -> None:
     assert all(len(ax.get_lines()) == 2 for ax in axes[1:])
     assert axes[0].get_ylabel() == "peak sensitivity Ms"
     assert axes[0].get_lines()[0].get_color() == "tab:red"
+
+
+# --- drawing in the worker process -----------------------------------------------------------
+
+
+@pytest.fixture
+def worker(monkeypatch: pytest.MonkeyPatch) -> Iterator[figures._Worker]:
+    """A worker of the test's own, ready before the test draws (closed afterwards)."""
+    fresh = figures._Worker()
+    monkeypatch.setattr(figures, "_WORKER", fresh)
+    fresh.start()
+    deadline = time.monotonic() + 60
+    while fresh.state == "starting" and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if fresh.state != "ready":
+        pytest.skip(f"no figure worker here ({fresh.state})")
+    yield fresh
+    fresh.close()
+
+
+def _sent(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """Records which jobs the worker answered (their states when collected)."""
+    states: list[str] = []
+    collect = figures._collect
+
+    def spy(job: figures._Job) -> dict[str, bytes]:
+        deadline = time.monotonic() + 30  # let the worker take the job (this test's point)
+        while job.state == "queued" and time.monotonic() < deadline:
+            time.sleep(0.01)
+        states.append(job.state)
+        return collect(job)
+
+    monkeypatch.setattr(figures, "_collect", spy)
+    return states
+
+
+def _figures() -> list[Figure]:
+    results = [_result("src+srcdob", 1.0), _result("pid+dob", 2.0)]
+    return [bode_figure(_bode()), tracking_error_figure(results, "Error")]
+
+
+def test_worker_draws_the_same_bytes(
+    worker: figures._Worker, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    states = _sent(monkeypatch)
+    for fig in _figures():
+        expected = {fmt: figure_bytes(fig, fmt) for fmt in FORMATS}
+        drawn = render_figure(fig, ("svg", "png", "pdf"))
+        assert list(drawn) == ["svg", "png", "pdf"]
+        assert drawn == expected
+    assert states == ["sent", "sent"]
+
+
+def test_worker_draws_with_the_callers_rcparams(
+    worker: figures._Worker, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    states = _sent(monkeypatch)
+    fig = bode_figure(_bode())
+    with mpl.rc_context({"pdf.compression": 0}):  # read when the PDF is written
+        expected = figure_bytes(fig, "pdf")
+        drawn = render_figure(fig, FORMATS)["pdf"]
+    assert drawn == expected
+    assert drawn != figure_bytes(fig, "pdf")
+    assert states == ["sent"]
+
+
+def test_deferred_figure_files_stage_the_same_files(
+    worker: figures._Worker, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    expected = StagedOutput(tmp_path)
+    for k, fig in enumerate(_figures()):
+        figure_files(expected, f"fig{k}", fig, FORMATS)
+    staged = StagedOutput(tmp_path)
+    with FigureFiles(staged) as deferred:
+        for k, fig in enumerate(_figures()):
+            deferred.add(f"fig{k}", fig, FORMATS)
+        assert staged.names == []  # nothing staged before the block ends
+    assert staged.names == expected.names
+    assert all(staged._files[name] == expected._files[name] for name in staged.names)
+
+
+def test_a_failed_worker_leaves_the_figures_to_the_caller(worker: figures._Worker) -> None:
+    fig = bode_figure(_bode())
+    expected = {fmt: figure_bytes(fig, fmt) for fmt in FORMATS}
+    assert worker.process is not None
+    worker.process.kill()
+    worker.process.wait()
+    assert render_figure(fig, FORMATS) == expected
+    deadline = time.monotonic() + 30
+    while worker.state != "broken" and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert worker.state == "broken"
+    assert render_figure(fig, FORMATS) == expected
+
+
+def test_a_figure_that_does_not_pickle_is_drawn_here(worker: figures._Worker) -> None:
+    fig = bode_figure(_bode())
+    fig.axes[0].yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:.0f}"))
+    assert figures._payload(fig, FORMATS) is None
+    assert render_figure(fig, FORMATS) == {fmt: figure_bytes(fig, fmt) for fmt in FORMATS}
+    with pytest.raises(InputError, match="format"):
+        render_figure(fig, ("png", "bmp"))
