@@ -12,10 +12,16 @@ grid-frequency Ms or disk margin already breaks the limits is skipped without th
 (the refined check can only find a worse value, so this never drops a feasible point).
 
 Run: ``.venv/bin/python benchmarks/bench_tune.py``.
+
+``--compare``: one :func:`optimise.tune.tune_range` (default study, whole range) in-process,
+old version (``--old PYTHON``) against new side by side: each interpreter warms up once, then
+times ``--calls`` calls; interleaved ``--repeats`` rounds, medians, extremes and the ratio;
+the tuned gains of old and new must be identical (repr of the floats).
 """
 
 from __future__ import annotations
 
+import argparse
 import itertools
 import math
 import os
@@ -148,5 +154,59 @@ def main_bench() -> None:
         )
 
 
+_ONE_RANGE = """
+import json, time
+from srcdob.optimise.config import TuningSpec
+from srcdob.optimise.tune import tune_range
+from srcdob.params import default_study
+study = default_study()
+spec = TuningSpec.from_study(study)
+first = tune_range(study, spec)  # warm: imports, compiled placement gains, cached ZOH plants
+times = []
+for _ in range(CALLS):
+    start = time.perf_counter()
+    result = tune_range(study, spec)
+    times.append(time.perf_counter() - start)
+c = result.evaluation.controller
+print(json.dumps({"times": times, "result": repr((c.omega_C, c.omega_Q, result.runs))}))
+"""
+
+
+def compare(old: str, repeats: int, calls: int) -> int:
+    """One tune_range in-process, old against new (see the module docstring)."""
+    from functools import partial
+
+    from _compare import child_times, interleave, load, report
+
+    code = _ONE_RANGE.replace("CALLS", str(calls))
+    results: dict[str, set[str]] = {"old": set(), "new": set()}
+
+    def timed(label: str, python: str) -> list[float]:
+        times, result = child_times(python, code)
+        results[label].add(result)
+        return times
+
+    print(f"one tune_range (default study, whole J_L range), {repeats} rounds x {calls} calls")
+    print(f"before: {load()}")
+    samples = interleave(
+        {"old": partial(timed, "old", old), "new": partial(timed, "new", sys.executable)},
+        repeats,
+    )
+    report("wall time of one tune_range, in-process after a warm-up:", samples, "old")
+    print(f"after: {load()}")
+    same = len(results["old"] | results["new"]) == 1
+    print("tuned gains and runs: " + ("identical" if same else f"DIFFER: {results}"))
+    return 0 if same else 1
+
+
 if __name__ == "__main__":
+    from _compare import add_old_argument
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--compare", action="store_true", help="old vs new, one tune_range")
+    parser.add_argument("--calls", type=int, default=3, help="timed calls per interpreter")
+    add_old_argument(parser)
+    options = parser.parse_args()
+    if options.compare:
+        raise SystemExit(compare(options.old, options.repeats, options.calls))
     main_bench()
