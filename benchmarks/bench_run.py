@@ -11,8 +11,11 @@ ratio of the medians.  Variants:
   the worker process while the stage computes), as the pipeline would call it — patched in
   for the benchmark because the commands do not call it yet.
 
-Every run's output tree is compared, file by file, with the first ``old`` run's (``--check``
-on by default): a difference is reported and fails the benchmark.
+Wall time is what the user waits for; the CPU time of the run's processes (the figure worker
+included) is reported too, as it is less sensitive to other jobs on a shared machine (but
+counts parallel work in full).  Every run's output tree is compared, file by file, with the
+first ``old`` run's (``--check`` on by default): a difference is reported and fails the
+benchmark.
 
 Run: ``python benchmarks/bench_run.py [--repeats 5] [--figures] [--old PYTHON]``.
 """
@@ -21,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -74,10 +78,12 @@ def main() -> int:
         commands["new+FigureFiles"] = [sys.executable, "-c", _WITH_FIGURE_FILES, "run"]
     reference: dict[str, bytes] = {}
     differences: list[str] = []
+    cpu: dict[str, list[float]] = {label: [] for label in commands}
 
     def timed(label: str) -> list[float]:
         with tempfile.TemporaryDirectory(prefix="bench_run_") as tmp:
             out = Path(tmp) / "results"
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
             start = time.perf_counter()
             done = subprocess.run(
                 [*commands[label], "--out", str(out)],
@@ -87,6 +93,8 @@ def main() -> int:
                 env={**os.environ, "MPLBACKEND": "Agg"},
             )
             elapsed = time.perf_counter() - start
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu[label].append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
             if done.returncode != 0:
                 raise SystemExit(f"{label}: exit {done.returncode}\n{done.stderr.decode()[-3000:]}")
             if args.check:
@@ -104,6 +112,7 @@ def main() -> int:
     variants = {label: partial(timed, label) for label in commands}
     samples = interleave(variants, args.repeats)
     report("wall time of `srcdob run --out DIR` (fresh interpreter each):", samples, "old")
+    report("CPU time (user + system, the run's processes together):", cpu, "old")
     print(f"after: {load()}")
     if args.check:
         print("outputs: " + ("; ".join(differences) if differences else "every run byte-identical"))
