@@ -10,10 +10,12 @@ restore the previous limits on exit (also when the call raises), through threadp
 API; environment variables such as ``OPENBLAS_NUM_THREADS`` would leak into the user's process
 and only act before the library is loaded.
 
-Re-entrant: nested uses in the same thread cost a counter increment and leave the limit to the
-outermost one.  The :class:`threadpoolctl.ThreadpoolController` (a scan of the loaded shared
-libraries, ~1 ms) is built once and rebuilt only when modules have been imported since (a new
-BLAS library may have come with them), so a call costs ~15 µs.  OpenBLAS's limit is
+Re-entrant: a nested use in the same thread costs a look-up and leaves the limit to the
+outermost one, unless modules were imported since the outer one began (a BLAS library loaded
+inside the block is then limited too, until the nested block ends).  The
+:class:`threadpoolctl.ThreadpoolController` (a scan of the loaded shared libraries, ~1 ms) is
+built once and rebuilt only when modules have been imported since (a new BLAS library may have
+come with them), so a call costs ~15 µs.  OpenBLAS's limit is
 process-wide: two Python threads inside at once share it, and the first to leave restores the
 previous one (results are the same either way, only the speed differs).
 """
@@ -36,7 +38,8 @@ _R = TypeVar("_R")
 
 
 class _State(threading.local):
-    depth = 0  # nesting level of one_blas_thread in this thread
+    # the controller whose libraries the outer one_blas_thread of this thread has limited
+    limited: ThreadpoolController | None = None
 
 
 _lock = threading.Lock()
@@ -62,16 +65,18 @@ def blas_controller() -> ThreadpoolController:
 def one_blas_thread() -> Iterator[None]:
     """Context manager: every BLAS library limited to one thread inside the block (see the
     module docstring); the previous limits are back when the block ends or raises."""
-    depth = _state.depth
-    _state.depth = depth + 1
-    try:
-        if depth:  # an outer block holds the limit already
+    controller = blas_controller()
+    outer = _state.limited
+    if controller is outer:  # an outer block holds the limit already
+        yield
+        return
+    # outermost, or libraries (modules) loaded since the outer block began: limit them all
+    with controller.limit(limits=1, user_api="blas"):
+        _state.limited = controller
+        try:
             yield
-        else:
-            with blas_controller().limit(limits=1, user_api="blas"):
-                yield
-    finally:
-        _state.depth = depth
+        finally:
+            _state.limited = outer
 
 
 def single_blas_thread(func: Callable[_P, _R]) -> Callable[_P, _R]:

@@ -7,9 +7,11 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 import scipy.linalg
+import threadpoolctl
 from threadpoolctl import threadpool_info, threadpool_limits
 
 import srcdob.optimise.robustness as robustness_module
+from srcdob import _threads
 from srcdob._threads import one_blas_thread, single_blas_thread
 from srcdob.controllers import paper_controllers
 from srcdob.optimise.certify import certify
@@ -25,11 +27,12 @@ def _blas_threads() -> list[int]:
 
 @pytest.fixture
 def two_threads() -> Iterator[list[int]]:
-    """The user's own limit: two BLAS threads (skips where a BLAS cannot run two)."""
+    """The user's own limit: two BLAS threads (libraries built single-threaded stay at one;
+    skips where no BLAS can run two)."""
     scipy.linalg.expm(np.eye(2))  # numpy's and scipy's BLAS are loaded
     with threadpool_limits(limits=2, user_api="blas"):
         before = _blas_threads()
-        if not before or min(before) < 2:
+        if max(before, default=0) < 2:
             pytest.skip(f"no BLAS library with two threads here: {before}")
         yield before
 
@@ -102,4 +105,25 @@ def test_robustness_runs_with_one_thread(
     study = default_study()
     robustness(paper_controllers(study.plant)["src+srcdob"], study, points=2, refine=False)
     assert seen == [[1] * len(two_threads)]
+    assert _blas_threads() == two_threads
+
+
+def test_libraries_loaded_inside_an_outer_block_are_limited(
+    two_threads: list[int], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An outer block entered before the BLAS libraries were loaded (its controller saw none)
+    must not stop the entry points from limiting them."""
+    none_loaded = threadpoolctl.ThreadpoolController().select(user_api="no-such-api")
+    assert len(none_loaded.lib_controllers) == 0
+    real = _threads.blas_controller
+    monkeypatch.setattr(_threads, "blas_controller", lambda: none_loaded)
+
+    @single_blas_thread
+    def inner() -> list[int]:
+        return _blas_threads()
+
+    with one_blas_thread():
+        assert _blas_threads() == two_threads  # nothing was loaded, nothing limited
+        monkeypatch.setattr(_threads, "blas_controller", real)
+        assert inner() == [1] * len(two_threads)
     assert _blas_threads() == two_threads
