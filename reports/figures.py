@@ -17,6 +17,7 @@ import sys
 import threading
 from collections.abc import Sequence
 from concurrent.futures import Future
+from pathlib import Path
 from typing import IO, Any
 
 import matplotlib as mpl
@@ -404,7 +405,9 @@ class _Worker:
         self.lock = threading.Condition()
         self.queue: collections.deque[_Job] = collections.deque()
         self.sent: collections.deque[_Job] = collections.deque()
-        self.state = "idle" if os.name == "posix" else "broken"  # starting, ready, closing
+        # a POSIX Python whose executable is a Python (not an embedding application)
+        usable = os.name == "posix" and Path(sys.executable or "-").name.startswith("python")
+        self.state = "idle" if usable else "broken"  # then starting, ready, closing
         self.process: subprocess.Popen[bytes] | None = None
 
     def submit(self, payload: bytes) -> _Job:

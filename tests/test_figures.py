@@ -166,17 +166,40 @@ def test_sweep_figure_structure() -> None:
 # --- drawing in the worker process -----------------------------------------------------------
 
 
-@pytest.fixture
-def worker(monkeypatch: pytest.MonkeyPatch) -> Iterator[figures._Worker]:
-    """A worker of the test's own, ready before the test draws (closed afterwards)."""
+def _ready_worker() -> figures._Worker:
     fresh = figures._Worker()
-    monkeypatch.setattr(figures, "_WORKER", fresh)
     fresh.start()
     deadline = time.monotonic() + 60
     while fresh.state == "starting" and time.monotonic() < deadline:
         time.sleep(0.05)
     if fresh.state != "ready":
+        fresh.close()
         pytest.skip(f"no figure worker here ({fresh.state})")
+    return fresh
+
+
+@pytest.fixture(scope="module")
+def shared_worker() -> Iterator[figures._Worker]:
+    started = _ready_worker()
+    yield started
+    started.close()
+
+
+@pytest.fixture
+def worker(
+    shared_worker: figures._Worker, monkeypatch: pytest.MonkeyPatch
+) -> Iterator[figures._Worker]:
+    """A ready worker of these tests' own (not the module's) for the test to draw with."""
+    monkeypatch.setattr(figures, "_WORKER", shared_worker)
+    yield shared_worker
+    assert shared_worker.state == "ready"
+
+
+@pytest.fixture
+def doomed_worker(monkeypatch: pytest.MonkeyPatch) -> Iterator[figures._Worker]:
+    """A ready worker for a test that kills it."""
+    fresh = _ready_worker()
+    monkeypatch.setattr(figures, "_WORKER", fresh)
     yield fresh
     fresh.close()
 
@@ -242,7 +265,10 @@ def test_deferred_figure_files_stage_the_same_files(
     assert all(staged._files[name] == expected._files[name] for name in staged.names)
 
 
-def test_a_failed_worker_leaves_the_figures_to_the_caller(worker: figures._Worker) -> None:
+def test_a_failed_worker_leaves_the_figures_to_the_caller(
+    doomed_worker: figures._Worker,
+) -> None:
+    worker = doomed_worker
     fig = bode_figure(_bode())
     expected = {fmt: figure_bytes(fig, fmt) for fmt in FORMATS}
     assert worker.process is not None
