@@ -35,13 +35,14 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
 
+from srcdob import validate
 from srcdob._threads import single_blas_thread
 from srcdob.controllers import Controller
-from srcdob.digital import controller_ss
+from srcdob.digital import ControllerParameters, controller_ss
 from srcdob.errors import InputError
 from srcdob.loops import Mode, fixed_poles, interconnect, loop_response
 from srcdob.margins import Margins, analysis_grid, margins, margins_from_response
-from srcdob.params import PLANT_KEYS, Implementation, Study, TwoInertiaParams
+from srcdob.params import LOOPS, PLANT_KEYS, Implementation, Loop, Study, TwoInertiaParams
 from srcdob.plant import StateSpace, plant_ss, resonance_damping, sampled_plant
 
 __all__ = [
@@ -83,14 +84,18 @@ class Box:
         ranges = dict(self.ranges)
         if "J_L" not in ranges:
             raise InputError("uncertainty.J_L", None, "a J_L range is required")
+        checked: dict[str, tuple[float, float]] = {}
         for key, (lo, hi) in ranges.items():
             if key not in PLANT_KEYS or key == "n":
                 raise InputError(f"uncertainty.{key}", [lo, hi], "not an uncertain parameter")
-            if not 0 <= lo <= hi or (key == "J_L" and lo <= 0):
-                raise InputError(f"uncertainty.{key}", [lo, hi], "must satisfy 0 < low <= high")
-        object.__setattr__(
-            self, "ranges", {k: (float(a), float(b)) for k, (a, b) in sorted(ranges.items())}
-        )
+            checked[key] = validate.interval(
+                f"uncertainty.{key}",
+                lo,
+                hi,
+                sign="positive" if key == "J_L" else "nonnegative",
+                reason="must satisfy 0 < low <= high",
+            )
+        object.__setattr__(self, "ranges", dict(sorted(checked.items())))
 
     @classmethod
     def from_study(cls, study: Study, J_L_range: tuple[float, float] | None = None) -> Box:
@@ -203,11 +208,7 @@ class _Loops:
         self.ctrl, self.impl = ctrl, impl
         self.delay = impl.delay_samples if impl is not None else 0
         self.closed_ctrl = controller_ss(ctrl, impl, extra_outputs=True)
-        self.K = (
-            controller_ss(ctrl, impl, include_delay=True).select(["theta_M", "theta_L"], ["T_M"])
-            if impl is not None
-            else None
-        )
+        self.params = ControllerParameters.of(ctrl, impl)
 
     def plant(self, p: TwoInertiaParams) -> StateSpace:
         impl = self.impl
@@ -217,12 +218,10 @@ class _Loops:
         return interconnect(self.plant(p), self.closed_ctrl, p, self.delay, True)
 
     def loop(self, p: TwoInertiaParams, w: NDArray[np.float64]) -> NDArray[np.complex128]:
-        """``L`` at the plant input on the grid ``w`` (r = 0, d = 0)."""
-        if self.K is None:
-            return np.asarray(loop_response(self.ctrl, [p], w, None)[0])
-        K = self.K.freqresp(w)[0]
-        P = self.plant(p).select(["T_M"], ["theta_M", "theta_L"]).freqresp(w)
-        return np.asarray(-(P[0, 0] * K[0] + P[1, 0] * K[1]))
+        """``L`` at the plant input on the grid ``w`` (r = 0, d = 0):
+        :func:`srcdob.loops.loop_response` (the controller's frequency model times the plant's
+        response)."""
+        return np.asarray(loop_response(self.params, [p], w, self.impl)[0])
 
 
 def _modes(
@@ -246,7 +245,8 @@ def _modes(
     )
     damping = min((m.damping for m in modes), default=1.0)
     decay = min((m.decay_rate for m in modes), default=math.inf)
-    return system.is_stable() and not marginal, marginal, damping, decay, fixed
+    stable = system.is_stable(poles=poles)
+    return stable and not marginal, marginal, damping, decay, fixed
 
 
 def _fast_sample(loops: _Loops, plant: TwoInertiaParams, with_margins: bool = True) -> Sample:
@@ -346,18 +346,29 @@ def robustness(
     impl: Implementation | None = None,
     points: int = 9,
     refine: bool = True,
+    *,
+    loop: Loop = "digital",
 ) -> RobustnessReport:
-    """Robustness of ``ctrl`` over the box (digital with ``impl``; a :class:`Study` given
-    alone uses its implementation).  See the module docstring."""
+    """Robustness of ``ctrl`` over a study's uncertainty box or a :class:`Box` (see the module
+    docstring).
+
+    The digital loop by default: a :class:`Study`'s own implementation (or ``impl``, to try
+    another); a :class:`Box` has none, so it needs ``impl``. ``loop="continuous"`` analyses
+    the ideal continuous loop (then ``impl`` must be ``None``)."""
+    validate.choice("loop", loop, LOOPS, reason="must be digital or continuous")
     if isinstance(study_or_box, Study):
         box = Box.from_study(study_or_box)
-        impl = study_or_box.implementation if impl is None else impl
+        own = study_or_box.implementation_for(loop)
     elif isinstance(study_or_box, Box):
-        box = study_or_box
+        box, own = study_or_box, None
     else:
         raise InputError("study_or_box", study_or_box, "must be a Study or a Box")
-    if isinstance(points, bool) or not isinstance(points, int) or points < 2:
-        raise InputError("points", points, "must be an integer >= 2")
+    if loop == "continuous" and impl is not None:
+        raise InputError("impl", impl, "the continuous loop has no implementation")
+    impl = impl if impl is not None else own
+    if loop == "digital" and impl is None:
+        raise InputError("impl", None, "a Box has no implementation: give impl, or loop=continuous")
+    validate.integer("points", points, minimum=2, reason="must be an integer >= 2")
     plants = samples_of(box, points)
     loops = _Loops(ctrl, impl)
     samples = [_fast_sample(loops, p) for p in plants]

@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import partial
 
 import sympy as sp
 
 from srcdob.symbolic.checks import Check, corrected_srcdob_estimate, run_checks
-from srcdob.symbolic.errata import Erratum, errata
+from srcdob.symbolic.errata import Erratum
+from srcdob.symbolic.errata import errata as find_errata
 from srcdob.symbolic.model import NOMINAL, derive_plant
 from srcdob.symbolic.placement import pid_multiple_root_gains
 from srcdob.symbolic.src import (
@@ -145,9 +147,16 @@ def _expressions() -> list[DerivedExpression]:
     return out
 
 
-def derivation(plant: dict[str, float] | None = None) -> Derivation:
+def derivation(
+    plant: dict[str, float] | None = None,
+    *,
+    checks: Sequence[Check] | None = None,
+    errata: Sequence[Erratum] | None = None,
+) -> Derivation:
     """Everything ``srcdob derive`` writes; ``plant`` (nominal SI values) adds the numbers,
-    evaluated by the compiled formulas of :func:`srcdob.symbolic.compile.compiled_scalars`."""
+    evaluated by the compiled formulas of :func:`srcdob.symbolic.compile.compiled_scalars`.
+    ``checks`` and ``errata``, when given, are results of :func:`run_checks` and
+    :func:`srcdob.symbolic.errata.errata` already computed (they are not run again)."""
     study: dict[str, float] = {}
     if plant is not None:
         from srcdob.symbolic.compile import compiled_scalars
@@ -167,7 +176,12 @@ def derivation(plant: dict[str, float] | None = None) -> Derivation:
                 c(**{p: values[p] for p in c.params})
             )
         study["beta (B_Mn = 0 design, the default)"] = 0.0
-    return Derivation(tuple(_expressions()), tuple(run_checks()), tuple(errata()), study)
+    return Derivation(
+        tuple(_expressions()),
+        tuple(checks if checks is not None else run_checks()),
+        tuple(errata if errata is not None else find_errata()),
+        study,
+    )
 
 
 def to_json(d: Derivation) -> dict[str, object]:
@@ -208,19 +222,19 @@ def to_markdown(d: Derivation) -> str:
             f"{_md_escape(c.claim)} |"
         )
     lines += ["", "## Errata", "", "| equation | status | note |", "|---|---|---|"]
-    for e in d.errata:
-        lines.append(f"| {e.equation} | {e.status} | {_md_escape(e.note)} |")
+    for er in d.errata:
+        lines.append(f"| {er.equation} | {er.status} | {_md_escape(er.note)} |")
     lines += ["", "### Printed and derived forms", ""]
-    for e in d.errata:
-        if e.status != "holds":
+    for er in d.errata:
+        if er.status != "holds":
             lines += [
-                f"**({e.equation})** printed:",
+                f"**({er.equation})** printed:",
                 "",
-                f"$$ {e.printed} $$",
+                f"$$ {er.printed} $$",
                 "",
                 "derived:",
                 "",
-                f"$$ {e.derived} $$",
+                f"$$ {er.derived} $$",
                 "",
             ]
     if d.study:
@@ -304,16 +318,16 @@ def to_latex(d: Derivation) -> str:
         r"equation & status & note \\",
         r"\midrule",
     ]
-    for e in d.errata:
-        lines.append(rf"{_tex_text(e.equation)} & {e.status} & {_tex_text(e.note)} \\")
+    for er in d.errata:
+        lines.append(rf"{_tex_text(er.equation)} & {er.status} & {_tex_text(er.note)} \\")
     lines += [r"\bottomrule", r"\end{longtable}", r"\subsection*{Printed and derived forms}"]
-    for e in d.errata:
-        if e.status != "holds":
+    for er in d.errata:
+        if er.status != "holds":
             lines += [
-                rf"\paragraph{{({_tex_text(e.equation)}) printed:}}",
-                rf"\begin{{dmath*}}{{}}{e.printed}\end{{dmath*}}",  # {{}}: not breqn's [options]
+                rf"\paragraph{{({_tex_text(er.equation)}) printed:}}",
+                rf"\begin{{dmath*}}{{}}{er.printed}\end{{dmath*}}",  # {{}}: not breqn's [options]
                 "derived:",
-                rf"\begin{{dmath*}}{{}}{e.derived}\end{{dmath*}}",
+                rf"\begin{{dmath*}}{{}}{er.derived}\end{{dmath*}}",
             ]
     lines.append(r"\end{document}")
     return "\n".join(lines) + "\n"
