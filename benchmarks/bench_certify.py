@@ -6,23 +6,24 @@ sample of delay) with the default options, prints the wall time (one run each; t
 deterministic) and what is proven: the verdict, the number of pieces and the certified
 intervals. Run: ``.venv/bin/python benchmarks/bench_certify.py``.
 
-``--compare``: the certify stage of ``srcdob run`` in-process, old version (``--old PYTHON``)
-against new side by side: every row of a gains.json (``--gains FILE``; default: written by
-``srcdob tune`` into a temporary folder first), continuous and digital loop, ``--fast`` (no
-decay-rate bisection), as ``srcdob run`` does; one timed pass per fresh interpreter after the
-imports, interleaved ``--repeats`` rounds, medians, extremes and the ratio; the certificates
-of old and new must be identical (their JSON).
+``--compare``: the certify stage of ``srcdob run`` in-process, previous version against this
+one (:mod:`_compare`; ``BASE_PYTHON`` names the previous version's interpreter): every row of
+a gains.json (``--gains FILE``; default: written by ``srcdob tune`` of this version into a
+temporary folder first), continuous and digital loop, ``--fast`` (no decay-rate bisection),
+as ``srcdob run`` does; one timed pass per fresh interpreter after the imports, interleaved
+``--rounds`` rounds, medians, extremes and the ratio; the certificates of old and new must be
+identical (their JSON).  ``python benchmarks/bench_certify.py --compare``.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import subprocess
 import sys
 import tempfile
 import time
-from functools import partial
 from pathlib import Path
 
 from srcdob.controllers import SRCDOB
@@ -50,30 +51,39 @@ def main() -> None:
             print(f"    intervals: {[(round(a, 5), round(b, 5)) for a, b in cert.intervals]}")
 
 
-_STAGE = """
-import json, time
-from pathlib import Path
-import cvxpy, clarabel
-from srcdob.optimise.certify import certify
-from srcdob.optimise.tables import from_json
-from srcdob.params import Study
-table = from_json(Path(GAINS).read_text(encoding="utf-8"))
-study = Study("bench", table.plant, dict(table.uncertainty), table.implementation)
-start = time.perf_counter()
-certificates = [
-    certify(table.controller_of(row), study, impl, J_L_range=tuple(row.J_L_range), bisections=0)
-    .as_dict()
-    for row in table.rows
-    for impl in (None, study.implementation)
-]
-elapsed = time.perf_counter() - start
-print(json.dumps({"times": [elapsed], "result": json.dumps(certificates, sort_keys=True)}))
-"""
+def worker_stage(gains: str) -> None:
+    """``--worker``: every row of ``gains`` certified as ``srcdob run`` does (``--fast``), in
+    this interpreter, timed after the imports."""
+    import importlib
+    import json
+
+    from srcdob.optimise.tables import from_json
+    from srcdob.params import Study
+
+    for module in ("cvxpy", "clarabel"):  # imported before the clock starts
+        importlib.import_module(module)
+    table = from_json(Path(gains).read_text(encoding="utf-8"))
+    study = Study("bench", table.plant, dict(table.uncertainty), table.implementation)
+    start = time.perf_counter()
+    certificates = [
+        certify(
+            table.controller_of(row),
+            study,
+            impl,
+            J_L_range=(row.J_L_range[0], row.J_L_range[1]),
+            bisections=0,
+        ).as_dict()
+        for row in table.rows
+        for impl in (None, study.implementation)
+    ]
+    elapsed = time.perf_counter() - start
+    print(json.dumps({"seconds": elapsed, "result": json.dumps(certificates, sort_keys=True)}))
 
 
-def compare(old: str, repeats: int, gains: str | None) -> int:
+def compare(rounds: int, gains: str | None) -> int:
     """The certify stage of srcdob run, old against new (see the module docstring)."""
-    from _compare import child_times, interleave, load, report
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from _compare import interleaved, summary
 
     with tempfile.TemporaryDirectory() as tmp:
         if gains is None:
@@ -83,35 +93,30 @@ def compare(old: str, repeats: int, gains: str | None) -> int:
                 check=True,
                 capture_output=True,
             )
-        code = _STAGE.replace("GAINS", repr(gains))
-        results: dict[str, set[str]] = {"old": set(), "new": set()}
-
-        def timed(label: str, python: str) -> list[float]:
-            times, result = child_times(python, code)
-            results[label].add(result)
-            return times
-
-        print(f"certify stage of srcdob run ({gains}, --fast), {repeats} rounds")
-        print(f"before: {load()}")
-        samples = interleave(
-            {"old": partial(timed, "old", old), "new": partial(timed, "new", sys.executable)},
-            repeats,
-        )
-    report("wall time of the certificates of every row, in-process after imports:", samples, "old")
-    print(f"after: {load()}")
-    same = len(results["old"] | results["new"]) == 1
-    print("certificates: " + ("identical" if same else "DIFFER"))
-    return 0 if same else 1
+        load = os.getloadavg()[0]
+        results = interleaved(__file__, rounds, gains)
+    print(
+        f"certify stage of srcdob run (every row of {gains}, both loops, --fast), s; "
+        f"{rounds} rounds per version (load average before {load:.2f})"
+    )
+    print(summary(results, "seconds"))
+    for label, runs in results.items():
+        every = [r["seconds"] for r in runs]
+        print(f"  {label}: min {min(every):.3f}, max {max(every):.3f}")
+    answers = {r["result"] for runs in results.values() for r in runs}
+    print("certificates: " + ("identical" if len(answers) == 1 else "DIFFER"))
+    return 0 if len(answers) == 1 else 1
 
 
 if __name__ == "__main__":
-    from _compare import add_old_argument
-
+    if "--worker" in sys.argv:
+        worker_stage(sys.argv[sys.argv.index("--worker") + 1])
+        raise SystemExit(0)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--compare", action="store_true", help="old vs new, the run's stage")
     parser.add_argument("--gains", default=None, metavar="FILE", help="gains.json to certify")
-    add_old_argument(parser)
+    parser.add_argument("--rounds", type=int, default=5, help="rounds per version (default 5)")
     options = parser.parse_args()
     if options.compare:
-        raise SystemExit(compare(options.old, options.repeats, options.gains))
+        raise SystemExit(compare(options.rounds, options.gains))
     main()

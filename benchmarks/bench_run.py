@@ -4,7 +4,8 @@ Each run is a fresh interpreter (imports included) writing into its own temporar
 the variants alternate (interleaved repeats) and the report gives median, min, max and the
 ratio of the medians.  Variants:
 
-* ``old``: ``srcdob`` of the previous version (``--old PYTHON``, see ``_compare.py``);
+* ``old``: ``srcdob`` of the previous version (:mod:`_compare`: ``BASE_PYTHON`` names its
+  interpreter, default ``/work/venv-base/bin/python``);
 * ``new``: ``srcdob`` of this environment;
 * ``new+FigureFiles`` (with ``--figures``): this environment with the analyse and simulate
   stages staging their figures through :class:`srcdob.reports.figures.FigureFiles` (drawn by
@@ -13,11 +14,11 @@ ratio of the medians.  Variants:
 
 Wall time is what the user waits for; the CPU time of the run's processes (the figure worker
 included) is reported too, as it is less sensitive to other jobs on a shared machine (but
-counts parallel work in full).  Every run's output tree is compared, file by file, with the
-first ``old`` run's (``--check`` on by default): a difference is reported and fails the
-benchmark.
+counts parallel work in full).  Output trees are compared file by file: the runs of the new
+variants with each other (and with ``--reference DIR``, e.g. the outputs of the version this
+one must reproduce) — a difference fails the benchmark — and, for information, old with new.
 
-Run: ``python benchmarks/bench_run.py [--repeats 5] [--figures] [--old PYTHON]``.
+Run: ``python benchmarks/bench_run.py [--repeats 5] [--figures] [--reference DIR]``.
 """
 
 from __future__ import annotations
@@ -25,22 +26,22 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from functools import partial
 from pathlib import Path
 
-from _compare import add_old_argument, interleave, load, report
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _compare import interpreters
 
 # the analyse and simulate stages with deferred figures, as `with staged_output(...) as stage,
 # FigureFiles(stage) as figures: figures.add(...)` would do (the wait at the stage's commit)
 _WITH_FIGURE_FILES = """
 import sys
-import srcdob.commands.analyse as analyse
-import srcdob.commands.simulate as simulate
 import srcdob.io as io
+import srcdob.reports.outputs as outputs
 from srcdob.reports.figures import FigureFiles
 deferred = {}
 def figure_files(stage, stem, fig, formats):
@@ -52,7 +53,7 @@ def commit_after_figures(self):
         figures.wait()
     return commit(self)
 io.StagedOutput.commit = commit_after_figures
-analyse.figure_files = simulate.figure_files = figure_files
+outputs.figure_files = figure_files
 from srcdob.cli import main
 sys.exit(main(sys.argv[1:]))
 """
@@ -62,25 +63,46 @@ def _tree(root: Path) -> dict[str, bytes]:
     return {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
 
 
+def _differ(a: dict[str, bytes], b: dict[str, bytes]) -> list[str]:
+    return sorted(name for name in a.keys() | b.keys() if a.get(name) != b.get(name))
+
+
+def _load() -> str:
+    one, five, _ = os.getloadavg()
+    return f"load average {one:.2f} (1 min), {five:.2f} (5 min) on {os.cpu_count()} cores"
+
+
+def _report(title: str, samples: dict[str, list[float]]) -> None:
+    print(title)
+    base = statistics.median(samples["old"]) if samples.get("old") else None
+    for name, times in samples.items():
+        median = statistics.median(times)
+        ratio = f"   new/old {median / base:5.2f}" if base else ""
+        print(
+            f"  {name:<16} median {median:7.2f} s   min {min(times):7.2f}   "
+            f"max {max(times):7.2f}   n={len(times)}{ratio}"
+        )
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_old_argument(parser)
+    parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds (default 5)")
     parser.add_argument("--figures", action="store_true", help="also time new+FigureFiles")
-    parser.add_argument("--no-check", dest="check", action="store_false")
+    parser.add_argument("--reference", default=None, metavar="DIR", help="expected outputs")
     args = parser.parse_args()
-    old_bin = Path(args.old).with_name("srcdob")
-    new_bin = Path(sys.executable).with_name("srcdob")
+    pythons = interpreters()
     commands = {
-        "old": [str(old_bin), "run"],
-        "new": [str(new_bin), "run"],
+        label: [str(Path(python).with_name("srcdob")), "run"] for label, python in pythons.items()
     }
     if args.figures:
         commands["new+FigureFiles"] = [sys.executable, "-c", _WITH_FIGURE_FILES, "run"]
-    reference: dict[str, bytes] = {}
-    differences: list[str] = []
+    trees: dict[str, dict[str, bytes]] = {}
+    failures: list[str] = []
+    reference = _tree(Path(args.reference)) if args.reference else None
+    wall: dict[str, list[float]] = {label: [] for label in commands}
     cpu: dict[str, list[float]] = {label: [] for label in commands}
 
-    def timed(label: str) -> list[float]:
+    def timed(label: str) -> None:
         with tempfile.TemporaryDirectory(prefix="bench_run_") as tmp:
             out = Path(tmp) / "results"
             before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -92,31 +114,43 @@ def main() -> int:
                 cwd=tmp,
                 env={**os.environ, "MPLBACKEND": "Agg"},
             )
-            elapsed = time.perf_counter() - start
+            wall[label].append(time.perf_counter() - start)
             after = resource.getrusage(resource.RUSAGE_CHILDREN)
             cpu[label].append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
             if done.returncode != 0:
                 raise SystemExit(f"{label}: exit {done.returncode}\n{done.stderr.decode()[-3000:]}")
-            if args.check:
-                tree = _tree(out)
-                if not reference:
-                    reference.update(tree)
-                elif tree != reference:
-                    bad = sorted(
-                        k for k in reference.keys() | tree.keys() if reference.get(k) != tree.get(k)
-                    )
-                    differences.append(f"{label}: {len(bad)} files differ, e.g. {bad[:5]}")
-        return [elapsed]
+            tree = _tree(out)
+        family = "old" if label == "old" else "new"
+        first = trees.setdefault(family, tree)
+        if bad := _differ(first, tree):
+            failures.append(
+                f"{label}: {len(bad)} files differ from the first {family} run: {bad[:4]}"
+            )
+        if family == "new" and reference is not None and (bad := _differ(reference, tree)):
+            failures.append(f"{label}: {len(bad)} files differ from {args.reference}: {bad[:4]}")
+        print(f"  {label}: {wall[label][-1]:.2f} s", file=sys.stderr)
 
-    print(f"srcdob run (default study), {args.repeats} interleaved repeats; {load()}")
-    variants = {label: partial(timed, label) for label in commands}
-    samples = interleave(variants, args.repeats)
-    report("wall time of `srcdob run --out DIR` (fresh interpreter each):", samples, "old")
-    report("CPU time (user + system, the run's processes together):", cpu, "old")
-    print(f"after: {load()}")
-    if args.check:
-        print("outputs: " + ("; ".join(differences) if differences else "every run byte-identical"))
-    return 1 if differences else 0
+    print(f"srcdob run (default study), {args.repeats} interleaved rounds; before: {_load()}")
+    labels = list(commands)
+    for k in range(args.repeats):
+        for label in labels if k % 2 == 0 else labels[::-1]:
+            timed(label)
+    _report("wall time of `srcdob run --out DIR` (fresh interpreter each):", wall)
+    _report("CPU time (user + system, the run's processes together):", cpu)
+    print(f"after: {_load()}")
+    if "old" in trees:
+        bad = _differ(trees["old"], trees["new"])
+        print(f"old vs new outputs: {len(bad)} files differ" + (f": {bad}" if bad else ""))
+    print(
+        "new outputs: "
+        + (
+            "; ".join(failures)
+            if failures
+            else "every run byte-identical"
+            + (f", and identical to {args.reference}" if reference is not None else "")
+        )
+    )
+    return 1 if failures else 0
 
 
 if __name__ == "__main__":

@@ -14,9 +14,10 @@ grid-frequency Ms or disk margin already breaks the limits is skipped without th
 Run: ``.venv/bin/python benchmarks/bench_tune.py``.
 
 ``--compare``: one :func:`optimise.tune.tune_range` (default study, whole range) in-process,
-old version (``--old PYTHON``) against new side by side: each interpreter warms up once, then
-times ``--calls`` calls; interleaved ``--repeats`` rounds, medians, extremes and the ratio;
-the tuned gains of old and new must be identical (repr of the floats).
+previous version against this one (:mod:`_compare`; ``BASE_PYTHON`` names the previous
+version's interpreter): fresh interpreters, interleaved ``--rounds`` rounds, each a warm-up and
+``--calls`` timed calls; medians, extremes and the ratio; the tuned gains and runs of old and
+new must be identical (repr of the floats).  ``python benchmarks/bench_tune.py --compare``.
 """
 
 from __future__ import annotations
@@ -154,59 +155,52 @@ def main_bench() -> None:
         )
 
 
-_ONE_RANGE = """
-import json, time
-from srcdob.optimise.config import TuningSpec
-from srcdob.optimise.tune import tune_range
-from srcdob.params import default_study
-study = default_study()
-spec = TuningSpec.from_study(study)
-first = tune_range(study, spec)  # warm: imports, compiled placement gains, cached ZOH plants
-times = []
-for _ in range(CALLS):
-    start = time.perf_counter()
-    result = tune_range(study, spec)
-    times.append(time.perf_counter() - start)
-c = result.evaluation.controller
-print(json.dumps({"times": times, "result": repr((c.omega_C, c.omega_Q, result.runs))}))
-"""
+def worker_tune_range(calls: int) -> None:
+    """``--worker``: one tune_range in this interpreter (after a warm-up), ``calls`` times."""
+    import json
+
+    study = default_study()
+    spec = TuningSpec.from_study(study)
+    tune_range(study, spec)  # warm: imports, compiled placement gains, cached ZOH plants
+    times = []
+    for _ in range(calls):
+        start = time.perf_counter()
+        result = tune_range(study, spec)
+        times.append(time.perf_counter() - start)
+    c = result.evaluation.controller
+    gains = repr((c.omega_C, c.omega_Q, result.runs))
+    print(json.dumps({"seconds": statistics.median(times), "times": times, "result": gains}))
 
 
-def compare(old: str, repeats: int, calls: int) -> int:
+def compare(rounds: int, calls: int) -> int:
     """One tune_range in-process, old against new (see the module docstring)."""
-    from functools import partial
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from _compare import interleaved, summary
 
-    from _compare import child_times, interleave, load, report
-
-    code = _ONE_RANGE.replace("CALLS", str(calls))
-    results: dict[str, set[str]] = {"old": set(), "new": set()}
-
-    def timed(label: str, python: str) -> list[float]:
-        times, result = child_times(python, code)
-        results[label].add(result)
-        return times
-
-    print(f"one tune_range (default study, whole J_L range), {repeats} rounds x {calls} calls")
-    print(f"before: {load()}")
-    samples = interleave(
-        {"old": partial(timed, "old", old), "new": partial(timed, "new", sys.executable)},
-        repeats,
+    load = os.getloadavg()[0]
+    results = interleaved(__file__, rounds, str(calls))
+    print(
+        f"one tune_range (default study, whole J_L range), s; {rounds} rounds per version, "
+        f"a round: median of {calls} calls after a warm-up (load average before {load:.2f})"
     )
-    report("wall time of one tune_range, in-process after a warm-up:", samples, "old")
-    print(f"after: {load()}")
-    same = len(results["old"] | results["new"]) == 1
-    print("tuned gains and runs: " + ("identical" if same else f"DIFFER: {results}"))
-    return 0 if same else 1
+    print(summary(results, "seconds"))
+    for label, runs in results.items():
+        every = [t for r in runs for t in r["times"]]
+        print(f"  {label}: min {min(every):.3f}, max {max(every):.3f} over all calls")
+    answers = {r["result"] for runs in results.values() for r in runs}
+    print("tuned gains and runs: " + ("identical" if len(answers) == 1 else "DIFFER"))
+    return 0 if len(answers) == 1 else 1
 
 
 if __name__ == "__main__":
-    from _compare import add_old_argument
-
+    if "--worker" in sys.argv:
+        worker_tune_range(int(sys.argv[sys.argv.index("--worker") + 1]))
+        raise SystemExit(0)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--compare", action="store_true", help="old vs new, one tune_range")
-    parser.add_argument("--calls", type=int, default=3, help="timed calls per interpreter")
-    add_old_argument(parser)
+    parser.add_argument("--rounds", type=int, default=5, help="rounds per version (default 5)")
+    parser.add_argument("--calls", type=int, default=3, help="timed calls per round")
     options = parser.parse_args()
     if options.compare:
-        raise SystemExit(compare(options.old, options.repeats, options.calls))
+        raise SystemExit(compare(options.rounds, options.calls))
     main_bench()

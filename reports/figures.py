@@ -18,7 +18,7 @@ import threading
 from collections.abc import Sequence
 from concurrent.futures import Future
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import matplotlib as mpl
 import numpy as np
@@ -27,10 +27,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-from srcdob.analysis import BodeSet, Curve, FloatArray
 from srcdob.errors import InputError
 from srcdob.io import StagedOutput
-from srcdob.simulate import SimulationResult
+
+if TYPE_CHECKING:  # annotations only: the figure worker then starts without scipy
+    from srcdob.analysis import BodeSet, Curve, FloatArray
+    from srcdob.simulate import SimulationResult
 
 __all__ = [
     "FORMATS",
