@@ -588,10 +588,11 @@ class FigureFiles:
     """Figures staged without waiting for them to be drawn: :meth:`add` queues a copy of the
     figure (as it is then) for the worker process and returns; :meth:`wait` (or leaving the
     ``with`` block without an error) stages every file, drawing here, newest first, whatever
-    the worker has not got by then.  The files are those of :func:`figure_files`.
+    the worker has not got by then.  The files are those of :func:`figure_files`::
 
-    >>> with staged_output(out) as stage, FigureFiles(stage) as figures:  # doctest: +SKIP
-    ...     figures.add("fig04_plant", fig, ("png", "svg", "pdf"))
+        with staged_output(out) as stage, FigureFiles(stage) as figures:
+            figures.add("fig04_plant", fig, ("png", "svg", "pdf"))
+            ...  # compute the next figure meanwhile
     """
 
     def __init__(self, stage: StagedOutput, parallel: bool = True) -> None:
