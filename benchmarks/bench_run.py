@@ -7,10 +7,11 @@ ratio of the medians.  Variants:
 * ``old``: ``srcdob`` of the previous version (:mod:`_compare`: ``BASE_PYTHON`` names its
   interpreter, default ``/work/venv-base/bin/python``);
 * ``new``: ``srcdob`` of this environment;
-* ``new+FigureFiles`` (with ``--figures``): this environment with the analyse and simulate
-  stages staging their figures through :class:`srcdob.reports.figures.FigureFiles` (drawn by
-  the worker process while the stage computes), as the pipeline would call it — patched in
-  for the benchmark because the commands do not call it yet.
+* ``new+figures@commit`` and ``new+figures@end`` (with ``--figures``): this environment with
+  the analyse and simulate figures staged through :class:`srcdob.reports.figures.FigureFiles`
+  (drawn by the worker process), waited for when the stage commits, or only after the whole
+  run has computed (the figure stages commit last, so the worker draws while tune and certify
+  compute) — patched in for the benchmark, as the pipeline does not call it yet.
 
 Wall time is what the user waits for; the CPU time of the run's processes (the figure worker
 included) is reported too, as it is less sensitive to other jobs on a shared machine (but
@@ -36,24 +37,38 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _compare import interpreters
 
-# the analyse and simulate stages with deferred figures, as `with staged_output(...) as stage,
-# FigureFiles(stage) as figures: figures.add(...)` would do (the wait at the stage's commit)
+# the analyse and simulate stages with their figures staged through FigureFiles; WAIT_AT
+# "commit": each stage waits for its figures when it commits (`with staged_output(...) as stage,
+# FigureFiles(stage) as figures: ...`); "end": the figure stages commit after the whole run
+# has computed, so the worker draws while tune and certify compute
 _WITH_FIGURE_FILES = """
 import sys
 import srcdob.io as io
+import srcdob.pipeline as pipeline
 import srcdob.reports.outputs as outputs
 from srcdob.reports.figures import FigureFiles
-deferred = {}
+deferred, later = {}, []
 def figure_files(stage, stem, fig, formats):
     deferred.setdefault(id(stage), FigureFiles(stage)).add(stem, fig, formats)
 commit = io.StagedOutput.commit
-def commit_after_figures(self):
-    figures = deferred.pop(id(self), None)
-    if figures is not None:
-        figures.wait()
+def commit_with_figures(self):
+    if id(self) not in deferred:
+        return commit(self)
+    if WAIT_AT == "end":
+        later.append(self)
+        return []
+    deferred.pop(id(self)).wait()
     return commit(self)
-io.StagedOutput.commit = commit_after_figures
+io.StagedOutput.commit = commit_with_figures
 outputs.figure_files = figure_files
+run_study = pipeline.run_study
+def run_then_write(*args, **kwargs):
+    result = run_study(*args, **kwargs)
+    for stage in later:
+        deferred.pop(id(stage)).wait()
+        commit(stage)
+    return result
+pipeline.run_study = run_then_write
 from srcdob.cli import main
 sys.exit(main(sys.argv[1:]))
 """
@@ -79,7 +94,7 @@ def _report(title: str, samples: dict[str, list[float]]) -> None:
         median = statistics.median(times)
         ratio = f"   new/old {median / base:5.2f}" if base else ""
         print(
-            f"  {name:<16} median {median:7.2f} s   min {min(times):7.2f}   "
+            f"  {name:<20} median {median:7.2f} s   min {min(times):7.2f}   "
             f"max {max(times):7.2f}   n={len(times)}{ratio}"
         )
 
@@ -95,7 +110,9 @@ def main() -> int:
         label: [str(Path(python).with_name("srcdob")), "run"] for label, python in pythons.items()
     }
     if args.figures:
-        commands["new+FigureFiles"] = [sys.executable, "-c", _WITH_FIGURE_FILES, "run"]
+        for wait_at in ("commit", "end"):
+            code = _WITH_FIGURE_FILES.replace("WAIT_AT", repr(wait_at))
+            commands[f"new+figures@{wait_at}"] = [sys.executable, "-c", code, "run"]
     trees: dict[str, dict[str, bytes]] = {}
     failures: list[str] = []
     reference = _tree(Path(args.reference)) if args.reference else None
