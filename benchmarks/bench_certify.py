@@ -64,7 +64,7 @@ def worker_stage(gains: str) -> None:
         importlib.import_module(module)
     table = from_json(Path(gains).read_text(encoding="utf-8"))
     study = Study("bench", table.plant, dict(table.uncertainty), table.implementation)
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     certificates = [
         certify(
             table.controller_of(row),
@@ -76,8 +76,9 @@ def worker_stage(gains: str) -> None:
         for row in table.rows
         for impl in (None, study.implementation)
     ]
-    elapsed = time.perf_counter() - start
-    print(json.dumps({"seconds": elapsed, "result": json.dumps(certificates, sort_keys=True)}))
+    elapsed, cpu = time.perf_counter() - start, time.process_time() - start_cpu
+    result = json.dumps(certificates, sort_keys=True)
+    print(json.dumps({"seconds": elapsed, "cpu": cpu, "result": result}))
 
 
 def compare(rounds: int, gains: str | None) -> int:
@@ -100,6 +101,8 @@ def compare(rounds: int, gains: str | None) -> int:
         f"{rounds} rounds per version (load average before {load:.2f})"
     )
     print(summary(results, "seconds"))
+    print("CPU time of the process (BLAS threads included), s:")
+    print(summary(results, "cpu"))
     for label, runs in results.items():
         every = [r["seconds"] for r in runs]
         print(f"  {label}: min {min(every):.3f}, max {max(every):.3f}")

@@ -162,14 +162,16 @@ def worker_tune_range(calls: int) -> None:
     study = default_study()
     spec = TuningSpec.from_study(study)
     tune_range(study, spec)  # warm: imports, compiled placement gains, cached ZOH plants
-    times = []
+    times, cpu = [], []
     for _ in range(calls):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         result = tune_range(study, spec)
         times.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
     c = result.evaluation.controller
     gains = repr((c.omega_C, c.omega_Q, result.runs))
-    print(json.dumps({"seconds": statistics.median(times), "times": times, "result": gains}))
+    answer = {"seconds": statistics.median(times), "cpu": statistics.median(cpu)}
+    print(json.dumps({**answer, "times": times, "result": gains}))
 
 
 def compare(rounds: int, calls: int) -> int:
@@ -184,6 +186,8 @@ def compare(rounds: int, calls: int) -> int:
         f"a round: median of {calls} calls after a warm-up (load average before {load:.2f})"
     )
     print(summary(results, "seconds"))
+    print("CPU time of the process (BLAS threads included), s:")
+    print(summary(results, "cpu"))
     for label, runs in results.items():
         every = [t for r in runs for t in r["times"]]
         print(f"  {label}: min {min(every):.3f}, max {max(every):.3f} over all calls")
