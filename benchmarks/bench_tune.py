@@ -12,10 +12,17 @@ grid-frequency Ms or disk margin already breaks the limits is skipped without th
 (the refined check can only find a worse value, so this never drops a feasible point).
 
 Run: ``.venv/bin/python benchmarks/bench_tune.py``.
+
+``--compare``: one :func:`optimise.tune.tune_range` (default study, whole range) in-process,
+previous version against this one (:mod:`_compare`; ``BASE_PYTHON`` names the previous
+version's interpreter): fresh interpreters, interleaved ``--rounds`` rounds, each a warm-up and
+``--calls`` timed calls; medians, extremes and the ratio; the tuned gains and runs of old and
+new must be identical (repr of the floats).  ``python benchmarks/bench_tune.py --compare``.
 """
 
 from __future__ import annotations
 
+import argparse
 import itertools
 import math
 import os
@@ -148,5 +155,56 @@ def main_bench() -> None:
         )
 
 
+def worker_tune_range(calls: int) -> None:
+    """``--worker``: one tune_range in this interpreter (after a warm-up), ``calls`` times."""
+    import json
+
+    study = default_study()
+    spec = TuningSpec.from_study(study)
+    tune_range(study, spec)  # warm: imports, compiled placement gains, cached ZOH plants
+    times, cpu = [], []
+    for _ in range(calls):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        result = tune_range(study, spec)
+        times.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    c = result.evaluation.controller
+    gains = repr((c.omega_C, c.omega_Q, result.runs))
+    answer = {"seconds": statistics.median(times), "cpu": statistics.median(cpu)}
+    print(json.dumps({**answer, "times": times, "result": gains}))
+
+
+def compare(rounds: int, calls: int) -> int:
+    """One tune_range in-process, old against new (see the module docstring)."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from _compare import interleaved, summary
+
+    load = os.getloadavg()[0]
+    results = interleaved(__file__, rounds, str(calls))
+    print(
+        f"one tune_range (default study, whole J_L range), s; {rounds} rounds per version, "
+        f"a round: median of {calls} calls after a warm-up (load average before {load:.2f})"
+    )
+    print(summary(results, "seconds"))
+    print("CPU time of the process (BLAS threads included), s:")
+    print(summary(results, "cpu"))
+    for label, runs in results.items():
+        every = [t for r in runs for t in r["times"]]
+        print(f"  {label}: min {min(every):.3f}, max {max(every):.3f} over all calls")
+    answers = {r["result"] for runs in results.values() for r in runs}
+    print("tuned gains and runs: " + ("identical" if len(answers) == 1 else "DIFFER"))
+    return 0 if len(answers) == 1 else 1
+
+
 if __name__ == "__main__":
+    if "--worker" in sys.argv:
+        worker_tune_range(int(sys.argv[sys.argv.index("--worker") + 1]))
+        raise SystemExit(0)
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--compare", action="store_true", help="old vs new, one tune_range")
+    parser.add_argument("--rounds", type=int, default=5, help="rounds per version (default 5)")
+    parser.add_argument("--calls", type=int, default=3, help="timed calls per round")
+    options = parser.parse_args()
+    if options.compare:
+        raise SystemExit(compare(options.rounds, options.calls))
     main_bench()
