@@ -5,7 +5,7 @@ Targets: the report's build (data, HTML and PDF) under a fifth of the rest of ``
 
 Each repeat runs, interleaved, the previous version's ``srcdob run`` (``--base``, default
 /work/venv-base: no report) and this version's, each in a fresh interpreter; this version's run
-times its report step separately (``write_study_report``), so that ``rest = total − report``.
+times its report step separately (``stage_study_report``), so that ``rest = total − report``.
 Medians over the repeats; the base run shows what the rest of the run costs without the report.
 
 Run: ``python benchmarks/bench_report.py [--repeats 3] [--base /work/venv-base]``.
@@ -30,15 +30,15 @@ import srcdob.commands.run as run_command
 from srcdob.cli import main
 
 timed = {}
-original = run_command.write_study_report
+original = run_command.stage_study_report
 
-def write_study_report(*args, **kwargs):
+def stage_study_report(*args, **kwargs):
     start = time.perf_counter()
     written = original(*args, **kwargs)
     timed["report"] = time.perf_counter() - start
     return written
 
-run_command.write_study_report = write_study_report
+run_command.stage_study_report = stage_study_report
 start = time.perf_counter()
 code = main(["run", "--out", sys.argv[1], "--quiet"])
 timed["total"] = time.perf_counter() - start
