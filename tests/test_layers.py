@@ -1,0 +1,69 @@
+"""The layers stay one-way: symbolic → core → optimise → pipeline → reports → commands.
+
+Every ``srcdob.*`` import of every module (at the top or inside a function) must come from its
+own layer or one before it; only the package facade (``srcdob/__init__.py``) re-exports from all.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LAYERS = ("symbolic", "core", "optimise", "pipeline", "reports", "commands")
+FOLDERS = {"symbolic": "symbolic", "optimise": "optimise", "reports": "reports"}
+
+
+def _layer(module: str) -> str:
+    parts = module.split(".")
+    if parts[0] != "srcdob" or len(parts) == 1:
+        raise ValueError(module)
+    head = parts[1]
+    if head in ("symbolic", "optimise", "reports", "commands", "pipeline"):
+        return head
+    return "commands" if head == "cli" else "core"
+
+
+def _modules() -> list[tuple[str, Path]]:
+    out = []
+    for path in sorted((ROOT / "srcdob").rglob("*.py")):
+        rel = path.relative_to(ROOT / "srcdob")
+        if rel.parts[0] in FOLDERS:  # the symlinks: read the real folders below
+            continue
+        out.append(("srcdob." + ".".join(rel.with_suffix("").parts), path))
+    for layer, folder in FOLDERS.items():
+        for path in sorted((ROOT / folder).glob("*.py")):
+            out.append((f"srcdob.{layer}.{path.stem}", path))
+    return [(name.removesuffix(".__init__"), path) for name, path in out]
+
+
+def _imports(path: Path) -> set[str]:
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names if a.name.startswith("srcdob.")}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            if node.module.startswith("srcdob."):
+                found.add(node.module)
+            elif node.module == "srcdob":
+                found |= {f"srcdob.{a.name}" for a in node.names}
+    return found
+
+
+MODULES = [(n, p) for n, p in _modules() if n not in ("srcdob", "srcdob._version")]
+
+
+def test_every_module_is_seen() -> None:
+    names = {n for n, _ in MODULES}
+    assert {"srcdob.pipeline", "srcdob.symbolic.checks", "srcdob.optimise.tune"} <= names
+    assert {"srcdob.reports.report", "srcdob.commands.run", "srcdob.digital"} <= names
+    assert len(names) >= 40
+
+
+@pytest.mark.parametrize(("name", "path"), MODULES, ids=[n for n, _ in MODULES])
+def test_imports_go_one_way(name: str, path: Path) -> None:
+    own = LAYERS.index(_layer(name))
+    later = sorted(m for m in _imports(path) if LAYERS.index(_layer(m)) > own)
+    assert not later, f"{name} ({LAYERS[own]}) imports from later layers: {later}"
