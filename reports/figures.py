@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import atexit
 import collections
+import functools
 import io
 import os
 import pickle
 import subprocess
 import sys
 import threading
+import weakref
 from collections.abc import Sequence
 from concurrent.futures import Future
 from pathlib import Path
@@ -26,6 +28,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+from matplotlib.transforms import TransformNode
 
 from srcdob.errors import InputError
 from srcdob.io import StagedOutput
@@ -356,8 +359,55 @@ def _payload(fig: Figure, formats: Sequence[str]) -> bytes | None:
         return None
 
 
-def _draw_job(payload: bytes) -> dict[str, bytes]:
+def _rekey_transforms(root: object) -> None:
+    """Repair the transforms of an unpickled figure (in place).
+
+    matplotlib (3.11) keys ``TransformNode._parents`` by ``id(parent)``, and its
+    ``__setstate__`` keeps the ids of the *pickling* process's parents as keys.  A transform
+    created later at such an address then replaces the entry of an unrelated live parent,
+    whose invalidation is lost: seen as the tick labels of an SVG or PDF drawn after the PNG
+    keeping the PNG's dpi in their offset (7 pt x (120/72 − 1) = 4.67 pt lower), in some runs
+    only (it depends on the addresses).  Keyed by the parents' own ids again, as matplotlib
+    keys them when it builds a figure."""
+    seen: set[int] = set()
+    stack = [root]
+    while stack:
+        obj = stack.pop()
+        if id(obj) in seen:
+            continue
+        seen.add(id(obj))
+        if isinstance(obj, TransformNode):
+            _rekey(obj)
+        if isinstance(obj, dict):
+            stack.extend(obj.values())
+        elif isinstance(obj, list | tuple | set | frozenset):
+            stack.extend(obj)
+        elif type(obj).__module__.startswith("matplotlib") and hasattr(obj, "__dict__"):
+            stack.extend(vars(obj).values())
+
+
+def _rekey(node: Any) -> None:
+    # ``_parents`` is private (not in matplotlib's stubs): id(parent) -> weak reference
+    table: dict[int, weakref.ref[Any]] = {}
+    for ref in node._parents.values():
+        parent = ref()
+        if parent is not None:
+            table[id(parent)] = weakref.ref(parent, functools.partial(_forget, table, id(parent)))
+    node._parents = table
+
+
+def _forget(table: dict[int, weakref.ref[Any]], key: int, _dead: object) -> None:
+    table.pop(key, None)
+
+
+def _load_job(payload: bytes) -> tuple[Any, Figure, list[str]]:
     rc, fig, formats = pickle.loads(payload)
+    _rekey_transforms(fig)
+    return rc, fig, formats
+
+
+def _draw_job(payload: bytes) -> dict[str, bytes]:
+    rc, fig, formats = _load_job(payload)
     with mpl.rc_context(rc):
         return {fmt: figure_bytes(fig, fmt) for fmt in formats}
 

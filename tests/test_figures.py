@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import gc
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from types import ModuleType
 
 import matplotlib as mpl
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
+from matplotlib.transforms import TransformNode
 from numpy.typing import NDArray
 
 from srcdob.analysis import BodeSet, Curve
@@ -294,3 +297,36 @@ def test_a_figure_that_does_not_pickle_is_drawn_here(worker: figures._Worker) ->
     assert render_figure(fig, FORMATS) == {fmt: figure_bytes(fig, fmt) for fmt in FORMATS}
     with pytest.raises(InputError, match="format"):
         render_figure(fig, ("png", "bmp"))
+
+
+def _transform_nodes(root: object) -> list[TransformNode]:
+    """Every TransformNode reachable from ``root`` (gc referents, modules and classes not
+    entered)."""
+    seen: set[int] = set()
+    stack, nodes = [root], []
+    while stack:
+        obj = stack.pop()
+        if id(obj) in seen or isinstance(obj, type | ModuleType):
+            continue
+        seen.add(id(obj))
+        if isinstance(obj, TransformNode):
+            nodes.append(obj)
+        stack.extend(gc.get_referents(obj))
+    return nodes
+
+
+def test_an_unpickled_figure_has_its_transforms_keyed_by_their_parents() -> None:
+    """matplotlib keys a transform's parents by id(parent), and unpickling kept the ids of the
+    pickling process: a new transform at such an address then took the entry of a live parent,
+    which was no longer invalidated (tick labels of the SVG drawn after the PNG kept the PNG's
+    dpi offset, in some runs).  The worker's figures are re-keyed after loading."""
+    figure = bode_figure(_bode())
+    payload = figures._payload(figure, FORMATS)
+    assert payload is not None
+    _, loaded, formats = figures._load_job(payload)
+    assert formats == list(FORMATS)
+    nodes = _transform_nodes(loaded)
+    assert len(nodes) > 100
+    parents = [(key, ref()) for node in nodes for key, ref in node._parents.items()]  # type: ignore[attr-defined]
+    assert parents
+    assert all(parent is None or key == id(parent) for key, parent in parents)
