@@ -58,6 +58,8 @@ CONSTRAINTS: dict[str, tuple[str, str]] = {
 }
 
 _SECTION = "tuning"
+MAX_MULTISTART = 49  # the multi-start scan of optimise.tune has 7 × 7 points
+MAX_HORIZON_SAMPLES = 1e7
 _TWO_PI = 2.0 * math.pi
 
 
@@ -245,10 +247,16 @@ class TuningSpec:
         self._check_numbers()
         for name in ("omega_C_bounds", "omega_Q_bounds"):
             object.__setattr__(self, name, _bounds(name, getattr(self, name)))
-        for name, minimum in (("bins", 1), ("grid_points", 2), ("multistart", 1)):
-            object.__setattr__(
-                self, name, validate.integer(name, getattr(self, name), minimum=minimum)
+        for name, minimum, maximum, why in (
+            ("bins", 1, 64, "schedule bins"),
+            ("grid_points", 2, 201, "plant samples per range"),
+            ("multistart", 1, MAX_MULTISTART, f"starts; the scan has {MAX_MULTISTART} points"),
+        ):
+            value = validate.integer(name, getattr(self, name), minimum=minimum)
+            validate.integer(
+                name, value, maximum=maximum, reason=f"must be at most {maximum} ({why})"
             )
+            object.__setattr__(self, name, value)
         validate.boolean("b_mn_zero", self.b_mn_zero)
 
     def _check_names(self) -> None:
@@ -325,6 +333,13 @@ class TuningSpec:
             )
         if self.horizon < 10 * ts:  # an integral over fewer samples says nothing about a mode
             raise InputError("horizon", self.horizon, f"must be >= 10 sample times ({10 * ts:g} s)")
+        if self.horizon > MAX_HORIZON_SAMPLES * ts:  # each sample is simulated exactly
+            raise InputError(
+                "horizon",
+                self.horizon,
+                f"must be at most {MAX_HORIZON_SAMPLES:g} sample times "
+                f"({MAX_HORIZON_SAMPLES * ts:g} s at this sampling)",
+            )
         nyquist = math.pi / ts
         for name in ("omega_C_bounds", "omega_Q_bounds"):
             lo, hi = getattr(self, name)

@@ -48,6 +48,9 @@ __all__ = [
 ]
 
 PLANT_KEYS = ("J_M", "B_M", "J_L", "B_L", "K", "n")
+# limits of the digital implementation that the numerics need (checked before any work)
+MIN_SAMPLE_TIME, MAX_SAMPLE_TIME = 1e-9, 0.1
+MAX_DELAY_SAMPLES = 100
 OBSERVER_FORMS = ("velocity", "matched")
 _POSITIVE = ("J_M", "J_L", "K", "n")
 _NONNEGATIVE = ("B_M", "B_L")
@@ -172,8 +175,19 @@ class Implementation:
     observer: str = "velocity"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "sample_time", validate.positive("sample_time", self.sample_time))
+        ts = validate.positive("sample_time", self.sample_time)
+        validate.within(
+            "sample_time", ts, MIN_SAMPLE_TIME, MAX_SAMPLE_TIME,
+            reason=f"must be in [{MIN_SAMPLE_TIME:g}, {MAX_SAMPLE_TIME:g}] s "
+            "(sampling from 10 Hz to 1 GHz)",
+        )  # fmt: skip
+        object.__setattr__(self, "sample_time", ts)
         delay = validate.integer("delay_samples", self.delay_samples, minimum=0)
+        validate.integer(
+            "delay_samples", delay, maximum=MAX_DELAY_SAMPLES,
+            reason=f"must be at most {MAX_DELAY_SAMPLES} (each sample of delay is a state of "
+            "every loop model)",
+        )  # fmt: skip
         object.__setattr__(self, "delay_samples", delay)
         if self.torque_limit is not None:
             limit = validate.positive("torque_limit", self.torque_limit)
