@@ -671,8 +671,8 @@ def run_study(
     """
     for name in skip:
         choice("skip", name, STAGES, reason="unknown stage; one of {choices}")
-    _check_study(study)
-    spec = tuning_spec(study)  # bad [tuning] settings stop the run before anything is done
+    _check_study(study)  # bad [tuning] settings stop the run before anything is done
+    spec = tuning_spec(study)
     done: dict[str, Any] = {}
     failures: dict[str, str] = {}
 
@@ -716,5 +716,8 @@ def run_study(
 
 
 def _check_study(study: object) -> None:
+    """A :class:`Study` whose every section is valid, ``[tuning]`` included: a stage that does
+    not tune still rejects a malformed ``[tuning]`` (light: no casadi is imported)."""
     if not isinstance(study, Study):
         raise InputError("study", study, "must be a Study (srcdob.load_study)")
+    tuning_spec(study)

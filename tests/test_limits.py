@@ -65,3 +65,15 @@ def test_limits_exit_2_before_any_work(  # noqa: PLR0917 (pytest passes paramete
 def test_multistart_cap_is_the_scan() -> None:
     """The cap written in the error is the number of scan points the tuner has."""
     assert tune._SCAN**2 == MAX_MULTISTART
+
+
+@pytest.mark.parametrize("command", ["verify", "derive", "analyse", "simulate", "certify"])
+def test_commands_that_do_not_tune_reject_a_malformed_tuning_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], command: str
+) -> None:
+    study = _study(tmp_path, tuning="max_Ms = -1")
+    out = ["--out", str(tmp_path / "out")] if command != "verify" else []
+    assert main([command, "--config", str(study), *out]) == 2
+    err = capsys.readouterr().err
+    assert "tuning.max_Ms = -1" in err
+    assert not (tmp_path / "out").exists()
