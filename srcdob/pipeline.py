@@ -643,12 +643,15 @@ class StudyResults:
 
     @property
     def exit_code(self) -> int:
-        """1 when a stage failed, a check did not hold or a design is unstable, else 0."""
+        """1 when a stage failed, a check did not hold, a simulated loop or a certified design
+        is unstable, else 0."""
         checks = [
             *(self.verification.checks if self.verification is not None else ()),
             *(self.derivation.checks if self.derivation is not None else ()),
         ]
-        unstable = self.certificates is not None and self.certificates.unstable
+        unstable = (self.certificates is not None and self.certificates.unstable) or bool(
+            self.simulation is not None and self.simulation.unstable
+        )
         return 1 if self.failures or unstable or not all(c.holds for c in checks) else 0
 
 

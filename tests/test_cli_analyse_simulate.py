@@ -264,3 +264,27 @@ def test_simulate_unstable_loop_exit_1_nothing_written(
     assert "warning: src+srcdob is unstable" in err
     assert "diverged" in err
     assert not out.exists()
+
+
+def test_simulate_unstable_but_finite_is_exit_1(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """An unstable loop whose short run stays finite is still an exit 1, with the reason; the
+    files (which show the divergence) are written."""
+    config = tmp_path / "slow.toml"
+    config.write_text(
+        'name = "slow"\n[plant]\nJ_M = 4e-5\nB_M = 1e-5\nJ_L = 0.1\nB_L = 10.0\nK = 1.05\n'
+        "n = 120\n[implementation]\nsample_time = 1e-3\ndelay_samples = 1\n",
+        encoding="utf-8",
+    )
+    trajectory = tmp_path / "short.csv"
+    rows = [f"{k * 1e-3:.6g},{1e-3 * k / 50:.6g}" for k in range(51)]
+    trajectory.write_text("t,theta_L_ref\n" + "\n".join(rows) + "\n", encoding="utf-8")
+    out = tmp_path / "out"
+    code = _simulate(
+        out, "--config", str(config), "--scenario", "tracking", "--trajectory", str(trajectory)
+    )
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "unstable on the true plant: src+srcdob" in err
+    assert (out / "simulation.json").exists()

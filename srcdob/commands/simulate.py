@@ -126,4 +126,11 @@ def run(args: argparse.Namespace) -> int:
     with staged_output(args.out) as stage:
         write_simulation(stage, simulation, formats)
     print(simulation_text(simulation))
+    if simulation.unstable:  # the files record the divergence; the exit code says it
+        names = ", ".join(simulation.unstable)
+        print(
+            f"srcdob simulate: unstable on the true plant: {names} (the responses diverge)",
+            file=sys.stderr,
+        )
+        return 1
     return 0
