@@ -62,11 +62,13 @@ def parse_formats(text: str, field: str = "--formats") -> tuple[str, ...]:
 
 
 def figure_files(stage: StagedOutput, stem: str, fig: Any, formats: Sequence[str]) -> None:
-    """Stage a figure in each of ``formats`` (:func:`srcdob.reports.figures.figure_files`: the
-    PNG drawn here while a worker process draws the vector formats, same bytes)."""
-    from srcdob.reports.figures import figure_files as stage_figure
+    """Stage a figure in each of ``formats``, drawn in this process (the worker process of
+    :mod:`srcdob.reports.figures` costs more CPU than it saves unless a core is idle:
+    ``benchmarks/bench_run.py``)."""
+    from srcdob.reports.figures import figure_bytes
 
-    stage_figure(stage, stem, fig, formats)
+    for fmt in formats:
+        stage.write_bytes(f"{stem}.{fmt}", figure_bytes(fig, fmt))
 
 
 def slug(name: str) -> str:

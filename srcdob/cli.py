@@ -10,9 +10,10 @@ traceback), 130 interrupted (Ctrl-C; nothing half-written).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from types import ModuleType
 from typing import NoReturn
 
@@ -58,6 +59,24 @@ def _build_parser(name: str | None) -> tuple[argparse.ArgumentParser, dict[str, 
     return parser, modules
 
 
+@contextlib.contextmanager
+def _numerics(command: str) -> Iterator[None]:
+    """For the commands that compute numerically: BLAS limited to one thread for the whole
+    command (small matrices; the library's own entry points limit it too, but not the code
+    between them). The BLAS libraries are loaded first so that the limit reaches them; this
+    process is the command's own, so the limit leaks into nobody's program."""
+    if command in ("verify", "derive"):
+        yield
+        return
+    import numpy  # noqa: F401  (loads numpy's BLAS)
+    import scipy.linalg  # noqa: F401  (and scipy's)
+
+    from srcdob._threads import one_blas_thread
+
+    with one_blas_thread():
+        yield
+
+
 def _chosen(argv: Sequence[str]) -> str | None:
     return next((a for a in argv if a in COMMANDS), None)
 
@@ -72,7 +91,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(stop.code or 0)
     module = modules[args.command]
     try:
-        return int(module.run(args))
+        with _numerics(args.command):
+            return int(module.run(args))
     except InputError as err:
         print(f"srcdob {args.command}: error: {err}", file=sys.stderr)
         return 2

@@ -60,6 +60,7 @@ __all__ = [
     "analyse_study",
     "certify_design",
     "certify_table",
+    "check_table",
     "comparison_controllers",
     "derive_study",
     "run_study",
@@ -596,6 +597,66 @@ def study_of_table(table: GainTable, name: str) -> Study:
         uncertainty=dict(table.uncertainty),
         implementation=table.implementation,
     )
+
+
+def check_table(table: GainTable, *, rtol: float = 1e-6) -> list[str]:
+    """What a gain table claims that its own contents do not support, one sentence per finding
+    (empty when every row holds):
+
+    * the stored difference-equation coefficients (what the firmware runs) must be those of the
+      controller its ω_C, ω_Q and nominal values describe (relative ``1e-12`` of each block's
+      largest coefficient);
+    * the stored ``stable`` flag and every ``worst_*`` value must agree (``rtol``) with the
+      row's own robustness evaluation over its J_L range, with the table's grid.
+    """
+    from srcdob.digital import difference_equations
+    from srcdob.optimise.robustness import Box, robustness
+
+    study = study_of_table(table, "gain table")
+    points = int(table.meta.get("tuning", {}).get("grid_points", 9))
+    problems = []
+    for k, row in enumerate(table.rows):
+        ctrl = table.controller_of(row)
+        expected = difference_equations(ctrl, table.implementation)["blocks"]
+        for name, stored in sorted(row.difference_equations.items()):
+            want = expected.get(name)
+            if want is None:
+                problems.append(f"row {k}: block {name} is not part of this controller")
+                continue
+            for part, got in (("b", stored.b), ("a", stored.a)):
+                ref = list(want[part])
+                scale = max((abs(x) for x in ref), default=1.0) or 1.0
+                if len(got) != len(ref) or any(
+                    abs(g - r) > 1e-12 * scale for g, r in zip(got, ref, strict=False)
+                ):
+                    problems.append(
+                        f"row {k}: block {name}.{part} = {list(got)} disagrees with ω_C = "
+                        f"{row.omega_C:.6g}, ω_Q = {_fmt_number(row.omega_Q)} and the nominal "
+                        f"plant (expected {ref})"
+                    )
+        box = Box.from_study(study, _pair(row.J_L_range))
+        report = robustness(ctrl, box, table.implementation, points=points)
+        if report.stable != row.stable:
+            problems.append(
+                f"row {k}: stable = {row.stable} is not what its eigenvalues say ({report.verdict})"
+            )
+        for key, value in report.worst_fields().items():
+            stored_value = getattr(row, key)
+            if not key.endswith("_J_L") and not _agrees(stored_value, value, rtol):
+                problems.append(f"row {k}: {key} = {stored_value:.6g}, re-evaluated {value:.6g}")
+    return problems
+
+
+def _fmt_number(value: float | None) -> str:
+    return "none" if value is None else f"{value:.6g}"
+
+
+def _agrees(a: float, b: float, rtol: float) -> bool:
+    if math.isnan(a) or math.isnan(b):
+        return math.isnan(a) and math.isnan(b)
+    if math.isinf(a) or math.isinf(b):
+        return a == b
+    return abs(a - b) <= rtol * max(abs(a), abs(b), 1e-300)
 
 
 def certify_table(

@@ -54,20 +54,24 @@ def test_bad_gains_file(
     assert not out.exists()
 
 
-def _gains_file(tmp_path: Path) -> Path:
-    from test_tables import _table
+@pytest.fixture(scope="module")
+def real_gains(tmp_path_factory: pytest.TempPathFactory) -> str:
+    """A gains.json of `srcdob tune --no-schedule` on the default study (its text)."""
+    out = tmp_path_factory.mktemp("tuned")
+    assert main(["tune", "--no-schedule", "--out", str(out / "t")]) == 0
+    return (out / "t" / "gains.json").read_text(encoding="utf-8")
 
-    from srcdob.optimise.tables import to_json
 
+def _gains_file(tmp_path: Path, text: str) -> Path:
     path = tmp_path / "gains.json"
-    path.write_text(to_json(_table("src+srcdob", bins=1)))
+    path.write_text(text, encoding="utf-8")
     return path
 
 
 def test_gains_rows_are_certified_on_their_own_study(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], real_gains: str
 ) -> None:
-    gains = _gains_file(tmp_path)
+    gains = _gains_file(tmp_path, real_gains)
     out = tmp_path / "cert"
     code = main(["certify", "--gains", str(gains), "--loop", "continuous", "--fast",
                  "--out", str(out)])  # fmt: skip
@@ -80,9 +84,9 @@ def test_gains_rows_are_certified_on_their_own_study(
 
 
 def test_gains_from_another_study_exit_2(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], real_gains: str
 ) -> None:
-    gains = _gains_file(tmp_path)
+    gains = _gains_file(tmp_path, real_gains)
     config = tmp_path / "stiff.toml"
     config.write_text(
         'name = "stiff"\n[plant]\nJ_M = 4e-5\nB_M = 1e-5\nJ_L = 0.1\nB_L = 10.0\nK = 3.0\nn = 120\n'
@@ -90,3 +94,33 @@ def test_gains_from_another_study_exit_2(
     )
     assert main(["certify", "--config", str(config), "--gains", str(gains), "--fast"]) == 2
     assert "was tuned for another plant" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("tamper", "finding"),
+    [
+        (lambda r: r["difference_equations"]["C_FB"]["b"].__setitem__(0, 1.0), "block C_FB.b"),
+        (lambda r: r["difference_equations"]["Q"]["a"].__setitem__(1, -0.5), "block Q.a"),
+        (lambda r: r.__setitem__("worst_Ms", 1.01), "worst_Ms = 1.01, re-evaluated"),
+        (lambda r: r.__setitem__("worst_phase_margin_deg", 89.0), "worst_phase_margin_deg"),
+        (lambda r: r.__setitem__("stable", False), "stable = False is not what"),
+    ],
+    ids=["coefficients", "q-filter", "Ms-claim", "PM-claim", "stable-flag"],
+)
+def test_tampered_gains_are_caught(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    real_gains: str,
+    tamper: object,
+    finding: str,
+) -> None:
+    """certify --gains certifies what the file holds: coefficients that do not belong to the
+    stored ω_C, ω_Q, and claims its own evaluation does not confirm, are exit 1 naming the row."""
+    data = json.loads(real_gains)
+    tamper(data["rows"][0])  # type: ignore[operator]
+    gains = _gains_file(tmp_path, json.dumps(data))
+    out = tmp_path / "cert"
+    assert main(["certify", "--gains", str(gains), "--fast", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "row 0: " + finding in err
+    assert not out.exists()

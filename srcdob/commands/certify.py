@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from srcdob.commands import add_config, study_from_args
-from srcdob.errors import InputError
+from srcdob.errors import CheckFailed, InputError
 from srcdob.io import staged_output
 from srcdob.params import Study
 
@@ -80,7 +80,13 @@ def _check_agrees(args: argparse.Namespace, study: Study, tuned_for: Study) -> N
 
 
 def run(args: argparse.Namespace) -> int:
-    from srcdob.pipeline import CERTIFIED_LOOPS, certify_design, certify_table, study_of_table
+    from srcdob.pipeline import (
+        CERTIFIED_LOOPS,
+        certify_design,
+        certify_table,
+        check_table,
+        study_of_table,
+    )
     from srcdob.reports.outputs import certificates_text, write_certificates
 
     study = study_from_args(args)
@@ -91,6 +97,12 @@ def run(args: argparse.Namespace) -> int:
         table = _table(args.gains)
         name = f"{study.name} (from {Path(args.gains).name})"
         _check_agrees(args, study, study_of_table(table, name))
+        problems = check_table(table)
+        if problems:  # certify what the file holds, or nothing
+            raise CheckFailed(
+                f"{args.gains} does not hold together ({len(problems)} findings): "
+                + "; ".join(problems)
+            )
         certificates = certify_table(table, loops=loops, fast=args.fast, name=name)
     print(certificates_text(certificates))
     if args.out is not None:
