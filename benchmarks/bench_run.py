@@ -7,11 +7,12 @@ ratio of the medians.  Variants:
 * ``old``: ``srcdob`` of the previous version (:mod:`_compare`: ``BASE_PYTHON`` names its
   interpreter, default ``/work/venv-base/bin/python``);
 * ``new``: ``srcdob`` of this environment;
-* ``new+figures@commit`` and ``new+figures@end`` (with ``--figures``): this environment with
-  the analyse and simulate figures staged through :class:`srcdob.reports.figures.FigureFiles`
-  (drawn by the worker process), waited for when the stage commits, or only after the whole
-  run has computed (the figure stages commit last, so the worker draws while tune and certify
-  compute) — patched in for the benchmark, as the pipeline does not call it yet.
+* ``new, figures here``: this environment with the figure worker disabled (every figure drawn
+  in the run's process, as before the writers used :func:`srcdob.reports.figures.figure_files`);
+* ``new+figures@end`` (with ``--figures``): this environment with the analyse and simulate
+  figures staged through :class:`srcdob.reports.figures.FigureFiles`, their stages committed
+  only after the whole run has computed (so the worker draws while tune and certify compute)
+  — patched in for the benchmark, as the pipeline does not do it.
 
 Wall time is what the user waits for; the CPU time of the run's processes (the figure worker
 included) is reported too, as it is less sensitive to other jobs on a shared machine (but
@@ -37,10 +38,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _compare import interpreters
 
-# the analyse and simulate stages with their figures staged through FigureFiles; WAIT_AT
-# "commit": each stage waits for its figures when it commits (`with staged_output(...) as stage,
-# FigureFiles(stage) as figures: ...`); "end": the figure stages commit after the whole run
-# has computed, so the worker draws while tune and certify compute
+# the analyse and simulate stages with their figures staged through FigureFiles, committed
+# after the whole run has computed, so the worker draws while tune and certify compute
 _WITH_FIGURE_FILES = """
 import sys
 import srcdob.io as io
@@ -54,11 +53,8 @@ commit = io.StagedOutput.commit
 def commit_with_figures(self):
     if id(self) not in deferred:
         return commit(self)
-    if WAIT_AT == "end":
-        later.append(self)
-        return []
-    deferred.pop(id(self)).wait()
-    return commit(self)
+    later.append(self)
+    return []
 io.StagedOutput.commit = commit_with_figures
 outputs.figure_files = figure_files
 run_study = pipeline.run_study
@@ -69,6 +65,16 @@ def run_then_write(*args, **kwargs):
         commit(stage)
     return result
 pipeline.run_study = run_then_write
+from srcdob.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+# every figure drawn in the run's process: the worker never starts
+_WITHOUT_WORKER = """
+import sys
+import srcdob.reports.figures as figures
+figures._WORKER.state = "broken"
 from srcdob.cli import main
 sys.exit(main(sys.argv[1:]))
 """
@@ -102,17 +108,16 @@ def _report(title: str, samples: dict[str, list[float]]) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds (default 5)")
-    parser.add_argument("--figures", action="store_true", help="also time new+FigureFiles")
+    parser.add_argument("--figures", action="store_true", help="also time new+figures@end")
     parser.add_argument("--reference", default=None, metavar="DIR", help="expected outputs")
     args = parser.parse_args()
     pythons = interpreters()
     commands = {
         label: [str(Path(python).with_name("srcdob")), "run"] for label, python in pythons.items()
     }
+    commands["new, figures here"] = [sys.executable, "-c", _WITHOUT_WORKER, "run"]
     if args.figures:
-        for wait_at in ("commit", "end"):
-            code = _WITH_FIGURE_FILES.replace("WAIT_AT", repr(wait_at))
-            commands[f"new+figures@{wait_at}"] = [sys.executable, "-c", code, "run"]
+        commands["new+figures@end"] = [sys.executable, "-c", _WITH_FIGURE_FILES, "run"]
     trees: dict[str, dict[str, bytes]] = {}
     failures: list[str] = []
     reference = _tree(Path(args.reference)) if args.reference else None
