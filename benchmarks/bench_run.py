@@ -10,13 +10,14 @@ ratio of the medians.  Variants:
 * ``new, figures here``: this environment with the figure worker disabled (every figure drawn
   in the run's process, as before the writers used :func:`srcdob.reports.figures.figure_files`);
 * ``new+figures@end`` (with ``--figures``): this environment with the analyse and simulate
-  figures staged through :class:`srcdob.reports.figures.FigureFiles`, their stages committed
-  only after the whole run has computed (so the worker draws while tune and certify compute)
-  — patched in for the benchmark, as the pipeline does not do it.
+  figures staged through :class:`srcdob.reports.figures.FigureFiles`, waited for when the
+  run's staged output commits at the end (so the worker draws while tune and certify
+  compute) — patched in for the benchmark, as the writers draw each figure at once.
 
 Wall time is what the user waits for; the CPU time of the run's processes (the figure worker
 included) is reported too, as it is less sensitive to other jobs on a shared machine (but
-counts parallel work in full).  Output trees are compared file by file: the runs of the new
+counts parallel work in full).  Output trees are compared file by file (but for the report's
+files, which hold the date and the ``--out`` folder): the runs of the new
 variants with each other (and with ``--reference DIR``, e.g. the outputs of the version this
 one must reproduce) — a difference fails the benchmark — and, for information, old with new.
 
@@ -38,33 +39,24 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _compare import interpreters
 
-# the analyse and simulate stages with their figures staged through FigureFiles, committed
-# after the whole run has computed, so the worker draws while tune and certify compute
+# the analyse and simulate figures staged through FigureFiles: the run stages every file in one
+# StagedOutput committed at the end, so the worker draws while tune and certify compute
 _WITH_FIGURE_FILES = """
 import sys
 import srcdob.io as io
-import srcdob.pipeline as pipeline
 import srcdob.reports.outputs as outputs
 from srcdob.reports.figures import FigureFiles
-deferred, later = {}, []
+deferred = {}
 def figure_files(stage, stem, fig, formats):
-    deferred.setdefault(id(stage), FigureFiles(stage)).add(stem, fig, formats)
+    key = (id(stage._files), stage._prefix)
+    deferred.setdefault(key, FigureFiles(stage)).add(stem, fig, formats)
 commit = io.StagedOutput.commit
-def commit_with_figures(self):
-    if id(self) not in deferred:
-        return commit(self)
-    later.append(self)
-    return []
-io.StagedOutput.commit = commit_with_figures
+def commit_after_figures(self):
+    for key in [k for k in deferred if k[0] == id(self._files)]:
+        deferred.pop(key).wait()
+    return commit(self)
+io.StagedOutput.commit = commit_after_figures
 outputs.figure_files = figure_files
-run_study = pipeline.run_study
-def run_then_write(*args, **kwargs):
-    result = run_study(*args, **kwargs)
-    for stage in later:
-        deferred.pop(id(stage)).wait()
-        commit(stage)
-    return result
-pipeline.run_study = run_then_write
 from srcdob.cli import main
 sys.exit(main(sys.argv[1:]))
 """
@@ -80,8 +72,13 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+# files that record when and with which --out the run was made (the report stage's)
+_VARIABLE = ("report.html", "report.pdf", "report/report.json")
+
+
 def _tree(root: Path) -> dict[str, bytes]:
-    return {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+    files = {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+    return {name: data for name, data in files.items() if name not in _VARIABLE}
 
 
 def _differ(a: dict[str, bytes], b: dict[str, bytes]) -> list[str]:
