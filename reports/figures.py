@@ -628,9 +628,11 @@ def render_figure(fig: Figure, formats: Sequence[str], parallel: bool = True) ->
     return {fmt: done[fmt] for fmt in wanted}
 
 
-def figure_files(stage: StagedOutput, stem: str, fig: Figure, formats: Sequence[str]) -> None:
+def figure_files(
+    stage: StagedOutput, stem: str, fig: Figure, formats: Sequence[str], parallel: bool = True
+) -> None:
     """Stage ``stem.<fmt>`` for each of ``formats`` (:func:`render_figure`)."""
-    for fmt, data in render_figure(fig, formats).items():
+    for fmt, data in render_figure(fig, formats, parallel).items():
         stage.write_bytes(f"{stem}.{fmt}", data)
 
 

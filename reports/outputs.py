@@ -23,6 +23,7 @@ if TYPE_CHECKING:
     from srcdob.optimise.tables import GainTable
     from srcdob.pipeline import Analysis, CertificateSet, Simulation, Tuning, Verification
     from srcdob.symbolic.artifacts import Derivation
+    from srcdob.symbolic.errata import Erratum
 
 __all__ = [
     "FIGURE_FORMATS",
@@ -65,10 +66,9 @@ def figure_files(stage: StagedOutput, stem: str, fig: Any, formats: Sequence[str
     """Stage a figure in each of ``formats``, drawn in this process (the worker process of
     :mod:`srcdob.reports.figures` costs more CPU than it saves unless a core is idle:
     ``benchmarks/bench_run.py``)."""
-    from srcdob.reports.figures import figure_bytes
+    from srcdob.reports.figures import figure_files as stage_figure
 
-    for fmt in formats:
-        stage.write_bytes(f"{stem}.{fmt}", figure_bytes(fig, fmt))
+    stage_figure(stage, stem, fig, formats, parallel=False)
 
 
 def slug(name: str) -> str:
@@ -117,19 +117,22 @@ def verification_text(verification: Verification) -> str:
         note = textwrap.wrap(e.note, 77) or [""]
         lines.append(f"{e.equation:<10} {e.status:<11} {note[0]}")
         lines += [" " * 22 + more for more in note[1:]]
-    statuses = ("holds", "convention", "wrong")
-    counts = {s: sum(e.status == s for e in verification.errata) for s in statuses}
     lines.append("")
-    lines.append(", ".join(f"{v} {k}" for k, v in counts.items()))
+    lines.append(_errata_counts(verification.errata))
     return "\n".join(lines)
 
 
 def derivation_text(derivation: Derivation) -> str:
     """How many checks hold and how the errata are distributed, in one line."""
     holds = sum(c.holds for c in derivation.checks)
-    statuses = ("holds", "convention", "wrong")
-    counts = ", ".join(f"{sum(e.status == s for e in derivation.errata)} {s}" for s in statuses)
+    counts = _errata_counts(derivation.errata)
     return f"{holds} of {len(derivation.checks)} checks hold; errata: {counts}"
+
+
+def _errata_counts(errata: Sequence[Erratum]) -> str:
+    """``"17 holds, 2 convention, 8 wrong"``."""
+    statuses = ("holds", "convention", "wrong")
+    return ", ".join(f"{sum(e.status == s for e in errata)} {s}" for s in statuses)
 
 
 def write_derivation(stage: StagedOutput, derivation: Derivation) -> None:

@@ -224,7 +224,7 @@ def analyse_study(
     from srcdob.margins import margins
     from srcdob.optimise.robustness import robustness
 
-    _check_study(study)
+    spec = _check_study(study)
     ctrls = dict(controllers) if controllers is not None else comparison_controllers(study.plant)
     if "src+srcdob" not in ctrls:
         raise InputError("controllers", sorted(ctrls), "must include src+srcdob (Fig. 8)")
@@ -244,7 +244,6 @@ def analyse_study(
         for name, c in ctrls.items()
     }
     reports = {name: robustness(c, study, impl, points=sweep_points) for name, c in ctrls.items()}
-    spec = tuning_spec(study)
     limits = {
         "Ms": spec.max_Ms,
         "disk_margin": spec.min_disk_margin,
@@ -465,8 +464,8 @@ def tune_study(
     from srcdob.optimise.tables import GainTable
     from srcdob.optimise.tune import Progress, tune_range
 
-    _check_study(study)
-    spec = spec if spec is not None else tuning_spec(study)
+    checked = _check_study(study)
+    spec = spec if spec is not None else checked
     if "J_L" not in study.uncertainty:
         raise InputError("uncertainty.J_L", None, "a J_L range is required for tuning")
     rng = study.range_of("J_L")
@@ -735,8 +734,7 @@ def run_study(
     """
     for name in skip:
         choice("skip", name, STAGES, reason="unknown stage; one of {choices}")
-    _check_study(study)  # bad [tuning] settings stop the run before anything is done
-    spec = tuning_spec(study)
+    spec = _check_study(study)  # bad [tuning] settings stop the run before anything is done
     done: dict[str, Any] = {}
     failures: dict[str, str] = {}
 
@@ -779,9 +777,9 @@ def run_study(
     )
 
 
-def _check_study(study: object) -> None:
-    """A :class:`Study` whose every section is valid, ``[tuning]`` included: a stage that does
-    not tune still rejects a malformed ``[tuning]`` (light: no casadi is imported)."""
+def _check_study(study: object) -> TuningSpec:
+    """A :class:`Study` whose every section is valid, ``[tuning]`` included (a stage that does
+    not tune still rejects a malformed one; light: no casadi is imported); its tuning spec."""
     if not isinstance(study, Study):
         raise InputError("study", study, "must be a Study (srcdob.load_study)")
-    tuning_spec(study)
+    return tuning_spec(study)
