@@ -40,7 +40,9 @@ __all__ = [
     "geometric_bins",
     "geometric_points",
     "max_decay_rate",
+    "plant_defaults",
     "sampling_defaults",
+    "study_defaults",
 ]
 
 TUNABLE_CONTROLLERS = ("src+srcdob", "pid+dob")
@@ -58,8 +60,17 @@ CONSTRAINTS: dict[str, tuple[str, str]] = {
 }
 
 _SECTION = "tuning"
+_RECORDS = ("derived", "derived_notes")  # TuningSpec fields that record, not configure
 MAX_MULTISTART = 49  # the multi-start scan of optimise.tune has 7 × 7 points
 MAX_HORIZON_SAMPLES = 1e7
+# a derived horizon stops here (a user-given one may go up to MAX_HORIZON_SAMPLES)
+DERIVED_HORIZON_SAMPLES = 1e6
+# the fixed defaults of the plant-dependent settings (see TuningSpec and plant_defaults)
+_DEFAULT_DECAY_RATE = 5.0
+_DEFAULT_DAMPING = 0.02
+_DEFAULT_HORIZON = 1.0
+_DEFAULT_GRID_POINTS = 9
+_GRID_RATIO = 1.26  # neighbouring plant samples differ by at most this factor in J_L
 _TWO_PI = 2.0 * math.pi
 
 
@@ -93,6 +104,121 @@ def sampling_defaults(sample_time: float) -> dict[str, tuple[float, float]]:
         "omega_C_bounds": (_TWO_PI * min(5.0, fs / 2000), _TWO_PI * min(200.0, fs / 50)),
         "omega_Q_bounds": (_TWO_PI * min(10.0, fs / 1000), _TWO_PI * min(1500.0, fs * 3 / 20)),
     }
+
+
+def _resonance_modes(study: Study) -> list[tuple[float, float, float]]:
+    """``(decay rate, damping ratio, J_L)`` of the plant's own oscillatory pole pair at the
+    plant samples of the uncertainty box: ``J_L`` at 9 geometric points of its range, every
+    other uncertain parameter at both ends of its range (the rest nominal)."""
+    import numpy as np
+
+    from srcdob.plant import plant_matrices
+
+    axes: list[tuple[str, list[float]]] = []
+    for key, (lo, hi) in sorted(study.uncertainty.items()):
+        points = geometric_points(lo, hi, 9) if key == "J_L" else sorted({lo, hi})
+        axes.append((key, points))
+    modes = []
+    for combo in itertools.product(*[points for _, points in axes]):
+        values = {key: value for (key, _), value in zip(axes, combo, strict=True)}
+        plant = study.plant.with_values(**values)
+        A, _, _ = plant_matrices(plant)
+        for pole in np.linalg.eigvals(A):
+            if pole.imag > 0:
+                modes.append((float(-pole.real), float(-pole.real / abs(pole)), plant.J_L))
+    return modes
+
+
+def plant_defaults(study: Study) -> tuple[dict[str, Any], dict[str, str]]:
+    """The defaults of the settings that follow the plant, when ``[tuning]`` does not give them,
+    and for each one that differs from its fixed default, why (the rule of
+    :class:`TuningSpec`'s defaults):
+
+    * ``min_decay_rate`` and ``min_damping``: SRC leaves the plant's own resonance where it
+      is (section III-A), so a limit above what that pole pair has at some J_L of the range
+      is infeasible by construction.  When the least decay rate (or damping ratio) of the
+      plant's resonance over the uncertainty box is below the fixed default (5 1/s, 0.02),
+      the default becomes half of it.  An undamped plant keeps the fixed defaults (zero would
+      admit marginal modes): the tuner then reports it infeasible and why.
+    * ``min_decay_rate`` is also at most a tenth of the upper ``omega_C_bounds`` (on a 100 Hz
+      drive the feedback can be no faster than 12.6 rad/s, too slow to decay at 5 1/s).
+    * ``horizon = max(1 s, 5/min_decay_rate)``: five time constants of the slowest mode the
+      decay limit allows, at most 10⁶ samples.
+    * ``grid_points = max(9, ⌈ln(J_L,hi/J_L,lo)/ln 1.26⌉ + 1)`` (at most 201): neighbouring
+      plant samples differ by at most 26 % in J_L, as 9 points do over the knee's 6:1 range.
+
+    >>> from srcdob.params import default_study
+    >>> plant_defaults(default_study())[1]  # the knee keeps every fixed default
+    {}
+    """
+    values: dict[str, Any] = {}
+    why: dict[str, str] = {}
+    modes = _resonance_modes(study)
+    given = study.tuning
+    if modes:
+        slowest = min(modes)
+        least = min(modes, key=lambda m: m[1])
+        for key, fixed, (found, at), what in (
+            ("min_decay_rate", _DEFAULT_DECAY_RATE, (slowest[0], slowest[2]), "decay rate"),
+            ("min_damping", _DEFAULT_DAMPING, (least[1], least[2]), "damping ratio"),
+        ):
+            if key not in given and 0.0 < found < fixed:
+                values[key] = found / 2
+                why[key] = (
+                    f"half the least {what} of the plant's own resonance, {found:.4g} at "
+                    f"J_L = {at:.4g}; SRC keeps that mode, so the fixed default {fixed:g} "
+                    "could not be met"
+                )
+    ts = study.implementation.sample_time
+    bounds = given.get("omega_C_bounds", sampling_defaults(ts)["omega_C_bounds"])
+    fastest = _upper(bounds)
+    if "min_decay_rate" not in given and fastest is not None:
+        limit = fastest / 10
+        if limit < values.get("min_decay_rate", _DEFAULT_DECAY_RATE):
+            values["min_decay_rate"] = limit
+            why["min_decay_rate"] = (
+                f"a tenth of the fastest feedback the search allows (omega_C_bounds up to "
+                f"{fastest:.4g} rad/s); a loop that slow cannot decay at the fixed default "
+                f"{_DEFAULT_DECAY_RATE:g} 1/s"
+            )
+    decay = given.get("min_decay_rate", values.get("min_decay_rate", _DEFAULT_DECAY_RATE))
+    usable = isinstance(decay, int | float) and not isinstance(decay, bool)  # else: an error later
+    if "horizon" not in given and usable and math.isfinite(decay) and decay > 0:
+        horizon = min(max(_DEFAULT_HORIZON, 5.0 / decay), DERIVED_HORIZON_SAMPLES * ts)
+        if horizon != _DEFAULT_HORIZON:
+            values["horizon"] = horizon
+            why["horizon"] = (
+                f"five time constants of the slowest mode min_decay_rate = {decay:.4g} 1/s "
+                f"allows (5/min_decay_rate, at most {DERIVED_HORIZON_SAMPLES:g} samples)"
+            )
+    lo, hi = study.range_of("J_L")
+    if "grid_points" not in given and hi > lo:
+        needed = math.ceil(math.log(hi / lo) / math.log(_GRID_RATIO)) + 1
+        points = min(201, max(_DEFAULT_GRID_POINTS, needed))
+        if points != _DEFAULT_GRID_POINTS:
+            values["grid_points"] = points
+            why["grid_points"] = (
+                f"the J_L range spans a factor {hi / lo:.4g}: {points} geometric samples keep "
+                f"neighbours within a factor {_GRID_RATIO:g}"
+            )
+    return values, why
+
+
+def _upper(bounds: object) -> float | None:
+    """The upper end of a ``[low, high]`` pair of numbers, or ``None`` (an error later)."""
+    if isinstance(bounds, list | tuple) and len(bounds) == 2:
+        hi = bounds[1]
+        if isinstance(hi, int | float) and not isinstance(hi, bool) and math.isfinite(hi):
+            return float(hi) if hi > 0 else None
+    return None
+
+
+def study_defaults(study: Study) -> tuple[dict[str, Any], dict[str, str]]:
+    """Every default derived from the study, :func:`sampling_defaults` and
+    :func:`plant_defaults`, and why, for those a plant rule changed from the fixed value (the
+    sampling rule is the same for every study and is not repeated)."""
+    plant_values, why = plant_defaults(study)
+    return sampling_defaults(study.implementation.sample_time) | plant_values, why
 
 
 def max_decay_rate(sample_time: float, delay_samples: int) -> float:
@@ -241,6 +367,8 @@ class TuningSpec:
     b_mn_zero: bool = True
     # the settings the user did not give that were derived from the study (not a [tuning] key)
     derived: tuple[str, ...] = field(default=(), compare=False)
+    # (key, why) for the derived settings whose rule changed the fixed default
+    derived_notes: tuple[tuple[str, str], ...] = field(default=(), compare=False)
 
     def __post_init__(self) -> None:
         self._check_names()
@@ -291,23 +419,33 @@ class TuningSpec:
 
     @classmethod
     def from_mapping(
-        cls, mapping: Mapping[str, Any], implementation: Implementation | None = None
+        cls,
+        mapping: Mapping[str, Any],
+        implementation: Implementation | None = None,
+        *,
+        defaults: Mapping[str, Any] | None = None,
+        reasons: Mapping[str, str] | None = None,
     ) -> TuningSpec:
         """Validate a raw ``[tuning]`` table; with ``implementation``, also against its timing.
 
-        Errors name ``tuning.<key>`` and the value.
+        ``defaults`` replace the fixed defaults of the keys the table does not give (default,
+        with ``implementation``: :func:`sampling_defaults`); ``reasons[key]`` says why
+        (``derived_notes``).  Errors name ``tuning.<key>`` and the value.
         """
-        allowed = tuple(f.name for f in fields(cls) if f.name != "derived")
-        # "derived" (as_dict's record of what was derived) is recomputed, not read
-        values = {k: v for k, v in mapping.items() if k != "derived"}
+        allowed = tuple(f.name for f in fields(cls) if f.name not in _RECORDS)
+        # "derived", "derived_notes" (as_dict's record of what was derived) are recomputed
+        values = {k: v for k, v in mapping.items() if k not in _RECORDS}
         for key, value in values.items():
             if key not in allowed:
                 raise unknown_key(_SECTION, key, allowed, value)
-        if implementation is not None:
+        if defaults is None and implementation is not None:
             defaults = sampling_defaults(implementation.sample_time)
+        if defaults is not None:
             missing = tuple(k for k in defaults if k not in values)
             values |= {k: defaults[k] for k in missing}
             values["derived"] = missing
+            notes = reasons or {}
+            values["derived_notes"] = tuple((k, notes[k]) for k in missing if k in notes)
         try:
             spec = cls(**values)
             if implementation is not None:
@@ -317,9 +455,15 @@ class TuningSpec:
         return spec
 
     @classmethod
-    def from_study(cls, study: Study) -> TuningSpec:
-        """The study's ``[tuning]`` table, checked against its implementation's sample time."""
-        return cls.from_mapping(study.tuning, study.implementation)
+    def from_study(cls, study: Study, controller: str | None = None) -> TuningSpec:
+        """The study's ``[tuning]`` table (``controller`` overriding its own), with the defaults
+        derived from the study (:func:`study_defaults`), checked against its implementation."""
+        tuning = dict(study.tuning)
+        if controller is not None:
+            tuning["controller"] = controller
+        cls.from_mapping(tuning, study.implementation)  # the user's values first, on their own
+        defaults, reasons = study_defaults(study)
+        return cls.from_mapping(tuning, study.implementation, defaults=defaults, reasons=reasons)
 
     def _check_timing(self, implementation: Implementation) -> None:
         ts = implementation.sample_time
@@ -382,5 +526,9 @@ class TuningSpec:
         out: dict[str, Any] = {}
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name == "derived_notes":
+                if value:  # only where a plant rule applied
+                    out[f.name] = dict(value)
+                continue
             out[f.name] = list(value) if isinstance(value, tuple) else value
         return out

@@ -511,8 +511,34 @@ def _infeasible_message(
         f"{w['worst_decay_rate'].value:.4g} 1/s (min {spec.min_decay_rate:g}), worst damping "
         f"{w['worst_damping'].value:.4g} (min {spec.min_damping:g})"
     )
+    lines.extend(_on_bounds(spec, best.controller.omega_C, best.controller.omega_Q))
     lines.extend(report.warnings)
     return "\n".join(lines)
+
+
+def _on_bounds(spec: TuningSpec, omega_C: float, omega_Q: float | None) -> list[str]:
+    """A sentence for each frequency of the best attempt that sits on a bound of the search
+    (the limit may then be the bound, not the plant).
+
+    >>> from srcdob.optimise.config import TuningSpec
+    >>> _on_bounds(TuningSpec(omega_C_bounds=(31.4, 1257.0)), 31.4, 500.0)[0][:72]
+    'the best attempt lies at omega_C = 31.4 rad/s, the lower bound of omega_'
+    """
+    lines = []
+    for name, value in (("omega_C", omega_C), ("omega_Q", omega_Q)):
+        if value is None:
+            continue
+        key = f"{name}_bounds"
+        lo, hi = getattr(spec, key)
+        for end, bound in (("lower", lo), ("upper", hi)):
+            if math.isclose(value, bound, rel_tol=1e-6):
+                origin = "derived from the sampling" if key in spec.derived else "set in [tuning]"
+                lines.append(
+                    f"the best attempt lies at {name} = {value:.4g} rad/s, the {end} bound of "
+                    f"{key} ({origin}): the bound, not the plant, may be what limits it; "
+                    f"widen tuning.{key} to search beyond it"
+                )
+    return lines
 
 
 def with_spec(spec: TuningSpec, **changes: Any) -> TuningSpec:

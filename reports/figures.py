@@ -268,8 +268,13 @@ def sweep_figure(
         if limits and key in limits:
             ax.axhline(limits[key], color="black", linestyle=":", linewidth=1.0, label="limit")
         ax.set_xscale("log")
-        if log:
+        shown = np.concatenate([np.ravel(metrics[name][key]) for name in values])
+        shown = shown[np.isfinite(shown)]
+        if log and shown.size and bool(np.all(shown > 0)):  # an unstable loop decays below 0
             ax.set_yscale("log")
+        if not shown.size:  # every sample unstable (NaN): nothing sets the J_L axis's limits
+            ax.set_xlim(lo / 1.1, hi * 1.1)
+            ax.text(0.5, 0.3, "unstable at every sample", transform=ax.transAxes, ha="center")
         _log_ticks(ax)
         # a range of J_L is often less than a decade: label a few values inside it
         ax.xaxis.set_minor_formatter(NullFormatter())

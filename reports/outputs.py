@@ -38,6 +38,7 @@ __all__ = [
     "simulation_text",
     "slug",
     "tuning_text",
+    "unstable_analysis_text",
     "verification_text",
     "write_analysis",
     "write_certificates",
@@ -221,9 +222,20 @@ def write_analysis(
     figure_files(stage, "margins_vs_J_L", robust_fig, formats)
 
 
+def unstable_analysis_text(analysis: Analysis) -> str:
+    """Why an analysis with an unstable loop fails (the exit-1 line of ``srcdob analyse``)."""
+    return (
+        f"the digital loop of {', '.join(analysis.unstable)} is unstable on the true plant "
+        f"(J_L = {analysis.true_JL_factor:g} J_Ln): its margins and sensitivity functions "
+        "describe no working loop"
+    )
+
+
 def analysis_text(analysis: Analysis) -> str:
-    """Plant summaries, the digital margins on the true plant, and robustness over J_L."""
-    lines = [analysis.nominal_summary.table(), analysis.true_summary.table()]
+    """The notes on the controllers, plant summaries, the digital margins on the true plant,
+    and robustness over J_L."""
+    lines = [f"note: {note}" for note in analysis.notes]
+    lines += [analysis.nominal_summary.table(), analysis.true_summary.table()]
     for name, per_loop in analysis.margins.items():
         d = per_loop["digital"].as_dict()
         lines.append(
@@ -282,8 +294,10 @@ def write_simulation(
 
 
 def simulation_text(simulation: Simulation) -> str:
-    """One line per run: steady-state, RMS and peak load-angle error."""
-    lines = [f"{'scenario':12}{'controller':28}{'steady e_L':>14}{'RMS e_L':>12}{'peak e_L':>12}"]
+    """The notes on the controllers, then one line per run: steady-state, RMS and peak
+    load-angle error."""
+    lines = [f"note: {note}" for note in simulation.notes]
+    lines += [f"{'scenario':12}{'controller':28}{'steady e_L':>14}{'RMS e_L':>12}{'peak e_L':>12}"]
     for scenario, results in simulation.runs:
         for res in results:
             lines.append(
@@ -437,12 +451,19 @@ def tuning_text(tuning: Tuning) -> str:
     constraints they break)."""
     spec = tuning.spec
     fs = 1.0 / tuning.study.implementation.sample_time
-    lines = [
-        f"{name} = [{lo:.6g}, {hi:.6g}] rad/s (not in [tuning]: derived from the {fs:g} Hz "
-        "sampling, see optimise.config.sampling_defaults)"
-        for name in spec.derived
-        for lo, hi in [getattr(spec, name)]
-    ]
+    notes = dict(spec.derived_notes)
+    lines = []
+    for name in spec.derived:
+        value = getattr(spec, name)
+        shown = (
+            f"[{value[0]:.6g}, {value[1]:.6g}] rad/s"
+            if isinstance(value, tuple)
+            else f"{value:.6g}"
+        )
+        why = notes.get(
+            name, f"derived from the {fs:g} Hz sampling, see optimise.config.sampling_defaults"
+        )
+        lines.append(f"{name} = {shown} (not in [tuning]: {why})")
     return "\n".join([*lines, _table_text(tuning.table, tuning.comparison)])
 
 

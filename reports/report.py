@@ -138,6 +138,19 @@ def complete(results: StudyResults) -> Extras:
 _SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 
 
+# how the JSON outputs write non-finite numbers (srcdob.io)
+_NON_FINITE = ("inf", "-inf", "nan")
+
+
+def _number(value: Any) -> float:
+    """A number of an output file: a float, or one of the strings JSON writes for ±∞ and NaN.
+
+    >>> _number("-inf"), _number(2)
+    (-inf, 2.0)
+    """
+    return float(value) if not isinstance(value, str) or value in _NON_FINITE else math.nan
+
+
 def fmt(value: Any, digits: int = 4, *, zeros: bool = False) -> str:
     """A number for a table: ``digits`` significant figures, powers of ten as ×10ⁿ;
     ``zeros`` keeps trailing zeros (a measured 2.00 is not a limit of 2).
@@ -151,7 +164,7 @@ def fmt(value: Any, digits: int = 4, *, zeros: bool = False) -> str:
         return "–"
     if isinstance(value, bool):
         return "yes" if value else "no"
-    if isinstance(value, str):
+    if isinstance(value, str) and value not in _NON_FINITE:
         return value
     x = float(value)
     if math.isnan(x):
@@ -307,7 +320,7 @@ def _eqn(lhs: str | Node, rhs: Node) -> Node:
 
 
 def _hz(omega: float) -> str:
-    return fmt(omega / _TWO_PI)
+    return fmt(_number(omega) / _TWO_PI)
 
 
 def _range(lo: float, hi: float) -> str:
@@ -419,6 +432,17 @@ class _Builder:
         if results.analysis is not None:
             self.summary = json.loads(dumps_json(results.analysis.summary()))
 
+    @property
+    def analysed(self) -> str:
+        """Whose gains the analysed controllers have: paper, tuned or given."""
+        return str((self.summary or {}).get("label", "paper"))
+
+    @property
+    def analysed_whose(self) -> str:
+        return {"paper": "paper's", "tuned": "tuned", "given": "given"}.get(
+            self.analysed, self.analysed
+        )
+
     def section(self, ident: str, title: str, blocks: list[Block], level: int = 1) -> None:
         self.sections.append({"id": ident, "title": title, "level": level, "blocks": blocks})
 
@@ -459,9 +483,17 @@ class _Builder:
                         ]
                     )
         if r.analysis is not None:
+            whose = self.analysed_whose
             for name, report in r.analysis.robustness.items():
                 for note in report.warnings:
-                    out.append([f"Paper's {name}: ", note.split(": ", 1)[-1], "."])
+                    out.append(
+                        [f"{whose[0].upper()}{whose[1:]} {name}: ", note.split(": ", 1)[-1], "."]
+                    )
+            for note in r.analysis.notes:
+                out.append(["Analysis and simulation: ", User(note)])
+            if r.analysis.unstable:
+                names = ", ".join(r.analysis.unstable)
+                out.append([{"b": "Unstable: "}, f"the digital loop of {names} on the true plant."])
         if r.verification is not None and not r.verification.holds:
             out.append([{"b": "A check of the derivation does not hold "}, "(Table 6)."])
         if r.certificates is not None:
@@ -1124,22 +1156,22 @@ class _Builder:
                 src = f"summary:margins/{name}/{loop}"
                 rows.append(
                     [
-                        f"paper {name}",
+                        f"{self.analysed} {name}",
                         loop,
                         "yes" if m["stable"] else "NO",
                         _cell(m["gain_margin_dB"], f"{src}/gain_margin_dB", 3),
                         _cell(m["phase_margin_deg"], f"{src}/phase_margin_deg", 3),
                         _cell(m["disk_margin"], f"{src}/disk_margin", 3),
                         _cell(m["Ms"], f"{src}/Ms", 3),
-                        _cell(m["phase_margin_freq"] / _TWO_PI, None, 4),
+                        _cell(_number(m["phase_margin_freq"]) / _TWO_PI, None, 4),
                     ]
                 )
         blocks.append(
             _table(
                 "margins-true",
                 [
-                    "Margins of the paper's controllers on the true plant J_L = 2 J_Ln, loop "
-                    "broken at the motor torque."
+                    f"Margins of the {self.analysed_whose} controllers on the true plant "
+                    "J_L = 2 J_Ln, loop broken at the motor torque."
                 ],
                 [
                     "controller",
@@ -1172,7 +1204,7 @@ class _Builder:
             src = f"summary:robustness_vs_J_L/{name}/worst"
             rows.append(
                 [
-                    f"paper {name}",
+                    f"{self.analysed} {name}",
                     rep["verdict"],
                     *[
                         _cell(w[key]["value"], f"{src}/{key}/value", 3)
@@ -1191,8 +1223,8 @@ class _Builder:
             _table(
                 "margins-range",
                 [
-                    "Worst case over the J_L range of the paper's controllers (13 samples, worst "
-                    "cases refined)."
+                    f"Worst case over the J_L range of the {self.analysed_whose} controllers "
+                    "(13 samples, worst cases refined)."
                 ],
                 ["controller", "verdict", "Ms", "disk α", "GM (dB)", "PM (°)", "decay (1/s)", "ζ"],
                 rows,

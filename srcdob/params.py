@@ -15,6 +15,7 @@ All values are SI: inertia kg·m², damping N·m·s/rad, stiffness N·m/rad.
 from __future__ import annotations
 
 import difflib
+import itertools
 import math
 import tomllib
 from collections.abc import Mapping
@@ -51,6 +52,10 @@ PLANT_KEYS = ("J_M", "B_M", "J_L", "B_L", "K", "n")
 # limits of the digital implementation that the numerics need (checked before any work)
 MIN_SAMPLE_TIME, MAX_SAMPLE_TIME = 1e-9, 0.1
 MAX_DELAY_SAMPLES = 100
+# the plant's frequencies in radians per sample (ω·T_s) that the sampled model resolves: below
+# the lower limit the sampled poles e^{-ω T_s} sit within 1e-5 of 1 and margins lose their
+# digits; above the upper one a mode turns more than 1600 times per sample
+MIN_RAD_PER_SAMPLE, MAX_RAD_PER_SAMPLE = 1e-5, 1e4
 OBSERVER_FORMS = ("velocity", "matched")
 _POSITIVE = ("J_M", "J_L", "K", "n")
 _NONNEGATIVE = ("B_M", "B_L")
@@ -256,6 +261,35 @@ class Study:
                     f"uncertainty.{key} = [{lo:g}, {hi:g}] excludes the nominal value {nominal:g}"
                 )
         object.__setattr__(self, "warnings", tuple(dict.fromkeys(notes)))
+        self._check_sampling()
+
+    def _check_sampling(self) -> None:
+        """The sample time against the plant's frequencies: the anti-resonance and resonance
+        of the undamped plant at every corner of the uncertainty box must lie within
+        ``[MIN_RAD_PER_SAMPLE, MAX_RAD_PER_SAMPLE]`` radians per sample."""
+        ts = self.implementation.sample_time
+        corners = itertools.product(*[sorted({lo, hi}) for lo, hi in self.uncertainty.values()])
+        low: tuple[float, str] = (math.inf, "")
+        high: tuple[float, str] = (0.0, "")
+        for values in corners:
+            p = self.plant.with_values(**dict(zip(self.uncertainty, values, strict=True)))
+            w_a = p.n * math.sqrt(p.K / p.J_L)  # n·√(K/J_L): no n² to overflow
+            w_r = w_a * math.sqrt(1.0 + p.J_L / p.J_M / p.n / p.n)
+            low = min(low, (w_a, "anti-resonance"))
+            high = max(high, (w_r, "resonance"))
+        for (w, what), bad, limit, sense in (
+            (low, low[0] * ts < MIN_RAD_PER_SAMPLE, MIN_RAD_PER_SAMPLE, "below"),
+            (high, high[0] * ts > MAX_RAD_PER_SAMPLE, MAX_RAD_PER_SAMPLE, "above"),
+        ):
+            if bad:
+                raise InputError(
+                    "implementation.sample_time",
+                    ts,
+                    f"the plant's {what} {w:.4g} rad/s moves {w * ts:.3g} rad per sample, "
+                    f"{sense} the {limit:g} the sampled model resolves (srcdob.params."
+                    "MIN_RAD_PER_SAMPLE, MAX_RAD_PER_SAMPLE); check the plant's units or the "
+                    "sample time",
+                )
 
     def range_of(self, key: str) -> tuple[float, float]:
         """The range of a plant parameter: its uncertainty interval, or the nominal point."""

@@ -65,6 +65,7 @@ __all__ = [
     "derive_study",
     "run_study",
     "simulate_study",
+    "study_controllers",
     "study_of_table",
     "true_plant",
     "tune_study",
@@ -149,6 +150,55 @@ def comparison_controllers(
     return out
 
 
+def study_controllers(
+    study: Study,
+    src_omega: tuple[float | None, float | None] = (None, None),
+    pid_omega: tuple[float | None, float | None] = (None, None),
+    *,
+    b_mn_zero: bool = True,
+) -> tuple[dict[str, Controller], tuple[str, ...]]:
+    """The two controllers that analysis and simulation compare on ``study``, and a note for
+    every gain that differs from what was asked.
+
+    A given ``(ω_C, ω_Q)`` value is used as it is. One not given is the paper's, capped at the
+    upper search bound the study's sampling permits (:func:`optimise.config.sampling_defaults`:
+    ``ω_C ≤ min(2π·200 Hz, f_s/50·2π)``, ``ω_Q ≤ min(2π·1500 Hz, 0.15·2π f_s)``): the paper's
+    gains are for a 10 kHz drive, and its ``ω_Q = 600·2π`` lies above the Nyquist frequency of a
+    1 kHz one. At 10 kHz and faster nothing is capped.
+
+    >>> from srcdob.params import default_study
+    >>> study_controllers(default_study())[1]
+    ()
+    """
+    from srcdob.optimise.config import sampling_defaults
+
+    ts = study.implementation.sample_time
+    caps = sampling_defaults(ts)
+    cap_C, cap_Q = caps["omega_C_bounds"][1], caps["omega_Q_bounds"][1]
+    paper = paper_controllers(study.plant)
+    chosen: dict[str, tuple[float, float]] = {}
+    notes: list[str] = []
+    for name, given in (("src+srcdob", src_omega), ("pid+dob", pid_omega)):
+        values = []
+        for key, value, cap in zip(("omega_C", "omega_Q"), given, (cap_C, cap_Q), strict=True):
+            if value is not None:
+                values.append(float(value))
+                continue
+            wanted = float(getattr(paper[name], key) or 0.0)
+            if wanted > cap:
+                notes.append(
+                    f"{name}: the paper's {key} = {wanted:.6g} rad/s is above what a "
+                    f"{1 / ts:g} Hz drive permits; used {cap:.6g} rad/s, the upper "
+                    f"{key}_bounds of optimise.config.sampling_defaults"
+                )
+            values.append(min(wanted, cap))
+        chosen[name] = (values[0], values[1])
+    ctrls = comparison_controllers(
+        study.plant, chosen["src+srcdob"], chosen["pid+dob"], b_mn_zero=b_mn_zero
+    )
+    return ctrls, tuple(notes)
+
+
 def true_plant(study: Study, J_L_factor: float = PAPER_TRUE_J_L_FACTOR) -> TwoInertiaParams:
     """The study's nominal plant with ``J_L`` scaled by ``J_L_factor`` (the paper: 2)."""
     factor = positive("true_JL_factor", J_L_factor, reason="must be a finite number > 0")
@@ -176,31 +226,50 @@ class Analysis:
     margins: Mapping[str, Mapping[str, Margins]]
     robustness: Mapping[str, RobustnessReport]
     limits: Mapping[str, float]
+    notes: tuple[str, ...] = ()
+    # whose gains the controllers have: "paper" (fitted to the study's sampling), "tuned"
+    # (srcdob run where the paper's are unstable) or "given" (the command line's)
+    label: str = "paper"
+
+    @property
+    def unstable(self) -> tuple[str, ...]:
+        """The controllers whose digital loop on the true plant is unstable: their margins and
+        sensitivities mean nothing (``srcdob analyse`` exits 1)."""
+        return tuple(name for name, m in self.margins.items() if not m["digital"].stable)
 
     def summary(self) -> dict[str, Any]:
         """The JSON-ready summary (``summary.json``)."""
         from srcdob.controllers import controller_gains
 
-        return {
-            "study": self.study.name,
-            "robustness_vs_J_L": {
-                name: {
-                    "verdict": report.verdict,
-                    "warnings": list(report.warnings),
-                    "worst": {k: {"value": w.value, "J_L": w.J_L} for k, w in report.worst.items()},
-                }
-                for name, report in self.robustness.items()
-            },
-            "plant": self.nominal_summary.as_dict(),
-            "true_plant": {"parameters": self.true_plant.as_dict(), **self.true_summary.as_dict()},
-            "implementation": self.study.implementation.as_dict(),
-            "controllers": {name: controller_gains(c) for name, c in self.controllers.items()},
-            "margins": {
-                name: {loop: m.as_dict() for loop, m in per_loop.items()}
-                for name, per_loop in self.margins.items()
-            },
-            "figures": [data.key for data in self.bode],
-        }
+        return (
+            {
+                "study": self.study.name,
+                "robustness_vs_J_L": {
+                    name: {
+                        "verdict": report.verdict,
+                        "warnings": list(report.warnings),
+                        "worst": {
+                            k: {"value": w.value, "J_L": w.J_L} for k, w in report.worst.items()
+                        },
+                    }
+                    for name, report in self.robustness.items()
+                },
+                "plant": self.nominal_summary.as_dict(),
+                "true_plant": {
+                    "parameters": self.true_plant.as_dict(),
+                    **self.true_summary.as_dict(),
+                },
+                "implementation": self.study.implementation.as_dict(),
+                "controllers": {name: controller_gains(c) for name, c in self.controllers.items()},
+                "margins": {
+                    name: {loop: m.as_dict() for loop, m in per_loop.items()}
+                    for name, per_loop in self.margins.items()
+                },
+                "figures": [data.key for data in self.bode],
+            }
+            | ({"notes": list(self.notes)} if self.notes else {})
+            | ({"unstable": list(self.unstable)} if self.unstable else {})
+        )
 
 
 def analyse_study(
@@ -209,10 +278,14 @@ def analyse_study(
     *,
     true_JL_factor: float = PAPER_TRUE_J_L_FACTOR,
     sweep_points: int = 13,
+    notes: Sequence[str] = (),
+    label: str = "paper",
 ) -> Analysis:
     """Bode data, margins and robustness against J_L of ``controllers`` (default: the paper's
-    SRC+SRCDOB and PID+DOB, :func:`comparison_controllers`) on the true plant
-    ``J_L = true_JL_factor · J_Ln``. ``controllers`` must hold ``"src+srcdob"`` (Fig. 8)."""
+    SRC+SRCDOB and PID+DOB as :func:`study_controllers` fits them to the study) on the true
+    plant ``J_L = true_JL_factor · J_Ln``. ``controllers`` must hold ``"src+srcdob"``
+    (Fig. 8). ``notes`` (with the defaults' own) are kept with the result, and ``label``
+    (``"paper"``, ``"tuned"`` or ``"given"``) says whose gains they are."""
     from srcdob.analysis import (
         compliances,
         plant_bode,
@@ -225,7 +298,7 @@ def analyse_study(
     from srcdob.optimise.robustness import robustness
 
     spec = _check_study(study)
-    ctrls = dict(controllers) if controllers is not None else comparison_controllers(study.plant)
+    ctrls, notes = _controllers(study, controllers, notes)
     if "src+srcdob" not in ctrls:
         raise InputError("controllers", sorted(ctrls), "must include src+srcdob (Fig. 8)")
     integer("sweep_points", sweep_points, minimum=2, reason="must be an integer >= 2")
@@ -263,7 +336,18 @@ def analyse_study(
         margins=_frozen(loop_margins),
         robustness=_frozen(reports),
         limits=_frozen(limits),
+        notes=notes,
+        label=choice("label", label, ("paper", "tuned", "given")),
     )
+
+
+def _controllers(
+    study: Study, controllers: Mapping[str, Controller] | None, notes: Sequence[str]
+) -> tuple[dict[str, Controller], tuple[str, ...]]:
+    if controllers is not None:
+        return dict(controllers), tuple(notes)
+    ctrls, own = study_controllers(study)
+    return ctrls, (*notes, *own)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -282,6 +366,7 @@ class Simulation:
     controllers: Mapping[str, Controller]
     runs: tuple[tuple[Scenario, tuple[SimulationResult, ...]], ...]
     unstable: tuple[str, ...]
+    notes: tuple[str, ...] = ()
 
     def summary(self) -> dict[str, Any]:
         """The JSON-ready summary (``simulation.json``)."""
@@ -297,7 +382,7 @@ class Simulation:
                 for scenario, results in self.runs
                 for res in results
             ],
-        }
+        } | ({"notes": list(self.notes)} if self.notes else {})
 
 
 def simulate_study(
@@ -309,10 +394,11 @@ def simulate_study(
     implementation: Implementation | None = None,
     with_continuous: bool = False,
     on_warning: Callable[[str], None] | None = None,
+    notes: Sequence[str] = (),
 ) -> Simulation:
-    """The digital ``controllers`` (default: the paper's pair) on the true plant through
-    ``scenarios`` (default: the built-in motor step, load step and knee cycle).
-    ``implementation`` overrides the study's (e.g. a torque limit for this run).
+    """The digital ``controllers`` (default: the paper's pair, :func:`study_controllers`) on
+    the true plant through ``scenarios`` (default: the built-in motor step, load step and
+    knee cycle). ``implementation`` overrides the study's (e.g. a torque limit for this run).
     ``on_warning`` hears, before the runs, of every controller whose loop is unstable (a run
     that then overflows raises :class:`srcdob.errors.CheckFailed`)."""
     from srcdob.loops import closed_loop
@@ -320,7 +406,7 @@ def simulate_study(
 
     _check_study(study)
     impl = implementation if implementation is not None else study.implementation
-    ctrls = dict(controllers) if controllers is not None else comparison_controllers(study.plant)
+    ctrls, notes = _controllers(study, controllers, notes)
     true = true_plant(study, true_JL_factor)
     chosen = (
         tuple(scenarios)
@@ -339,7 +425,7 @@ def simulate_study(
             if with_continuous:
                 results.append(simulate_continuous(ctrl, true, scenario))
         runs.append((scenario, tuple(results)))
-    return Simulation(study, impl, true, _frozen(ctrls), tuple(runs), unstable)
+    return Simulation(study, impl, true, _frozen(ctrls), tuple(runs), unstable, notes)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -350,10 +436,7 @@ def tuning_spec(study: Study, controller: str | None = None) -> TuningSpec:
     """The study's ``[tuning]`` settings (``controller`` overrides ``[tuning].controller``)."""
     from srcdob.optimise.config import TuningSpec
 
-    tuning = dict(study.tuning)
-    if controller is not None:
-        tuning["controller"] = controller
-    return TuningSpec.from_mapping(tuning, study.implementation)
+    return TuningSpec.from_study(study, controller)
 
 
 @dataclass(frozen=True)
@@ -482,9 +565,7 @@ def tune_study(
         _tuned_entry(f"tuned {spec.controller} (robust, whole range)", spec.controller, robust)
     ]
     comparison += _paper_entries(study, spec, spec.controller)
-    base_spec = TuningSpec.from_mapping(
-        {**study.tuning, "controller": baseline}, study.implementation
-    )
+    base_spec = TuningSpec.from_study(study, baseline)
     try:
         base = tune_range(study, base_spec, progress=step)
         comparison.append(_tuned_entry(f"tuned {baseline} (same constraints)", baseline, base))
@@ -703,14 +784,16 @@ class StudyResults:
 
     @property
     def exit_code(self) -> int:
-        """1 when a stage failed, a check did not hold, a simulated loop or a certified design
-        is unstable, else 0."""
+        """1 when a stage failed, a check did not hold, an analysed or simulated loop or a
+        certified design is unstable, else 0."""
         checks = [
             *(self.verification.checks if self.verification is not None else ()),
             *(self.derivation.checks if self.derivation is not None else ()),
         ]
-        unstable = (self.certificates is not None and self.certificates.unstable) or bool(
-            self.simulation is not None and self.simulation.unstable
+        unstable = (
+            (self.certificates is not None and self.certificates.unstable)
+            or bool(self.simulation is not None and self.simulation.unstable)
+            or bool(self.analysis is not None and self.analysis.unstable)
         )
         return 1 if self.failures or unstable or not all(c.holds for c in checks) else 0
 
@@ -759,11 +842,30 @@ def run_study(
             return None
         return certify_table(tuning.table, fast=True, name=study.name)
 
+    def compared() -> tuple[dict[str, Controller] | None, tuple[str, ...]]:
+        tuning: Tuning | None = done.get("tune")
+        return (None, ()) if paper_fits else tuned_controllers(study, tuning)
+
     stage("verify", lambda: verify_study(study))
     stage("derive", lambda: derive_study(study, done.get("verify")))
-    stage("analyse", lambda: analyse_study(study))
-    stage("simulate", lambda: simulate_study(study))
-    stage("tune", lambda: tune_study(study, spec))
+    # the paper's gains are for its 10 kHz knee: where they are unstable on this study, the
+    # analysis and the simulations show the tuned designs instead, so tune runs first
+    paper_fits = paper_gains_fit(study)
+    if not paper_fits:
+        stage("tune", lambda: tune_study(study, spec))
+    label = "paper" if paper_fits or "tune" in skip else "tuned"
+    stage(
+        "analyse",
+        lambda: analyse_study(
+            study,
+            compared()[0],
+            notes=compared()[1],
+            label=label if done.get("tune") is not None else "paper",
+        ),
+    )
+    stage("simulate", lambda: simulate_study(study, compared()[0], notes=compared()[1]))
+    if paper_fits:
+        stage("tune", lambda: tune_study(study, spec))
     stage("certify", certify)
     return StudyResults(
         study=study,
@@ -775,6 +877,56 @@ def run_study(
         certificates=done.get("certify"),
         failures=_frozen(failures),
     )
+
+
+def paper_gains_fit(study: Study) -> bool:
+    """Whether the paper's two controllers (:func:`study_controllers`) are stable in their
+    digital loop on the study's true plant (``J_L = 2 J_Ln``), as they are on the knee."""
+    from srcdob.loops import closed_loop
+
+    ctrls, _ = study_controllers(study)
+    true = true_plant(study)
+    return all(closed_loop(c, true, study.implementation).is_stable for c in ctrls.values())
+
+
+def tuned_controllers(
+    study: Study, tuning: Tuning | None
+) -> tuple[dict[str, Controller], tuple[str, ...]]:
+    """The tuned designs of ``tuning`` for analysis and simulation, one per compared controller:
+    the robust row of the tuned controller and the other one tuned under the same constraints;
+    where ``tuning`` has none (tune skipped, failed or infeasible), the paper's gains as
+    :func:`study_controllers` fits them to the study. With notes saying which is which."""
+    paper, paper_notes = study_controllers(study)
+    ctrls: dict[str, Controller] = {}
+    notes = ["the paper's gains are unstable on this study's true plant (J_L = 2 J_Ln)"]
+    b_mn_zero = tuning.spec.b_mn_zero if tuning is not None else True
+    for name in ("src+srcdob", "pid+dob"):
+        entry = None
+        if tuning is not None:
+            entry = next(
+                (
+                    e
+                    for e in tuning.comparison
+                    if e.get("controller") == name
+                    and str(e.get("label", "")).startswith("tuned")
+                    and "omega_C" in e
+                ),
+                None,
+            )
+        if entry is None:
+            ctrls[name] = paper[name]
+            notes.append(f"{name}: no tuned design (tune skipped or infeasible); the paper's gains")
+            notes += [n for n in paper_notes if n.startswith(f"{name}:")]
+            continue
+        wC, wQ = float(entry["omega_C"]), float(entry["omega_Q"])
+        ctrls[name] = make_controller(
+            name, study.plant, wC, wQ, b_mn_zero=b_mn_zero if name == "src+srcdob" else True
+        )
+        notes.append(
+            f"{name}: analysed and simulated with {entry['label']}: omega_C = {wC:.6g}, "
+            f"omega_Q = {wQ:.6g} rad/s"
+        )
+    return ctrls, tuple(notes)
 
 
 def _check_study(study: object) -> TuningSpec:

@@ -12,6 +12,7 @@ With ``B_M = B_L = 0`` the motor-side transfer ``P_MM = θ_M/T_M`` has the anti-
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -112,14 +113,28 @@ class StateSpace:
         return np.exp(1j * w * self.dt)
 
     def freqresp(self, omega: ArrayLike) -> ComplexArray:
-        """Frequency response, complex array of shape ``(n_out, n_in, n_freq)``."""
+        """Frequency response, complex array of shape ``(n_out, n_in, n_freq)``; NaN at a
+        frequency that is exactly a pole (an undamped mode on the axis).
+
+        >>> undamped = StateSpace([[0.0, 1.0], [-4.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]],
+        ...                       [[0.0]], None, ("u",), ("y",), ("x", "v"))
+        >>> [complex(h) for h in undamped.freqresp([1.0, 2.0])[0, 0]]
+        [(0.3333333333333333+0j), (nan+nanj)]
+        """
         s = np.atleast_1d(self.frequency_variable(omega))
         nx = self.A.shape[0]
         if nx == 0:
             return np.repeat(self.D[:, :, None].astype(complex), s.size, axis=2)
         # batched solve of (sI − A) X = B over all frequencies
         M = s[:, None, None] * np.eye(nx) - self.A[None, :, :]
-        X = np.linalg.solve(M, np.broadcast_to(self.B.astype(complex), (s.size, *self.B.shape)))
+        rhs = np.broadcast_to(self.B.astype(complex), (s.size, *self.B.shape))
+        try:
+            X = np.linalg.solve(M, rhs)
+        except np.linalg.LinAlgError:  # a frequency on a pole (an undamped mode): no response
+            X = np.full(rhs.shape, complex(math.nan, math.nan))
+            for k in range(s.size):
+                with contextlib.suppress(np.linalg.LinAlgError):
+                    X[k] = np.linalg.solve(M[k], rhs[k])
         H = np.einsum("ij,fjk->ikf", self.C, X) + self.D[:, :, None]
         return np.asarray(H, dtype=complex)
 

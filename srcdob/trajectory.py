@@ -39,6 +39,9 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
+# |θ_L^ref| of a trajectory file at most (about 160 000 turns of the joint)
+MAX_REFERENCE_ANGLE = 1e6
+
 # relative tolerance on the sample interval of a CSV trajectory (clock jitter in logged files)
 _DT_RTOL = 1e-6
 
@@ -221,6 +224,13 @@ def parse_trajectory_csv(text: str, source: str = "<text>") -> Trajectory:
                 raise InputError(column, cell, f"not a number at data row {k + 1}") from None
             if not math.isfinite(values[k, j]):
                 raise InputError(column, cell, f"not finite at data row {k + 1}")
+            if j == 1 and abs(values[k, j]) > MAX_REFERENCE_ANGLE:
+                raise InputError(
+                    column,
+                    cell,
+                    f"beyond ±{MAX_REFERENCE_ANGLE:g} rad at data row {k + 1} (the largest "
+                    "reference angle srcdob simulates: its squared errors must stay finite)",
+                )
     return Trajectory(t=values[:, 0], theta_L_ref=values[:, 1], source=source)
 
 

@@ -259,7 +259,11 @@ def test_simulate_unstable_loop_exit_1_nothing_written(
         encoding="utf-8",
     )
     out = tmp_path / "out"
-    assert _simulate(out, "--config", str(config), "--scenario", "motor-step") == 1
+    # the paper's omega_Q = 600·2π, given by hand: above this 1 kHz drive's Nyquist frequency
+    code = _simulate(
+        out, "--config", str(config), "--scenario", "motor-step", "--omega-Q", "3769.9"
+    )
+    assert code == 1
     err = capsys.readouterr().err
     assert "warning: src+srcdob is unstable" in err
     assert "diverged" in err

@@ -12,7 +12,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from srcdob.paper import PAPER_TRUE_J_L_FACTOR, paper_setting
-from srcdob.params import Study, TwoInertiaParams, load_study
+from srcdob.params import Study, load_study
 from srcdob.validate import positive
 
 if TYPE_CHECKING:
@@ -23,6 +23,7 @@ __all__ = [
     "add_controller_arguments",
     "add_formats_argument",
     "add_out",
+    "any_controller_flag",
     "controllers_from_args",
     "formats_from_args",
     "print_warnings",
@@ -79,9 +80,10 @@ def add_controller_arguments(parser: argparse.ArgumentParser) -> None:
         parser.add_argument(
             flag,
             type=float,
-            default=default,
+            default=None,
             metavar="RAD_S",
-            help=f"{param} of {ctrl} in rad/s (default {default:.6g})",
+            help=f"{param} of {ctrl} in rad/s (default: the paper's {default:.6g}, capped at "
+            "the study's sampling limit)",
         )
     parser.add_argument(
         "--b-mn-zero",
@@ -104,21 +106,34 @@ def _positive_flag(flag: str, value: float, unit: str = "") -> float:
 
 
 def controllers_from_args(
-    args: argparse.Namespace, nominal: TwoInertiaParams
-) -> dict[str, Controller]:
-    """The two controllers compared in the paper, keyed by name, from the command line."""
-    from srcdob.pipeline import comparison_controllers
+    args: argparse.Namespace, study: Study
+) -> tuple[dict[str, Controller], tuple[str, ...]]:
+    """The two controllers compared in the paper, keyed by name, from the command line: a flag
+    not given is the paper's value as :func:`srcdob.pipeline.study_controllers` fits it to the
+    study's sampling; with the notes of what it changed."""
+    from srcdob.pipeline import study_controllers
 
     values = {
-        flag: _positive_flag(flag, getattr(args, flag.lstrip("-").replace("-", "_")), " (rad/s)")
+        flag: None
+        if getattr(args, _dest(flag)) is None
+        else _positive_flag(flag, getattr(args, _dest(flag)), " (rad/s)")
         for flag, *_ in _CONTROLLER_FLAGS
     }
-    return comparison_controllers(
-        nominal,
+    return study_controllers(
+        study,
         (values["--omega-C"], values["--omega-Q"]),
         (values["--pid-omega-C"], values["--pid-omega-Q"]),
         b_mn_zero=bool(args.b_mn_zero),
     )
+
+
+def any_controller_flag(args: argparse.Namespace) -> bool:
+    """Whether the command line gives any of the compared controllers' ω_C, ω_Q."""
+    return any(getattr(args, _dest(flag)) is not None for flag, *_ in _CONTROLLER_FLAGS)
+
+
+def _dest(flag: str) -> str:
+    return flag.lstrip("-").replace("-", "_")
 
 
 def true_JL_factor_from_args(args: argparse.Namespace) -> float:

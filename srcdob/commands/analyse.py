@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from srcdob.commands import (
     add_config,
     add_controller_arguments,
     add_formats_argument,
     add_out,
+    any_controller_flag,
     controllers_from_args,
     formats_from_args,
     study_from_args,
@@ -36,15 +38,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from srcdob.pipeline import analyse_study
-    from srcdob.reports.outputs import analysis_text, write_analysis
+    from srcdob.reports.outputs import analysis_text, unstable_analysis_text, write_analysis
 
     study = study_from_args(args)
-    ctrls = controllers_from_args(args, study.plant)
+    ctrls, notes = controllers_from_args(args, study)
     factor = true_JL_factor_from_args(args)
     formats = formats_from_args(args)
     integer("--sweep-points", args.sweep_points, minimum=2, reason="must be an integer >= 2")
-    analysis = analyse_study(study, ctrls, true_JL_factor=factor, sweep_points=args.sweep_points)
+    analysis = analyse_study(
+        study,
+        ctrls,
+        true_JL_factor=factor,
+        sweep_points=args.sweep_points,
+        notes=notes,
+        label="given" if any_controller_flag(args) else "paper",
+    )
     with staged_output(args.out) as stage:
         write_analysis(stage, analysis, formats)
     print(analysis_text(analysis))
+    if analysis.unstable:  # the files show it; the exit code says it
+        print(f"srcdob analyse: {unstable_analysis_text(analysis)}", file=sys.stderr)
+        return 1
     return 0

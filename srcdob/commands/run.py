@@ -68,9 +68,14 @@ def _finished(files: StagedOutput, stage: str, result: Any) -> None:
     elif stage == "analyse":
         outputs.write_analysis(folder, result)
         print(outputs.analysis_text(result))
+        if result.unstable:
+            print(f"srcdob analyse: {outputs.unstable_analysis_text(result)}", file=sys.stderr)
     elif stage == "simulate":
         outputs.write_simulation(folder, result)
         print(outputs.simulation_text(result))
+        if result.unstable:
+            names = ", ".join(result.unstable)
+            print(f"srcdob simulate: unstable on the true plant: {names}", file=sys.stderr)
     elif stage == "tune":
         outputs.write_tuning(folder, result)
         print(outputs.tuning_text(result))

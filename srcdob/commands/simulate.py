@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
 
     study = study_from_args(args)
     impl = _implementation(args, study)
-    ctrls = controllers_from_args(args, study.plant)
+    ctrls, notes = controllers_from_args(args, study)
     factor = true_JL_factor_from_args(args)
     scenarios = _scenarios(args, impl)
     formats = formats_from_args(args)
@@ -122,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
         implementation=impl,
         with_continuous=args.with_continuous,
         on_warning=lambda note: print(f"warning: {note}", file=sys.stderr),
+        notes=notes,
     )
     with staged_output(args.out) as stage:
         write_simulation(stage, simulation, formats)

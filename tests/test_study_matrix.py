@@ -1,0 +1,120 @@
+"""`srcdob run` on studies unlike the 10 kHz knee (issue 9, item 1): the matrix of
+tests/matrix_studies.py, and random valid studies in the same ranges (hypothesis). Each run
+ends with exit 0, or exit 1 with its reason on stderr, never a traceback or exit 2; every claim
+of the gains.json it writes holds when re-evaluated (:func:`srcdob.pipeline.check_table`)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from matrix_studies import MATRIX, study_text
+
+from srcdob.cli import main
+from srcdob.optimise.tables import from_json
+from srcdob.pipeline import check_table
+
+# the exit code each study of the matrix gives, and why it is 1 where it is
+EXPECTED: dict[str, tuple[int, str]] = {
+    "knee-1kHz": (0, ""),
+    "knee-100Hz": (0, ""),
+    "knee-20kHz-no-delay": (0, ""),
+    "knee-delay-3": (0, ""),
+    "direct-drive-n1": (0, ""),
+    "undamped": (1, "infeasible"),
+    "resonance-2Hz": (0, ""),
+    "resonance-500Hz": (0, ""),
+    "resonance-1kHz-at-1kHz": (0, ""),
+    "gear-200": (0, ""),
+}
+
+
+def _run(tmp_path: Path, text: str, capsys: pytest.CaptureFixture[str]) -> tuple[int, str, Path]:
+    config = tmp_path / "study.toml"
+    config.write_text(text, encoding="utf-8")
+    out = tmp_path / "out"
+    code = main(["run", "--config", str(config), "--out", str(out), "--quiet"])
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err + captured.out
+    return code, captured.err, out
+
+
+def _claims_hold(out: Path) -> None:
+    gains = out / "tuning" / "gains.json"
+    if gains.exists():
+        assert check_table(from_json(gains.read_text(encoding="utf-8"))) == []
+
+
+def test_matrix_covers_the_issue() -> None:
+    assert set(EXPECTED) == set(MATRIX)
+    assert len(MATRIX) >= 8
+
+
+@pytest.mark.parametrize("name", sorted(MATRIX))
+def test_matrix_study_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str) -> None:
+    code, err, out = _run(tmp_path, study_text(name), capsys)
+    expected, reason = EXPECTED[name]
+    assert code == expected, err
+    if code == 1:
+        assert reason in err
+    assert (out / "report.html").is_file()
+    assert (out / "report.pdf").is_file()
+    _claims_hold(out)
+
+
+def _random_study(  # noqa: PLR0917 (the six numbers of a study)
+    fs: float, delay: int, n: float, f_r: float, zeta: float, r: float
+) -> str:
+    """A study with sampling ``fs`` Hz, resonance ``f_r`` Hz of damping ratio about ``zeta``,
+    reflected load-to-motor inertia ratio ``r`` and gear ratio ``n``."""
+    J_M = 4e-5
+    J_L = r * n**2 * J_M
+    w_r = 2 * math.pi * f_r
+    K = w_r**2 * J_M / (1 + 1 / r)
+    B_L = 2 * zeta * w_r * J_L
+    B_M = 0.01 * 2 * zeta * w_r * J_M
+    return (
+        f'name = "random"\n[plant]\nJ_M = {J_M!r}\nB_M = {B_M!r}\nJ_L = {J_L!r}\n'
+        f"B_L = {B_L!r}\nK = {K!r}\nn = {n!r}\n[uncertainty]\n"
+        f"J_L = [{0.5 * J_L!r}, {3 * J_L!r}]\n[implementation]\n"
+        f"sample_time = {1 / fs!r}\ndelay_samples = {delay}\n"
+    )
+
+
+def _log_uniform(lo: float, hi: float) -> st.SearchStrategy[float]:
+    return st.floats(math.log(lo), math.log(hi)).map(lambda x: float(f"{math.exp(x):.4g}"))
+
+
+@settings(
+    max_examples=3,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
+@given(
+    fs=_log_uniform(100.0, 20000.0),
+    delay=st.integers(0, 3),
+    n=_log_uniform(1.0, 200.0),
+    f_r=_log_uniform(2.0, 1000.0),
+    zeta=st.one_of(st.just(0.0), _log_uniform(1e-3, 0.2)),
+    r=_log_uniform(0.05, 5.0),
+)
+def test_random_studies_run(  # noqa: PLR0917 (hypothesis passes parameters by name)
+    tmp_path_factory: pytest.TempPathFactory,
+    capsys: pytest.CaptureFixture[str],
+    fs: float,
+    delay: int,
+    n: float,
+    f_r: float,
+    zeta: float,
+    r: float,
+) -> None:
+    tmp_path = tmp_path_factory.mktemp("random")
+    code, err, out = _run(tmp_path, _random_study(fs, delay, n, f_r, zeta, r), capsys)
+    assert code in (0, 1), err
+    if code == 1:  # an honest account: a line saying what failed
+        assert any(line.startswith("srcdob ") for line in err.splitlines()), err
+    _claims_hold(out)
