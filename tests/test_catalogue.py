@@ -376,12 +376,27 @@ def test_catalogue(tmp_path: Path, capsys: pytest.CaptureFixture[str], case: Cas
     assert _snapshot(tmp_path) == before  # nothing written, nothing removed
 
 
+def category(case: Case) -> str:
+    """The kind of input a case is about."""
+    ident = case.ident
+    if "-out" in ident or ident.startswith("out-"):
+        return "output folders"
+    for prefix, name in (("trajectory", "trajectories"), ("gains", "gains files")):
+        if ident.startswith(prefix):
+            return name
+    if ident.startswith(("plant", "uncertainty", "implementation", "tuning", "name", "top")):
+        return "study fields"
+    if case.argv[1:3] == ("--config", "{d}/study.toml") or ident.startswith(("config", "no-")):
+        return "study files"
+    return "command-line flags"
+
+
 def counts() -> dict[str, int]:
-    """How many cases, by the first part of their name, and by exit code."""
+    """How many cases of each kind, and by exit code."""
     out: dict[str, int] = {"cases": len(CASES)}
     for case in CASES:
-        group = case.ident.split(".")[0].split("-")[0]
-        out[f"group {group}"] = out.get(f"group {group}", 0) + 1
+        kind = category(case)
+        out[kind] = out.get(kind, 0) + 1
         out[f"exit {case.code}"] = out.get(f"exit {case.code}", 0) + 1
     return out
 

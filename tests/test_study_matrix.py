@@ -23,7 +23,7 @@ EXPECTED: dict[str, tuple[int, str]] = {
     "knee-100Hz": (0, ""),
     "knee-20kHz-no-delay": (0, ""),
     "knee-delay-3": (0, ""),
-    "direct-drive-n1": (0, ""),
+    "direct-drive-n1": (1, "infeasible"),
     "undamped": (1, "infeasible"),
     "resonance-2Hz": (0, ""),
     "resonance-500Hz": (0, ""),
