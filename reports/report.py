@@ -704,6 +704,7 @@ class _Builder:
                 "llrll",
             ),
         ]
+        blocks += self.fit_source()
         if self.summary is not None:
             rows = []
             for which, key in (("nominal", "plant"), ("true (J_L = 2 J_Ln)", "true_plant")):
@@ -801,6 +802,31 @@ class _Builder:
             )
         )
         self.section("plant", "The plant", blocks)
+
+    def fit_source(self) -> list[Block]:
+        """The identification behind the nominal values, when the study came from a fit."""
+        src = self.study.source
+        if not src:
+            return []
+        parts: list[Any] = [{"b": "Identified from measurements."}, " The nominal values "]
+        parts.append(f"were fitted by srcdob fit to {src.get('data', 'data')}")
+        if "fit" in src:
+            parts.append(f" (details in {src['fit']})")
+        if "points" in src and "band_Hz" in src:
+            lo, hi = src["band_Hz"]
+            parts.append(f": {src['points']} points over {fmt(lo)}–{fmt(hi)} Hz")
+        if "rms_mag_dB" in src and "rms_phase_deg" in src:
+            mag, phase = fmt(src["rms_mag_dB"], 3), fmt(src["rms_phase_deg"], 3)
+            parts.append(f", residuals {mag} dB and {phase}° rms")
+        parts.append(".")
+        errors = src.get("relative_standard_error", {})
+        if errors:
+            parts.append(" Relative standard errors: ")
+            parts.append(", ".join(f"{k} {fmt(100 * v, 3)} %" for k, v in errors.items()) + ".")
+        out: list[Block] = [_p(*parts)]
+        for note in src.get("warnings", []):
+            out.append(_note("warning", f"Fit: {note}"))
+        return out
 
     # -- derivation ---------------------------------------------------------------------------
 
@@ -1643,6 +1669,14 @@ def _canonical_toml(study: Any) -> str:
     ]
     lines += ["", "[tuning]"]
     lines += [f"{k} = {value(v)}" for k, v in study.tuning.items()]
+    if study.source:
+        lines += ["", "[source]"]
+        for k, v in study.source.items():
+            if isinstance(v, Mapping):
+                inner = ", ".join(f"{a} = {value(b)}" for a, b in v.items())
+                lines.append(f"{k} = {{ {inner} }}")
+            else:
+                lines.append(f"{k} = {value(v)}")
     return "\n".join(lines) + "\n"
 
 

@@ -32,6 +32,8 @@ COMMANDS: dict[str, str] = {
     "tune": "tune omega_C and omega_Q over the uncertainty range and write gain tables",
     "certify": "robust-stability certificates (LMIs) of designs over their J_L ranges",
     "report": "the design report (HTML and PDF) of a study, or rebuilt from a finished run",
+    "fit": "identify J_M, B_M, J_L, B_L, K from a measured frequency response or time log",
+    "synth": "synthetic identification data (frequency response or chirp log) from a study",
 }
 
 

@@ -43,6 +43,7 @@ __all__ = [
     "knee_params",
     "load_study",
     "number",
+    "parse_source",
     "parse_study",
     "unknown_key",
 ]
@@ -226,7 +227,8 @@ class Study:
     ``uncertainty`` maps plant keys to ``(low, high)`` ranges of the *true* plant;
     ``tuning`` holds the raw ``[tuning]`` table, validated by :mod:`srcdob.optimise`;
     ``warnings`` lists non-fatal remarks found while loading (e.g. a range that excludes the
-    nominal value).
+    nominal value); ``source``: where the plant values come from (the ``[source]`` table that
+    ``srcdob fit`` writes, checked by :func:`parse_source`; empty: not stated).
     """
 
     name: str
@@ -235,6 +237,7 @@ class Study:
     implementation: Implementation = field(default_factory=Implementation)
     tuning: Mapping[str, Any] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    source: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -275,7 +278,54 @@ class Study:
         return self.implementation if loop == "digital" else None
 
 
-_TOP_KEYS = ("name", "plant", "uncertainty", "implementation", "tuning")
+_TOP_KEYS = ("name", "plant", "uncertainty", "implementation", "tuning", "source")
+SOURCE_KEYS = (
+    "kind", "data", "fit", "points", "band_Hz", "rms_mag_dB", "rms_phase_deg",
+    "relative_standard_error", "warnings",
+)  # fmt: skip
+
+
+def parse_source(values: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``[source]`` table of a study written by ``srcdob fit``, checked.
+
+    >>> parse_source({"kind": "fit", "data": "knee.csv", "points": 500})
+    {'kind': 'fit', 'data': 'knee.csv', 'points': 500}
+    >>> parse_source({"kind": "guess"})
+    Traceback (most recent call last):
+    ...
+    srcdob.errors.InputError: source.kind = 'guess': must be fit
+    """
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        name = f"source.{key}"
+        if key not in SOURCE_KEYS:
+            raise unknown_key("source", key, SOURCE_KEYS, value)
+        if key == "kind":
+            out[key] = validate.choice(name, value, ("fit",), reason="must be fit")
+        elif key in ("data", "fit"):
+            if not isinstance(value, str):
+                raise InputError(name, value, "must be a string")
+            out[key] = value
+        elif key == "points":
+            out[key] = validate.integer(name, value, minimum=1)
+        elif key == "band_Hz":
+            out[key] = list(validate.interval(name, *validate.pair(name, value), sign="positive"))
+        elif key in ("rms_mag_dB", "rms_phase_deg"):
+            out[key] = validate.nonnegative(name, value)
+        elif key == "relative_standard_error":
+            if not isinstance(value, Mapping):
+                raise InputError(name, value, "must be a table")
+            errors = {}
+            for k, v in value.items():
+                if k not in PLANT_KEYS:
+                    raise unknown_key(name, k, PLANT_KEYS, v)
+                errors[k] = validate.nonnegative(f"{name}.{k}", v)
+            out[key] = errors
+        else:  # warnings
+            if not isinstance(value, list) or not all(isinstance(w, str) for w in value):
+                raise InputError(name, value, "must be a list of strings")
+            out[key] = list(value)
+    return out
 
 
 def parse_study(data: Mapping[str, Any]) -> Study:
@@ -283,7 +333,7 @@ def parse_study(data: Mapping[str, Any]) -> Study:
     for key in data:
         if key not in _TOP_KEYS:
             raise unknown_key("", key, _TOP_KEYS, data[key])
-    for section in ("plant", "uncertainty", "implementation", "tuning"):
+    for section in ("plant", "uncertainty", "implementation", "tuning", "source"):
         if section in data and not isinstance(data[section], Mapping):
             raise InputError(section, data[section], "must be a table")
     if "plant" not in data:
@@ -300,6 +350,7 @@ def parse_study(data: Mapping[str, Any]) -> Study:
         uncertainty=uncertainty,
         implementation=Implementation.from_mapping(data.get("implementation", {})),
         tuning=dict(data.get("tuning", {})),
+        source=parse_source(data.get("source", {})),
     )
 
 

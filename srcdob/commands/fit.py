@@ -1,0 +1,98 @@
+"""``srcdob fit``: the two-inertia parameters of a joint from its measured frequency response or
+an excitation log (see :mod:`srcdob.identify` for the formats, :mod:`srcdob.optimise.fit` for
+the method)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from srcdob.commands import add_formats_argument, formats_from_args
+from srcdob.io import staged_output
+from srcdob.validate import nonnegative, positive, within
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "data",
+        metavar="DATA",
+        help="CSV: a frequency response (freq_Hz, mag_dB, phase_deg | real, imag[, coherence]) "
+        "or a time log (t, T_M, theta_M[, theta_L])",
+    )
+    parser.add_argument("--gear-ratio", type=float, required=True, metavar="N", help="gear ratio n")
+    parser.add_argument(
+        "--band", type=float, nargs=2, metavar=("LO", "HI"), default=None,
+        help="fit only the points from LO to HI Hz (default: all)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--exclude", type=float, nargs=2, metavar=("LO", "HI"), action="append", default=[],
+        help="leave out the points from LO to HI Hz (e.g. a band distorted by gravity or "
+        "friction); may be repeated",
+    )  # fmt: skip
+    parser.add_argument(
+        "--delay", type=float, default=None, metavar="S",
+        help="the transport delay in s (default: estimated)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--sample-time", type=float, default=None, metavar="S",
+        help="sampling of a frequency response measured by a drive, for the zero-order hold "
+        "in the model (default: none; a log's own sampling is always used)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--min-coherence", type=float, default=0.5, metavar="C",
+        help="leave out points whose coherence is below C (default 0.5)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--segment", type=int, default=None, metavar="N",
+        help="samples per Welch segment of a log's H1 estimate (default: about an eighth)",
+    )  # fmt: skip
+    parser.add_argument("--name", default="fit", help="name of the study written (default: fit)")
+    parser.add_argument(
+        "--out", metavar="DIR", default="fit", help="directory to write into (default: fit)"
+    )
+    add_formats_argument(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from srcdob.identify import load_data, select_band
+    from srcdob.optimise.fit import fit_frequency_response
+    from srcdob.reports.fit_outputs import fit_text, write_fit
+
+    n = positive("--gear-ratio", args.gear_ratio, reason="must be a finite number > 0")
+    if args.delay is not None:
+        nonnegative("--delay", args.delay, reason="must be a finite number >= 0 (s)")
+    if args.sample_time is not None:
+        positive("--sample-time", args.sample_time, reason="must be a finite number > 0 (s)")
+    within("--min-coherence", args.min_coherence, 0.0, 1.0)
+    formats = formats_from_args(args)
+    data = load_data(args.data, args.segment)
+    if data.kind == "log" and args.sample_time is not None:
+        print("warning: --sample-time ignored: a log's own sampling is used", file=sys.stderr)
+    band = None if args.band is None else (args.band[0], args.band[1])
+    exclude = tuple((lo, hi) for lo, hi in args.exclude)
+    chosen = select_band(data, band, exclude, args.min_coherence)
+    settings = {
+        "data_kind": data.kind,
+        "gear_ratio": n,
+        "band_Hz": None if band is None else list(band),
+        "exclude_Hz": [list(b) for b in exclude],
+        "min_coherence": args.min_coherence,
+        "delay_given_s": args.delay,
+        "sample_time_given_s": args.sample_time,
+        "points_read": int(data.freq_Hz.size),
+        "welch_averages": data.averages,
+        "weights": "coherence" if data.coherence is not None else "residual spread",
+    }
+    sample_time = data.sample_time if data.kind == "log" else args.sample_time
+    result = fit_frequency_response(
+        chosen, n, delay=args.delay, sample_time=sample_time, settings=settings
+    )
+    with staged_output(args.out) as stage:
+        write_fit(stage, result, Path(args.data).name, formats, args.name)
+    print(fit_text(result))
+    for note in result.warnings:
+        print(f"warning: {note}", file=sys.stderr)
+    return 0

@@ -1,0 +1,547 @@
+"""Identification data: the measured frequency response of ``P_MM = θ_M/T_M`` and its model.
+
+Two kinds of data, both CSV with a header row (lines starting with ``#`` are comments):
+
+* a **frequency response** (``srcdob fit`` reads it as is): columns ``freq_Hz`` and either
+  ``mag_dB`` and ``phase_deg`` or ``real`` and ``imag`` (θ_M/T_M in rad/(N·m)), optionally
+  ``coherence`` (in [0, 1]); frequencies positive and strictly increasing;
+* a **time-domain log** of an excitation test: columns ``t`` (s, uniform sampling), ``T_M``
+  (the commanded motor torque, N·m), ``theta_M`` (rad), optionally ``theta_L`` (rad, read and
+  checked, not used by the fit). Its frequency response is the H1 estimate
+  ``S_uy / S_uu`` (Welch-averaged cross and auto spectra, :func:`h1_estimate`) with its
+  coherence.
+
+The model (:func:`model_response`) is the two-inertia ``P_MM`` of :mod:`srcdob.plant` behind a
+transport delay ``τ`` and, when the data were sampled, a zero-order hold at the sample time
+``T`` (the drive's measurement of a held torque): the pulse response
+``(1 − e^(−jωT))/(jT) Σ_k P(j ω_k)/ω_k``, ``ω_k = ω + 2πk/T``, summed over ``|k| ≤ 8``
+(exact to about ``2 (ωT/2π)⁴/8³``, 1e-5 at a fifth of the sample rate). With the gear ratio
+``n`` known, the five parameters J_M, B_M, J_L, B_L, K are all determined by ``P_MM``: its
+rational form ``N(s)/(s D(s))`` has two zero and four pole coefficients, one fixed by scale.
+
+A core module: no optimiser (the fit is :mod:`srcdob.optimise.fit`).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from srcdob import validate
+from srcdob.errors import InputError
+from srcdob.params import TwoInertiaParams, unknown_key
+from srcdob.plant import StateSpace, zoh
+
+__all__ = [
+    "ALIAS_TERMS",
+    "FIT_KEYS",
+    "FRF_COLUMNS",
+    "LOG_COLUMNS",
+    "MIN_LOG_SAMPLES",
+    "MIN_POINTS",
+    "FrequencyData",
+    "TimeLog",
+    "coefficients",
+    "continuous_response",
+    "frf_csv",
+    "h1_estimate",
+    "load_data",
+    "log_csv",
+    "model_response",
+    "parse_frf_csv",
+    "parse_log_csv",
+    "physical_from_coefficients",
+    "response",
+    "select_band",
+    "synth_log",
+]
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+FIT_KEYS = ("J_M", "B_M", "J_L", "B_L", "K")
+FRF_COLUMNS = ("freq_Hz", "mag_dB", "phase_deg", "real", "imag", "coherence")
+LOG_COLUMNS = ("t", "T_M", "theta_M", "theta_L")
+MIN_POINTS = 10  # frequency points needed for five parameters (and a delay) with some to spare
+MIN_LOG_SAMPLES = 1024
+ALIAS_TERMS = 8
+DATA_FILE_LIMIT = 256 << 20
+_UNIFORM_RTOL = 1e-6
+_EXCITED = 1e-4
+
+
+@dataclass(frozen=True, eq=False)
+class FrequencyData:
+    """A measured frequency response ``H = θ_M/T_M`` at ``freq_Hz`` (positive, increasing).
+
+    ``coherence``: γ² per point (``None``: not given); ``averages``: the number of Welch
+    segments behind an H1 estimate (``None`` for a frequency response read from a file);
+    ``sample_time``: the sampling of the data (a log's, in s; ``None``: not sampled, or not
+    known); ``source``: where the data came from; ``kind``: ``"frf"`` or ``"log"``.
+    """
+
+    freq_Hz: FloatArray
+    H: ComplexArray
+    coherence: FloatArray | None = None
+    averages: int | None = None
+    sample_time: float | None = None
+    source: str = "<data>"
+    kind: str = "frf"
+
+    @property
+    def omega(self) -> FloatArray:
+        return np.asarray(2 * np.pi * self.freq_Hz, dtype=float)
+
+    def subset(self, keep: NDArray[np.bool_]) -> FrequencyData:
+        coh = None if self.coherence is None else self.coherence[keep]
+        return FrequencyData(
+            self.freq_Hz[keep], self.H[keep], coh, self.averages, self.sample_time, self.source,
+            self.kind,
+        )  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class TimeLog:
+    """A uniformly sampled excitation log (``t`` in s, ``T_M`` in N·m, angles in rad)."""
+
+    t: FloatArray
+    T_M: FloatArray
+    theta_M: FloatArray
+    theta_L: FloatArray | None = None
+    source: str = "<log>"
+
+    @property
+    def sample_time(self) -> float:
+        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+
+# ---------------------------------------------------------------------------------------------
+# the model
+
+
+def coefficients(p: TwoInertiaParams, gravity: float = 0.0) -> tuple[FloatArray, FloatArray]:
+    """``(num, den)`` of ``P_MM`` in ascending powers of s, without cancellation:
+    ``num = K + K_g' + B_L' s + J_L' s²`` and ``den = s⁰…s⁴`` of
+    ``(J_M s² + B_M s + K) num − K²``, with load quantities referred to the motor
+    (``J_L' = J_L/n²``, ``B_L' = B_L/n²``, ``K_g' = K_g/n²``). ``gravity``: a load-side
+    stiffness ``K_g`` in N·m/rad (a gravity-like spring at the joint; 0: none, ``den[0] = 0``,
+    the free integrator)."""
+    n2 = p.n**2
+    JL, BL, Kg = p.J_L / n2, p.B_L / n2, gravity / n2
+    K = p.K
+    num = np.array([K + Kg, BL, JL])
+    den = np.array(
+        [
+            K * Kg,
+            p.B_M * (K + Kg) + K * BL,
+            p.J_M * (K + Kg) + p.B_M * BL + K * JL,
+            p.J_M * BL + p.B_M * JL,
+            p.J_M * JL,
+        ]
+    )
+    return num, den
+
+
+def continuous_response(
+    p: TwoInertiaParams, omega: ArrayLike, gravity: float = 0.0
+) -> ComplexArray:
+    """``P_MM(jω)`` of the continuous plant (optionally with a load-side ``gravity`` stiffness).
+
+    >>> from srcdob.params import knee_params
+    >>> H = continuous_response(knee_params(), [1e4])
+    >>> round(float(abs(H[0]) * 4e-5 * 1e8), 3)  # far above the resonance: 1/(J_M ω²)
+    1.0
+    """
+    w = np.asarray(omega, dtype=float)
+    s = 1j * w
+    num, den = coefficients(p, gravity)
+    return np.asarray(np.polyval(num[::-1], s) / np.polyval(den[::-1], s), dtype=complex)
+
+
+def model_response(
+    p: TwoInertiaParams,
+    omega: ArrayLike,
+    delay: float = 0.0,
+    sample_time: float | None = None,
+    terms: int = ALIAS_TERMS,
+) -> ComplexArray:
+    """The fitted model: ``P_MM`` behind the delay ``delay`` (s) and, with ``sample_time``, a
+    zero-order hold sampled at that time (the aliasing sum of the module's docstring)."""
+    w = np.asarray(omega, dtype=float)
+    if sample_time is None:
+        H = continuous_response(p, w)
+    else:
+        ws = 2 * np.pi / sample_time
+        total = np.zeros(w.shape, dtype=complex)
+        for k in range(-terms, terms + 1):
+            wk = w + k * ws
+            total += continuous_response(p, wk) / wk
+        H = (1 - np.exp(-1j * w * sample_time)) / (1j * sample_time) * total
+    return np.asarray(H * np.exp(-1j * w * delay), dtype=complex)
+
+
+def _plant_system(p: TwoInertiaParams, gravity: float) -> StateSpace:
+    """The plant from T_M to θ_M with a load-side stiffness ``gravity`` (N·m/rad)."""
+    J_M, B_M, J_L, B_L, K, n = p.J_M, p.B_M, p.J_L, p.B_L, p.K, p.n
+    A = np.array(
+        [
+            [0.0, 1.0, 0.0, 0.0],
+            [-K / J_M, -B_M / J_M, n * K / J_M, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [n * K / J_L, 0.0, -(n**2 * K + gravity) / J_L, -B_L / J_L],
+        ]
+    )
+    B = np.array([[0.0], [1.0 / J_M], [0.0], [0.0]])
+    C = np.array([[1.0, 0.0, 0.0, 0.0]])
+    states = ("theta_M", "omega_M", "theta_L", "omega_L")
+    return StateSpace(A, B, C, np.zeros((1, 1)), None, ("T_M",), ("theta_M",), states)
+
+
+def response(
+    p: TwoInertiaParams,
+    omega: ArrayLike,
+    *,
+    delay: float = 0.0,
+    sample_time: float | None = None,
+    gravity: float = 0.0,
+) -> ComplexArray:
+    """The exact response a measurement sees: continuous, or with ``sample_time`` the exact
+    zero-order-hold discretisation (:func:`srcdob.plant.zoh`), behind ``delay`` seconds.
+    (:func:`model_response` is the fit's form of the same, without ``gravity``.)"""
+    w = np.asarray(omega, dtype=float)
+    if sample_time is None:
+        H = continuous_response(p, w, gravity)
+    else:
+        H = zoh(_plant_system(p, gravity), sample_time).freqresp(w)[0, 0]
+    return np.asarray(H * np.exp(-1j * w * delay), dtype=complex)
+
+
+def physical_from_coefficients(
+    a: ArrayLike, d: ArrayLike, n: float, omega0: float = 1.0
+) -> dict[str, float] | None:
+    """Physical parameters from a rational ``P = (1 + a1 s + a2 s²) / (s (d0 + … + d3 s³))``
+    written in the scaled variable ``s/omega0`` (coefficients ``a = (a1, a2)``,
+    ``d = (d0, d1, d2, d3)``).
+
+    Normalised by K, the model's coefficients are ``a1 = B_L'/K``, ``a2 = J_L'/K``,
+    ``d3 = J_M a2``, ``d2 = J_M a1 + B_M a2``, ``d1 = J_M + a2 K + B_M a1`` and
+    ``d0 = B_M + a1 K``: J_M and B_M follow from d3 and d2, K from d1 and d0 (least squares;
+    the rational form has one coefficient more than the plant has parameters), then
+    ``J_L = n² a2 K``, ``B_L = n² a1 K``. ``None`` when the coefficients are not those of a
+    two-inertia plant (an inertia or the stiffness not > 0); a damping that comes out
+    negative or zero is replaced by a small positive value (the refinement starts from it).
+
+    >>> from srcdob.params import knee_params
+    >>> p = knee_params()
+    >>> num, den = coefficients(p)
+    >>> est = physical_from_coefficients(num[1:] / num[0], den[1:] / num[0], p.n)
+    >>> {k: round(v / getattr(p, k), 9) for k, v in est.items()}
+    {'J_M': 1.0, 'B_M': 1.0, 'J_L': 1.0, 'B_L': 1.0, 'K': 1.0}
+    """
+    a1, a2 = (float(x) for x in np.asarray(a, dtype=float))
+    d0, d1, d2, d3 = (float(x) for x in np.asarray(d, dtype=float))
+    if not (a2 > 0 and d3 > 0):
+        return None
+    J_M = d3 / a2
+    B_M = (d2 - J_M * a1) / a2
+    rows = np.array([a2, a1])
+    rhs = np.array([d1 - J_M - B_M * a1, d0 - B_M])
+    K = float(rows @ rhs / (rows @ rows))
+    if not (J_M > 0 and K > 0 and math.isfinite(K)):
+        return None
+    floor = 1e-6 * J_M  # a damping of 1e-6 J_M (scaled): far below anything that shows
+    B_M = B_M if floor < B_M else floor
+    B_L = max(a1 * K, floor)
+    n2 = n**2
+    return {
+        "J_M": J_M / omega0**2,
+        "B_M": B_M / omega0,
+        "J_L": n2 * a2 * K / omega0**2,
+        "B_L": n2 * B_L / omega0,
+        "K": K,
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# reading data
+
+
+def _rows(text: str, source: str, what: str) -> tuple[list[str], list[list[str]]]:
+    lines = [
+        line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")
+    ]
+    rows = list(csv.reader(lines))
+    if not rows:
+        raise InputError(what, source, "empty file (a header row is needed)")
+    header = [cell.strip() for cell in rows[0]]
+    if len(set(header)) != len(header):
+        raise InputError(what, source, f"repeated column in the header {header}")
+    return header, rows[1:]
+
+
+def _columns(
+    header: list[str], rows: list[list[str]], source: str, what: str
+) -> dict[str, FloatArray]:
+    values = np.empty((len(rows), len(header)))
+    for k, row in enumerate(rows):
+        if len(row) != len(header):
+            raise InputError(
+                what, source, f"data row {k + 1} has {len(row)} cells, the header {len(header)}"
+            )
+        for j, cell in enumerate(row):
+            try:
+                values[k, j] = float(cell)
+            except ValueError:
+                raise InputError(
+                    header[j], cell.strip(), f"not a number at data row {k + 1} of {source}"
+                ) from None
+            if not math.isfinite(values[k, j]):
+                raise InputError(
+                    header[j], cell.strip(), f"not finite at data row {k + 1} of {source}"
+                )
+    return {name: values[:, j].copy() for j, name in enumerate(header)}
+
+
+def parse_frf_csv(text: str, source: str = "<text>") -> FrequencyData:
+    """A frequency-response CSV (see the module docstring), checked.
+
+    >>> parse_frf_csv("freq_Hz,mag_dB\\n1,0\\n")
+    Traceback (most recent call last):
+    ...
+    srcdob.errors.InputError: data = '<text>': needs columns mag_dB and phase_deg, or real and imag
+    """
+    header, rows = _rows(text, source, "data")
+    for name in header:
+        if name not in FRF_COLUMNS:
+            raise unknown_key("data column", name, FRF_COLUMNS, source)
+    if "freq_Hz" not in header:
+        raise InputError("data", source, "missing column 'freq_Hz'")
+    polar = {"mag_dB", "phase_deg"} <= set(header)
+    cartesian = {"real", "imag"} <= set(header)
+    if polar == cartesian:
+        problem = (
+            "needs columns mag_dB and phase_deg, or real and imag"
+            if not polar
+            else "give either mag_dB and phase_deg or real and imag, not both"
+        )
+        raise InputError("data", source, problem)
+    cols = _columns(header, rows, source, "data")
+    f = cols["freq_Hz"]
+    if f.size < MIN_POINTS:
+        raise InputError("data", source, f"{f.size} frequency points; at least {MIN_POINTS} needed")
+    if np.any(f <= 0):
+        k = int(np.argmax(f <= 0))
+        raise InputError("freq_Hz", float(f[k]), f"must be > 0 (data row {k + 1} of {source})")
+    if np.any(np.diff(f) <= 0):
+        k = int(np.argmax(np.diff(f) <= 0)) + 1
+        raise InputError(
+            "freq_Hz", float(f[k]), f"must increase strictly (data row {k + 1} of {source})"
+        )
+    if polar:
+        H = 10 ** (cols["mag_dB"] / 20) * np.exp(1j * np.deg2rad(cols["phase_deg"]))
+    else:
+        H = cols["real"] + 1j * cols["imag"]
+        if np.any(H == 0):
+            k = int(np.argmax(H == 0))
+            raise InputError("real, imag", 0.0, f"the response is zero at data row {k + 1}")
+    coherence = cols.get("coherence")
+    if coherence is not None and np.any((coherence < 0) | (coherence > 1)):
+        k = int(np.argmax((coherence < 0) | (coherence > 1)))
+        raise InputError("coherence", float(coherence[k]), f"must be in [0, 1] (row {k + 1})")
+    return FrequencyData(f, np.asarray(H, dtype=complex), coherence, None, None, source, "frf")
+
+
+def parse_log_csv(text: str, source: str = "<text>") -> TimeLog:
+    """A time-domain log CSV (see the module docstring), checked (uniform sampling)."""
+    header, rows = _rows(text, source, "data")
+    for name in header:
+        if name not in LOG_COLUMNS:
+            raise unknown_key("data column", name, LOG_COLUMNS, source)
+    for name in ("t", "T_M", "theta_M"):
+        if name not in header:
+            raise InputError("data", source, f"missing column {name!r}")
+    cols = _columns(header, rows, source, "data")
+    t = cols["t"]
+    if t.size < MIN_LOG_SAMPLES:
+        raise InputError("data", source, f"{t.size} samples; at least {MIN_LOG_SAMPLES} needed")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        k = int(np.argmax(dt <= 0)) + 1
+        raise InputError("t", float(t[k]), f"must increase strictly (data row {k + 1})")
+    step = (t[-1] - t[0]) / (t.size - 1)
+    tol = _UNIFORM_RTOL * step + 8 * np.finfo(float).eps * np.maximum(np.abs(t[1:]), 1.0)
+    bad = np.abs(dt - step) > tol
+    if np.any(bad):
+        k = int(np.argmax(bad)) + 1
+        raise InputError(
+            "t",
+            float(t[k]),
+            f"sample times not uniform at data row {k + 1}: interval {dt[k - 1]:.9g} s, "
+            f"mean {step:.9g} s",
+        )
+    return TimeLog(t, cols["T_M"], cols["theta_M"], cols.get("theta_L"), source)
+
+
+def h1_estimate(log: TimeLog, segment: int | None = None) -> FrequencyData:
+    """The H1 estimate ``S_uy/S_uu`` of θ_M/T_M and its coherence from a log (Welch: Hann
+    window, half overlap, linear detrend per segment; ``segment`` samples per segment, default
+    the power of two nearest to an eighth of the log). The zero frequency and the bins without
+    excitation (the torque's spectrum more than 40 dB below its peak) are left out."""
+    import scipy.signal
+
+    size = log.t.size
+    nper = segment if segment is not None else 2 ** round(math.log2(size / 8))
+    validate.integer("--segment", nper, minimum=64, maximum=size,
+                     reason=f"must be an integer in [64, {size}] (samples of the log)")  # fmt: skip
+    fs = 1.0 / log.sample_time
+    opts = {"fs": fs, "nperseg": nper, "noverlap": nper // 2, "detrend": "linear"}
+    f, Suu = scipy.signal.welch(log.T_M, **opts)
+    _, Syy = scipy.signal.welch(log.theta_M, **opts)
+    _, Suy = scipy.signal.csd(log.T_M, log.theta_M, **opts)
+    # bins where the torque's spectrum is more than 40 dB below its peak are not excited
+    keep = (f > 0) & (Suu > _EXCITED * np.max(Suu))
+    H = Suy[keep] / Suu[keep]
+    coherence = np.clip(np.abs(Suy[keep]) ** 2 / (Suu[keep] * Syy[keep]), 0.0, 1.0)
+    averages = (size - nper) // (nper - nper // 2) + 1
+    return FrequencyData(
+        np.asarray(f[keep], dtype=float), np.asarray(H, dtype=complex), coherence, averages,
+        log.sample_time, log.source, "log",
+    )  # fmt: skip
+
+
+def load_data(path: str | Path, segment: int | None = None) -> FrequencyData:
+    """A data file of either kind (told apart by its header) as a frequency response."""
+    from srcdob.io import read_text_file
+
+    text = read_text_file(path, "data", DATA_FILE_LIMIT, "data file")
+    header, _ = _rows(text, str(path), "data")
+    if "t" in header:
+        return h1_estimate(parse_log_csv(text, str(path)), segment)
+    return parse_frf_csv(text, str(path))
+
+
+def select_band(
+    data: FrequencyData,
+    band: tuple[float, float] | None = None,
+    exclude: tuple[tuple[float, float], ...] = (),
+    min_coherence: float = 0.0,
+) -> FrequencyData:
+    """The points inside ``band`` (Hz, ends included), outside every ``exclude`` band, and
+    with coherence at least ``min_coherence``; an :class:`InputError` when fewer than
+    :data:`MIN_POINTS` are left."""
+    keep = np.ones(data.freq_Hz.size, dtype=bool)
+    what = []
+    if band is not None:
+        lo, hi = validate.interval("--band", band[0], band[1], sign="nonnegative")
+        keep &= (data.freq_Hz >= lo) & (data.freq_Hz <= hi)
+        what.append(f"--band {lo:g} {hi:g}")
+    for ends in exclude:
+        a, b = validate.interval("--exclude", ends[0], ends[1], sign="nonnegative")
+        keep &= ~((data.freq_Hz >= a) & (data.freq_Hz <= b))
+        what.append(f"--exclude {a:g} {b:g}")
+    if data.coherence is not None and min_coherence > 0:
+        keep &= data.coherence >= min_coherence
+        what.append(f"coherence >= {min_coherence:g}")
+    count = int(keep.sum())
+    if count < MIN_POINTS:
+        rule = ", ".join(what) if what else "the data"
+        raise InputError(
+            "data",
+            data.source,
+            f"{count} frequency points left by {rule} "
+            f"(of {data.freq_Hz.size}, {data.freq_Hz[0]:g}–{data.freq_Hz[-1]:g} Hz); "
+            f"at least {MIN_POINTS} needed",
+        )
+    return data.subset(keep)
+
+
+# ---------------------------------------------------------------------------------------------
+# writing data (srcdob synth)
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def frf_csv(
+    freq_Hz: ArrayLike, H: ArrayLike, coherence: ArrayLike | None = None, comment: str = ""
+) -> str:
+    """A frequency-response CSV (``freq_Hz, mag_dB, phase_deg[, coherence]``; the phase
+    unwrapped from the first point)."""
+    f = np.asarray(freq_Hz, dtype=float)
+    h = np.asarray(H, dtype=complex)
+    mag = 20 * np.log10(np.abs(h))
+    phase = np.rad2deg(np.unwrap(np.angle(h)))
+    out = io.StringIO()
+    for line in comment.splitlines():
+        out.write(f"# {line}\n")
+    header = ["freq_Hz", "mag_dB", "phase_deg"] + ([] if coherence is None else ["coherence"])
+    out.write(",".join(header) + "\n")
+    coh = None if coherence is None else np.asarray(coherence, dtype=float)
+    for k in range(f.size):
+        cells = [_num(f[k]), _num(mag[k]), _num(phase[k])]
+        if coh is not None:
+            cells.append(_num(coh[k]))
+        out.write(",".join(cells) + "\n")
+    return out.getvalue()
+
+
+def log_csv(log: TimeLog, comment: str = "") -> str:
+    """A time-domain log CSV (``t, T_M, theta_M[, theta_L]``)."""
+    out = io.StringIO()
+    for line in comment.splitlines():
+        out.write(f"# {line}\n")
+    cols = [log.t, log.T_M, log.theta_M] + ([] if log.theta_L is None else [log.theta_L])
+    names = ["t", "T_M", "theta_M"] + ([] if log.theta_L is None else ["theta_L"])
+    out.write(",".join(names) + "\n")
+    for row in zip(*(c.tolist() for c in cols), strict=True):
+        out.write(",".join(repr(x) for x in row) + "\n")
+    return out.getvalue()
+
+
+def synth_log(
+    p: TwoInertiaParams,
+    *,
+    sample_time: float,
+    duration: float,
+    band_Hz: tuple[float, float],
+    amplitude: float,
+    delay_samples: int = 0,
+    encoder_counts: int | None = None,
+    angle_noise: float = 0.0,
+    gravity: float = 0.0,
+    seed: int = 0,
+) -> TimeLog:
+    """A simulated excitation test: a logarithmic chirp of the commanded torque (amplitude
+    ``amplitude`` N·m, from ``band_Hz[0]`` to ``band_Hz[1]`` over ``duration`` s, a Tukey
+    taper on 2 % at each end) applied through a zero-order hold ``delay_samples`` samples late;
+    the exact sampled plant; the logged θ_M, θ_L rounded to ``encoder_counts`` per revolution
+    and with white noise of ``angle_noise`` rad (seeded)."""
+    import scipy.signal
+
+    steps = round(duration / sample_time)
+    t = np.arange(steps) * sample_time
+    f0, f1 = band_Hz
+    u = amplitude * scipy.signal.chirp(t, f0, t[-1], f1, method="logarithmic", phi=-90.0)
+    u = u * scipy.signal.windows.tukey(steps, 0.04)
+    applied = np.concatenate([np.zeros(delay_samples), u[: steps - delay_samples]])
+    sys = zoh(_plant_system(p, gravity), sample_time)
+    C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+    _, y, _ = scipy.signal.dlsim((sys.A, sys.B, C, np.zeros((2, 1)), sample_time), applied, t=t)
+    theta_M, theta_L = np.asarray(y[:, 0], dtype=float), np.asarray(y[:, 1], dtype=float)
+    rng = np.random.default_rng(seed)
+    if angle_noise > 0:
+        theta_M = theta_M + rng.normal(0.0, angle_noise, steps)
+        theta_L = theta_L + rng.normal(0.0, angle_noise, steps)
+    if encoder_counts is not None:
+        q = 2 * np.pi / encoder_counts
+        theta_M, theta_L = np.round(theta_M / q) * q, np.round(theta_L / q) * q
+    return TimeLog(
+        np.asarray(t, dtype=float), np.asarray(u, dtype=float), theta_M, theta_L, "<synth>"
+    )
