@@ -374,7 +374,7 @@ def parse_log_csv(text: str, source: str = "<text>") -> TimeLog:
     if np.any(dt <= 0):
         k = int(np.argmax(dt <= 0)) + 1
         raise InputError("t", float(t[k]), f"must increase strictly (data row {k + 1})")
-    step = (t[-1] - t[0]) / (t.size - 1)
+    step = float(np.median(dt))
     tol = _UNIFORM_RTOL * step + 8 * np.finfo(float).eps * np.maximum(np.abs(t[1:]), 1.0)
     bad = np.abs(dt - step) > tol
     if np.any(bad):
@@ -383,7 +383,7 @@ def parse_log_csv(text: str, source: str = "<text>") -> TimeLog:
             "t",
             float(t[k]),
             f"sample times not uniform at data row {k + 1}: interval {dt[k - 1]:.9g} s, "
-            f"mean {step:.9g} s",
+            f"elsewhere {step:.9g} s",
         )
     return TimeLog(t, cols["T_M"], cols["theta_M"], cols.get("theta_L"), source)
 
