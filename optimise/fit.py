@@ -78,7 +78,8 @@ class FitResult:
     matrix over ``names``; ``delay``: the fitted (or given) delay in s; ``first``: the convex
     first fit's parameters; ``residuals``: statistics of the final residuals; ``settings``:
     the options used; ``warnings``: the parameters the data do not determine, and why;
-    ``freq_Hz``, ``H``: the data fitted; ``weights``: per point, for magnitude and phase.
+    ``freq_Hz``, ``H``: the data fitted; ``weights``: per point, for magnitude and phase (zero:
+    left out); ``extra``: the refinement's start point ``z`` and delay scale.
     """
 
     estimate: TwoInertiaParams
@@ -516,6 +517,7 @@ def _result(
         H=data.H,
         weights=problem.weights,
         iterations=iterations,
+        extra={"start": [float(x) for x in z_first], "delay_scale": problem.delay_scale},
     )
 
 

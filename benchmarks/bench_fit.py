@@ -1,0 +1,124 @@
+"""Benchmark: ``srcdob fit`` on 2,000 frequency points and on a 10 s log at 10 kHz (issue 10).
+
+Two problems, both the knee of Table I: a frequency response of 2,000 log-spaced points over
+1–1000 Hz with 2 % magnitude and 2° phase noise, and a 10 s chirp log at 10 kHz (16-bit
+encoder, one sample of delay; its H1 estimate). For each: the whole fit
+(:func:`srcdob.optimise.fit.fit_frequency_response`: first fit, refinement, outlier pass,
+standard errors; for the log also the H1 estimate), median of ``ROUNDS`` calls after a warm-up;
+then the final refinement alone, casadi/IPOPT (:meth:`FitProblem.solve`) beside
+``scipy.optimize.least_squares`` (trust-region reflective, 2-point Jacobian) on the same
+weighted residuals from the same start point, with the cost each reaches. The target is under
+3 s for each whole fit.
+
+Run: ``.venv/bin/python benchmarks/bench_fit.py``.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+ROUNDS = 3
+
+
+def _median_time(call: Callable[[], Any]) -> tuple[float, Any]:
+    call()  # warm-up
+    times, out = [], None
+    for _ in range(ROUNDS):
+        start = time.perf_counter()
+        out = call()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), out
+
+
+def _problems() -> dict[str, Callable[[], Any]]:
+    from srcdob import identify
+    from srcdob.optimise.fit import fit_frequency_response
+    from srcdob.params import knee_params
+
+    p = knee_params()
+    f = np.geomspace(1.0, 1000.0, 2000)
+    rng = np.random.default_rng(1)
+    H = identify.response(p, 2 * np.pi * f)
+    H = (
+        H
+        * (1 + 0.02 * rng.standard_normal(f.size))
+        * np.exp(1j * np.deg2rad(2) * rng.standard_normal(f.size))
+    )
+    frf = identify.FrequencyData(f, H)
+    counts = 65536
+    amplitude = p.J_M * (2 * math.pi * 670) ** 2 * 100 * 2 * math.pi / counts
+    log = identify.synth_log(
+        p, sample_time=1e-4, duration=10.0, band_Hz=(6.2, 670.0), amplitude=amplitude,
+        delay_samples=1, encoder_counts=counts, seed=1,
+    )  # fmt: skip
+
+    def fit_frf() -> Any:
+        return fit_frequency_response(frf, p.n)
+
+    def fit_log() -> Any:
+        data = identify.select_band(identify.h1_estimate(log), min_coherence=0.5)
+        return fit_frequency_response(data, p.n)
+
+    return {"2000-point frequency response": fit_frf, "10 s log at 10 kHz": fit_log}
+
+
+def _refinements(result: Any) -> dict[str, tuple[float, float]]:
+    """(time, final cost ½‖r‖²) of casadi/IPOPT and of scipy least_squares, same start."""
+    import scipy.optimize
+
+    from srcdob.identify import FrequencyData, model_response
+    from srcdob.optimise.fit import FitProblem
+
+    data = FrequencyData(result.freq_Hz, result.H, sample_time=result.sample_time)
+    scale = result.extra["delay_scale"]
+    problem = FitProblem(
+        data, n=result.estimate.n, weights=result.weights, sample_time=result.sample_time,
+        delay=None, delay_scale=scale,
+    )  # fmt: skip
+    z0 = np.array(result.extra["start"])
+    tau_max = 0.5 / float(result.freq_Hz[-1])
+    lo, hi = problem.bounds(z0, tau_max)
+    wm, wp = (np.sqrt(w) for w in result.weights)
+
+    def residuals(z: np.ndarray) -> np.ndarray:
+        p, tau = problem.values(z)
+        ratio = model_response(p, data.omega, tau, data.sample_time) / data.H
+        return np.concatenate([wm * np.log(np.abs(ratio)), wp * np.angle(ratio)])
+
+    out = {}
+    t_ca, (z_ca, _) = _median_time(lambda: problem.solve(z0, tau_max))
+    r = problem.residuals(z_ca)
+    out["casadi/IPOPT"] = (t_ca, 0.5 * float(r @ r))
+    t_sp, sol = _median_time(
+        lambda: scipy.optimize.least_squares(residuals, z0, bounds=(lo, hi), xtol=1e-12, ftol=1e-12)
+    )
+    out["scipy least_squares"] = (t_sp, float(sol.cost))
+    return out
+
+
+def main() -> None:
+    from srcdob._threads import one_blas_thread
+
+    with one_blas_thread():
+        for name, call in _problems().items():
+            t, result = _median_time(call)
+            print(
+                f"{name}: whole fit {t:.3f} s (target < 3 s), {result.residuals['points']} points"
+            )
+            ref = _refinements(result)
+            (t_ca, c_ca), (t_sp, c_sp) = ref["casadi/IPOPT"], ref["scipy least_squares"]
+            print(
+                f"  refinement from the same start: casadi/IPOPT {t_ca:.3f} s (cost {c_ca:.6g}), "
+                f"scipy least_squares {t_sp:.3f} s (cost {c_sp:.6g}); "
+                f"scipy/casadi {t_sp / t_ca:.2f}"
+            )
+
+
+if __name__ == "__main__":
+    main()
