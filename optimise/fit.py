@@ -66,7 +66,7 @@ _BOUND = 25.0  # the refinement keeps ln(parameter) within ±25 of its first-fit
 _MAX_WEIGHT = 100.0  # γ²/(1 − γ²) at most (γ² = 0.99): an estimated coherence near one says little
 _SIGMA_FLOOR = 1e-7  # ln-magnitude / radian spread below which data count as noise-free
 _OUTLIER = 6.0  # robust standard deviations beyond which a point is left out of the second pass
-_OUTLIER_FLOOR = 1e-3  # ... if its own error also exceeds this (ln units or radians)
+_OUTLIER_FLOOR = 0.05  # ... and its own error exceeds this (ln or rad: 0.43 dB, 2.9°)
 
 
 @dataclass(frozen=True)
@@ -522,7 +522,7 @@ def _result(
 
 
 def _ranges(freqs: FloatArray) -> str:
-    """``4.3–7.9, 120`` for sorted frequencies (runs of neighbours joined)."""
+    """The frequencies (sorted), or their count and span when there are more than three."""
     if freqs.size > 3:
         return f"{freqs.size} points in {freqs[0]:.4g}–{freqs[-1]:.4g}"
     return ", ".join(f"{f:.4g}" for f in freqs)
