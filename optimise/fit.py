@@ -396,10 +396,13 @@ def fit_frequency_response(
     delay: float | None = None,
     sample_time: float | None = None,
     settings: dict[str, Any] | None = None,
+    point_weight: FloatArray | None = None,
 ) -> FitResult:
     """Fit J_M, B_M, J_L, B_L, K (and the delay unless given) to ``data`` with the gear ratio
     ``n`` known (see the module docstring). ``sample_time``: the data's sampling, for the
-    hold (default: the data's own, e.g. a log's; ``None``: continuous data)."""
+    hold (default: the data's own, e.g. a log's; ``None``: continuous data);
+    ``point_weight``: a factor in (0, 1] per point on top of the weights (a band
+    down-weighted)."""
     n = validate.positive("--gear-ratio", n, reason="must be a finite number > 0")
     if delay is not None:
         delay = validate.nonnegative("--delay", delay, reason="must be a finite number >= 0 (s)")
@@ -413,6 +416,13 @@ def fit_frequency_response(
             )  # fmt: skip
     coherence_weight = _coherence_weight(data)
     base = coherence_weight if coherence_weight is not None else np.ones(data.freq_Hz.size)
+    if point_weight is not None:
+        factor = validate.array("point_weight", point_weight, shape=(data.freq_Hz.size,))
+        if np.any((factor <= 0) | (factor > 1)):
+            raise InputError("point_weight", float(np.min(factor)), "must be in (0, 1]")
+        base = base * factor
+        if coherence_weight is not None:
+            coherence_weight = base
     first, tau0 = first_fit(data, n=n, weight=base, delay=delay, sample_time=T)
     p0 = TwoInertiaParams(n=n, **first)
     tau_max = 0.5 / float(data.freq_Hz[-1])

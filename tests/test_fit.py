@@ -333,3 +333,24 @@ def test_a_log_with_nonuniform_times_is_exit_2(
     )
     assert code == 2, err
     assert "sample times not uniform at data row 1001" in err, err
+
+
+def test_gravity_band_down_weighted_from_the_command_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    k_g = (2 * math.pi * 1.0) ** 2 * (KNEE.J_L + KNEE.n**2 * KNEE.J_M)
+    data = tmp_path / "gravity.csv"
+    synth = ["synth", "frf", "--out", str(data), "--noise", "2", "2", "--gravity", repr(k_g)]
+    assert _run(synth, capsys)[0] == 0
+    fit = ["fit", str(data), "--gear-ratio", "120", "--formats", "png"]
+    out = tmp_path / "fit"
+    code, _, err = _run([*fit, "--down-weight", "0", "5", "0.001", "--out", str(out)], capsys)
+    assert code == 0, err
+    study = load_study(out / "study.toml")
+    for key in ("J_M", "J_L", "K"):
+        assert getattr(study.plant, key) == pytest.approx(getattr(KNEE, key), rel=0.03), key
+    record = json.loads((out / "fit.json").read_text("utf-8"))
+    assert record["settings"]["down_weight"] == [[0.0, 5.0, 0.001]]
+    code, _, err = _run([*fit, "--down-weight", "0", "5", "0", "--out", str(out)], capsys)
+    assert code == 2
+    assert "FACTOR must be in (0, 1]" in err

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from srcdob.commands import add_formats_argument, formats_from_args
 from srcdob.io import staged_output
-from srcdob.validate import nonnegative, positive, within
+from srcdob.validate import interval, nonnegative, positive, within
 
 __all__ = ["add_arguments", "run"]
 
@@ -31,6 +31,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--exclude", type=float, nargs=2, metavar=("LO", "HI"), action="append", default=[],
         help="leave out the points from LO to HI Hz (e.g. a band distorted by gravity or "
         "friction); may be repeated",
+    )  # fmt: skip
+    parser.add_argument(
+        "--down-weight", type=float, nargs=3, metavar=("LO", "HI", "FACTOR"), action="append",
+        default=[], help="multiply the weights of the points from LO to HI Hz by FACTOR, in "
+        "(0, 1]; may be repeated",
     )  # fmt: skip
     parser.add_argument(
         "--delay", type=float, default=None, metavar="S",
@@ -57,6 +62,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from srcdob.identify import load_data, select_band
     from srcdob.optimise.fit import fit_frequency_response
     from srcdob.reports.fit_outputs import fit_text, write_fit
@@ -86,10 +93,18 @@ def run(args: argparse.Namespace) -> int:
         "welch_averages": data.averages,
         "weights": "coherence" if data.coherence is not None else "residual spread",
     }
+    factor = np.ones(chosen.freq_Hz.size)
+    for lo, hi, scale in args.down_weight:
+        interval("--down-weight", lo, hi, sign="nonnegative")
+        within("--down-weight", scale, 0.0, 1.0, low_open=True,
+               reason="FACTOR must be in (0, 1]")  # fmt: skip
+        factor[(chosen.freq_Hz >= lo) & (chosen.freq_Hz <= hi)] *= scale
+    settings["down_weight"] = [list(b) for b in args.down_weight]
     sample_time = data.sample_time if data.kind == "log" else args.sample_time
     result = fit_frequency_response(
-        chosen, n, delay=args.delay, sample_time=sample_time, settings=settings
-    )
+        chosen, n, delay=args.delay, sample_time=sample_time, settings=settings,
+        point_weight=factor,
+    )  # fmt: skip
     with staged_output(args.out) as stage:
         write_fit(stage, result, Path(args.data).name, formats, args.name)
     print(fit_text(result))
