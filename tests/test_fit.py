@@ -354,3 +354,24 @@ def test_gravity_band_down_weighted_from_the_command_line(
     code, _, err = _run([*fit, "--down-weight", "0", "5", "0", "--out", str(out)], capsys)
     assert code == 2
     assert "FACTOR must be in (0, 1]" in err
+
+
+def test_real_imag_and_coherence_columns(tmp_path: Path) -> None:
+    f = np.geomspace(1.0, 1000.0, 300)
+    H = identify.response(KNEE, 2 * np.pi * f)
+    coherence = np.full(f.size, 0.98)
+    coherence[:30] = 0.3  # below --min-coherence 0.5: left out
+    rows = [
+        f"{float(a)!r},{float(h.real)!r},{float(h.imag)!r},{float(c)!r}"
+        for a, h, c in zip(f, H, coherence, strict=True)
+    ]
+    path = tmp_path / "ri.csv"
+    path.write_text("# a comment\nfreq_Hz,real,imag,coherence\n" + "\n".join(rows) + "\n", "utf-8")
+    data = identify.load_data(path)
+    assert data.kind == "frf"
+    assert np.allclose(data.H, H, rtol=1e-15)
+    chosen = identify.select_band(data, min_coherence=0.5)
+    assert chosen.freq_Hz.size == 270
+    assert chosen.freq_Hz[0] == f[30]
+    result = fit_frequency_response(chosen, KNEE.n)
+    assert max(abs(e) for e in _errors(result, KNEE).values()) < 1e-3
