@@ -269,6 +269,7 @@ class Analysis:
             }
             | ({"notes": list(self.notes)} if self.notes else {})
             | ({"unstable": list(self.unstable)} if self.unstable else {})
+            | ({"label": self.label} if self.label != "paper" else {})
         )
 
 

@@ -5,6 +5,7 @@ of the gains.json it writes holds when re-evaluated (:func:`srcdob.pipeline.chec
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -63,6 +64,16 @@ def test_matrix_study_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str], n
     assert (out / "report.html").is_file()
     assert (out / "report.pdf").is_file()
     _claims_hold(out)
+    summary = json.loads((out / "analysis" / "summary.json").read_text(encoding="utf-8"))
+    if name == "knee-1kHz":  # the paper's gains are unstable at 1 kHz: the tuned ones are shown
+        assert summary["label"] == "tuned"
+        assert summary["controllers"]["src+srcdob"]["omega_C"] == pytest.approx(
+            json.loads((out / "tuning" / "gains.json").read_text(encoding="utf-8"))["rows"][0][
+                "omega_C"
+            ]
+        )
+    if name == "knee-20kHz-no-delay":  # the paper's gains fit: they are what is analysed
+        assert "label" not in summary
 
 
 def _random_study(  # noqa: PLR0917 (the six numbers of a study)
