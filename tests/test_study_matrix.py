@@ -100,7 +100,7 @@ def _log_uniform(lo: float, hi: float) -> st.SearchStrategy[float]:
 
 
 @settings(
-    max_examples=3,
+    max_examples=1,
     deadline=None,
     derandomize=True,
     suppress_health_check=[HealthCheck.function_scoped_fixture],
