@@ -11,7 +11,7 @@ import csv
 import io
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -388,6 +388,7 @@ def to_c_header(table: GainTable, prefix: str = "srcdob_gains") -> str:
         body.append(f"static const double {ident}[{count}][{length}] = {{")
         body.append(",\n".join(f"    {r}" for r in rows))
         body.append("};")
+    body += _schedule_c_block(table.meta.get("scheduled"), prefix)
     text = "\n".join(body)
     lo, hi = table.uncertainty.get("J_L", (table.plant.J_L, table.plant.J_L))
     head = [
@@ -415,6 +416,84 @@ def to_c_header(table: GainTable, prefix: str = "srcdob_gains") -> str:
         "",
     ]
     return "\n".join([*head, text, "", f"#endif /* {macro}_H */", ""])
+
+
+# the columns of the interpolating schedule's dense table in the header and schedule.csv
+SCHEDULE_COLUMNS = (
+    "J_L", "omega_C", "omega_Q", "alpha", "beta", "gamma", "delta", "kp", "ki", "kd",
+    "worst_Ms", "worst_disk_margin", "worst_gain_margin_dB", "worst_phase_margin_deg",
+    "worst_decay_rate", "worst_damping", "objective", "objective_ratio",
+)  # fmt: skip
+
+
+def schedule_rows(scheduled: object) -> list[dict[str, Any]]:
+    """The dense table of ``meta.scheduled`` (empty when there is none), numeric columns of
+    :data:`SCHEDULE_COLUMNS` that its controller has."""
+    if not isinstance(scheduled, Mapping) or not isinstance(scheduled.get("table"), list):
+        return []
+    rows = [r for r in scheduled["table"] if isinstance(r, Mapping)]
+    used = [c for c in SCHEDULE_COLUMNS if rows and all(r.get(c) is not None for r in rows)]
+    return [{c: r[c] for c in used} for r in rows]
+
+
+def schedule_csv(scheduled: object) -> str:
+    """``schedule.csv``: the interpolating schedule's dense table, one row per J_L."""
+    rows = schedule_rows(scheduled)
+    if not rows:
+        return ""
+    columns = list(rows[0])
+    lines = [",".join(columns)]
+    lines += [",".join(_csv_number(r[c]) for c in columns) for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _csv_number(value: object) -> str:
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, int | float):
+        return repr(float(value))
+    return str(value)
+
+
+def _schedule_c_block(scheduled: object, prefix: str) -> list[str]:
+    """The interpolating schedule in C: its coefficients (evaluate
+    ``exp(sum c[i] x^i)``, ``x = log(J_L/center)/half_span``, clip to the bounds) and the
+    dense table of gains at frozen J_L."""
+    rows = schedule_rows(scheduled)
+    if not rows or not isinstance(scheduled, Mapping):
+        return []
+    macro = f"{prefix.upper()}_SCHED"
+    name = f"{prefix}_sched"
+    degree = int(scheduled["degree"])
+    out = [
+        "/* Interpolating schedule (srcdob optimise.schedule): omega = exp(sum_i c[i] x^i),",
+        f" * x = log(J_L / {name}_center) / {name}_half_span, clipped to the bounds; the",
+        " * controller at J_L is designed with nominal J_L = J_L. "
+        + (
+            "Meets every constraint at the checked J_L."
+            if scheduled.get("meets_constraints")
+            else "Does NOT meet every constraint: see gains.json meta.scheduled.violations."
+        ),
+        " */",
+        f"#define {macro}_DEGREE {degree}",
+        f"static const double {name}_center = {_c_number(scheduled['center'])}; /* kg*m^2 */",
+        f"static const double {name}_half_span = {_c_number(scheduled['half_span'])};",
+    ]
+    for key in ("omega_C", "omega_Q"):
+        coefficients = ", ".join(_c_number(c) for c in scheduled[f"{key}_coefficients"])
+        lo, hi = scheduled[f"{key}_bounds"]
+        out.append(
+            f"static const double {name}_{key}_coef[{macro}_DEGREE + 1] = {{{coefficients}}};"
+        )
+        out.append(
+            f"static const double {name}_{key}_bounds[2] = {{{_c_number(lo)}, {_c_number(hi)}}};"
+            " /* rad/s */"
+        )
+    out.append(f"#define {macro}_POINTS {len(rows)}")
+    for column in rows[0]:
+        items = ", ".join(_c_number(r[column]) for r in rows)
+        out.append(f"static const double {name}_{column}[{macro}_POINTS] = {{{items}}};")
+    return out
 
 
 def _c_comment(text: str) -> str:

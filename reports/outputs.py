@@ -366,13 +366,21 @@ def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
     )
 
 
-TUNING_FILES = ("gains.json", "gains.csv", "gains.md", "gains.tex", "gains.h", "comparison.md")
+TUNING_FILES = (
+    "gains.json",
+    "gains.csv",
+    "gains.md",
+    "gains.tex",
+    "gains.h",
+    "comparison.md",
+    "schedule.csv",
+)
 
 
 def write_tuning(stage: StagedOutput, tuning: Tuning) -> None:
     """The gain table as JSON, CSV, Markdown, LaTeX and a C header, and ``comparison.md``."""
     from srcdob.optimise.tables import to_json
-    from srcdob.optimise.writers import to_c_header, to_csv, to_latex, to_markdown
+    from srcdob.optimise.writers import schedule_csv, to_c_header, to_csv, to_latex, to_markdown
 
     table = tuning.table
     stage.write_text("gains.json", to_json(table))
@@ -381,6 +389,9 @@ def write_tuning(stage: StagedOutput, tuning: Tuning) -> None:
     stage.write_text("gains.tex", to_latex(table))
     stage.write_text("gains.h", to_c_header(table))
     stage.write_text("comparison.md", comparison_markdown(tuning.comparison))
+    dense = schedule_csv(table.meta.get("scheduled"))
+    if dense:
+        stage.write_text("schedule.csv", dense)
 
 
 def _binding_text(binding: str, J_L: Any) -> str:
@@ -464,7 +475,35 @@ def tuning_text(tuning: Tuning) -> str:
             name, f"derived from the {fs:g} Hz sampling, see optimise.config.sampling_defaults"
         )
         lines.append(f"{name} = {shown} (not in [tuning]: {why})")
-    return "\n".join([*lines, _table_text(tuning.table, tuning.comparison)])
+    lines.append(_table_text(tuning.table, tuning.comparison))
+    lines += _schedule_text(tuning.table.meta)
+    return "\n".join(lines)
+
+
+def _schedule_text(meta: Mapping[str, Any]) -> list[str]:
+    """The interpolating schedule in a few lines, and the binned rows that jump."""
+    lines = [f"warning: {jump}" for jump in meta.get("schedule_jumps", [])]
+    scheduled = meta.get("scheduled")
+    if not isinstance(scheduled, Mapping):
+        return lines
+    if "infeasible" in scheduled:
+        return [*lines, f"interpolating schedule: {scheduled['infeasible']}"]
+    table = scheduled["table"]
+    wC = [r["omega_C"] for r in table]
+    wQ = [r["omega_Q"] for r in table]
+    verdict = (
+        "meets every constraint"
+        if scheduled["meets_constraints"]
+        else f"breaks {len(scheduled['violations'])} checks, e.g. {scheduled['violations'][0]}"
+    )
+    ratios = [r["objective_ratio"] for r in table if r["objective_ratio"] == r["objective_ratio"]]
+    worst = f"; objective at most {max(ratios):.3f}× the narrow-bin designs" if ratios else ""
+    lines.append(
+        f"interpolating schedule (degree {scheduled['degree']} in ln J_L, schedule.csv): "
+        f"omega_C {min(wC):.4g}–{max(wC):.4g}, omega_Q {min(wQ):.4g}–{max(wQ):.4g} rad/s over "
+        f"{len(table)} frozen J_L; {verdict}{worst}"
+    )
+    return lines
 
 
 # ---------------------------------------------------------------------------------------------

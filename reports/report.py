@@ -467,6 +467,16 @@ class _Builder:
                         "damp it.",
                     ]
                 )
+            scheduled = r.tuning.table.meta.get("scheduled")
+            if isinstance(scheduled, dict) and scheduled.get("violations"):
+                out.append(
+                    [
+                        {"b": "Interpolating schedule: "},
+                        "does not meet every constraint (",
+                        User("; ".join(scheduled["violations"][:3])),
+                        ").",
+                    ]
+                )
             rows = r.tuning.table.rows[1:]
             for k in range(len(rows) - 1):
                 a, b = rows[k].omega_C, rows[k + 1].omega_C
@@ -1630,7 +1640,74 @@ class _Builder:
                 size="small",
             ),
         ]
+        blocks += self._schedule_blocks(table.meta.get("scheduled"))
         self.section("gains", "Gain tables", blocks)
+
+    def _schedule_blocks(self, scheduled: Any) -> list[Block]:
+        """The interpolating schedule: its form and coefficients, and a few of its rows."""
+        if not isinstance(scheduled, dict):
+            return []
+        if "infeasible" in scheduled:
+            return [_p(f"No interpolating schedule: {scheduled['infeasible']}")]
+        table = scheduled["table"]
+        step = max(1, (len(table) - 1) // 8)
+        picks = sorted({*range(0, len(table), step), len(table) - 1})
+        rows = []
+        for k in picks:
+            row = table[k]
+            src = f"gains:meta/scheduled/table/{k}"
+            rows.append(
+                [
+                    _cell(row["J_L"], f"{src}/J_L"),
+                    _cell(row["omega_C"], f"{src}/omega_C", 6),
+                    _cell(row["omega_Q"], f"{src}/omega_Q", 6),
+                    _cell(row["kp"], f"{src}/kp", 6),
+                    _cell(row["worst_Ms"], f"{src}/worst_Ms", 3),
+                    _cell(row["worst_disk_margin"], f"{src}/worst_disk_margin", 3),
+                    _cell(row["worst_decay_rate"], f"{src}/worst_decay_rate", 3),
+                    _cell(row["objective_ratio"], f"{src}/objective_ratio", 3),
+                ]
+            )
+        coefficients = "; ".join(
+            f"{key}: " + ", ".join(fmt(c, 6) for c in scheduled[f"{key}_coefficients"])
+            for key in ("omega_C", "omega_Q")
+        )
+        verdict = (
+            f"It meets every constraint at each of the {len(table)} frozen J_L values checked."
+            if scheduled["meets_constraints"]
+            else f"It does NOT meet every constraint: {'; '.join(scheduled['violations'][:3])}."
+        )
+        return [
+            _p(
+                "Interpolating schedule (tuning/schedule.csv, gains.h, gains.json "
+                f"meta.scheduled): ln ω = Σ c_i x^i with x = ln(J_L/{fmt(scheduled['center'])})"
+                f"/{fmt(scheduled['half_span'])}, degree {scheduled['degree']}, the controller "
+                "at each J_L designed with J_Ln = J_L; fitted to the best fixed designs of "
+                f"narrow bins at {len(scheduled['anchors'])} anchors. Coefficients "
+                f"{coefficients}. {verdict}"
+            ),
+            _table(
+                "schedule-table",
+                [
+                    "The interpolating schedule at some of its frozen J_L values (worst case on "
+                    "the plant at that J_L; objective relative to the anchors' narrow-bin "
+                    "designs)."
+                ],
+                [
+                    "J_L (kg·m²)",
+                    "ω_C (rad/s)",
+                    "ω_Q (rad/s)",
+                    "k_p",
+                    "Ms",
+                    "disk α",
+                    "decay (1/s)",
+                    "objective ratio",
+                ],
+                rows,
+                "rrrrrrrr",
+                size="small",
+            ),
+        ]
 
     # -- reproducibility ----------------------------------------------------------------------
 

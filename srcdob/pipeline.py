@@ -454,6 +454,8 @@ class Tuning:
     table: GainTable
     results: tuple[TuningResult, ...]
     comparison: tuple[Mapping[str, Any], ...]
+    # the interpolating schedule (optimise.schedule.ScheduledDesign), None without a schedule
+    scheduled: Any = None
 
 
 def _evaluation_summary(ev: Evaluation) -> dict[str, Any]:
@@ -557,7 +559,8 @@ def tune_study(
     baseline = "pid+dob" if spec.controller == "src+srcdob" else "src+srcdob"
     step = progress
     if step is None:
-        step = Progress(spec.multistart * (2 + len(bins)), "srcdob tune").step
+        anchors = max(5, spec.bins + 1) if bins else 0  # the interpolating schedule's anchors
+        step = Progress(spec.multistart * (2 + len(bins) + anchors), "srcdob tune").step
     results = [tune_range(study, spec, progress=step)]
     for lo, hi in bins:
         results.append(tune_range(study, spec, (lo, hi), math.sqrt(lo * hi), step))
@@ -579,6 +582,23 @@ def tune_study(
             }
         )
     comparison += _paper_entries(study, base_spec, baseline)
+    scheduled: Any = None
+    extra: dict[str, Any] = {}
+    if bins:
+        from srcdob.optimise.schedule import neighbour_jumps, tune_schedule
+
+        try:
+            scheduled = tune_schedule(study, spec, progress=step)
+            extra["scheduled"] = scheduled.as_dict()
+        except CheckFailed as err:
+            extra["scheduled"] = {"infeasible": str(err).splitlines()[0]}
+        extra["schedule_jumps"] = neighbour_jumps(
+            [
+                (r.J_L_range, r.evaluation.controller.omega_C,
+                 float(r.evaluation.controller.omega_Q or 0.0))
+                for r in results[1:]
+            ]
+        )  # fmt: skip
     meta = {
         "study": study.name,
         "tuning": spec.as_dict(),
@@ -588,6 +608,7 @@ def tune_study(
         "active_constraints": [[list(a) for a in r.active] for r in results],
         "comparison": comparison,
         "warnings": list(study.warnings) + list(robust.evaluation.report.warnings),
+        **extra,
     }
     table = GainTable(
         study.plant,
@@ -597,7 +618,9 @@ def tune_study(
         tuple(_gain_row(r, study) for r in results),
         meta,
     )
-    return Tuning(study, spec, table, tuple(results), tuple(_frozen(c) for c in comparison))
+    return Tuning(
+        study, spec, table, tuple(results), tuple(_frozen(c) for c in comparison), scheduled
+    )
 
 
 # ---------------------------------------------------------------------------------------------

@@ -73,9 +73,20 @@ def test_writes_every_table(tuned: tuple[int, Path, str]) -> None:
     code, out, _ = tuned
     assert code == 0
     names = sorted(p.name for p in out.iterdir() if p.name != ".srcdob-output")
-    assert names == ["comparison.md", "gains.csv", "gains.h", "gains.json", "gains.md", "gains.tex"]
+    assert names == [
+        "comparison.md",
+        "gains.csv",
+        "gains.h",
+        "gains.json",
+        "gains.md",
+        "gains.tex",
+        "schedule.csv",
+    ]
     data = json.loads((out / "gains.json").read_text(encoding="utf-8"))
     assert len(data["rows"]) == 3  # robust + 2 bins
+    scheduled = data["meta"]["scheduled"]  # the interpolating schedule beside the bins
+    assert len(scheduled["table"]) == len((out / "schedule.csv").read_text().splitlines()) - 1
+    assert scheduled["degree"] <= 2
     assert "paper" in (out / "comparison.md").read_text(encoding="utf-8")
 
 
