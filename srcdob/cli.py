@@ -33,6 +33,7 @@ COMMANDS: dict[str, str] = {
     "certify": "robust-stability certificates (LMIs) of designs over their J_L ranges",
     "report": "the design report (HTML and PDF) of a study, or rebuilt from a finished run",
     "fit": "identify J_M, B_M, J_L, B_L, K from a measured frequency response or time log",
+    "sweep": "tune over a grid of study settings (design sweeps) on local processes or Dask",
     "synth": "synthetic identification data (frequency response or chirp log) from a study",
 }
 

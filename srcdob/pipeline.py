@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
@@ -42,6 +43,7 @@ if TYPE_CHECKING:
     from srcdob.optimise.certify import Certificate
     from srcdob.optimise.config import TuningSpec
     from srcdob.optimise.robustness import RobustnessReport
+    from srcdob.optimise.sweep import SweepPlan, SweepTask
     from srcdob.optimise.tables import GainRow, GainTable
     from srcdob.optimise.tune import Evaluation, TuningResult
     from srcdob.simulate import Scenario, SimulationResult
@@ -55,6 +57,7 @@ __all__ = [
     "CertificateSet",
     "Simulation",
     "StudyResults",
+    "Sweep",
     "Tuning",
     "Verification",
     "analyse_study",
@@ -67,6 +70,7 @@ __all__ = [
     "simulate_study",
     "study_controllers",
     "study_of_table",
+    "sweep_study",
     "true_plant",
     "tune_study",
     "tuning_spec",
@@ -936,3 +940,109 @@ def _check_study(study: object) -> TuningSpec:
     if not isinstance(study, Study):
         raise InputError("study", study, "must be a Study (srcdob.load_study)")
     return tuning_spec(study)
+
+
+# ---------------------------------------------------------------------------------------------
+# design sweeps (srcdob sweep)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A finished design sweep: the plan, one row per task in grid order (the task file's
+    record with ``status`` ``"feasible"``, ``"infeasible"`` or ``"failed"``; a failed one has
+    ``error`` instead of results), and how many tasks ran now and how many were resumed."""
+
+    plan: SweepPlan
+    rows: tuple[Mapping[str, Any], ...]
+    ran: int
+    resumed: int
+
+    @property
+    def failed(self) -> tuple[Mapping[str, Any], ...]:
+        return tuple(r for r in self.rows if r["status"] == "failed")
+
+
+def _journaled(path: Path, task: SweepTask, digest: str) -> dict[str, Any] | None:
+    import json
+
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or record.get("study_digest") != digest:
+        return None
+    if record.get("settings") != dict(task.settings) or record.get("id") != task.id:
+        return None
+    return record
+
+
+def sweep_study(
+    study: Study,
+    grid: Sequence[str],
+    *,
+    tasks_dir: str | Path | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: Callable[[bool], None] | None = None,
+    planned: Callable[[SweepPlan, int], None] | None = None,
+) -> Sweep:
+    """Tune every task of the grid (:func:`srcdob.optimise.sweep.plan_sweep`; bad specs raise
+    before any work) with :func:`srcdob.execution.run_tasks`. With ``tasks_dir``, each
+    finished task's record is written there at once, atomically, as ``<task id>.json`` (the
+    journal); ``resume`` skips the tasks whose file is there with the same settings and study.
+    Failed tasks are not journaled (a resume runs them again). ``planned(plan, resumed)`` is
+    called before the first task runs, ``progress(ok)`` after each one."""
+    import json
+
+    from srcdob.execution import run_tasks
+    from srcdob.io import atomic_write_bytes, dumps_json
+    from srcdob.optimise.sweep import plan_sweep, run_task, variant_of
+
+    plan = plan_sweep(study, grid)
+    folder = Path(tasks_dir) if tasks_dir is not None else None
+    done: dict[str, dict[str, Any]] = {}
+    if resume and folder is not None:
+        for task in plan.tasks:
+            record = _journaled(folder / f"{task.id}.json", task, plan.study_digest)
+            if record is not None:
+                done[task.id] = record
+    if planned is not None:
+        planned(plan, len(done))
+    todo = [task for task in plan.tasks if task.id not in done]
+    failures: dict[str, dict[str, Any]] = {}
+
+    def finished(outcome: Any) -> None:
+        task = by_id[outcome.key]
+        if outcome.ok:
+            record = dict(outcome.value) | {
+                "status": "feasible" if outcome.value["feasible"] else "infeasible",
+                "study_digest": plan.study_digest,
+                "attempts": outcome.runs,
+            }
+            if folder is not None:
+                atomic_write_bytes(folder / f"{task.id}.json", dumps_json(record).encode())
+            done[task.id] = json.loads(dumps_json(record))  # as a resume would read it
+        else:
+            failures[task.id] = {
+                "id": task.id,
+                "settings": dict(task.settings),
+                "status": "failed",
+                "error": outcome.error,
+                "attempts": outcome.runs,
+            }
+        if progress is not None:
+            progress(outcome.ok)
+
+    by_id = {task.id: task for task in plan.tasks}
+    resumed = len(done)
+    run_tasks(
+        run_task,
+        [(task.id, variant_of(task)) for task in todo],
+        workers=workers,
+        scheduler=scheduler,
+        finished=finished,
+        preload=("srcdob.optimise.sweep", "srcdob.optimise.tune"),
+    )
+    rows = tuple(done.get(task.id) or failures[task.id] for task in plan.tasks)
+    return Sweep(plan, rows, len(todo), resumed)

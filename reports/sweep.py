@@ -1,0 +1,326 @@
+"""The summary files of a design sweep: table (CSV, JSON), Markdown, trade-off figures, HTML.
+
+``srcdob sweep --out DIR`` keeps two kinds of output apart:
+
+* ``DIR/tasks/<task id>.json`` — the journal: one file per finished task, written atomically
+  the moment it finishes (:func:`srcdob.pipeline.sweep_study`), so that a crash loses nothing
+  finished and ``--resume`` continues from it;
+* the summary set (this module): ``sweep.csv``, ``sweep.json`` (one row per task, in grid
+  order, whoever ran what), ``sweep.md``, ``sweep.html`` (self-contained: the table and the
+  figures) and the figures ``fig_pareto_Ms.*`` (when the grid sweeps ``max_Ms``) and
+  ``fig_sample_rate.*`` (when it sweeps ``sample_time``) as PNG, SVG and PDF.  The summary is
+  all-or-nothing: it is staged with the journal's files and the folder is replaced as a whole
+  (:class:`srcdob.io.StagedOutput`).
+
+Every file is deterministic byte for byte except for the ``seconds`` column (each task's own
+wall time) and what sums it.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+from srcdob.reports.figures import FORMATS, figure_bytes
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from srcdob.io import StagedOutput
+    from srcdob.pipeline import Sweep
+
+__all__ = [
+    "SWEEP_COLUMNS",
+    "pareto_figure",
+    "sample_rate_figure",
+    "stage_sweep",
+    "sweep_csv",
+    "sweep_html",
+    "sweep_markdown",
+    "sweep_summary",
+]
+
+# the result columns after the id and the grid keys
+SWEEP_COLUMNS = (
+    "status",
+    "controller",
+    "sample_time",
+    "J_L_min",
+    "J_L_max",
+    "max_Ms",
+    "min_disk_margin",
+    "omega_C",
+    "omega_Q",
+    "objective",
+    "disturbance",
+    "worst_Ms",
+    "worst_disk_margin",
+    "worst_gain_margin_dB",
+    "worst_phase_margin_deg",
+    "worst_decay_rate",
+    "worst_damping",
+    "binding",
+    "attempts",
+    "seconds",
+    "message",
+)
+
+
+def _value(row: Mapping[str, Any], column: str) -> Any:
+    if column in ("J_L_min", "J_L_max"):
+        rng = row.get("J_L_range")
+        return rng[0 if column == "J_L_min" else 1] if rng else None
+    if column == "message":
+        return row.get("infeasible") or row.get("error")
+    return row.get(column)
+
+
+def _text(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def sweep_csv(sweep: Sweep) -> str:
+    """One line per task in grid order: id, the grid keys, then :data:`SWEEP_COLUMNS`
+    (floats exactly, by ``repr``)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    keys = sweep.plan.keys
+    columns = [c for c in SWEEP_COLUMNS if c not in keys]  # a grid key is shown once
+    writer.writerow(["id", *keys, *columns])
+    for row in sweep.rows:
+        settings = row["settings"]
+        writer.writerow(
+            [row["id"], *(_text(settings[k]) for k in keys)]
+            + [_text(_value(row, c)) for c in columns]
+        )
+    return buffer.getvalue()
+
+
+def _number(value: Any) -> float:
+    return float(value) if isinstance(value, int | float) else math.nan
+
+
+def _fronts(sweep: Sweep, key: str) -> dict[str, tuple[list[float], list[float], list[float]]]:
+    """Per controller: the values of ``key`` (sorted), the best worst-case disturbance among
+    the feasible tasks at each, and its running minimum (the front: a looser limit can only
+    keep the best design feasible) — for ``max_Ms``; for ``sample_time`` the best per value."""
+    out: dict[str, tuple[list[float], list[float], list[float]]] = {}
+    best: dict[str, dict[float, float]] = {}
+    for row in sweep.rows:
+        if row["status"] != "feasible":
+            continue
+        x = float(row["settings"][key]) if key in row["settings"] else float(row[key])
+        y = _number(row.get("disturbance"))
+        per = best.setdefault(str(row["controller"]), {})
+        per[x] = min(per.get(x, math.inf), y)
+    for name in sorted(best):
+        xs = sorted(best[name])
+        ys = [best[name][x] for x in xs]
+        front, low = [], math.inf
+        for y in ys:
+            low = min(low, y)
+            front.append(low)
+        out[name] = (xs, ys, front)
+    return out
+
+
+def _axes(title: str) -> tuple[Figure, Any]:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 4.2))
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(left=0.13, right=0.97, top=0.9, bottom=0.14)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    return fig, ax
+
+
+_COLOURS = {"src+srcdob": "tab:red", "pid+dob": "tab:blue"}
+
+
+def pareto_figure(sweep: Sweep) -> Figure:
+    """Best worst-case disturbance objective against the ``max_Ms`` limit, per controller:
+    the feasible tasks as dots, the Pareto front (running minimum) as a line."""
+    fig, ax = _axes("Robustness against disturbance rejection (feasible tasks)")
+    for name, (xs, ys, front) in _fronts(sweep, "max_Ms").items():
+        colour = _COLOURS.get(name, "tab:gray")
+        ax.plot(xs, ys, linestyle="none", marker="o", color=colour, alpha=0.5)
+        ax.plot(xs, front, drawstyle="steps-post", color=colour, label=f"{name} front")
+    ax.set_yscale("log")
+    ax.set_xlabel("max_Ms (limit on the worst-case |S| over the J_L range)")
+    ax.set_ylabel("worst-case disturbance objective")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    return fig
+
+
+def sample_rate_figure(sweep: Sweep) -> Figure:
+    """Best achievable worst-case disturbance objective against the sampling rate."""
+    fig, ax = _axes("Achievable disturbance rejection against sampling rate (feasible tasks)")
+    for name, (xs, ys, _) in _fronts(sweep, "sample_time").items():
+        rates = [1.0 / x for x in xs]
+        ax.plot(rates, ys, marker="o", color=_COLOURS.get(name, "tab:gray"), label=name)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("sampling rate 1/T_s (Hz)")
+    ax.set_ylabel("best worst-case disturbance objective")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    return fig
+
+
+def _figures(sweep: Sweep) -> list[tuple[str, str, Figure]]:
+    out = []
+    if "max_Ms" in sweep.plan.keys:
+        out.append(
+            (
+                "fig_pareto_Ms",
+                "Pareto front: the best worst-case disturbance objective a max_Ms limit "
+                "admits, per controller (dots: best feasible task at each limit over the "
+                "other grid keys; line: running minimum).",
+                pareto_figure(sweep),
+            )
+        )
+    if "sample_time" in sweep.plan.keys:
+        out.append(
+            (
+                "fig_sample_rate",
+                "Best achievable worst-case disturbance objective against the sampling rate, "
+                "per controller (best feasible task over the other grid keys).",
+                sample_rate_figure(sweep),
+            )
+        )
+    return out
+
+
+def sweep_summary(sweep: Sweep) -> dict[str, Any]:
+    """The JSON of ``sweep.json``: the grid, counts and the rows (grid order)."""
+    counts = {s: sum(r["status"] == s for r in sweep.rows) for s in ("feasible", "infeasible")}
+    counts["failed"] = len(sweep.failed)
+    return {
+        "study": sweep.plan.study.name,
+        "study_digest": sweep.plan.study_digest,
+        "grid": [{"key": a.key, "values": list(a.values), "spec": a.text} for a in sweep.plan.axes],
+        "tasks": len(sweep.rows),
+        "counts": counts,
+        "rows": [dict(r) for r in sweep.rows],
+    }
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+_SHOWN = ("status", "omega_C", "omega_Q", "disturbance", "worst_Ms", "worst_disk_margin")
+
+
+def _table(sweep: Sweep) -> tuple[list[str], list[list[str]]]:
+    head = ["#", *sweep.plan.keys, *_SHOWN]
+    rows = [
+        [str(k + 1), *(_fmt(r["settings"][key]) for key in sweep.plan.keys)]
+        + [_fmt(r.get(c)) for c in _SHOWN]
+        for k, r in enumerate(sweep.rows)
+    ]
+    return head, rows
+
+
+def _lines(sweep: Sweep) -> list[str]:
+    summary = sweep_summary(sweep)
+    c = summary["counts"]
+    grid = "; ".join(a.text for a in sweep.plan.axes)
+    lines = [
+        f"{summary['tasks']} tasks over the grid {grid} on the study {sweep.plan.study.name}: "
+        f"{c['feasible']} feasible, {c['infeasible']} infeasible, {c['failed']} failed.",
+    ]
+    for row in sweep.failed:
+        lines.append(f"Task {row['id']} failed after {row['attempts']} attempts: {row['error']}")
+    return lines
+
+
+def sweep_markdown(sweep: Sweep, figures: Sequence[tuple[str, str]] = ()) -> str:
+    """``sweep.md``: counts, the table of the tasks, links to the figures."""
+    head, rows = _table(sweep)
+    out = ["# Design sweep", "", *_lines(sweep), ""]
+    out.append("| " + " | ".join(head) + " |")
+    out.append("|" + "|".join("---" for _ in head) + "|")
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    out.append("")
+    for stem, caption in figures:
+        out += [f"![{caption}]({stem}.png)", ""]
+    out.append("Every value of a task: `tasks/<id>.json`, `sweep.csv`, `sweep.json`.")
+    return "\n".join(out) + "\n"
+
+
+def sweep_html(sweep: Sweep, figures: Sequence[tuple[str, str, str]] = ()) -> str:
+    """``sweep.html``: the report printer's HTML (:func:`srcdob.reports.document.to_html`)
+    with the counts, the table and the figures (``(stem, caption, svg)``)."""
+    from srcdob._version import __version__
+    from srcdob.reports.document import to_html
+
+    head, rows = _table(sweep)
+    blocks: list[dict[str, Any]] = [{"type": "p", "content": [line]} for line in _lines(sweep)]
+    blocks.append(
+        {
+            "type": "table",
+            "id": "tab-sweep",
+            "caption": ["The tasks in grid order (every value: sweep.csv)."],
+            "head": [[h] for h in head],
+            "rows": [[[c] for c in r] for r in rows],
+            "align": "r" * len(head),
+            "size": "small",
+        }
+    )
+    sections = [{"id": "sweep", "title": "Tasks", "level": 1, "blocks": blocks}]
+    if figures:
+        sections.append(
+            {
+                "id": "trade-offs",
+                "title": "Trade-offs",
+                "level": 1,
+                "blocks": [
+                    {"type": "fig", "id": stem, "svg": svg, "caption": [caption]}
+                    for stem, caption, svg in figures
+                ],
+            }
+        )
+    report = {
+        "title": f"Design sweep of {sweep.plan.study.name}",
+        "subtitle": [["srcdob sweep: one robust tuning per grid point"]],
+        "generator": f"srcdob {__version__}",
+        "footer": f"srcdob {__version__}",
+        "sections": sections,
+    }
+    return to_html(report)
+
+
+def stage_sweep(stage: StagedOutput, sweep: Sweep) -> None:
+    """Stage the summary set (see the module docstring) and the journal's files."""
+    from srcdob.io import dumps_json
+
+    tasks = stage.folder("tasks")
+    for row in sweep.rows:
+        if row["status"] != "failed":
+            tasks.write_json(f"{row['id']}.json", row)
+    stage.write_text("sweep.csv", sweep_csv(sweep))
+    stage.write_text("sweep.json", dumps_json(sweep_summary(sweep)))
+    drawn = []
+    for stem, caption, fig in _figures(sweep):
+        files = {fmt: figure_bytes(fig, fmt) for fmt in FORMATS}
+        for fmt, payload in files.items():
+            stage.write_bytes(f"{stem}.{fmt}", payload)
+        drawn.append((stem, caption, files["svg"].decode("utf-8")))
+    stage.write_text("sweep.md", sweep_markdown(sweep, [(s, c) for s, c, _ in drawn]))
+    stage.write_text("sweep.html", sweep_html(sweep, drawn))

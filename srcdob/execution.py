@@ -1,0 +1,330 @@
+"""Independent tasks run serially, on local processes or on an existing Dask cluster.
+
+:func:`run_tasks` calls ``func(payload)`` for every ``(key, payload)`` and hands each outcome
+to ``finished`` the moment it is known (in the calling process: the place to store it), in
+whatever order the tasks finish; the returned mapping is in the order of the input.  Where a
+task runs never changes its result: the same function on the same payload, BLAS limited to
+one thread (the function's business: :mod:`srcdob._threads`), in a fresh interpreter.
+
+* ``workers = 1`` (and no scheduler): in this process, one after the other.  A task that
+  kills the process ends the run (what finished before is stored; resume from there).
+* ``workers = N > 1``: a :class:`concurrent.futures.ProcessPoolExecutor` of ``N`` processes
+  started by the ``forkserver`` method (``spawn`` where there is none): never a fork of this
+  process.  At most ``N`` tasks are in flight, so each one submitted is running.  A worker that
+  dies (``BrokenProcessPool``) takes the tasks in flight with it; the pool is restarted, the
+  finished results are kept, and the lost tasks run again one at a time: a task is charged a
+  failed attempt only for a death while it ran alone, so a task that kills its process is
+  found without blaming its neighbours.
+* ``scheduler = ADDRESS``: a :class:`dask.distributed.Client` connected to the running
+  cluster at ``ADDRESS`` (``pip install 'srcdob[distributed]'``; imported only here).  Dask
+  itself re-runs the tasks of a worker that dies (its ``allowed-failures``), then reports
+  ``KilledWorker``.
+
+Every task that raises is retried once (:data:`ATTEMPTS` in all), then reported with its
+error; a result (even one saying "infeasible") is never retried.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import signal
+import sys
+import time
+import traceback
+from collections import deque
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from typing import Any, TextIO
+
+from srcdob.errors import InputError
+
+__all__ = ["ATTEMPTS", "Outcome", "TaskProgress", "echo", "run_tasks"]
+
+ATTEMPTS = 2  # a failing task is tried twice in all: retried once
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What became of one task: its ``value``, or ``error`` (the last exception's one-line
+    text) after ``attempts`` failed tries; ``runs``: how often it was started."""
+
+    key: str
+    value: Any = None
+    error: str | None = None
+    attempts: int = 0
+    runs: int = 1
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+
+def echo(payload: Any) -> Any:
+    """A task that returns its payload (the benchmark of the per-task overhead)."""
+    return payload
+
+
+def _error_text(err: BaseException) -> str:
+    lines = traceback.format_exception_only(type(err), err)
+    return lines[-1].strip() if lines else type(err).__name__
+
+
+class TaskProgress:
+    """Progress across tasks on ``stream`` (stderr): on a terminal a bar with the count, the
+    failures and an estimate of the time left (from the mean time per task finished so far in
+    this run); elsewhere one line per tenth of the tasks; nothing with ``quiet``."""
+
+    def __init__(
+        self,
+        total: int,
+        label: str,
+        *,
+        done: int = 0,
+        quiet: bool = False,
+        stream: TextIO | None = None,
+    ) -> None:
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.quiet = quiet
+        self.total, self.label = max(total, 1), label
+        self.done, self.skipped, self.failed = done, done, 0
+        self.start = time.perf_counter()
+        self.every = max(1, math.ceil((self.total - done) / 10))
+
+    def eta(self) -> float | None:
+        ran = self.done - self.skipped
+        if ran <= 0:
+            return None
+        return (time.perf_counter() - self.start) / ran * (self.total - self.done)
+
+    def step(self, ok: bool = True) -> None:
+        self.done = min(self.done + 1, self.total)
+        self.failed += not ok
+        if self.quiet:
+            return
+        eta = self.eta()
+        left = f"{eta:.0f} s left" if eta is not None else ""
+        failed = f", {self.failed} failed" if self.failed else ""
+        line = f"{self.label} {self.done}/{self.total}{failed} {left}"
+        if self.tty:
+            filled = round(30 * self.done / self.total)
+            bar = f"[{'#' * filled}{'.' * (30 - filled)}]"
+            end = "\n" if self.done == self.total else ""
+            self.stream.write(
+                f"\r{self.label} {bar} {self.done}/{self.total}{failed} {left:<14}{end}"
+            )
+        elif (self.done - self.skipped) % self.every == 0 or self.done == self.total:
+            self.stream.write(line + "\n")
+        else:
+            return
+        self.stream.flush()
+
+
+Finished = Callable[[Outcome], None]
+
+
+def run_tasks(
+    func: Callable[[Any], Any],
+    items: Sequence[tuple[str, Any]],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    finished: Finished | None = None,
+    preload: Sequence[str] = (),
+) -> dict[str, Outcome]:
+    """Run ``func(payload)`` for every ``(key, payload)`` of ``items`` (keys unique); see the
+    module docstring. ``func`` must be importable by name (a module-level function);
+    ``preload``: modules the forkserver imports once, so that each local worker (and each
+    restart of the pool) starts with them loaded."""
+    keys = [key for key, _ in items]
+    if len(set(keys)) != len(keys):
+        raise ValueError("task keys must be unique")
+    outcomes: dict[str, Outcome] = {}
+
+    def finish(outcome: Outcome) -> None:
+        outcomes[outcome.key] = outcome
+        if finished is not None:
+            finished(outcome)
+
+    if scheduler is not None:
+        _dask(func, items, scheduler, finish)
+    else:
+        count = _workers(workers)
+        if count == 1 or len(items) <= 1:
+            _serial(func, items, finish)
+        else:
+            _local(func, items, min(count, len(items)), finish, preload)
+    return {key: outcomes[key] for key in keys}
+
+
+def _workers(workers: int | None) -> int:
+    from srcdob.validate import integer
+
+    if workers is None:
+        import os
+
+        return os.cpu_count() or 1
+    return integer("--workers", workers, minimum=1, reason="must be an integer >= 1")
+
+
+def _serial(func: Callable[[Any], Any], items: Sequence[tuple[str, Any]], finish: Finished) -> None:
+    for key, payload in items:
+        error = ""
+        for attempt in range(1, ATTEMPTS + 1):
+            try:
+                value = func(payload)
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except Exception as err:
+                error = _error_text(err)
+                continue
+            finish(Outcome(key, value, attempts=attempt - 1, runs=attempt))
+            break
+        else:
+            finish(Outcome(key, error=error, attempts=ATTEMPTS, runs=ATTEMPTS))
+
+
+def _ignore_interrupt() -> None:
+    """Worker initialiser: Ctrl-C is the parent's to handle (it stops the pool)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _context(preload: Sequence[str]) -> Any:
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    if preload:  # only before the forkserver has started (later calls change nothing)
+        context.set_forkserver_preload(list(preload))
+    return context
+
+
+def _local(
+    func: Callable[[Any], Any],
+    items: Sequence[tuple[str, Any]],
+    workers: int,
+    finish: Finished,
+    preload: Sequence[str] = (),
+) -> None:
+    payloads = dict(items)
+    order = {key: k for k, key in enumerate(payloads)}
+    pending: deque[str] = deque(payloads)
+    suspects: deque[str] = deque()  # lost with others in flight: each runs alone next
+    failed: dict[str, int] = dict.fromkeys(payloads, 0)
+    runs: dict[str, int] = dict.fromkeys(payloads, 0)
+    context = _context(preload)
+    pool: ProcessPoolExecutor | None = None
+    inflight: dict[Future[Any], str] = {}
+
+    def charge(key: str, message: str, died: bool = False) -> None:
+        failed[key] += 1
+        if failed[key] >= ATTEMPTS:
+            finish(Outcome(key, error=message, attempts=failed[key], runs=runs[key]))
+        elif died:
+            suspects.appendleft(key)
+        else:
+            pending.appendleft(key)
+
+    def submit(key: str) -> None:
+        assert pool is not None
+        runs[key] += 1
+        inflight[pool.submit(func, payloads[key])] = key
+
+    def collect(fut: Future[Any], lost: list[str]) -> None:
+        key = inflight.pop(fut)
+        try:
+            value = fut.result()
+        except BrokenProcessPool:
+            lost.append(key)
+        except Exception as err:
+            charge(key, _error_text(err))
+        else:
+            finish(Outcome(key, value, attempts=failed[key], runs=runs[key]))
+
+    try:
+        while pending or suspects or inflight:
+            if pool is None:
+                pool = ProcessPoolExecutor(
+                    workers, mp_context=context, initializer=_ignore_interrupt
+                )
+            if suspects:
+                if not inflight:  # a suspect runs alone
+                    submit(suspects.popleft())
+            else:
+                while pending and len(inflight) < workers:
+                    submit(pending.popleft())
+            alone = len(inflight) == 1
+            done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
+            lost: list[str] = []
+            for fut in done:
+                collect(fut, lost)
+            if not lost:
+                continue
+            # the pool is broken: the other tasks in flight are lost too (or just finished)
+            for fut in list(inflight):
+                collect(fut, lost)
+            pool.shutdown(wait=True, cancel_futures=True)
+            pool = None
+            if alone:
+                charge(lost[0], "worker process died while running this task", died=True)
+            else:
+                suspects.extend(sorted(lost, key=order.__getitem__))
+    except BaseException:
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    if pool is not None:
+        pool.shutdown(wait=True)
+
+
+def _dask(
+    func: Callable[[Any], Any],
+    items: Sequence[tuple[str, Any]],
+    address: str,
+    finish: Finished,
+) -> None:
+    import importlib
+
+    try:  # typed as Any: distributed's own annotations are partial
+        dist: Any = importlib.import_module("distributed")
+    except ImportError:
+        raise InputError(
+            "--scheduler",
+            address,
+            "needs dask.distributed, which is not installed: pip install 'srcdob[distributed]'",
+        ) from None
+    try:
+        client = dist.Client(address, timeout="10s", set_as_default=False)
+    except (OSError, TimeoutError) as err:
+        raise InputError("--scheduler", address, f"cannot connect ({err})") from None
+    payloads = dict(items)
+    failed: dict[str, int] = dict.fromkeys(payloads, 0)
+    try:
+        futures = {
+            client.submit(func, payload, key=f"srcdob-{key}-0", pure=False): key
+            for key, payload in items
+        }
+        queue = dist.as_completed(list(futures), loop=client.loop)
+        for fut in queue:
+            key = futures.pop(fut)
+            try:
+                value = fut.result()
+            except Exception as err:
+                failed[key] += 1
+                if failed[key] >= ATTEMPTS:
+                    finish(
+                        Outcome(key, error=_error_text(err), attempts=failed[key], runs=failed[key])
+                    )
+                    continue
+                retry = client.submit(
+                    func, payloads[key], key=f"srcdob-{key}-{failed[key]}", pure=False
+                )
+                futures[retry] = key
+                queue.add(retry)
+            else:
+                finish(Outcome(key, value, attempts=failed[key], runs=failed[key] + 1))
+            fut.release()
+    finally:
+        client.close()
