@@ -1042,7 +1042,7 @@ def sweep_study(
         workers=workers,
         scheduler=scheduler,
         finished=finished,
-        preload=("srcdob.optimise.sweep", "srcdob.optimise.tune"),
+        preload=("srcdob.optimise.sweep_worker",),
     )
     rows = tuple(done.get(task.id) or failures[task.id] for task in plan.tasks)
     return Sweep(plan, rows, len(todo), resumed)

@@ -1,0 +1,93 @@
+"""Benchmark: a 16-task design sweep with 1 and 2 local worker processes (speed-up; target
+>= 1.7x on 2 cores), and the per-task overhead of the Dask path against local processes on
+trivial tasks (target <= 50 ms), then a paper estimate of a 10,000-task sweep on 100 cores.
+
+The sweep: the knee study with ``[tuning] multistart = 2, grid_points = 5`` over
+``max_Ms = 1.2:2.0:4 x controller = src+srcdob,pid+dob x delay_samples = 1,2``.  Serial runs
+in this process after one warm-up task (imports, casadi); the 2-worker time includes starting
+the pool (forkserver, each worker importing casadi and srcdob).  The results of both must be
+identical (every field but the wall times).
+
+Run: ``python benchmarks/bench_sweep.py`` (``--trivial N``: the number of trivial tasks).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+
+from srcdob.execution import echo, run_tasks
+from srcdob.params import load_study
+from srcdob.pipeline import sweep_study
+
+GRID = ["max_Ms=1.2:2.0:4", "controller=src+srcdob,pid+dob", "delay_samples=1,2"]
+
+
+def _results(rows: object) -> list[dict[str, object]]:
+    return [
+        {k: v for k, v in r.items() if k not in ("seconds", "attempts")}
+        for r in rows  # type: ignore[attr-defined]
+    ]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--trivial", type=int, default=400, help="trivial tasks per path")
+    args = parser.parse_args()
+    study = load_study(None)
+    study = replace(study, tuning={"multistart": 2, "grid_points": 5})
+    sweep_study(study, ["max_Ms=1.5"], workers=1)  # warm-up: imports, casadi
+    timings = {}
+    results = {}
+    for workers in (1, 2):
+        start = time.perf_counter()
+        sweep = sweep_study(study, GRID, workers=workers)
+        timings[workers] = time.perf_counter() - start
+        results[workers] = sweep
+    assert _results(results[1].rows) == _results(results[2].rows), "results differ"
+    task_seconds = [float(r["seconds"]) for r in results[1].rows]
+    mean_task = sum(task_seconds) / len(task_seconds)
+    feasible = sum(r["status"] == "feasible" for r in results[1].rows)
+    print(f"16-task sweep ({feasible} feasible): mean task {mean_task:.3f} s (serial)")
+    print(f"  1 worker  (in process): {timings[1]:7.2f} s")
+    print(f"  2 workers (processes):  {timings[2]:7.2f} s")
+    print(f"  speed-up: {timings[1] / timings[2]:.2f}x (target >= 1.7x)")
+
+    n = args.trivial
+    items = [(f"t{k}", k) for k in range(n)]
+    start = time.perf_counter()
+    run_tasks(echo, items, workers=2)
+    local = time.perf_counter() - start
+    import distributed
+
+    with distributed.LocalCluster(  # type: ignore[no-untyped-call]
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        run_tasks(echo, items[:10], scheduler=cluster.scheduler_address)  # connect, warm up
+        start = time.perf_counter()
+        run_tasks(echo, items, scheduler=cluster.scheduler_address)
+        dask = time.perf_counter() - start
+    print(f"{n} trivial tasks, 2 workers:")
+    print(
+        f"  local processes: {local:6.2f} s = {1e3 * local / n:6.2f} ms per task (pool start incl.)"
+    )
+    print(f"  dask LocalCluster: {dask:6.2f} s = {1e3 * dask / n:6.2f} ms per task (connect incl.)")
+    overhead = (dask - local) / n
+    print(
+        f"  dask - local: {1e3 * overhead:+.2f} ms per task (target <= 50 ms); "
+        f"ratio {dask / local:.2f}x"
+    )
+    per_task = mean_task + max(dask / n, 0.0) * 2  # 2 workers shared the scheduler's time
+    tasks, cores = 10_000, 100
+    estimate = tasks * mean_task / cores
+    print(
+        f"paper estimate, {tasks} tasks on {cores} cores at {mean_task:.3f} s per task: "
+        f"{estimate:.0f} s of tuning ({estimate / 60:.1f} min) + scheduler "
+        f"~{tasks * dask / n:.0f} s if it dispatches serially at the measured rate "
+        f"(per task incl. overhead {per_task:.3f} s)"
+    )
+
+
+if __name__ == "__main__":
+    main()
