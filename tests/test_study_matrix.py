@@ -7,6 +7,9 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -54,9 +57,35 @@ def test_matrix_covers_the_issue() -> None:
     assert len(MATRIX) >= 8
 
 
+_CLI = "import sys; from srcdob.cli import main; sys.exit(main(sys.argv[1:]))"
+
+
+@pytest.fixture(scope="module")
+def matrix_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int, str, Path]]:
+    """`srcdob run` on every study of the matrix, two at a time (a process each: the runs are
+    independent and the machine has two cores): name -> (exit code, stderr, output folder)."""
+    root = tmp_path_factory.mktemp("matrix")
+
+    def one(name: str) -> tuple[int, str, Path]:
+        folder = root / name
+        folder.mkdir()
+        config = folder / "study.toml"
+        config.write_text(study_text(name), encoding="utf-8")
+        out = folder / "out"
+        argv = ["run", "--config", str(config), "--out", str(out), "--quiet"]
+        done = subprocess.run(
+            [sys.executable, "-c", _CLI, *argv], capture_output=True, text=True, check=False
+        )
+        assert "Traceback" not in done.stderr + done.stdout, done.stderr
+        return done.returncode, done.stderr, out
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        return dict(zip(sorted(MATRIX), pool.map(one, sorted(MATRIX)), strict=True))
+
+
 @pytest.mark.parametrize("name", sorted(MATRIX))
-def test_matrix_study_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str) -> None:
-    code, err, out = _run(tmp_path, study_text(name), capsys)
+def test_matrix_study_runs(matrix_runs: dict[str, tuple[int, str, Path]], name: str) -> None:
+    code, err, out = matrix_runs[name]
     expected, reason = EXPECTED[name]
     assert code == expected, err
     if code == 1:
