@@ -17,6 +17,7 @@ from srcdob.validate import positive
 
 if TYPE_CHECKING:
     from srcdob.controllers import Controller
+    from srcdob.robot import Robot
 
 __all__ = [
     "add_config",
@@ -24,6 +25,7 @@ __all__ = [
     "add_formats_argument",
     "add_out",
     "any_controller_flag",
+    "config_from_args",
     "controllers_from_args",
     "formats_from_args",
     "print_warnings",
@@ -37,7 +39,8 @@ def add_config(parser: argparse.ArgumentParser) -> None:
         "--config",
         metavar="FILE",
         default=None,
-        help="TOML study file (default: the built-in knee study of Table I)",
+        help="TOML study file, or robot file with [[joint]] entries (see the README, Robot "
+        "studies; default: the built-in knee study of Table I)",
     )
 
 
@@ -61,6 +64,17 @@ def study_from_args(args: argparse.Namespace) -> Study:
     study = load_study(args.config)
     print_warnings(study)
     return study
+
+
+def config_from_args(args: argparse.Namespace) -> Study | Robot:
+    """The study or the robot (a file with ``[[joint]]``) that ``--config`` names; a study's
+    warnings printed on stderr (a robot's are printed per joint when it runs)."""
+    from srcdob.robot import load_config
+
+    config = load_config(args.config)
+    if isinstance(config, Study):
+        print_warnings(config)
+    return config
 
 
 # (flag, controller, parameter, the paper's setting): the controllers that analyse and simulate

@@ -23,7 +23,7 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
-from srcdob.commands import add_config, study_from_args
+from srcdob.commands import add_config, config_from_args
 from srcdob.errors import InputError
 from srcdob.io import StagedOutput, check_output_folder, staged_output
 from srcdob.pipeline import STAGES
@@ -196,7 +196,13 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.out is None:
         raise InputError("--out", None, "required (or --from DIR to rebuild a finished run)")
-    study = study_from_args(args)
+    from srcdob.params import Study
+
+    study = config_from_args(args)
+    if not isinstance(study, Study):  # a robot file: each joint's report and the robot's
+        from srcdob.commands.robots import report_robot
+
+        return report_robot(args, study)
     check_output_folder(args.out)
     progress = StageProgress(len(STAGES) + 1, "srcdob report", quiet=args.quiet)
     with quiet_stderr(args.quiet):

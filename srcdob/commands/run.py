@@ -15,10 +15,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from srcdob.commands import add_config, study_from_args
+from srcdob.commands import add_config, config_from_args
 from srcdob.commands.report import StageProgress, add_quiet, quiet_stderr, stage_study_report
 from srcdob.errors import CheckFailed
 from srcdob.io import StagedOutput, staged_output
+from srcdob.params import Study
 from srcdob.pipeline import STAGES
 
 __all__ = ["FOLDERS", "add_arguments", "run"]
@@ -89,7 +90,11 @@ def run(args: argparse.Namespace) -> int:
     whole set into ``--out`` at the end: an error or Ctrl-C leaves the previous results."""
     from srcdob.pipeline import run_study
 
-    study = study_from_args(args)
+    study = config_from_args(args)
+    if not isinstance(study, Study):  # a robot file: each joint into DIR/<joint>/
+        from srcdob.commands.robots import run_robot
+
+        return run_robot(args, study)
     progress = StageProgress(len(STAGES) - len(set(args.skip)) + 1, "srcdob run", quiet=args.quiet)
 
     def started(stage: str) -> None:

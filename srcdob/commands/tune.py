@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from srcdob.commands import add_config, add_out, study_from_args
+from srcdob.commands import add_config, add_out, config_from_args
 from srcdob.io import staged_output
 
 __all__ = ["add_arguments", "run"]
@@ -28,10 +28,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from srcdob.params import Study
     from srcdob.pipeline import tune_study, tuning_spec
     from srcdob.reports.outputs import TUNING_FILES, tuning_text, write_tuning
 
-    study = study_from_args(args)
+    study = config_from_args(args)
+    if not isinstance(study, Study):  # a robot file: each joint into DIR/<joint>/
+        from srcdob.commands.robots import tune_robot
+
+        return tune_robot(args, study)
     spec = tuning_spec(study, args.controller)
     tuning = tune_study(study, spec, schedule=not args.no_schedule)
     with staged_output(args.out) as stage:
