@@ -255,8 +255,8 @@ def _comment(text: str) -> str:
 
 
 def _prefixed(node: Any, prefix: str) -> Any:
-    """A copy of report data with every ``id`` and ``ref`` given ``prefix`` (mathematics and
-    figures' SVG text are left alone)."""
+    """A copy of report data with every ``id`` and ``ref`` given ``prefix``, the element ids of
+    figures' SVG text included (mathematics is left alone)."""
     if isinstance(node, list):
         return [_prefixed(n, prefix) for n in node]
     if isinstance(node, dict):
@@ -264,7 +264,11 @@ def _prefixed(node: Any, prefix: str) -> Any:
         for key, value in node.items():
             if key in ("id", "ref") and isinstance(value, str):
                 out[key] = prefix + value
-            elif key in ("m", "dm", "svg"):
+            elif key == "svg" and isinstance(value, str):  # its element ids too, consistently
+                value = re.sub(r'\bid="', f'id="{prefix}', value)
+                value = value.replace('href="#', f'href="#{prefix}')
+                out[key] = value.replace("url(#", f"url(#{prefix}")
+            elif key in ("m", "dm"):
                 out[key] = value
             else:
                 out[key] = _prefixed(value, prefix)
