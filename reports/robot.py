@@ -265,9 +265,9 @@ def _prefixed(node: Any, prefix: str) -> Any:
             if key in ("id", "ref") and isinstance(value, str):
                 out[key] = prefix + value
             elif key == "svg" and isinstance(value, str):  # its element ids too, consistently
-                value = re.sub(r'\bid="', f'id="{prefix}', value)
-                value = value.replace('href="#', f'href="#{prefix}')
-                out[key] = value.replace("url(#", f"url(#{prefix}")
+                svg = re.sub(r'\bid="', f'id="{prefix}', value)
+                svg = svg.replace('href="#', f'href="#{prefix}')
+                out[key] = svg.replace("url(#", f"url(#{prefix}")
             elif key in ("m", "dm"):
                 out[key] = value
             else:
