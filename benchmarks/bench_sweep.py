@@ -34,7 +34,14 @@ def _results(rows: object) -> list[dict[str, object]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--trivial", type=int, default=400, help="trivial tasks per path")
+    parser.add_argument(
+        "--max-Ms-points",
+        type=int,
+        default=4,
+        help="points of the max_Ms axis (4: 16 tasks; 12: 48 tasks, to see the start-up amortised)",
+    )
     args = parser.parse_args()
+    GRID[0] = f"max_Ms=1.2:2.0:{args.max_Ms_points}"
     study = load_study(None)
     study = replace(study, tuning={"multistart": 2, "grid_points": 5})
     sweep_study(study, ["max_Ms=1.5"], workers=1)  # warm-up: imports, casadi
@@ -49,7 +56,8 @@ def main() -> None:
     task_seconds = [float(r["seconds"]) for r in results[1].rows]
     mean_task = sum(task_seconds) / len(task_seconds)
     feasible = sum(r["status"] == "feasible" for r in results[1].rows)
-    print(f"16-task sweep ({feasible} feasible): mean task {mean_task:.3f} s (serial)")
+    count = len(results[1].rows)
+    print(f"{count}-task sweep ({feasible} feasible): mean task {mean_task:.3f} s (serial)")
     print(f"  1 worker  (in process): {timings[1]:7.2f} s")
     print(f"  2 workers (processes):  {timings[2]:7.2f} s")
     print(f"  speed-up: {timings[1] / timings[2]:.2f}x (target >= 1.7x)")
