@@ -143,12 +143,20 @@ def _reference(anchors: Sequence[dict[str, float]], J_L: float) -> float:
 
 
 def _check(
-    design: ScheduledDesign, study: Study, spec: TuningSpec, points: Sequence[float]
+    design: ScheduledDesign,
+    study: Study,
+    spec: TuningSpec,
+    points: Sequence[float],
+    first_only: bool = False,
 ) -> tuple[list[dict[str, Any]], list[str]]:
+    """The design at each frozen J_L of ``points``: its table rows and the constraints it
+    breaks (``first_only``: stop at the first break, when only whether it breaks matters)."""
     frozen = with_spec(spec, grid_points=2)  # one plant: the range is a point
     rows: list[dict[str, Any]] = []
     violations: list[str] = []
     for J in points:
+        if first_only and violations:
+            break
         ctrl = design.controller_at(study, J)
         ev = evaluate(ctrl, study, frozen, (J, J), refine=False)  # one plant: nothing between
         reference = _reference(design.anchors, J)
@@ -208,7 +216,7 @@ def tune_schedule(
     lnC = [math.log(a["omega_C"]) for a in anchor_rows]
     lnQ = [math.log(a["omega_Q"]) for a in anchor_rows]
     points = geometric_points(lo, hi, check_points) if hi > lo else [lo]
-    candidates = []
+    candidates: list[tuple[int, ScheduledDesign]] = []
     for degree in range(min(MAX_DEGREE, len(Js) - 1) + 1):
         a, b = _fit(x, lnC, degree), _fit(x, lnQ, degree)
         miss = max(
@@ -231,12 +239,17 @@ def tune_schedule(
             (),
             (),
         )
-        rows, violations = _check(design, study, spec, points)
-        candidates.append((len(violations), degree, design, rows, violations))
-        if not violations:
-            break  # the lowest degree that fits the anchors and meets every constraint
-    pick = min(candidates, key=lambda c: (c[0], c[1]))
-    _, _, design, rows, violations = pick
+        # the ends first (where a polynomial through the anchors strays most), then inwards
+        order = sorted(points, key=lambda J: -abs(design.x(J)))
+        rows, broken = _check(design, study, spec, order, first_only=True)
+        if not broken:  # the lowest degree that fits the anchors and meets every constraint
+            rows.sort(key=lambda row: float(row["J_L"]))
+            violations: list[str] = []
+            break
+        candidates.append((degree, design))
+    else:  # every degree breaks a constraint: keep the least violating, with its account
+        tried = [(*_check(d, study, spec, points), d) for _, d in candidates]
+        rows, violations, design = min(tried, key=lambda t: len(t[1]))
     return ScheduledDesign(
         design.controller,
         design.J_L_range,
