@@ -22,6 +22,7 @@ import csv
 import io
 import math
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from srcdob.reports.figures import FORMATS, figure_bytes
@@ -178,27 +179,22 @@ def sample_rate_figure(sweep: Sweep) -> Figure:
     return fig
 
 
+# figure stem -> its caption (the figure is drawn when the grid sweeps its key)
+CAPTIONS = {
+    "fig_pareto_Ms": "Pareto front: the best worst-case disturbance objective a max_Ms limit "
+    "admits, per controller (dots: best feasible task at each limit over the other grid keys; "
+    "line: running minimum).",
+    "fig_sample_rate": "Best achievable worst-case disturbance objective against the sampling "
+    "rate, per controller (best feasible task over the other grid keys).",
+}
+
+
 def _figures(sweep: Sweep) -> list[tuple[str, str, Figure]]:
     out = []
     if "max_Ms" in sweep.plan.keys:
-        out.append(
-            (
-                "fig_pareto_Ms",
-                "Pareto front: the best worst-case disturbance objective a max_Ms limit "
-                "admits, per controller (dots: best feasible task at each limit over the "
-                "other grid keys; line: running minimum).",
-                pareto_figure(sweep),
-            )
-        )
+        out.append(("fig_pareto_Ms", CAPTIONS["fig_pareto_Ms"], pareto_figure(sweep)))
     if "sample_time" in sweep.plan.keys:
-        out.append(
-            (
-                "fig_sample_rate",
-                "Best achievable worst-case disturbance objective against the sampling rate, "
-                "per controller (best feasible task over the other grid keys).",
-                sample_rate_figure(sweep),
-            )
-        )
+        out.append(("fig_sample_rate", CAPTIONS["fig_sample_rate"], sample_rate_figure(sweep)))
     return out
 
 
@@ -227,33 +223,72 @@ def _fmt(value: Any) -> str:
 _SHOWN = ("status", "omega_C", "omega_Q", "disturbance", "worst_Ms", "worst_disk_margin")
 
 
-def _table(sweep: Sweep) -> tuple[list[str], list[list[str]]]:
-    head = ["#", *sweep.plan.keys, *_SHOWN]
+def _table(summary: Mapping[str, Any]) -> tuple[list[str], list[list[str]]]:
+    keys = [axis["key"] for axis in summary["grid"]]
+    head = ["#", *keys, *_SHOWN]
     rows = [
-        [str(k + 1), *(_fmt(r["settings"][key]) for key in sweep.plan.keys)]
-        + [_fmt(r.get(c)) for c in _SHOWN]
-        for k, r in enumerate(sweep.rows)
+        [str(k + 1), *(_fmt(r["settings"][key]) for key in keys)] + [_fmt(r.get(c)) for c in _SHOWN]
+        for k, r in enumerate(summary["rows"])
     ]
     return head, rows
 
 
-def _lines(sweep: Sweep) -> list[str]:
-    summary = sweep_summary(sweep)
+def _lines(summary: Mapping[str, Any]) -> list[str]:
     c = summary["counts"]
-    grid = "; ".join(a.text for a in sweep.plan.axes)
+    grid = "; ".join(axis["spec"] for axis in summary["grid"])
     lines = [
-        f"{summary['tasks']} tasks over the grid {grid} on the study {sweep.plan.study.name}: "
+        f"{summary['tasks']} tasks over the grid {grid} on the study {summary['study']}: "
         f"{c['feasible']} feasible, {c['infeasible']} infeasible, {c['failed']} failed.",
     ]
-    for row in sweep.failed:
-        lines.append(f"Task {row['id']} failed after {row['attempts']} attempts: {row['error']}")
+    for row in summary["rows"]:
+        if row["status"] == "failed":
+            lines.append(
+                f"Task {row['id']} failed after {row['attempts']} attempts: {row['error']}"
+            )
     return lines
+
+
+def sweep_sections(
+    summary: Mapping[str, Any], figures: Sequence[tuple[str, str, str]] = (), prefix: str = ""
+) -> list[dict[str, Any]]:
+    """The sweep as sections of the report printer (:mod:`srcdob.reports.document`): the
+    counts and the task table, then the figures (``(stem, caption, svg)``); from the data of
+    ``sweep.json`` alone, so that ``srcdob report --sweep DIR`` can show a finished sweep.
+    ``prefix`` starts the ids and titles (a section of a bigger report)."""
+    head, rows = _table(summary)
+    blocks: list[dict[str, Any]] = [{"type": "p", "content": [line]} for line in _lines(summary)]
+    blocks.append(
+        {
+            "type": "table",
+            "id": f"{prefix}tab-sweep",
+            "caption": ["The tasks in grid order (every value: sweep.csv)."],
+            "head": [[h] for h in head],
+            "rows": [[[c] for c in r] for r in rows],
+            "align": "r" * len(head),
+            "size": "small",
+        }
+    )
+    title = "Design sweep" if prefix else "Tasks"
+    sections = [{"id": f"{prefix}sweep", "title": title, "level": 1, "blocks": blocks}]
+    if figures:
+        sections.append(
+            {
+                "id": f"{prefix}trade-offs",
+                "title": "Trade-offs",
+                "level": 2 if prefix else 1,
+                "blocks": [
+                    {"type": "fig", "id": f"{prefix}{stem}", "svg": svg, "caption": [caption]}
+                    for stem, caption, svg in figures
+                ],
+            }
+        )
+    return sections
 
 
 def sweep_markdown(sweep: Sweep, figures: Sequence[tuple[str, str]] = ()) -> str:
     """``sweep.md``: counts, the table of the tasks, links to the figures."""
-    head, rows = _table(sweep)
-    out = ["# Design sweep", "", *_lines(sweep), ""]
+    head, rows = _table(sweep_summary(sweep))
+    out = ["# Design sweep", "", *_lines(sweep_summary(sweep)), ""]
     out.append("| " + " | ".join(head) + " |")
     out.append("|" + "|".join("---" for _ in head) + "|")
     out += ["| " + " | ".join(r) + " |" for r in rows]
@@ -264,44 +299,52 @@ def sweep_markdown(sweep: Sweep, figures: Sequence[tuple[str, str]] = ()) -> str
     return "\n".join(out) + "\n"
 
 
+def load_sweep_sections(folder: str | Path, field: str = "--sweep") -> list[dict[str, Any]]:
+    """The sections of :func:`sweep_sections` of a finished sweep's folder (its
+    ``sweep.json`` and the SVG figures beside it), ids and titles prefixed for a report; an
+    :class:`srcdob.errors.InputError` naming ``field`` when the folder holds no sweep."""
+    import json
+
+    from srcdob.errors import InputError
+    from srcdob.io import GAINS_FILE_LIMIT, read_text_file
+
+    root = Path(folder)
+    path = root / "sweep.json"
+    text = read_text_file(path, field, GAINS_FILE_LIMIT, "sweep summary")
+    try:
+        summary = json.loads(text)
+    except (ValueError, RecursionError) as err:
+        raise InputError(
+            field, path.as_posix(), f"not a sweep.json of srcdob sweep ({err})"
+        ) from None
+    keys = ("study", "grid", "tasks", "counts", "rows")
+    if not isinstance(summary, dict) or any(k not in summary for k in keys):
+        raise InputError(field, path.as_posix(), "not a sweep.json of srcdob sweep")
+    figures = []
+    for stem, caption in CAPTIONS.items():
+        svg = root / f"{stem}.svg"
+        if svg.is_file():
+            figures.append((stem, caption, read_text_file(svg, field, GAINS_FILE_LIMIT, "figure")))
+    try:
+        return sweep_sections(summary, figures, prefix="sweep-")
+    except (KeyError, TypeError) as err:
+        raise InputError(
+            field, path.as_posix(), f"not a sweep.json of srcdob sweep ({err})"
+        ) from None
+
+
 def sweep_html(sweep: Sweep, figures: Sequence[tuple[str, str, str]] = ()) -> str:
     """``sweep.html``: the report printer's HTML (:func:`srcdob.reports.document.to_html`)
     with the counts, the table and the figures (``(stem, caption, svg)``)."""
     from srcdob._version import __version__
     from srcdob.reports.document import to_html
 
-    head, rows = _table(sweep)
-    blocks: list[dict[str, Any]] = [{"type": "p", "content": [line]} for line in _lines(sweep)]
-    blocks.append(
-        {
-            "type": "table",
-            "id": "tab-sweep",
-            "caption": ["The tasks in grid order (every value: sweep.csv)."],
-            "head": [[h] for h in head],
-            "rows": [[[c] for c in r] for r in rows],
-            "align": "r" * len(head),
-            "size": "small",
-        }
-    )
-    sections = [{"id": "sweep", "title": "Tasks", "level": 1, "blocks": blocks}]
-    if figures:
-        sections.append(
-            {
-                "id": "trade-offs",
-                "title": "Trade-offs",
-                "level": 1,
-                "blocks": [
-                    {"type": "fig", "id": stem, "svg": svg, "caption": [caption]}
-                    for stem, caption, svg in figures
-                ],
-            }
-        )
     report = {
         "title": f"Design sweep of {sweep.plan.study.name}",
         "subtitle": [["srcdob sweep: one robust tuning per grid point"]],
         "generator": f"srcdob {__version__}",
         "footer": f"srcdob {__version__}",
-        "sections": sections,
+        "sections": sweep_sections(sweep_summary(sweep), figures),
     }
     return to_html(report)
 

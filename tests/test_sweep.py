@@ -195,3 +195,44 @@ def test_grid_ranges_and_width() -> None:
     plan = plan_sweep(load_study(None), ["J_L_width=4"])
     lo, hi = plan.tasks[0].study.uncertainty["J_L"]
     assert (lo, hi) == (0.1 / 2.0, 0.1 * 2.0)
+
+
+def test_report_takes_a_finished_sweep(
+    serial: Sweep, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`srcdob report --sweep DIR` adds the sweep's sections (from DIR/sweep.json and its SVG
+    figures alone) before the reproducibility section; a folder without a sweep is exit 2."""
+    from srcdob.commands.report import with_sweep
+    from srcdob.io import staged_output
+    from srcdob.reports.document import to_html
+    from srcdob.reports.sweep import load_sweep_sections, stage_sweep
+
+    folder = tmp_path / "sweep"
+    with staged_output(folder) as stage:
+        stage_sweep(stage, serial)
+    base = {
+        "title": "t",
+        "subtitle": [["s"]],
+        "generator": "g",
+        "footer": "f",
+        "sections": [
+            {"id": "summary", "title": "Summary", "level": 1, "blocks": []},
+            {"id": "reproducibility", "title": "Reproducibility", "level": 1, "blocks": []},
+        ],
+    }
+    data = with_sweep(base, load_sweep_sections(folder))
+    ids = [s["id"] for s in data["sections"]]
+    assert ids == ["summary", "sweep-sweep", "sweep-trade-offs", "reproducibility"]
+    figure = data["sections"][2]["blocks"][0]
+    assert figure["id"] == "sweep-fig_pareto_Ms"
+    assert figure["svg"] == (folder / "fig_pareto_Ms.svg").read_text(encoding="utf-8")
+    table = data["sections"][1]["blocks"][1]
+    assert len(table["rows"]) == len(serial.rows)
+    html5lib = pytest.importorskip("html5lib")
+    html5lib.HTMLParser(strict=True, namespaceHTMLElements=False).parse(to_html(data))
+    assert with_sweep(base, None) is base
+    code = main(["report", "--from", str(tmp_path), "--sweep", str(tmp_path / "nothing")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1
+    assert "--sweep" in err  # checked before the run's own data

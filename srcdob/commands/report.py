@@ -59,7 +59,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="rebuild the report of a finished run from DIR/report/report.json, without "
         "recomputing",
     )
+    parser.add_argument(
+        "--sweep",
+        metavar="DIR",
+        default=None,
+        help="add the summary of a finished `srcdob sweep` (DIR/sweep.json and its figures) "
+        "as a section of the report",
+    )
     add_quiet(parser)
+
+
+def sweep_of(args: argparse.Namespace) -> list[dict[str, Any]] | None:
+    """The report sections of ``--sweep DIR`` (checked before any other work), or ``None``."""
+    folder = getattr(args, "sweep", None)
+    if folder is None:
+        return None
+    from srcdob.reports.sweep import load_sweep_sections
+
+    return load_sweep_sections(folder)
+
+
+def with_sweep(data: dict[str, Any], extra: list[dict[str, Any]] | None) -> dict[str, Any]:
+    """The report data with a sweep's sections (:func:`sweep_of`) before the reproducibility
+    section (``data`` itself when there are none)."""
+    if extra is None:
+        return data
+    sections = list(data["sections"])
+    at = next(
+        (k for k, sec in enumerate(sections) if sec.get("id") == "reproducibility"), len(sections)
+    )
+    return {**data, "sections": [*sections[:at], *extra, *sections[at:]]}
 
 
 def add_quiet(parser: argparse.ArgumentParser) -> None:
@@ -150,6 +179,8 @@ def command_line(command: str, args: argparse.Namespace) -> str:
         parts += ["--out", args.out]
     for stage in getattr(args, "skip", None) or []:
         parts += ["--skip", stage]
+    if getattr(args, "sweep", None) is not None:
+        parts += ["--sweep", args.sweep]
     return shlex.join(parts)
 
 
@@ -170,6 +201,7 @@ def stage_study_report(
     if progress is not None:
         progress.started("report")
     data = report_data(results, study_text=text, source=source, command=command_line(command, args))
+    data = with_sweep(data, sweep_of(args))
     before = set(stage.names)
     stage_report(stage, roundtrip(data))
     if progress is not None:
@@ -184,7 +216,8 @@ def run(args: argparse.Namespace) -> int:
     if args.from_dir is not None:
         if args.config is not None:
             raise InputError("--config", args.config, "not with --from (the run's study is used)")
-        data = load_report_data(args.from_dir)
+        extra = sweep_of(args)
+        data = with_sweep(load_report_data(args.from_dir), extra)
         if args.out is None or Path(args.out).resolve() == Path(args.from_dir).resolve():
             # beside the run's other files: the three report files replaced, each atomically
             written = [p.as_posix() for p in write_report(args.from_dir, data, save_data=False)]
@@ -202,8 +235,11 @@ def run(args: argparse.Namespace) -> int:
     if not isinstance(study, Study):  # a robot file: each joint's report and the robot's
         from srcdob.commands.robots import report_robot
 
+        if args.sweep is not None:
+            raise InputError("--sweep", args.sweep, "not with a robot file (give one study)")
         return report_robot(args, study)
     check_output_folder(args.out)
+    sweep_of(args)  # a bad --sweep stops before the study runs (read again for the report)
     progress = StageProgress(len(STAGES) + 1, "srcdob report", quiet=args.quiet)
     with quiet_stderr(args.quiet):
         results = run_study(study, started=progress.started, finished=progress.finished)
