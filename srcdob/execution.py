@@ -192,6 +192,18 @@ def _ignore_interrupt() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def prestart(preload: Sequence[str]) -> None:
+    """Start the forkserver now, so that it imports (and warms) ``preload`` while the caller
+    goes on importing, reading and validating: the first local pool then forks warm workers at
+    once instead of waiting for that import. Nothing happens where there is no forkserver."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return
+    from multiprocessing import forkserver
+
+    _context(preload)
+    forkserver.ensure_running()
+
+
 def _context(preload: Sequence[str]) -> Any:
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")

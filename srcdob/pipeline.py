@@ -793,6 +793,9 @@ def _pair(values: Sequence[float]) -> tuple[float, float]:
 # the main job
 
 
+# what the forkserver of a sweep's local workers imports once (warmed: every worker forks warm)
+SWEEP_PRELOAD = ("srcdob.optimise.sweep_worker",)
+
 STAGES = ("verify", "derive", "analyse", "simulate", "tune", "certify")
 
 
@@ -1065,7 +1068,7 @@ def sweep_study(
         workers=workers,
         scheduler=scheduler,
         finished=finished,
-        preload=("srcdob.optimise.sweep_worker",),
+        preload=SWEEP_PRELOAD,
     )
     rows = tuple(done.get(task.id) or failures[task.id] for task in plan.tasks)
     return Sweep(plan, rows, len(todo), resumed)

@@ -69,8 +69,14 @@ def _prepare(out: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from srcdob.execution import TaskProgress
-    from srcdob.pipeline import sweep_study
+    import os
+
+    from srcdob.execution import TaskProgress, prestart
+    from srcdob.pipeline import SWEEP_PRELOAD, sweep_study
+
+    if args.scheduler is None and (args.workers or os.cpu_count() or 1) > 1:
+        # the local workers' forkserver imports srcdob and casadi while this process does
+        prestart(SWEEP_PRELOAD)
     from srcdob.reports.sweep import stage_sweep, sweep_markdown
 
     if args.scheduler is not None:
