@@ -25,10 +25,9 @@ writer. Heavy packages (casadi, cvxpy) are imported by the functions that need t
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 from srcdob.controllers import Controller, make_controller, paper_controllers
@@ -81,8 +80,35 @@ __all__ = [
 CERTIFIED_LOOPS: tuple[Loop, ...] = ("continuous", "digital")
 
 
+class FrozenMapping(Mapping[str, Any]):
+    """A read-only mapping of a result object; unlike ``types.MappingProxyType`` it pickles,
+    so that results can come back from worker processes (a robot's joints run in parallel).
+
+    >>> m = FrozenMapping({"a": 1})
+    >>> m["a"], dict(m) == {"a": 1}, m == {"a": 1}
+    (1, True, True)
+    """
+
+    __slots__ = ("_data",)
+
+    def __init__(self, data: Mapping[str, Any]) -> None:
+        self._data = dict(data)
+
+    def __getitem__(self, key: str) -> Any:
+        return self._data[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __repr__(self) -> str:
+        return f"FrozenMapping({self._data!r})"
+
+
 def _frozen(mapping: Mapping[str, Any]) -> Mapping[str, Any]:
-    return MappingProxyType(dict(mapping))
+    return FrozenMapping(mapping)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -812,6 +838,8 @@ class StudyResults:
     tuning: Tuning | None = None
     certificates: CertificateSet | None = None
     failures: Mapping[str, str] = field(default_factory=lambda: _frozen({}))
+    # the stages in the order they ran (tune runs first where the paper's gains are unstable)
+    stages: tuple[str, ...] = ()
 
     @property
     def exit_code(self) -> int:
@@ -852,9 +880,12 @@ def run_study(
     done: dict[str, Any] = {}
     failures: dict[str, str] = {}
 
+    order: list[str] = []
+
     def stage(name: str, compute: Callable[[], Any]) -> None:
         if name in skip:
             return
+        order.append(name)
         if started is not None:
             started(name)
         try:
@@ -907,6 +938,7 @@ def run_study(
         tuning=done.get("tune"),
         certificates=done.get("certify"),
         failures=_frozen(failures),
+        stages=tuple(order),
     )
 
 

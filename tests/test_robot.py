@@ -283,12 +283,42 @@ def test_bad_robot_files_exit_2_naming_the_field(
 
 @pytest.fixture(scope="module")
 def tuned(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """``srcdob tune`` on the small three-joint robot."""
+    """``srcdob tune`` on the small three-joint robot (its joints in 2 local processes)."""
     root = tmp_path_factory.mktemp("robot")
     config = _write(root, SMALL)
     out = root / "out"
-    assert main(["tune", "--config", str(config), "--out", str(out)]) == 0
+    assert main(["tune", "--config", str(config), "--out", str(out), "--workers", "2"]) == 0
     return out
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+    }
+
+
+def test_joints_in_parallel_equal_one_after_another(tuned: Path, tmp_path: Path) -> None:
+    """The fixture ran the joints in 2 local processes (the default on 2 cores); one after
+    another in this process gives the same files, byte for byte."""
+    out = tmp_path / "serial"
+    config = _write(tmp_path, SMALL)
+    assert main(["tune", "--config", str(config), "--out", str(out), "--workers", "1"]) == 0
+    assert _files(out) == _files(tuned)
+
+
+def test_workers_flag(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    study = tmp_path / "study.toml"
+    study.write_text(KNEE_FILE.read_text(encoding="utf-8"), encoding="utf-8")
+    assert (
+        main(["tune", "--config", str(study), "--out", str(tmp_path / "o"), "--workers", "2"]) == 2
+    )
+    assert "only for a robot file" in capsys.readouterr().err
+    robot = _write(tmp_path, SMALL)
+    assert (
+        main(["tune", "--config", str(robot), "--out", str(tmp_path / "o"), "--workers", "0"]) == 2
+    )
+    assert "--workers = 0" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
 
 
 def test_three_joints_tuned(tuned: Path) -> None:
@@ -391,7 +421,9 @@ def test_outputs_are_all_or_nothing(
         return real(study, *args, **kwargs)
 
     monkeypatch.setattr(srcdob.pipeline, "tune_study", interrupted)
-    assert main(["tune", "--config", str(_write(tmp_path, SMALL)), "--out", str(out)]) == 130
+    config = str(_write(tmp_path, SMALL))
+    # one after another in this process (the patched tuner is this process's)
+    assert main(["tune", "--config", config, "--out", str(out), "--workers", "1"]) == 130
     assert calls == ["hip", "knee", "ankle-1"]
     after = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
     assert after == before

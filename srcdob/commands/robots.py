@@ -1,8 +1,11 @@
 """``srcdob run``, ``tune`` and ``report`` on a robot file (:mod:`srcdob.robot`).
 
-Each joint is run as its own study, one after another, into ``DIR/<joint>/`` with the layout of
-a single-study run of that command; at the top of ``DIR`` the robot's own files:
-``gains.h`` (a struct per joint), ``robot.json`` and ``robot.md`` (the summary across joints;
+Each joint is run as its own study into ``DIR/<joint>/`` with the layout of a single-study run
+of that command: with ``--workers N > 1`` (default: the number of cores) the joints run in
+parallel in local processes (:func:`srcdob.execution.run_tasks`) and their files and texts are
+written in joint order afterwards, byte for byte those of ``--workers 1``, which runs them one
+after another in this process with each stage's progress. At the top of ``DIR`` the robot's own
+files: ``gains.h`` (a struct per joint), ``robot.json`` and ``robot.md`` (the summary across joints;
 ``run`` and ``tune``), and the robot report ``report.html``, ``report.pdf``,
 ``report/report.json`` (``run`` and ``report``). Everything is staged in memory and committed
 as a whole at the end (:class:`srcdob.io.StagedOutput`); the exit code is the worst of the
@@ -23,7 +26,103 @@ from srcdob.robot import Robot
 if TYPE_CHECKING:
     from srcdob.pipeline import StudyResults
 
-__all__ = ["check_robot", "report_robot", "run_robot", "tune_robot"]
+__all__ = ["add_workers", "check_robot", "report_robot", "run_robot", "tune_robot"]
+
+# what each local worker's forkserver imports once, warmed (the modules of a tuning)
+_PRELOAD = ("srcdob.optimise.sweep_worker",)
+
+
+def add_workers(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="robot files: joints run in N local processes (default: the number of cores; "
+        "1: one after another in this process)",
+    )
+
+
+def workers_of(args: argparse.Namespace, robot: Robot | None) -> int:
+    """The ``--workers`` of a robot run (default the number of cores, at most the joints);
+    exit 2 for a value below 1, or given with a single study."""
+    import os
+
+    value = getattr(args, "workers", None)
+    if value is not None and value < 1:
+        raise InputError("--workers", value, "must be an integer >= 1")
+    if robot is None:
+        if value is not None:
+            raise InputError(
+                "--workers", value, "only for a robot file (one study runs in one process)"
+            )
+        return 1
+    return max(1, min(value or os.cpu_count() or 1, len(robot.joints)))
+
+
+def _run_joint(payload: tuple[Any, tuple[str, ...]]) -> Any:
+    """A worker's task: every stage of one joint (its results come back pickled)."""
+    from srcdob._threads import one_blas_thread
+    from srcdob.pipeline import run_study
+
+    study, skip = payload
+    with one_blas_thread():
+        return run_study(study, skip=skip)
+
+
+def _tune_joint(payload: tuple[Any, Any, bool]) -> Any:
+    """A worker's task: one joint's tuning, or the message of its infeasibility."""
+    from srcdob._threads import one_blas_thread
+    from srcdob.pipeline import tune_study
+
+    study, spec, schedule = payload
+    with one_blas_thread():
+        try:
+            return tune_study(study, spec, schedule=schedule)
+        except CheckFailed as err:
+            return err
+
+
+def _parallel(robot: Robot, func: Any, payloads: list[Any], workers: int) -> list[Any]:
+    """``func`` of each joint's payload in ``workers`` local processes, in joint order; a joint
+    whose task failed twice (its process died, or it raised) is a :class:`CheckFailed`."""
+    from srcdob.execution import TaskProgress, prestart, run_tasks
+
+    prestart(_PRELOAD)
+    bar = TaskProgress(len(payloads), "srcdob joints", quiet=False)
+    outcomes = run_tasks(
+        func,
+        [(name, payload) for (name, _), payload in zip(robot.joints, payloads, strict=True)],
+        workers=workers,
+        preload=_PRELOAD,
+        finished=lambda outcome: bar.step(outcome.ok),
+    )
+    out = []
+    for name, _ in robot.joints:
+        outcome = outcomes[name]
+        out.append(outcome.value if outcome.ok else CheckFailed(f"joint {name}: {outcome.error}"))
+    return out
+
+
+def _replay(results: StudyResults, view: StagedOutput) -> None:
+    """The files and texts of a joint's finished stages, as ``srcdob run`` writes them while
+    they finish (in the order they ran)."""
+    from srcdob.commands.run import _finished
+
+    fields = {
+        "verify": "verification",
+        "derive": "derivation",
+        "analyse": "analysis",
+        "simulate": "simulation",
+        "tune": "tuning",
+        "certify": "certificates",
+    }
+    for stage in results.stages:
+        print(f"== srcdob {stage}")
+        if stage in results.failures:
+            _finished(view, stage, CheckFailed(results.failures[stage]))
+        else:
+            _finished(view, stage, getattr(results, fields[stage]))
 
 
 def check_robot(robot: Robot, controller: str | None = None) -> None:
@@ -125,8 +224,11 @@ def run_robot(args: argparse.Namespace, robot: Robot) -> int:
 
     check_robot(robot)
     _warnings(robot)
+    workers = workers_of(args, robot)
     results: list[StudyResults] = []
     reports: list[tuple[str, dict[str, Any]]] = []
+    if workers > 1:
+        return _run_robot_parallel(args, robot, workers)
     with staged_output(args.out) as files:
         for name, study in robot.joints:
             print(f"==== joint {name}")
@@ -158,6 +260,35 @@ def run_robot(args: argparse.Namespace, robot: Robot) -> int:
     return _done(args, files, int(summary["exit_code"]))
 
 
+def _run_robot_parallel(args: argparse.Namespace, robot: Robot, workers: int) -> int:
+    from srcdob.pipeline import StudyResults
+    from srcdob.reports.report import stage_report
+
+    check_output_folder(args.out)
+    payloads = [(study, tuple(args.skip)) for _, study in robot.joints]
+    done = _parallel(robot, _run_joint, payloads, workers)
+    results: list[StudyResults] = []
+    reports: list[tuple[str, dict[str, Any]]] = []
+    with staged_output(args.out) as files:
+        for (name, study), outcome in zip(robot.joints, done, strict=True):
+            print(f"==== joint {name}")
+            res = outcome
+            if isinstance(outcome, CheckFailed):
+                print(f"srcdob run: {outcome}", file=sys.stderr)
+                res = StudyResults(study=study, failures={"run": str(outcome)})
+            folder = files.folder(name)
+            _replay(res, folder)
+            results.append(res)
+            data = _joint_report(res, name, args, "run")
+            if data is not None:
+                stage_report(folder, data)
+                reports.append((name, data))
+        summary = _robot_files(files, robot, results)
+        if reports:
+            _robot_report(files, robot, summary, reports, args, command="run")
+    return _done(args, files, int(summary["exit_code"]))
+
+
 def tune_robot(args: argparse.Namespace, robot: Robot) -> int:
     """``srcdob tune --config ROBOT``: each joint's gain tables, ``gains.h``, the summary.
     A joint whose specification is infeasible is reported (exit 1); the others are written."""
@@ -166,13 +297,27 @@ def tune_robot(args: argparse.Namespace, robot: Robot) -> int:
 
     check_robot(robot, args.controller)
     _warnings(robot)
+    workers = workers_of(args, robot)
     results: list[StudyResults] = []
+    done: list[Any] = []
+    if workers > 1:
+        check_output_folder(args.out)
+        payloads = [
+            (study, tuning_spec(study, args.controller), not args.no_schedule)
+            for _, study in robot.joints
+        ]
+        done = _parallel(robot, _tune_joint, payloads, workers)
     with staged_output(args.out) as files:
-        for name, study in robot.joints:
+        for k, (name, study) in enumerate(robot.joints):
             print(f"==== joint {name}")
             spec = tuning_spec(study, args.controller)
             try:
-                tuning = tune_study(study, spec, schedule=not args.no_schedule)
+                if done:
+                    tuning = done[k]
+                    if isinstance(tuning, CheckFailed):
+                        raise tuning
+                else:
+                    tuning = tune_study(study, spec, schedule=not args.no_schedule)
             except CheckFailed as err:
                 print(f"srcdob tune: joint {name}: {err}", file=sys.stderr)
                 results.append(StudyResults(study=study, failures={"tune": str(err)}))

@@ -47,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="leave out a stage (repeatable)",
     )
     add_quiet(parser)
+    from srcdob.commands.robots import add_workers
+
+    add_workers(parser)
 
 
 def _finished(files: StagedOutput, stage: str, result: Any) -> None:
@@ -95,6 +98,9 @@ def run(args: argparse.Namespace) -> int:
         from srcdob.commands.robots import run_robot
 
         return run_robot(args, study)
+    from srcdob.commands.robots import workers_of
+
+    workers_of(args, None)  # --workers is for robot files
     progress = StageProgress(len(STAGES) - len(set(args.skip)) + 1, "srcdob run", quiet=args.quiet)
 
     def started(stage: str) -> None:

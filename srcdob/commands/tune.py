@@ -25,6 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-schedule", action="store_true", help="only the robust design for the whole range"
     )
+    from srcdob.commands.robots import add_workers
+
+    add_workers(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -37,6 +40,9 @@ def run(args: argparse.Namespace) -> int:
         from srcdob.commands.robots import tune_robot
 
         return tune_robot(args, study)
+    from srcdob.commands.robots import workers_of
+
+    workers_of(args, None)  # --workers is for robot files
     spec = tuning_spec(study, args.controller)
     tuning = tune_study(study, spec, schedule=not args.no_schedule)
     with staged_output(args.out) as stage:
