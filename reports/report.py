@@ -1680,7 +1680,7 @@ class _Builder:
         return [
             _p(
                 "Interpolating schedule (tuning/schedule.csv, gains.h, gains.json "
-                f"meta.scheduled): ln ω = Σ c_i x^i with x = ln(J_L/{fmt(scheduled['center'])})"
+                f"meta.scheduled): ln ω = Σ c_i xⁱ with x = ln(J_L/{fmt(scheduled['center'])})"
                 f"/{fmt(scheduled['half_span'])}, degree {scheduled['degree']}, the controller "
                 "at each J_L designed with J_Ln = J_L; fitted to the best fixed designs of "
                 f"narrow bins at {len(scheduled['anchors'])} anchors. Coefficients "
