@@ -327,7 +327,7 @@ def load_sweep_sections(folder: str | Path, field: str = "--sweep") -> list[dict
             figures.append((stem, caption, read_text_file(svg, field, GAINS_FILE_LIMIT, "figure")))
     try:
         return sweep_sections(summary, figures, prefix="sweep-")
-    except (KeyError, TypeError) as err:
+    except (KeyError, TypeError, AttributeError, ValueError) as err:
         raise InputError(
             field, path.as_posix(), f"not a sweep.json of srcdob sweep ({err})"
         ) from None
