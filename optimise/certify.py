@@ -294,6 +294,13 @@ def _solve(problem: Any, solver: str, fresh: bool = False) -> str:
             problem.solve(solver=solver, warm_start=not fresh)
         except cp.error.SolverError as err:
             return f"solver_error: {err}"
+        except ValueError as err:  # cvxpy refuses data with NaN or Inf: nothing to prove with
+            if "NaN or Inf" not in str(err):
+                raise
+            return (
+                "not attempted: the LMI data are not finite (the cells' remainder bound "
+                "overflows: the sampled loop varies too fast over this J_L piece)"
+            )
     return str(problem.status)
 
 
@@ -433,7 +440,12 @@ def _digital_cells(
         half = 0.5 * (edges[k + 1] - edges[k])
         _, dM = scipy.linalg.expm_frechet(X(centres[k]), X1)
         dA = E @ dM[:4] @ G * half
-        radius = 0.5 * half**2 * X1_norm**2 * math.exp(max(mu[k], mu[k + 1])) * (1 + 1e-9)
+        growth = max(mu[k], mu[k + 1])  # the bound overflows for fast modes over long samples
+        radius = (
+            0.5 * half**2 * X1_norm**2 * math.exp(growth) * (1 + 1e-9)
+            if growth < _MAX_LOG_GROWTH
+            else math.inf
+        )
         out.append(
             _Cell(
                 (t[:, None] * lp.system.A) / t[None, :],
@@ -532,6 +544,11 @@ def _digital_check(
     return True
 
 
+# ln of the largest factor exp(μ) of a cell's remainder bound that is worth an LMI: beyond it the
+# radius (squared in the LMI) is far too large to prove anything, or not even a float64
+_MAX_LOG_GROWTH = 200.0
+
+
 def _digital_piece(
     ctrl: Controller,
     study: Study,
@@ -544,6 +561,16 @@ def _digital_piece(
     bisections: int,
 ) -> Piece:
     grid, E, G, _ = _digital_cells(ctrl, study, impl, lo, hi, cells=cells)
+    if not all(cell.radius**2 < 1e100 for cell in grid):  # nothing an LMI could prove
+        return Piece(
+            lo,
+            hi,
+            False,
+            None,
+            None,
+            "not attempted: the cells' remainder bound is not finite (the sampled loop varies "
+            "too fast over this J_L piece for the linearisation to bound it)",
+        )
     problem, rho2, P, taus = _digital_problem(grid, E, G)
 
     def attempt(rho: float) -> tuple[str, FloatArray | None]:

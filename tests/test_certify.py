@@ -296,3 +296,29 @@ def test_one_rule_for_the_loop() -> None:
         certify(PAPER, study, loop="continuous", impl=IMPL)
     with pytest.raises(InputError, match="loop = 'ideal'"):
         certify(PAPER, study, loop="ideal")  # type: ignore[arg-type]
+
+
+def test_a_fast_sampled_resonance_is_not_proven_and_does_not_crash() -> None:
+    """A 515 Hz resonance sampled at 144 Hz (found by the random studies of
+    tests/test_study_matrix.py): the cells' remainder bound overflows; the piece is reported
+    as not attempted, never a ValueError/OverflowError from cvxpy or math.exp."""
+    from srcdob.controllers import make_controller
+    from srcdob.optimise.certify import _digital_piece
+    from srcdob.params import parse_study
+
+    study = parse_study(
+        {
+            "name": "fast resonance",
+            "plant": {"J_M": 4e-05, "B_M": 1.1944815806960688e-05, "J_L": 0.00243297604,
+                      "B_L": 0.07265362665137157, "K": 209.98293185266144, "n": 7.799},
+            "uncertainty": {"J_L": [0.00121648802, 0.00729892812]},
+            "implementation": {"sample_time": 0.006949270326615705, "delay_samples": 2},
+        }
+    )  # fmt: skip
+    ctrl = make_controller("src+srcdob", study.plant, 9.1, 0.9042)
+    lo, hi = study.range_of("J_L")
+    piece = _digital_piece(
+        ctrl, study, study.implementation, lo, hi, cells=8, solver="CLARABEL", bisections=0
+    )
+    assert not piece.proven
+    assert "not finite" in piece.status

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -129,7 +130,8 @@ def _log_uniform(lo: float, hi: float) -> st.SearchStrategy[float]:
 
 
 @settings(
-    max_examples=1,
+    # one whole `srcdob run` per example: one in CI; SRCDOB_RANDOM_STUDIES=N for more
+    max_examples=int(os.environ.get("SRCDOB_RANDOM_STUDIES", "1")),
     deadline=None,
     derandomize=True,
     suppress_health_check=[HealthCheck.function_scoped_fixture],
