@@ -175,8 +175,10 @@ class SimulationResult:
             object.__setattr__(self, name, _frozen(getattr(self, name), name, t.size))
         e = self.e_L
         tail = max(1, math.ceil(_STEADY_FRACTION * e.size))
-        object.__setattr__(self, "steady_state_error", float(np.mean(e[-tail:])))
-        object.__setattr__(self, "rms_error", float(np.sqrt(np.mean(e**2))))
+        # an unstable loop's finite but huge error: its statistics are inf, not a warning
+        with np.errstate(over="ignore"):
+            object.__setattr__(self, "steady_state_error", float(np.mean(e[-tail:])))
+            object.__setattr__(self, "rms_error", float(np.sqrt(np.mean(e**2))))
         object.__setattr__(self, "peak_error", float(np.max(np.abs(e))))
 
     @property
