@@ -915,17 +915,18 @@ def run_study(
     paper_fits = paper_gains_fit(study)
     if not paper_fits:
         stage("tune", lambda: tune_study(study, spec))
-    label = "paper" if paper_fits or "tune" in skip else "tuned"
-    stage(
-        "analyse",
-        lambda: analyse_study(
-            study,
-            compared()[0],
-            notes=compared()[1],
-            label=label if done.get("tune") is not None else "paper",
-        ),
-    )
-    stage("simulate", lambda: simulate_study(study, compared()[0], notes=compared()[1]))
+
+    def analyse() -> Analysis:
+        ctrls, notes = compared()
+        label = "paper" if paper_fits or done.get("tune") is None else "tuned"
+        return analyse_study(study, ctrls, notes=notes, label=label)
+
+    def simulate() -> Simulation:
+        ctrls, notes = compared()
+        return simulate_study(study, ctrls, notes=notes)
+
+    stage("analyse", analyse)
+    stage("simulate", simulate)
     if paper_fits:
         stage("tune", lambda: tune_study(study, spec))
     stage("certify", certify)

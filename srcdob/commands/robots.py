@@ -220,15 +220,14 @@ def run_robot(args: argparse.Namespace, robot: Robot) -> int:
     from srcdob.commands.report import StageProgress, quiet_stderr
     from srcdob.commands.run import _finished
     from srcdob.pipeline import STAGES, run_study
-    from srcdob.reports.report import stage_report
 
     check_robot(robot)
     _warnings(robot)
     workers = workers_of(args, robot)
-    results: list[StudyResults] = []
-    reports: list[tuple[str, dict[str, Any]]] = []
     if workers > 1:
         return _run_robot_parallel(args, robot, workers)
+    results: list[StudyResults] = []
+    reports: list[tuple[str, dict[str, Any]]] = []
     with staged_output(args.out) as files:
         for name, study in robot.joints:
             print(f"==== joint {name}")
@@ -249,20 +248,46 @@ def run_robot(args: argparse.Namespace, robot: Robot) -> int:
 
             with quiet_stderr(args.quiet):
                 res = run_study(study, skip=args.skip, started=started, finished=finished)
-            results.append(res)
-            data = _joint_report(res, name, args, "run")
-            if data is not None:
-                stage_report(folder, data)
-                reports.append((name, data))
-        summary = _robot_files(files, robot, results)
-        if reports:
-            _robot_report(files, robot, summary, reports, args, command="run")
+            _joint_done(res, name, folder, args, results=results, reports=reports)
+        summary = _robot_run_files(files, robot, results, reports, args)
     return _done(args, files, int(summary["exit_code"]))
+
+
+def _joint_done(
+    res: StudyResults,
+    name: str,
+    folder: StagedOutput,
+    args: argparse.Namespace,
+    *,
+    results: list[StudyResults],
+    reports: list[tuple[str, dict[str, Any]]],
+) -> None:
+    """A joint's run is over: keep its results, stage its own report."""
+    from srcdob.reports.report import stage_report
+
+    results.append(res)
+    data = _joint_report(res, name, args, "run")
+    if data is not None:
+        stage_report(folder, data)
+        reports.append((name, data))
+
+
+def _robot_run_files(
+    files: StagedOutput,
+    robot: Robot,
+    results: list[StudyResults],
+    reports: list[tuple[str, dict[str, Any]]],
+    args: argparse.Namespace,
+) -> dict[str, Any]:
+    """The robot's own files of ``srcdob run`` (summary, header, report); the summary."""
+    summary = _robot_files(files, robot, results)
+    if reports:
+        _robot_report(files, robot, summary, reports, args, command="run")
+    return summary
 
 
 def _run_robot_parallel(args: argparse.Namespace, robot: Robot, workers: int) -> int:
     from srcdob.pipeline import StudyResults
-    from srcdob.reports.report import stage_report
 
     check_output_folder(args.out)
     payloads = [(study, tuple(args.skip)) for _, study in robot.joints]
@@ -278,14 +303,8 @@ def _run_robot_parallel(args: argparse.Namespace, robot: Robot, workers: int) ->
                 res = StudyResults(study=study, failures={"run": str(outcome)})
             folder = files.folder(name)
             _replay(res, folder)
-            results.append(res)
-            data = _joint_report(res, name, args, "run")
-            if data is not None:
-                stage_report(folder, data)
-                reports.append((name, data))
-        summary = _robot_files(files, robot, results)
-        if reports:
-            _robot_report(files, robot, summary, reports, args, command="run")
+            _joint_done(res, name, folder, args, results=results, reports=reports)
+        summary = _robot_run_files(files, robot, results, reports, args)
     return _done(args, files, int(summary["exit_code"]))
 
 
