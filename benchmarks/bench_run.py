@@ -6,22 +6,16 @@ ratio of the medians.  Variants:
 
 * ``old``: ``srcdob`` of the previous version (:mod:`_compare`: ``BASE_PYTHON`` names its
   interpreter, default ``/work/venv-base/bin/python``);
-* ``new``: ``srcdob`` of this environment;
-* ``new, figures here``: this environment with the figure worker disabled (every figure drawn
-  in the run's process, as before the writers used :func:`srcdob.reports.figures.figure_files`);
-* ``new+figures@end`` (with ``--figures``): this environment with the analyse and simulate
-  figures staged through :class:`srcdob.reports.figures.FigureFiles`, waited for when the
-  run's staged output commits at the end (so the worker draws while tune and certify
-  compute) — patched in for the benchmark, as the writers draw each figure at once.
+* ``new``: ``srcdob`` of this environment.
 
-Wall time is what the user waits for; the CPU time of the run's processes (the figure worker
-included) is reported too, as it is less sensitive to other jobs on a shared machine (but
+Wall time is what the user waits for; the CPU time of the run's processes is reported
+too, as it is less sensitive to other jobs on a shared machine (but
 counts parallel work in full).  Output trees are compared file by file (but for the report's
 files, which hold the date and the ``--out`` folder): the runs of the new
 variants with each other (and with ``--reference DIR``, e.g. the outputs of the version this
 one must reproduce) — a difference fails the benchmark — and, for information, old with new.
 
-Run: ``python benchmarks/bench_run.py [--repeats 5] [--figures] [--reference DIR]``.
+Run: ``python benchmarks/bench_run.py [--repeats 5] [--reference DIR]``.
 """
 
 from __future__ import annotations
@@ -38,39 +32,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _compare import interpreters
-
-# the analyse and simulate figures staged through FigureFiles: the run stages every file in one
-# StagedOutput committed at the end, so the worker draws while tune and certify compute
-_WITH_FIGURE_FILES = """
-import sys
-import srcdob.io as io
-import srcdob.reports.outputs as outputs
-from srcdob.reports.figures import FigureFiles
-deferred = {}
-def figure_files(stage, stem, fig, formats):
-    key = (id(stage._files), stage._prefix)
-    deferred.setdefault(key, FigureFiles(stage)).add(stem, fig, formats)
-commit = io.StagedOutput.commit
-def commit_after_figures(self):
-    for key in [k for k in deferred if k[0] == id(self._files)]:
-        deferred.pop(key).wait()
-    return commit(self)
-io.StagedOutput.commit = commit_after_figures
-outputs.figure_files = figure_files
-from srcdob.cli import main
-sys.exit(main(sys.argv[1:]))
-"""
-
-
-# every figure drawn in the run's process: the worker never starts
-_WITHOUT_WORKER = """
-import sys
-import srcdob.reports.figures as figures
-figures._WORKER.state = "broken"
-from srcdob.cli import main
-sys.exit(main(sys.argv[1:]))
-"""
-
 
 # files that record when and with which --out the run was made (the report stage's)
 _VARIABLE = ("report.html", "report.pdf", "report/report.json")
@@ -105,16 +66,12 @@ def _report(title: str, samples: dict[str, list[float]]) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds (default 5)")
-    parser.add_argument("--figures", action="store_true", help="also time new+figures@end")
     parser.add_argument("--reference", default=None, metavar="DIR", help="expected outputs")
     args = parser.parse_args()
     pythons = interpreters()
     commands = {
         label: [str(Path(python).with_name("srcdob")), "run"] for label, python in pythons.items()
     }
-    commands["new, figures here"] = [sys.executable, "-c", _WITHOUT_WORKER, "run"]
-    if args.figures:
-        commands["new+figures@end"] = [sys.executable, "-c", _WITH_FIGURE_FILES, "run"]
     trees: dict[str, dict[str, bytes]] = {}
     failures: list[str] = []
     reference = _tree(Path(args.reference)) if args.reference else None

@@ -1,5 +1,5 @@
 """Frequency analysis data: plant Bode (Fig. 4), P_SRC (Fig. 8), sensitivities (Figs. 9, 10),
-compliances and the plant summary.  Functions return data objects; figures are in reports/.
+compliances and the plant summary.  Functions return data objects; figures are in srcdob/reports/.
 
 Definitions (section IV-B; disturbances oppose the drive, see :mod:`srcdob.params`):
 

@@ -1,4 +1,4 @@
-"""Tests of optimise/config.py: the [tuning] table, its defaults and geometric bins."""
+"""Tests of srcdob/optimise/config.py: the [tuning] table, its defaults and geometric bins."""
 
 from __future__ import annotations
 

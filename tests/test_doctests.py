@@ -15,7 +15,6 @@ import importlib
 import inspect
 import os
 import pkgutil
-import tomllib
 from pathlib import Path
 from types import ModuleType
 
@@ -66,21 +65,17 @@ def test_docstring_examples(name: str) -> None:
 
 
 def test_walk_sees_every_module_of_the_package() -> None:
-    """The walked names are exactly the package's ``.py`` files (symlinks followed: the mapped
-    packages are ``srcdob/symbolic -> ../symbolic`` etc. in a checkout), and the mapped packages
-    of pyproject.toml are among them."""
+    """The walked names are exactly the package's ``.py`` files, the sub-packages of the layers
+    among them."""
     on_disk = set()
-    for folder, _, files in os.walk(PACKAGE_DIR, followlinks=True):
+    for folder, _, files in os.walk(PACKAGE_DIR):
         parts = Path(folder).relative_to(PACKAGE_DIR.parent).parts
         for file in files:
             if file.endswith(".py"):
                 stem = file.removesuffix(".py")
                 on_disk.add(".".join(parts if stem == "__init__" else (*parts, stem)))
     assert set(MODULES) == on_disk
-    config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
-    mapped = set(config["tool"]["setuptools"]["package-dir"])
-    assert {"srcdob.symbolic", "srcdob.optimise", "srcdob.reports"} <= mapped
-    assert mapped <= set(MODULES)
+    assert {"srcdob.symbolic", "srcdob.optimise", "srcdob.reports"} <= set(MODULES)
 
 
 def test_the_package_has_a_substantial_number_of_examples() -> None:

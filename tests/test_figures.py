@@ -2,31 +2,17 @@
 
 from __future__ import annotations
 
-import gc
-import time
-from collections.abc import Iterator
-from pathlib import Path
-from types import ModuleType
-
-import matplotlib as mpl
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
-from matplotlib.ticker import FuncFormatter
-from matplotlib.transforms import TransformNode
 from numpy.typing import NDArray
 
 from srcdob.analysis import BodeSet, Curve
 from srcdob.errors import InputError
-from srcdob.io import StagedOutput
-from srcdob.reports import figures
 from srcdob.reports.figures import (
     FORMATS,
-    FigureFiles,
     bode_figure,
     figure_bytes,
-    figure_files,
-    render_figure,
     time_response_figure,
     tracking_error_figure,
     tracking_figure,
@@ -169,164 +155,3 @@ def test_sweep_figure_structure() -> None:
     assert all(len(ax.get_lines()) == 2 for ax in axes[1:])
     assert axes[0].get_ylabel() == "peak sensitivity Ms"
     assert axes[0].get_lines()[0].get_color() == "tab:red"
-
-
-# --- drawing in the worker process -----------------------------------------------------------
-
-
-def _ready_worker() -> figures._Worker:
-    fresh = figures._Worker()
-    fresh.start()
-    deadline = time.monotonic() + 60
-    while fresh.state == "starting" and time.monotonic() < deadline:
-        time.sleep(0.05)
-    if fresh.state != "ready":
-        fresh.close()
-        pytest.skip(f"no figure worker here ({fresh.state})")
-    return fresh
-
-
-@pytest.fixture(scope="module")
-def shared_worker() -> Iterator[figures._Worker]:
-    started = _ready_worker()
-    yield started
-    started.close()
-
-
-@pytest.fixture
-def worker(
-    shared_worker: figures._Worker, monkeypatch: pytest.MonkeyPatch
-) -> Iterator[figures._Worker]:
-    """A ready worker of these tests' own (not the module's) for the test to draw with."""
-    monkeypatch.setattr(figures, "_WORKER", shared_worker)
-    yield shared_worker
-    assert shared_worker.state == "ready"
-
-
-@pytest.fixture
-def doomed_worker(monkeypatch: pytest.MonkeyPatch) -> Iterator[figures._Worker]:
-    """A ready worker for a test that kills it."""
-    fresh = _ready_worker()
-    monkeypatch.setattr(figures, "_WORKER", fresh)
-    yield fresh
-    fresh.close()
-
-
-def _sent(monkeypatch: pytest.MonkeyPatch) -> list[str]:
-    """Records which jobs the worker answered (their states when collected)."""
-    states: list[str] = []
-    collect = figures._collect
-
-    def spy(job: figures._Job) -> dict[str, bytes]:
-        deadline = time.monotonic() + 30  # let the worker take the job (this test's point)
-        while job.state == "queued" and time.monotonic() < deadline:
-            time.sleep(0.01)
-        states.append(job.state)
-        return collect(job)
-
-    monkeypatch.setattr(figures, "_collect", spy)
-    return states
-
-
-def _figures() -> list[Figure]:
-    results = [_result("src+srcdob", 1.0), _result("pid+dob", 2.0)]
-    return [bode_figure(_bode()), tracking_error_figure(results, "Error")]
-
-
-def test_worker_draws_the_same_bytes(
-    worker: figures._Worker, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    states = _sent(monkeypatch)
-    for fig in _figures():
-        expected = {fmt: figure_bytes(fig, fmt) for fmt in FORMATS}
-        drawn = render_figure(fig, ("svg", "png", "pdf"))
-        assert list(drawn) == ["svg", "png", "pdf"]
-        assert drawn == expected
-    assert states == ["sent", "sent"]
-
-
-def test_worker_draws_with_the_callers_rcparams(
-    worker: figures._Worker, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    states = _sent(monkeypatch)
-    fig = bode_figure(_bode())
-    with mpl.rc_context({"pdf.compression": 0}):  # read when the PDF is written
-        expected = figure_bytes(fig, "pdf")
-        drawn = render_figure(fig, FORMATS)["pdf"]
-    assert drawn == expected
-    assert drawn != figure_bytes(fig, "pdf")
-    assert states == ["sent"]
-
-
-def test_deferred_figure_files_stage_the_same_files(
-    worker: figures._Worker, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
-) -> None:
-    expected = StagedOutput(tmp_path)
-    for k, fig in enumerate(_figures()):
-        figure_files(expected, f"fig{k}", fig, FORMATS)
-    staged = StagedOutput(tmp_path)
-    with FigureFiles(staged) as deferred:
-        for k, fig in enumerate(_figures()):
-            deferred.add(f"fig{k}", fig, FORMATS)
-        assert staged.names == []  # nothing staged before the block ends
-    assert staged.names == expected.names
-    assert all(staged._files[name] == expected._files[name] for name in staged.names)
-
-
-def test_a_failed_worker_leaves_the_figures_to_the_caller(
-    doomed_worker: figures._Worker,
-) -> None:
-    worker = doomed_worker
-    fig = bode_figure(_bode())
-    expected = {fmt: figure_bytes(fig, fmt) for fmt in FORMATS}
-    assert worker.process is not None
-    worker.process.kill()
-    worker.process.wait()
-    assert render_figure(fig, FORMATS) == expected
-    deadline = time.monotonic() + 30
-    while worker.state != "broken" and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert worker.state == "broken"
-    assert render_figure(fig, FORMATS) == expected
-
-
-def test_a_figure_that_does_not_pickle_is_drawn_here(worker: figures._Worker) -> None:
-    fig = bode_figure(_bode())
-    fig.axes[0].yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:.0f}"))
-    assert figures._payload(fig, FORMATS) is None
-    assert render_figure(fig, FORMATS) == {fmt: figure_bytes(fig, fmt) for fmt in FORMATS}
-    with pytest.raises(InputError, match="format"):
-        render_figure(fig, ("png", "bmp"))
-
-
-def _transform_nodes(root: object) -> list[TransformNode]:
-    """Every TransformNode reachable from ``root`` (gc referents, modules and classes not
-    entered)."""
-    seen: set[int] = set()
-    stack, nodes = [root], []
-    while stack:
-        obj = stack.pop()
-        if id(obj) in seen or isinstance(obj, type | ModuleType):
-            continue
-        seen.add(id(obj))
-        if isinstance(obj, TransformNode):
-            nodes.append(obj)
-        stack.extend(gc.get_referents(obj))
-    return nodes
-
-
-def test_an_unpickled_figure_has_its_transforms_keyed_by_their_parents() -> None:
-    """matplotlib keys a transform's parents by id(parent), and unpickling kept the ids of the
-    pickling process: a new transform at such an address then took the entry of a live parent,
-    which was no longer invalidated (tick labels of the SVG drawn after the PNG kept the PNG's
-    dpi offset, in some runs).  The worker's figures are re-keyed after loading."""
-    figure = bode_figure(_bode())
-    payload = figures._payload(figure, FORMATS)
-    assert payload is not None
-    _, loaded, formats = figures._load_job(payload)
-    assert formats == list(FORMATS)
-    nodes = _transform_nodes(loaded)
-    assert len(nodes) > 100
-    parents = [(key, ref()) for node in nodes for key, ref in node._parents.items()]  # type: ignore[attr-defined]
-    assert parents
-    assert all(parent is None or key == id(parent) for key, parent in parents)

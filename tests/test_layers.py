@@ -13,7 +13,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYERS = ("symbolic", "core", "optimise", "pipeline", "reports", "commands")
-FOLDERS = {"symbolic": "symbolic", "optimise": "optimise", "reports": "reports"}
 
 
 def _layer(module: str) -> str:
@@ -30,12 +29,7 @@ def _modules() -> list[tuple[str, Path]]:
     out = []
     for path in sorted((ROOT / "srcdob").rglob("*.py")):
         rel = path.relative_to(ROOT / "srcdob")
-        if rel.parts[0] in FOLDERS:  # the symlinks: read the real folders below
-            continue
         out.append(("srcdob." + ".".join(rel.with_suffix("").parts), path))
-    for layer, folder in FOLDERS.items():
-        for path in sorted((ROOT / folder).glob("*.py")):
-            out.append((f"srcdob.{layer}.{path.stem}", path))
     return [(name.removesuffix(".__init__"), path) for name, path in out]
 
 

@@ -1,4 +1,4 @@
-"""Tests of optimise/robustness.py: verdicts, worst cases re-checkable by srcdob.margins."""
+"""Tests of srcdob/optimise/robustness.py: verdicts, worst cases re-checkable by srcdob.margins."""
 
 from __future__ import annotations
 

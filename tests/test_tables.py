@@ -1,5 +1,5 @@
-"""Tests of optimise/tables.py and optimise/writers.py: gain rows, gains.json round trip and the
-five writers (one file for both: the writers are only meaningful on tables)."""
+"""Tests of srcdob/optimise/tables.py and srcdob/optimise/writers.py: gain rows, gains.json
+round trip and the five writers (one file for both: the writers are only meaningful on tables)."""
 
 from __future__ import annotations
 

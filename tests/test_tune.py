@@ -1,4 +1,4 @@
-"""Tests of optimise/tune.py and optimise/objective.py: the surrogate equals the exact
+"""Tests of srcdob/optimise/tune.py and srcdob/optimise/objective.py: the surrogate equals the exact
 objective, the optimum against a brute-force grid (the casadi controller model against the
 digital controller: test_frequency.py)."""
 

@@ -207,4 +207,4 @@ def write_fit(
     """Stage ``study.toml``, ``fit.json`` and ``fit.<fmt>``."""
     stage.write_text("study.toml", study_toml(result, data_name, name))
     stage.write_json("fit.json", fit_json(result, data_name))
-    figure_files(stage, "fit", fit_figure(result), formats, parallel=False)
+    figure_files(stage, "fit", fit_figure(result), formats)

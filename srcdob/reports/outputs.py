@@ -64,12 +64,11 @@ def parse_formats(text: str, field: str = "--formats") -> tuple[str, ...]:
 
 
 def figure_files(stage: StagedOutput, stem: str, fig: Any, formats: Sequence[str]) -> None:
-    """Stage a figure in each of ``formats``, drawn in this process (the worker process of
-    :mod:`srcdob.reports.figures` costs more CPU than it saves unless a core is idle:
-    ``benchmarks/bench_run.py``)."""
+    """Stage a figure in each of ``formats`` (:func:`srcdob.reports.figures.figure_files`;
+    imported on first use, so that writers without figures do not load matplotlib)."""
     from srcdob.reports.figures import figure_files as stage_figure
 
-    stage_figure(stage, stem, fig, formats, parallel=False)
+    stage_figure(stage, stem, fig, formats)
 
 
 def slug(name: str) -> str:
