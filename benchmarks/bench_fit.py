@@ -3,12 +3,14 @@
 Two problems, both the knee of Table I: a frequency response of 2,000 log-spaced points over
 1–1000 Hz with 2 % magnitude and 2° phase noise, and a 10 s chirp log at 10 kHz (16-bit
 encoder, one sample of delay; its H1 estimate). For each: the whole fit
-(:func:`srcdob.optimise.fit.fit_frequency_response`: first fit, refinement, outlier pass,
-standard errors; for the log also the H1 estimate), median of ``ROUNDS`` calls after a warm-up;
-then the final refinement alone, casadi/IPOPT (:meth:`FitProblem.solve`) beside
-``scipy.optimize.least_squares`` (trust-region reflective, 2-point Jacobian) on the same
-weighted residuals from the same start point, with the cost each reaches. The target is under
-3 s for each whole fit.
+(:func:`srcdob.optimise.fit.fit_frequency_response`: delay search, refinement, outlier pass,
+delay profile, standard errors, self-check; for the log also the H1 estimate), median of
+``ROUNDS`` calls after a warm-up; then the final refinement alone, casadi/IPOPT
+(:meth:`srcdob.optimise.fit_problem.FitProblem.solve`) beside ``scipy.optimize.least_squares``
+(trust-region reflective, casadi's Jacobian) on the same weighted residuals from the same
+start point, with the cost each reaches. The target is under 3 s for each whole fit (the
+whole fit holds the delay search, the delay profile and the self-check with its held-out refit;
+the refinement alone is IPOPT with a Gauss–Newton Hessian).
 
 Run: ``.venv/bin/python benchmarks/bench_fit.py``.
 """
@@ -69,36 +71,46 @@ def _problems() -> dict[str, Callable[[], Any]]:
 
 
 def _refinements(result: Any) -> dict[str, tuple[float, float]]:
-    """(time, final cost ½‖r‖²) of casadi/IPOPT and of scipy least_squares, same start."""
+    """(time, final cost ½‖r‖²) of casadi/IPOPT (Gauss–Newton Hessian) and of scipy
+    least_squares from the same start, on the final weights."""
     import scipy.optimize
 
-    from srcdob.identify import FrequencyData, model_response
-    from srcdob.optimise.fit import FitProblem
+    from srcdob.identify import FrequencyData
+    from srcdob.optimise.fit_problem import DELAY, FRICTION, FitProblem
 
-    data = FrequencyData(result.freq_Hz, result.H, sample_time=result.sample_time)
-    scale = result.extra["delay_scale"]
-    problem = FitProblem(
-        data, n=result.estimate.n, weights=result.weights, sample_time=result.sample_time,
-        delay=None, delay_scale=scale,
+    data = FrequencyData(
+        result.freq_Hz, result.H, sample_time=result.sample_time,
+        friction_gain=result.friction_gain,
     )  # fmt: skip
-    z0 = np.array(result.extra["start"])
-    tau_max = 0.5 / float(result.freq_Hz[-1])
-    lo, hi = problem.bounds(z0, tau_max)
-    wm, wp = (np.sqrt(w) for w in result.weights)
+    problem = FitProblem(
+        data, n=result.estimate.n, sample_time=result.sample_time,
+        delay_scale=result.delay_scale, friction_scale=result.friction_scale,
+    )  # fmt: skip
+    x0 = np.array(result.start)
+    bound = result.delay_profile.bound_s
+    lo, hi = problem.bounds(x0, delay=(-bound, bound), fixed_friction=None)
+    free = [i for i in range(x0.size) if lo[i] < hi[i]]
+    if result.friction is None:
+        free = [i for i in free if i != FRICTION]
+    weights = result.weights
 
-    def residuals(z: np.ndarray) -> np.ndarray:
-        p, tau = problem.values(z)
-        ratio = model_response(p, data.omega, tau, data.sample_time) / data.H
-        return np.concatenate([wm * np.log(np.abs(ratio)), wp * np.angle(ratio)])
+    def full(z: np.ndarray) -> np.ndarray:
+        x = x0.copy()
+        x[free] = z
+        return x
 
     out = {}
-    t_ca, (z_ca, _) = _median_time(lambda: problem.solve(z0, tau_max))
-    r = problem.residuals(z_ca)
-    out["casadi/IPOPT"] = (t_ca, 0.5 * float(r @ r))
-    t_sp, sol = _median_time(
-        lambda: scipy.optimize.least_squares(residuals, z0, bounds=(lo, hi), xtol=1e-12, ftol=1e-12)
-    )
-    out["scipy least_squares"] = (t_sp, float(sol.cost))
+    t_ca, sol = _median_time(lambda: problem.solve(x0, weights, (lo, hi)))
+    out["casadi/IPOPT"] = (t_ca, sol.cost)
+    t_sp, ls = _median_time(
+        lambda: scipy.optimize.least_squares(
+            lambda z: problem.residuals(full(z), weights), x0[free],
+            jac=lambda z: problem.jacobian_at(full(z), weights)[:, free],
+            bounds=(lo[free], hi[free]), xtol=1e-12, ftol=1e-12,
+        )
+    )  # fmt: skip
+    out["scipy least_squares"] = (t_sp, float(ls.cost))
+    assert DELAY in free
     return out
 
 
@@ -108,8 +120,10 @@ def main() -> None:
     with one_blas_thread():
         for name, call in _problems().items():
             t, result = _median_time(call)
+            verdict = "passed" if result.check.passed else "FAILED"
             print(
-                f"{name}: whole fit {t:.3f} s (target < 3 s), {result.residuals['points']} points"
+                f"{name}: whole fit {t:.3f} s (target < 3 s), {result.residuals.points} points, "
+                f"self-check {verdict}"
             )
             ref = _refinements(result)
             (t_ca, c_ca), (t_sp, c_sp) = ref["casadi/IPOPT"], ref["scipy least_squares"]

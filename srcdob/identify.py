@@ -5,11 +5,12 @@ Two kinds of data, both CSV with a header row (lines starting with ``#`` are com
 * a **frequency response** (``srcdob fit`` reads it as is): columns ``freq_Hz`` and either
   ``mag_dB`` and ``phase_deg`` or ``real`` and ``imag`` (θ_M/T_M in rad/(N·m)), optionally
   ``coherence`` (in [0, 1]); frequencies positive and strictly increasing;
-* a **time-domain log** of an excitation test: columns ``t`` (s, uniform sampling), ``T_M``
-  (the commanded motor torque, N·m), ``theta_M`` (rad), optionally ``theta_L`` (rad, read and
-  checked, not used by the fit). Its frequency response is the H1 estimate
-  ``S_uy / S_uu`` (Welch-averaged cross and auto spectra, :func:`h1_estimate`) with its
-  coherence.
+* a **time-domain log** of an excitation test: columns ``t`` (s, uniform sampling: the data's
+  sample time), ``T_M`` (the commanded motor torque, N·m), ``theta_M`` (rad), optionally
+  ``theta_L`` (rad, read and checked, not used by the fit) and ``excitation`` (the signal that
+  drives the test, e.g. the torque added to a position loop's command, or the loop's reference:
+  with it the estimate is unbiased under feedback). Its frequency response, precision and
+  friction regressor are estimated by :func:`srcdob.spectral.log_response`.
 
 The model (:func:`model_response`) is the two-inertia ``P_MM`` of :mod:`srcdob.plant` behind a
 transport delay ``τ`` and, when the data were sampled, a zero-order hold at the sample time
@@ -52,11 +53,13 @@ __all__ = [
     "frf_csv",
     "h1_estimate",
     "load_data",
+    "load_file",
     "log_csv",
     "model_response",
     "parse_frf_csv",
     "parse_log_csv",
     "physical_from_coefficients",
+    "plant_system",
     "response",
     "select_band",
     "synth_log",
@@ -67,13 +70,13 @@ ComplexArray = NDArray[np.complex128]
 
 FIT_KEYS = ("J_M", "B_M", "J_L", "B_L", "K")
 FRF_COLUMNS = ("freq_Hz", "mag_dB", "phase_deg", "real", "imag", "coherence")
-LOG_COLUMNS = ("t", "T_M", "theta_M", "theta_L")
+LOG_COLUMNS = ("t", "T_M", "theta_M", "theta_L", "excitation")
 MIN_POINTS = 10  # frequency points needed for five parameters (and a delay) with some to spare
 MIN_LOG_SAMPLES = 1024
 ALIAS_TERMS = 8
 DATA_FILE_LIMIT = 256 << 20
 _UNIFORM_RTOL = 1e-6
-_EXCITED = 1e-4
+MAX_MAG_DB = 600.0  # |mag_dB| at most (10^±30): beyond, a response in any unit over- or underflows
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,7 +86,11 @@ class FrequencyData:
     ``coherence``: γ² per point (``None``: not given); ``averages``: the number of Welch
     segments behind an H1 estimate (``None`` for a frequency response read from a file);
     ``sample_time``: the sampling of the data (a log's, in s; ``None``: not sampled, or not
-    known); ``source``: where the data came from; ``kind``: ``"frf"`` or ``"log"``.
+    known); ``source``: where the data came from; ``kind``: ``"frf"`` or ``"log"``;
+    ``friction_gain``: for a log, ``G = S_zs/S_zu`` of the Coulomb friction regressor (the
+    response with a friction ``T_C`` is ``H/(1 − T_C G)``, :mod:`srcdob.spectral`), ``None``
+    for a frequency response; ``estimator``: how ``H`` was obtained; ``whole``: for a log,
+    its H1 estimate on every bin below Nyquist (the feedback test looks above the fitted band).
     """
 
     freq_Hz: FloatArray
@@ -93,6 +100,9 @@ class FrequencyData:
     sample_time: float | None = None
     source: str = "<data>"
     kind: str = "frf"
+    friction_gain: ComplexArray | None = None
+    estimator: str = "frequency response"
+    whole: FrequencyData | None = None
 
     @property
     def omega(self) -> FloatArray:
@@ -100,21 +110,24 @@ class FrequencyData:
 
     def subset(self, keep: NDArray[np.bool_]) -> FrequencyData:
         coh = None if self.coherence is None else self.coherence[keep]
+        gain = None if self.friction_gain is None else self.friction_gain[keep]
         return FrequencyData(
             self.freq_Hz[keep], self.H[keep], coh, self.averages, self.sample_time, self.source,
-            self.kind,
+            self.kind, gain, self.estimator, self.whole,
         )  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
 class TimeLog:
-    """A uniformly sampled excitation log (``t`` in s, ``T_M`` in N·m, angles in rad)."""
+    """A uniformly sampled excitation log (``t`` in s, ``T_M`` in N·m, angles in rad;
+    ``excitation``: the signal driving the test, in its own unit, or ``None``)."""
 
     t: FloatArray
     T_M: FloatArray
     theta_M: FloatArray
     theta_L: FloatArray | None = None
     source: str = "<log>"
+    excitation: FloatArray | None = None
 
     @property
     def sample_time(self) -> float:
@@ -186,7 +199,7 @@ def model_response(
     return np.asarray(H * np.exp(-1j * w * delay), dtype=complex)
 
 
-def _plant_system(p: TwoInertiaParams, gravity: float) -> StateSpace:
+def plant_system(p: TwoInertiaParams, gravity: float = 0.0) -> StateSpace:
     """The plant from T_M to θ_M with a load-side stiffness ``gravity`` (N·m/rad)."""
     J_M, B_M, J_L, B_L, K, n = p.J_M, p.B_M, p.J_L, p.B_L, p.K, p.n
     A = np.array(
@@ -218,7 +231,7 @@ def response(
     if sample_time is None:
         H = continuous_response(p, w, gravity)
     else:
-        H = zoh(_plant_system(p, gravity), sample_time).freqresp(w)[0, 0]
+        H = zoh(plant_system(p, gravity), sample_time).freqresp(w)[0, 0]
     return np.asarray(H * np.exp(-1j * w * delay), dtype=complex)
 
 
@@ -344,12 +357,25 @@ def parse_frf_csv(text: str, source: str = "<text>") -> FrequencyData:
             "freq_Hz", float(f[k]), f"must increase strictly (data row {k + 1} of {source})"
         )
     if polar:
-        H = 10 ** (cols["mag_dB"] / 20) * np.exp(1j * np.deg2rad(cols["phase_deg"]))
+        mag = cols["mag_dB"]
+        if np.any(np.abs(mag) > MAX_MAG_DB):
+            k = int(np.argmax(np.abs(mag) > MAX_MAG_DB))
+            raise InputError(
+                "mag_dB", float(mag[k]),
+                f"must be within ±{MAX_MAG_DB:g} dB (data row {k + 1} of {source})",
+            )  # fmt: skip
+        H = 10 ** (mag / 20) * np.exp(1j * np.deg2rad(cols["phase_deg"]))
     else:
         H = cols["real"] + 1j * cols["imag"]
-        if np.any(H == 0):
-            k = int(np.argmax(H == 0))
-            raise InputError("real, imag", 0.0, f"the response is zero at data row {k + 1}")
+        size = np.abs(H)
+        bad = (size == 0) | ~np.isfinite(size) | (size > 10 ** (MAX_MAG_DB / 20))
+        bad |= size < 10 ** (-MAX_MAG_DB / 20)
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise InputError(
+                "real, imag", [float(H[k].real), float(H[k].imag)],
+                f"|response| must be in [1e-30, 1e30] (data row {k + 1} of {source})",
+            )  # fmt: skip
     coherence = cols.get("coherence")
     if coherence is not None and np.any((coherence < 0) | (coherence > 1)):
         k = int(np.argmax((coherence < 0) | (coherence > 1)))
@@ -385,45 +411,41 @@ def parse_log_csv(text: str, source: str = "<text>") -> TimeLog:
             f"sample times not uniform at data row {k + 1}: interval {dt[k - 1]:.9g} s, "
             f"elsewhere {step:.9g} s",
         )
-    return TimeLog(t, cols["T_M"], cols["theta_M"], cols.get("theta_L"), source)
+    for name in ("T_M", "theta_M", "excitation"):
+        if name in cols and float(np.ptp(cols[name])) == 0.0:
+            raise InputError(
+                name, float(cols[name][0]),
+                f"the column is constant in {source}: the log holds no "
+                + ("motion" if name == "theta_M" else "excitation"),
+            )  # fmt: skip
+    return TimeLog(
+        t, cols["T_M"], cols["theta_M"], cols.get("theta_L"), source, cols.get("excitation")
+    )
 
 
 def h1_estimate(log: TimeLog, segment: int | None = None) -> FrequencyData:
-    """The H1 estimate ``S_uy/S_uu`` of θ_M/T_M and its coherence from a log (Welch: Hann
-    window, half overlap, linear detrend per segment; ``segment`` samples per segment, default
-    the power of two nearest to an eighth of the log). The zero frequency and the bins without
-    excitation (the torque's spectrum more than 40 dB below its peak) are left out."""
-    import scipy.signal
+    """The frequency response of a log: :func:`srcdob.spectral.log_response` (the H1
+    estimate, or the instrumental-variable one when the log has an ``excitation`` column)."""
+    from srcdob.spectral import log_response
 
-    size = log.t.size
-    nper = segment if segment is not None else 2 ** round(math.log2(size / 8))
-    validate.integer("--segment", nper, minimum=64, maximum=size,
-                     reason=f"must be an integer in [64, {size}] (samples of the log)")  # fmt: skip
-    fs = 1.0 / log.sample_time
-    opts = {"fs": fs, "nperseg": nper, "noverlap": nper // 2, "detrend": "linear"}
-    f, Suu = scipy.signal.welch(log.T_M, **opts)
-    _, Syy = scipy.signal.welch(log.theta_M, **opts)
-    _, Suy = scipy.signal.csd(log.T_M, log.theta_M, **opts)
-    # bins where the torque's spectrum is more than 40 dB below its peak are not excited
-    keep = (f > 0) & (Suu > _EXCITED * np.max(Suu))
-    H = Suy[keep] / Suu[keep]
-    coherence = np.clip(np.abs(Suy[keep]) ** 2 / (Suu[keep] * Syy[keep]), 0.0, 1.0)
-    averages = (size - nper) // (nper - nper // 2) + 1
-    return FrequencyData(
-        np.asarray(f[keep], dtype=float), np.asarray(H, dtype=complex), coherence, averages,
-        log.sample_time, log.source, "log",
-    )  # fmt: skip
+    return log_response(log, segment)
 
 
 def load_data(path: str | Path, segment: int | None = None) -> FrequencyData:
     """A data file of either kind (told apart by its header) as a frequency response."""
+    return load_file(path, segment)[0]
+
+
+def load_file(path: str | Path, segment: int | None = None) -> tuple[FrequencyData, TimeLog | None]:
+    """A data file as a frequency response, and the log itself when it is one."""
     from srcdob.io import read_text_file
 
     text = read_text_file(path, "data", DATA_FILE_LIMIT, "data file")
     header, _ = _rows(text, str(path), "data")
     if "t" in header:
-        return h1_estimate(parse_log_csv(text, str(path)), segment)
-    return parse_frf_csv(text, str(path))
+        log = parse_log_csv(text, str(path))
+        return h1_estimate(log, segment), log
+    return parse_frf_csv(text, str(path)), None
 
 
 def select_band(
@@ -436,26 +458,24 @@ def select_band(
     with coherence at least ``min_coherence``; an :class:`InputError` when fewer than
     :data:`MIN_POINTS` are left."""
     keep = np.ones(data.freq_Hz.size, dtype=bool)
-    what = []
+    last: tuple[str, object] = ("data", data.source)
     if band is not None:
-        lo, hi = validate.interval("--band", band[0], band[1], sign="nonnegative")
+        lo, hi = validate.interval("band", band[0], band[1], sign="nonnegative")
         keep &= (data.freq_Hz >= lo) & (data.freq_Hz <= hi)
-        what.append(f"--band {lo:g} {hi:g}")
+        last = ("band", [lo, hi])
     for ends in exclude:
-        a, b = validate.interval("--exclude", ends[0], ends[1], sign="nonnegative")
+        a, b = validate.interval("exclude", ends[0], ends[1], sign="nonnegative")
         keep &= ~((data.freq_Hz >= a) & (data.freq_Hz <= b))
-        what.append(f"--exclude {a:g} {b:g}")
+        last = ("exclude", [a, b])
     if data.coherence is not None and min_coherence > 0:
         keep &= data.coherence >= min_coherence
-        what.append(f"coherence >= {min_coherence:g}")
+        last = ("min_coherence", min_coherence)
     count = int(keep.sum())
     if count < MIN_POINTS:
-        rule = ", ".join(what) if what else "the data"
         raise InputError(
-            "data",
-            data.source,
-            f"{count} frequency points left by {rule} "
-            f"(of {data.freq_Hz.size}, {data.freq_Hz[0]:g}–{data.freq_Hz[-1]:g} Hz); "
+            *last,
+            f"{count} frequency points left (of {data.freq_Hz.size}, "
+            f"{data.freq_Hz[0]:g}–{data.freq_Hz[-1]:g} Hz, in {data.source}); "
             f"at least {MIN_POINTS} needed",
         )
     return data.subset(keep)
@@ -493,12 +513,16 @@ def frf_csv(
 
 
 def log_csv(log: TimeLog, comment: str = "") -> str:
-    """A time-domain log CSV (``t, T_M, theta_M[, theta_L]``)."""
+    """A time-domain log CSV (``t, T_M, theta_M[, theta_L][, excitation]``)."""
     out = io.StringIO()
     for line in comment.splitlines():
         out.write(f"# {line}\n")
-    cols = [log.t, log.T_M, log.theta_M] + ([] if log.theta_L is None else [log.theta_L])
-    names = ["t", "T_M", "theta_M"] + ([] if log.theta_L is None else ["theta_L"])
+    cols, names = [log.t, log.T_M, log.theta_M], ["t", "T_M", "theta_M"]
+    for name in ("theta_L", "excitation"):
+        column = getattr(log, name)
+        if column is not None:
+            cols.append(column)
+            names.append(name)
     out.write(",".join(names) + "\n")
     for row in zip(*(c.tolist() for c in cols), strict=True):
         out.write(",".join(repr(x) for x in row) + "\n")
@@ -531,7 +555,7 @@ def synth_log(
     u = amplitude * scipy.signal.chirp(t, f0, t[-1], f1, method="logarithmic", phi=-90.0)
     u = u * scipy.signal.windows.tukey(steps, 0.04)
     applied = np.concatenate([np.zeros(delay_samples), u[: steps - delay_samples]])
-    sys = zoh(_plant_system(p, gravity), sample_time)
+    sys = zoh(plant_system(p, gravity), sample_time)
     C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
     _, y, _ = scipy.signal.dlsim((sys.A, sys.B, C, np.zeros((2, 1)), sample_time), applied, t=t)
     theta_M, theta_L = np.asarray(y[:, 0], dtype=float), np.asarray(y[:, 1], dtype=float)

@@ -90,7 +90,7 @@ def test_noisy_knee_within_the_issue_bounds_and_b_m_flagged() -> None:
     assert result.relative_error("B_M") > 0.3
     assert any(w.startswith("B_M is not determined") for w in result.warnings)
     assert not any(w.startswith(("J_M", "J_L", "K ", "B_L")) for w in result.warnings)
-    assert result.residuals["rms_phase_deg"] == pytest.approx(2.0, rel=0.15)
+    assert result.residuals.rms_phase_deg == pytest.approx(2.0, rel=0.15)
 
 
 def test_time_log_chirp_with_quantisation_and_one_sample_delay() -> None:

@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+import unicodedata
 from pathlib import Path
 
 from srcdob.commands import add_formats_argument, formats_from_args
+from srcdob.errors import CheckFailed, InputError
 from srcdob.io import staged_output
 from srcdob.validate import interval, nonnegative, positive, within
 
@@ -20,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "data",
         metavar="DATA",
         help="CSV: a frequency response (freq_Hz, mag_dB, phase_deg | real, imag[, coherence]) "
-        "or a time log (t, T_M, theta_M[, theta_L])",
+        "or a time log (t, T_M, theta_M[, theta_L][, excitation])",
     )
     parser.add_argument("--gear-ratio", type=float, required=True, metavar="N", help="gear ratio n")
     parser.add_argument(
@@ -44,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--sample-time", type=float, default=None, metavar="S",
         help="sampling of a frequency response measured by a drive, for the zero-order hold "
-        "in the model (default: none; a log's own sampling is always used)",
+        "in the model (default: none; a log's own sampling, its t column, is always used)",
     )  # fmt: skip
     parser.add_argument(
         "--min-coherence", type=float, default=0.5, metavar="C",
@@ -61,53 +63,101 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_formats_argument(parser)
 
 
+_FLAGS = {
+    "n": "--gear-ratio",
+    "delay": "--delay",
+    "sample_time": "--sample-time",
+    "segment": "--segment",
+    "band": "--band",
+    "exclude": "--exclude",
+    "min_coherence": "--min-coherence",
+    "point_weight": "--down-weight",
+}
+_NAME_LIMIT = 200
+
+
+def _flag(err: InputError) -> InputError:
+    """A library error naming a Python parameter, as the command line names it."""
+    if err.field in _FLAGS:
+        return InputError(_FLAGS[err.field], err.value, err.problem)
+    return err
+
+
+def check_name(name: str) -> str:
+    """``--name``: a non-empty name of at most 200 characters, none of them a control,
+    format or unassigned character (the study file escapes the rest)."""
+    bad = [ch for ch in name if unicodedata.category(ch).startswith("C")]
+    if not name.strip() or bad or len(name) > _NAME_LIMIT:
+        raise InputError(
+            "--name", name, f"must be a non-empty name of at most {_NAME_LIMIT} characters "
+            "without control characters",
+        )  # fmt: skip
+    return name
+
+
 def run(args: argparse.Namespace) -> int:
+    try:
+        return _run(args)
+    except InputError as err:
+        raise _flag(err) from None
+
+
+def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from srcdob.identify import load_data, select_band
-    from srcdob.optimise.fit import fit_frequency_response
+    from srcdob.identify import load_file, select_band
+    from srcdob.optimise.fit import FitSettings, fit_frequency_response
     from srcdob.reports.fit_outputs import fit_text, write_fit
 
-    n = positive("--gear-ratio", args.gear_ratio, reason="must be a finite number > 0")
+    n = within("--gear-ratio", args.gear_ratio, 0.0, 1e6, low_open=True,
+               reason="must be a finite number in (0, 1e+06]")  # fmt: skip
     if args.delay is not None:
         nonnegative("--delay", args.delay, reason="must be a finite number >= 0 (s)")
     if args.sample_time is not None:
         positive("--sample-time", args.sample_time, reason="must be a finite number > 0 (s)")
     within("--min-coherence", args.min_coherence, 0.0, 1.0)
+    name = check_name(args.name)
     formats = formats_from_args(args)
-    data = load_data(args.data, args.segment)
-    if data.kind == "log" and args.sample_time is not None:
-        print("warning: --sample-time ignored: a log's own sampling is used", file=sys.stderr)
-    band = None if args.band is None else (args.band[0], args.band[1])
-    exclude = tuple((lo, hi) for lo, hi in args.exclude)
-    chosen = select_band(data, band, exclude, args.min_coherence)
-    settings = {
-        "data_kind": data.kind,
-        "gear_ratio": n,
-        "band_Hz": None if band is None else list(band),
-        "exclude_Hz": [list(b) for b in exclude],
-        "min_coherence": args.min_coherence,
-        "delay_given_s": args.delay,
-        "sample_time_given_s": args.sample_time,
-        "points_read": int(data.freq_Hz.size),
-        "welch_averages": data.averages,
-        "weights": "coherence" if data.coherence is not None else "residual spread",
-    }
-    factor = np.ones(chosen.freq_Hz.size)
     for lo, hi, scale in args.down_weight:
         interval("--down-weight", lo, hi, sign="nonnegative")
         within("--down-weight", scale, 0.0, 1.0, low_open=True,
                reason="FACTOR must be in (0, 1]")  # fmt: skip
+    data, log = load_file(args.data, args.segment)
+    if log is not None and args.sample_time is not None:
+        print("warning: --sample-time ignored: a log's own sampling is used", file=sys.stderr)
+    band = None if args.band is None else (args.band[0], args.band[1])
+    exclude = tuple((lo, hi) for lo, hi in args.exclude)
+    chosen = select_band(data, band, exclude, args.min_coherence)
+    factor = np.ones(chosen.freq_Hz.size)
+    for lo, hi, scale in args.down_weight:
         factor[(chosen.freq_Hz >= lo) & (chosen.freq_Hz <= hi)] *= scale
-    settings["down_weight"] = [list(b) for b in args.down_weight]
-    sample_time = data.sample_time if data.kind == "log" else args.sample_time
+    settings = FitSettings(
+        data_kind=data.kind,
+        band_Hz=band,
+        exclude_Hz=exclude,
+        down_weight=tuple((lo, hi, scale) for lo, hi, scale in args.down_weight),
+        min_coherence=args.min_coherence,
+        delay_given_s=args.delay,
+        sample_time_given_s=args.sample_time,
+        points_read=int(data.freq_Hz.size),
+        welch_averages=data.averages,
+        segment=args.segment,
+    )
+    sample_time = data.sample_time if log is not None else args.sample_time
     result = fit_frequency_response(
         chosen, n, delay=args.delay, sample_time=sample_time, settings=settings,
         point_weight=factor,
     )  # fmt: skip
     with staged_output(args.out) as stage:
-        write_fit(stage, result, Path(args.data).name, formats, args.name)
+        write_fit(stage, result, Path(args.data).name, formats, name)
     print(fit_text(result))
     for note in result.warnings:
         print(f"warning: {note}", file=sys.stderr)
+    if not result.check.passed:
+        failed = "; ".join(o.detail for o in result.check.failures)
+        raise CheckFailed(
+            f"the fitted model does not explain the data, so no study.toml is proposed "
+            f"({failed}); try: {'; '.join(result.check.advice)} (fit.json and the figure show "
+            "the fit)"
+        )
     return 0

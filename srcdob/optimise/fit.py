@@ -2,346 +2,267 @@
 
 Method (:func:`fit_frequency_response`):
 
-1. **Convex first fit** (cvxpy). The rational model ``P = N(s̃)/(s̃ D(s̃))``, ``s̃ = s/ω₀``,
-   ``N = 1 + a1 s̃ + a2 s̃²``, ``D = d0 + d1 s̃ + d2 s̃² + d3 s̃³`` (the two-inertia structure:
-   a free integrator, two zeros, relative degree two, normalised by the stiffness) is fitted
-   by Sanathanan–Koerner iterations: each minimises the linearised error
-   ``Σ w |H s̃ D − N|² / |N_prev|²`` (a relative error, like the log fit that follows) over
-   coefficients constrained non-negative — the signs every physical two-inertia plant has.
-   The physical parameters follow from the coefficients
-   (:func:`srcdob.identify.physical_from_coefficients`). When the delay is not given, the
-   slope of the remaining phase gives it, the data are compensated and the fit repeated.
-2. **Refinement** (casadi, IPOPT): weighted nonlinear least squares on ``ln|H_model/H|`` and
-   ``arg(H_model/H)`` over ``z = ln(J_M, B_M, J_L, B_L, K)`` (positive by construction) and the
-   delay ``τ ≥ 0`` (estimated, or fixed when given); the model includes the zero-order hold
-   of sampled data (:func:`srcdob.identify.model_response`). Weights: ``γ²/(1 − γ²)`` from
-   the coherence when the data have it, else one weight for the magnitude and one for the
-   phase from the spread of the residuals of the previous step (the fit is then repeated with
-   the residuals' own spread).
-3. **Uncertainty**: the covariance ``s² (JᵀJ)⁻¹`` of ``z`` from the Jacobian ``J`` of the
-   weighted residuals at the optimum and their variance ``s²``; standard errors of the
-   parameters by the delta method (``SE = value · SE(ln value)``); correlations. A parameter
-   whose relative standard error exceeds :data:`POORLY_DETERMINED`, one the fit drives to a
-   bound, and a resonance or anti-resonance outside the data's band give warnings that name
-   the parameters.
+1. **Delay search and start points** (:mod:`srcdob.optimise.fit_start`). With the delay
+   unknown, every candidate delay from 0 to a bound read from the data's phase (steps of a
+   quarter radian at the top frequency) gets a convex rational fit of the two-inertia
+   structure to the data compensated for it, scored by the final criterion of step 2; the
+   three best local minima of that profile are refined, and the best refinement wins. A
+   given delay is used as it is.
+2. **Refinement** (:mod:`srcdob.optimise.fit_problem`, casadi, IPOPT with a Gauss–Newton
+   Hessian): weighted nonlinear least squares on ``ln|H_model/H|`` and ``arg(H_model/H)``
+   over ``ln(J_M, B_M, J_L, B_L, K)``, the delay and, for a log, a Coulomb friction ``T_C``
+   (the data's response for a friction is ``H/(1 − T_C G)``, :mod:`srcdob.spectral`); the
+   model includes the zero-order hold of sampled data (:func:`srcdob.identify.model_response`;
+   a log's sampling is its ``t`` column). Weights: ``γ²/(1 − γ²)`` from the (equivalent)
+   coherence when the data have it, else one weight for the magnitude and one for the phase
+   from the noise the data imply, then from the residuals' spread; a second pass without
+   outliers.
+3. **The delay profile**: the criterion minimised over the plant at each delay of the scan's
+   grid (warm-started from its neighbour); a delay whose profile falls below the optimum is
+   refined once more, so that the reported delay is the profile's lowest point.
+4. **Uncertainty**: the covariance ``s² (JᵀJ)⁻¹`` from the Jacobian of the weighted residuals
+   and their variance; standard errors by the delta method; correlations. Parameters whose
+   relative standard error exceeds :data:`POORLY_DETERMINED`, one the fit drives to a bound,
+   and a resonance or anti-resonance outside the band give warnings naming the parameters.
+5. **The self-check** (:mod:`srcdob.optimise.fit_check`): residuals within the noise the data
+   imply, no structure left, a held-out quarter reproduced, J_M, J_L, K determined, the solver
+   converged, the delay inside its search range, and for a log without an excitation column
+   no feedback. :attr:`FitResult.check` says what failed and what to try.
+
+Errors name the Python parameters (``n``, ``delay``, ``sample_time``, ``point_weight``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
-import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
 from srcdob import validate
 from srcdob.errors import InputError
-from srcdob.identify import (
-    ALIAS_TERMS,
-    FIT_KEYS,
-    FrequencyData,
-    model_response,
-    physical_from_coefficients,
+from srcdob.identify import FIT_KEYS, FrequencyData, model_response
+from srcdob.optimise.fit_check import (
+    RATIO_LIMIT,
+    RUNS_Z,
+    TOLERANCE_DB,
+    TOLERANCE_DEG,
+    TOLERANCE_LN,
+    TOLERANCE_RAD,
+    CheckOutcome,
+    SelfCheck,
+    data_noise,
+    local_noise,
+    rms,
+    runs_z,
+)
+from srcdob.optimise.fit_problem import (
+    DELAY,
+    FRICTION,
+    MAX_ITERATIONS,
+    PROFILE_ITERATIONS,
+    SEARCH_ITERATIONS,
+    FitProblem,
+    Solution,
+)
+from srcdob.optimise.fit_start import (
+    asymptote_starts,
+    basins,
+    delay_bound,
+    delay_scan,
+    scan_one,
 )
 from srcdob.params import TwoInertiaParams
 from srcdob.plant import antiresonance, resonance
+from srcdob.spectral import FEEDBACK_DB, FEEDBACK_DEG, FeedbackTest, feedback_test
 
 __all__ = [
+    "MAX_GEAR_RATIO",
     "POORLY_DETERMINED",
-    "FitProblem",
+    "Correlation",
+    "DelayProfile",
     "FitResult",
-    "first_fit",
+    "FitSettings",
+    "ParameterValues",
+    "ResidualStats",
+    "StartPoint",
     "fit_frequency_response",
 ]
 
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
+Weights = tuple[FloatArray, FloatArray]
 
 POORLY_DETERMINED = 0.3  # relative standard error above which a parameter counts as undetermined
-_SK_ITERATIONS = 12
-_DELAY_GRID = 9
-_BOUND = 25.0  # the refinement keeps ln(parameter) within ±25 of its first-fit value
+MAX_GEAR_RATIO = 1e6  # the model squares n; beyond this no gear is physical
 _MAX_WEIGHT = 100.0  # γ²/(1 − γ²) at most (γ² = 0.99): an estimated coherence near one says little
 _SIGMA_FLOOR = 1e-7  # ln-magnitude / radian spread below which data count as noise-free
 _OUTLIER = 6.0  # robust standard deviations beyond which a point is left out of the second pass
 _OUTLIER_FLOOR = 0.05  # ... and its own error exceeds this (ln or rad: 0.43 dB, 2.9°)
+_PROFILE_POINTS = 61  # at most this many delays in the reported profile
+_HELD_OUT = 4  # every fourth point is held out by the self-check
+_SEARCH_POINTS = 400  # the delay search and the profile run on at most this many points
+
+
+# ---------------------------------------------------------------------------------------------
+# the result
 
 
 @dataclass(frozen=True)
+class ParameterValues:
+    """A value per fitted quantity (SI units; ``delay`` in s and ``friction`` in N·m, ``None``
+    when not estimated)."""
+
+    J_M: float
+    B_M: float
+    J_L: float
+    B_L: float
+    K: float
+    delay: float | None = None
+    friction: float | None = None
+
+    def __getitem__(self, key: str) -> float:
+        value = getattr(self, key)
+        if value is None:
+            raise KeyError(key)
+        return float(value)
+
+    def items(self) -> tuple[tuple[str, float], ...]:
+        keys = (*FIT_KEYS, "delay", "friction")
+        return tuple((k, float(getattr(self, k))) for k in keys if getattr(self, k) is not None)
+
+    def __contains__(self, key: object) -> bool:
+        return isinstance(key, str) and any(k == key for k, _ in self.items())
+
+
+@dataclass(frozen=True, eq=False)
+class Correlation:
+    """The correlation matrix of the estimated quantities ``names``."""
+
+    names: tuple[str, ...]
+    matrix: FloatArray
+
+
+@dataclass(frozen=True)
+class StartPoint:
+    """Where the refinement that won started: the plant, the delay, and how it was found
+    (``"rational fit"`` or ``"asymptotes"``)."""
+
+    plant: TwoInertiaParams
+    delay: float
+    origin: str
+
+
+@dataclass(frozen=True)
+class ResidualStats:
+    """The final residuals (points used, outliers left out and where, rms and largest error in
+    dB and degrees, the weighted sum of squares, its variance and degrees of freedom)."""
+
+    points: int
+    outliers: int
+    outlier_freq_Hz: tuple[float, ...]
+    parameters: int
+    rms_mag_dB: float
+    rms_phase_deg: float
+    max_abs_mag_dB: float
+    max_abs_phase_deg: float
+    weighted_rss: float
+    residual_variance: float
+    degrees_of_freedom: int
+    noise_mag_dB: float
+    noise_phase_deg: float
+
+
+@dataclass(frozen=True, eq=False)
+class DelayProfile:
+    """The criterion (½ weighted sum of squares, the final weights) minimised over the plant
+    at each ``delay_s``; ``bound_s``: the end of the search."""
+
+    delay_s: FloatArray
+    criterion: FloatArray
+    bound_s: float
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """The options of a fit as the command line gave them (for ``fit.json``)."""
+
+    data_kind: str = "frf"
+    band_Hz: tuple[float, float] | None = None
+    exclude_Hz: tuple[tuple[float, float], ...] = ()
+    down_weight: tuple[tuple[float, float, float], ...] = ()
+    min_coherence: float = 0.0
+    delay_given_s: float | None = None
+    sample_time_given_s: float | None = None
+    points_read: int | None = None
+    welch_averages: int | None = None
+    segment: int | None = None
+
+
+@dataclass(frozen=True, eq=False)
 class FitResult:
     """What :func:`fit_frequency_response` found.
 
-    ``estimate``: the fitted plant (``n`` as given); ``standard_error``: per fitted key (and
-    ``"delay"`` when estimated), in the parameter's unit; ``correlation``: the correlation
-    matrix over ``names``; ``delay``: the fitted (or given) delay in s; ``first``: the convex
-    first fit's parameters; ``residuals``: statistics of the final residuals; ``settings``:
-    the options used; ``warnings``: the parameters the data do not determine, and why;
-    ``freq_Hz``, ``H``: the data fitted; ``weights``: per point, for magnitude and phase (zero:
-    left out); ``extra``: the refinement's start point ``z`` and delay scale.
+    ``estimate``: the fitted plant (``n`` as given); ``friction``: the Coulomb friction at the
+    motor in N·m (``None``: not estimated, a frequency response); ``standard_error``; the
+    ``correlation`` of the estimated quantities; ``delay`` (s), fitted or given;
+    ``first``: the start of the winning refinement; ``residuals``; ``settings``; ``warnings``:
+    the parameters the data do not determine and other remarks; ``check``: the self-check;
+    ``delay_profile`` (``None`` with the delay given); ``freq_Hz``, ``H``, ``friction_gain``:
+    the data fitted; ``weights``: per point, magnitude and phase (zero: left out);
+    ``solver``: IPOPT's status and iterations; ``estimator``: how the data's response was
+    estimated; ``weighting``: ``"coherence"`` or ``"residual spread"``; ``feedback``: the
+    feedback test of a log (``None``: not run).
     """
 
     estimate: TwoInertiaParams
-    standard_error: dict[str, float]
-    correlation: list[list[float]]
-    names: tuple[str, ...]
+    friction: float | None
+    standard_error: ParameterValues
+    correlation: Correlation
     delay: float
     delay_estimated: bool
     sample_time: float | None
-    first: dict[str, float]
-    residuals: dict[str, Any]
-    settings: dict[str, Any]
+    first: StartPoint
+    residuals: ResidualStats
+    settings: FitSettings
     warnings: tuple[str, ...]
+    check: SelfCheck
+    delay_profile: DelayProfile | None
     freq_Hz: FloatArray
     H: ComplexArray
-    weights: tuple[FloatArray, FloatArray]
+    weights: Weights
+    solver: Solution
+    estimator: str = "frequency response"
+    weighting: str = "residual spread"
+    friction_gain: ComplexArray | None = None
+    feedback: FeedbackTest | None = None
+    start: FloatArray = field(default_factory=lambda: np.zeros(7))
+    delay_scale: float = 1.0
+    friction_scale: float = 1.0
     iterations: int = 0
-    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self.correlation.names
 
     def model(self, freq_Hz: FloatArray | None = None) -> ComplexArray:
         """The fitted model's response at ``freq_Hz`` (default: the data's frequencies)."""
         f = self.freq_Hz if freq_Hz is None else freq_Hz
         return model_response(self.estimate, 2 * np.pi * f, self.delay, self.sample_time)
 
+    def data_response(self) -> ComplexArray:
+        """The data's response with the fitted friction taken out (``H/(1 − T_C G)``)."""
+        if self.friction_gain is None or not self.friction:
+            return self.H
+        return np.asarray(self.H / (1 - self.friction * self.friction_gain), dtype=complex)
+
     def relative_error(self, key: str) -> float:
         return self.standard_error[key] / float(getattr(self.estimate, key))
 
 
 # ---------------------------------------------------------------------------------------------
-# 1. the convex first fit
-
-
-def _sk_fit(
-    omega: FloatArray, H: ComplexArray, weight: FloatArray, omega0: float,
-    iterations: int = _SK_ITERATIONS,
-) -> tuple[FloatArray, FloatArray] | None:  # fmt: skip
-    """Sanathanan–Koerner iterations with cvxpy: ``(a, d)`` of the scaled rational model."""
-    import cvxpy
-
-    cp: Any = cvxpy  # untyped in parts (sum_squares, solve)
-    s = 1j * omega / omega0
-    # the columns of the linearised error H s D − N for x = (a1, a2, d0, d1, d2, d3); b = 1
-    cols = np.stack([-s, -(s**2), H * s, H * s**2, H * s**3, H * s**4], axis=1)
-    sqrt_w = np.sqrt(weight)
-    x_var = cp.Variable(6, nonneg=True)
-    R_par = cp.Parameter((6, 6))
-    q_par = cp.Parameter(6)
-    problem = cp.Problem(cp.Minimize(cp.sum_squares(R_par @ x_var - q_par)))
-    n_prev = 1.0 + np.abs(s) ** 2  # the first weighting: a zero pair at ω₀, undamped
-    x = None
-    for _ in range(iterations):
-        c = sqrt_w / np.abs(n_prev)
-        A = cols * c[:, None]
-        A_real = np.concatenate([A.real, A.imag])
-        b_real = np.concatenate([c, np.zeros_like(c)])
-        scale = np.linalg.norm(A_real, axis=0)
-        scale[scale == 0] = 1.0
-        Q, R = np.linalg.qr(A_real / scale)
-        R_par.value, q_par.value = R, Q.T @ b_real
-        try:
-            problem.solve(solver=cp.CLARABEL)
-        except cp.SolverError:
-            return None
-        if x_var.value is None:
-            return None
-        x_new = np.asarray(x_var.value, dtype=float) / scale
-        n_new = 1.0 + x_new[0] * s + x_new[1] * s**2
-        if np.any(np.abs(n_new) == 0):
-            return None
-        done = (
-            x is not None and np.max(np.abs(x_new - x) / np.maximum(np.abs(x_new), 1e-300)) < 1e-9
-        )
-        x, n_prev = x_new, n_new
-        if done:
-            break
-    if x is None:
-        return None
-    return x[:2], x[2:]
-
-
-def _score(
-    p: TwoInertiaParams, data: FrequencyData, weight: FloatArray, tau: float,
-    sample_time: float | None,
-) -> float:  # fmt: skip
-    """The weighted sum of squared log-magnitude and phase errors (the refinement's measure)."""
-    ratio = model_response(p, data.omega, tau, sample_time) / data.H
-    return float(np.sum(weight * (np.log(np.abs(ratio)) ** 2 + np.angle(ratio) ** 2)))
-
-
-def _physical(
-    data: FrequencyData, n: float, weight: FloatArray, *, tau: float,
-    sample_time: float | None, omega0: float, iterations: int = _SK_ITERATIONS,
-) -> dict[str, float] | None:  # fmt: skip
-    """The rational fit to the data compensated for ``tau`` (and half a sample for the hold)."""
-    hold = 0.0 if sample_time is None else sample_time / 2
-    compensated = data.H * np.exp(1j * data.omega * (tau + hold))
-    coeffs = _sk_fit(data.omega, compensated, weight, omega0, iterations)
-    return None if coeffs is None else physical_from_coefficients(*coeffs, n, omega0)
-
-
-def first_fit(
-    data: FrequencyData,
-    *,
-    n: float,
-    weight: FloatArray,
-    delay: float | None,
-    sample_time: float | None,
-) -> tuple[dict[str, float], float]:
-    """The convex first fit: physical parameters and the delay (given, or searched).
-
-    The data are compensated for the delay (and half a sample for the hold) before the
-    rational fit. With the delay unknown, rational fits for :data:`_DELAY_GRID` delays from 0
-    to ``1/(2 f_max)`` (half a turn of phase at the top frequency) are scored by the
-    refinement's measure, and the best one's neighbourhood is searched once more on a grid
-    eight times finer."""
-    omega = data.omega
-    omega0 = float(np.sqrt(omega[0] * omega[-1]))
-    found: dict[str, float] | None = None
-    tau = 0.0 if delay is None else delay
-    if delay is None:
-        tau_max = 0.5 / float(data.freq_Hz[-1])
-        best = (math.inf, 0.0)
-        step = tau_max / (_DELAY_GRID - 1)
-        candidates = list(np.linspace(0.0, tau_max, _DELAY_GRID))
-        for _round in range(2):
-            for cand in candidates:
-                est = _physical(
-                    data, n, weight, tau=float(cand), sample_time=sample_time, omega0=omega0,
-                    iterations=4,
-                )  # fmt: skip
-                if est is None:
-                    continue
-                score = _score(TwoInertiaParams(n=n, **est), data, weight, cand, sample_time)
-                best = min(best, (score, float(cand)))
-            centre, step = best[1], step / 8
-            candidates = [max(centre + k * step, 0.0) for k in range(-7, 8) if k != 0]
-        tau = best[1]
-    found = _physical(data, n, weight, tau=tau, sample_time=sample_time, omega0=omega0)
-    if found is None:
-        raise InputError(
-            "data",
-            data.source,
-            f"no two-inertia resonance found in {data.freq_Hz[0]:g}–{data.freq_Hz[-1]:g} Hz "
-            "(the rational first fit has no positive inertia or stiffness); the band must "
-            "contain the resonance and the anti-resonance",
-        )
-    return found, tau
-
-
-# ---------------------------------------------------------------------------------------------
-# 2. the refinement
-
-
-class FitProblem:
-    """The weighted least-squares problem in casadi: residuals ``r(z)`` of the log-magnitude
-    and phase, with ``z = (ln J_M, ln B_M, ln J_L, ln B_L, ln K[, τ/τ_s])``."""
-
-    def __init__(
-        self,
-        data: FrequencyData,
-        *,
-        n: float,
-        weights: tuple[FloatArray, FloatArray],
-        sample_time: float | None,
-        delay: float | None,
-        delay_scale: float,
-    ) -> None:
-        self.data, self.n, self.sample_time = data, n, sample_time
-        self.fixed_delay, self.delay_scale = delay, delay_scale
-        self.weights = weights
-        self.estimate_delay = delay is None
-        size = 6 if self.estimate_delay else 5
-        z = ca.MX.sym("z", size)
-        self.z = z
-        self.residual = ca.Function("r", [z], [self._residuals(z)])
-        self.jacobian = ca.Function("J", [z], [ca.jacobian(self._residuals(z), z)])
-
-    def tau(self, z: Any) -> Any:
-        return z[5] * self.delay_scale if self.estimate_delay else float(self.fixed_delay or 0.0)
-
-    def _residuals(self, z: Any) -> Any:
-        J_M, B_M, J_L, B_L, K = (ca.exp(z[i]) for i in range(5))
-        n2 = self.n**2
-        JL, BL = J_L / n2, B_L / n2
-        den1, den2 = K * (B_M + BL), J_M * K + B_M * BL + K * JL
-        den3, den4 = J_M * BL + B_M * JL, J_M * JL
-        omega = self.data.omega
-        T = self.sample_time
-
-        def plant(w: FloatArray) -> tuple[Any, Any]:
-            wd = ca.DM(w)
-            w2 = ca.DM(w**2)
-            nr, ni = K - JL * w2, BL * wd
-            dr = den4 * ca.DM(w**4) - den2 * w2
-            di = den1 * wd - den3 * ca.DM(w**3)
-            mag = dr**2 + di**2
-            return (nr * dr + ni * di) / mag, (ni * dr - nr * di) / mag
-
-        if T is None:
-            re, im = plant(omega)
-        else:
-            ws = 2 * np.pi / T
-            re, im = 0, 0
-            for k in range(-ALIAS_TERMS, ALIAS_TERMS + 1):
-                wk = omega + k * ws
-                pr, pi = plant(wk)
-                re, im = re + pr / ca.DM(wk), im + pi / ca.DM(wk)
-            # times (1 − e^(−jωT))/(jT) = (sin ωT − j(1 − cos ωT))/T
-            hr, hi = np.sin(omega * T) / T, -(1 - np.cos(omega * T)) / T
-            re, im = re * ca.DM(hr) - im * ca.DM(hi), re * ca.DM(hi) + im * ca.DM(hr)
-        phi = ca.DM(omega) * self.tau(z)
-        c, s = ca.cos(phi), ca.sin(phi)
-        re, im = re * c + im * s, im * c - re * s
-        inv = 1.0 / self.data.H
-        gr, gi = ca.DM(inv.real), ca.DM(inv.imag)
-        rr, ri = re * gr - im * gi, re * gi + im * gr
-        r_mag = 0.5 * ca.log(rr**2 + ri**2)
-        r_phase = ca.atan2(ri, rr)
-        wm, wp = (ca.DM(np.sqrt(w)) for w in self.weights)
-        return ca.vertcat(wm * r_mag, wp * r_phase)
-
-    def start(self, params: dict[str, float], tau: float) -> FloatArray:
-        z = [math.log(params[k]) for k in FIT_KEYS]
-        if self.estimate_delay:
-            z.append(tau / self.delay_scale)
-        return np.array(z)
-
-    def values(self, z: FloatArray) -> tuple[TwoInertiaParams, float]:
-        p = TwoInertiaParams(n=self.n, **{k: math.exp(z[i]) for i, k in enumerate(FIT_KEYS)})
-        tau = (
-            float(z[5] * self.delay_scale) if self.estimate_delay else float(self.fixed_delay or 0)
-        )
-        return p, tau
-
-    def residuals(self, z: FloatArray) -> FloatArray:
-        return np.asarray(self.residual(z), dtype=float).ravel()
-
-    def bounds(self, z0: FloatArray, tau_max: float) -> tuple[FloatArray, FloatArray]:
-        lo, hi = z0 - _BOUND, z0 + _BOUND
-        if self.estimate_delay:
-            # no bound at zero: a solution on a bound is slow for the interior-point method,
-            # and a delay of about zero (continuous data) must come out as such
-            lo[5], hi[5] = -tau_max / self.delay_scale, tau_max / self.delay_scale
-        return lo, hi
-
-    def solve(self, z0: FloatArray, tau_max: float) -> tuple[FloatArray, int]:
-        """IPOPT on ``½‖r‖²`` from ``z0`` (exact Hessian by casadi)."""
-        r = self._residuals(self.z)
-        nlp = {"x": self.z, "f": 0.5 * ca.sumsqr(r)}
-        opts: dict[str, Any] = {
-            "ipopt.print_level": 0,
-            "print_time": 0,
-            "ipopt.sb": "yes",
-            "ipopt.max_iter": 200,
-            "ipopt.tol": 1e-12,
-            "ipopt.acceptable_tol": 1e-9,
-        }
-        solver = ca.nlpsol("fit", "ipopt", nlp, opts)
-        lo, hi = self.bounds(z0, tau_max)
-        sol = solver(x0=z0, lbx=lo, ubx=hi)
-        iterations = int(solver.stats().get("iter_count", 0))
-        return np.asarray(sol["x"], dtype=float).ravel(), iterations
+# weights
 
 
 def _coherence_weight(data: FrequencyData) -> FloatArray | None:
@@ -352,30 +273,33 @@ def _coherence_weight(data: FrequencyData) -> FloatArray | None:
     return np.asarray(w / max(float(np.mean(w)), 1e-300), dtype=float)
 
 
-def _spread_weights(
-    p: TwoInertiaParams, tau: float, data: FrequencyData, sample_time: float | None,
-    base: FloatArray,
-) -> tuple[FloatArray, FloatArray]:  # fmt: skip
-    """One weight for the magnitude and one for the phase: the inverse residual variances."""
-    ratio = model_response(p, data.omega, tau, sample_time) / data.H
-    used = base > 0
-    sm = max(float(np.sqrt(np.mean(np.log(np.abs(ratio[used])) ** 2))), _SIGMA_FLOOR)
-    sp = max(float(np.sqrt(np.mean(np.angle(ratio[used]) ** 2))), _SIGMA_FLOOR)
-    # normalised so that the larger weight is about one: the objective is then on the scale of
-    # the residuals themselves (noise-free data give a tiny one, and IPOPT's tolerance holds)
+def _pair(base: FloatArray, sm: float, sp: float) -> Weights:
+    """Weights ``base/σ²`` for each part, normalised so that the larger is about one (the
+    objective is then on the scale of the residuals: noise-free data give a tiny one)."""
+    sm, sp = max(sm, _SIGMA_FLOOR), max(sp, _SIGMA_FLOOR)
     top = max(1 / sm**2, 1 / sp**2)
     return base / (sm**2 * top), base / (sp**2 * top)
 
 
-def _outliers(problem: FitProblem, z: FloatArray) -> NDArray[np.bool_]:
+def _spread(problem: FitProblem, x: FloatArray, base: FloatArray) -> Weights:
+    """One weight for the magnitude and one for the phase: the inverse residual variances."""
+    ones = (np.ones(base.size), np.ones(base.size))
+    r = problem.residuals(x, ones)
+    m = base.size
+    used = base > 0
+    sm = float(np.sqrt(np.mean(r[:m][used] ** 2)))
+    sp = float(np.sqrt(np.mean(r[m:][used] ** 2)))
+    return _pair(base, sm, sp)
+
+
+def _outliers(problem: FitProblem, x: FloatArray, weights: Weights) -> NDArray[np.bool_]:
     """Points whose weighted residual (magnitude or phase) exceeds :data:`_OUTLIER` robust
-    standard deviations (1.4826 × the median absolute residual) and whose own error exceeds
-    :data:`_OUTLIER_FLOOR` (so that noise-free data have none); none when more than a fifth
-    of the points would be."""
-    r = problem.residuals(z)
+    standard deviations and whose own error exceeds :data:`_OUTLIER_FLOOR`; none when more
+    than a fifth of the points would be."""
+    r = problem.residuals(x, weights)
     m = r.size // 2
     flagged = np.zeros(m, dtype=bool)
-    for part, w in zip((r[:m], r[m:]), problem.weights, strict=True):
+    for part, w in zip((r[:m], r[m:]), weights, strict=True):
         used = w > 0
         sigma = 1.4826 * float(np.median(np.abs(part[used]))) if used.any() else 0.0
         raw = np.abs(part) / np.sqrt(np.maximum(w, 1e-300))
@@ -386,7 +310,74 @@ def _outliers(problem: FitProblem, z: FloatArray) -> NDArray[np.bool_]:
 
 
 # ---------------------------------------------------------------------------------------------
-# 3. the whole fit
+# the whole fit
+
+
+@dataclass
+class _Fit:
+    """The state of one fit while it runs (not part of the result): the problem on all points
+    and on the evenly spaced subset ``idx`` of at most :data:`_SEARCH_POINTS` that the delay
+    search and the profile use."""
+
+    data: FrequencyData
+    problem: FitProblem
+    sub: FitProblem
+    idx: NDArray[np.intp]
+    base: FloatArray
+    coherence: FloatArray | None
+    noise: tuple[float, float]
+    step: int
+    delay: float | None
+    bound: float
+    reference: FloatArray | None = None  # the start of the winning refinement (the bounds)
+
+    def delay_range(self) -> tuple[float, float]:
+        if self.delay is not None:
+            return self.delay, self.delay
+        return -self.bound, self.bound
+
+    def bounds(
+        self, x0: FloatArray, delay: tuple[float, float] | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        ref = x0 if self.reference is None else self.reference
+        return self.problem.bounds(ref, delay=delay or self.delay_range(), fixed_friction=None)
+
+    def search_weights(self) -> Weights:
+        if self.coherence is not None:
+            return self.base, self.base
+        return _pair(self.base, *self.noise)
+
+    def on_sub(self, weights: Weights) -> Weights:
+        return weights[0][self.idx], weights[1][self.idx]
+
+
+def _validated(
+    data: FrequencyData, n: float, delay: float | None, sample_time: float | None
+) -> tuple[float, float | None, float | None]:
+    n = validate.within(
+        "n", n, 0.0, MAX_GEAR_RATIO, low_open=True,
+        reason=f"must be a finite number in (0, {MAX_GEAR_RATIO:g}]",
+    )  # fmt: skip
+    if delay is not None:
+        delay = validate.nonnegative("delay", delay, reason="must be a finite number >= 0 (s)")
+        if delay > 1.0:
+            raise InputError("delay", delay, "must be at most 1 s")
+    T = sample_time if sample_time is not None else data.sample_time
+    if T is not None:
+        T = validate.within(
+            "sample_time",
+            T,
+            0.0,
+            1.0,
+            low_open=True,
+            reason="must be a finite number in (0, 1] (s)",
+        )
+        if data.freq_Hz[-1] >= 0.5 / T:
+            raise InputError(
+                "sample_time", T, f"the data reach {data.freq_Hz[-1]:g} Hz, at or beyond "
+                f"Nyquist {0.5 / T:g} Hz",
+            )  # fmt: skip
+    return n, delay, T
 
 
 def fit_frequency_response(
@@ -395,140 +386,399 @@ def fit_frequency_response(
     *,
     delay: float | None = None,
     sample_time: float | None = None,
-    settings: dict[str, Any] | None = None,
+    settings: FitSettings | None = None,
     point_weight: FloatArray | None = None,
 ) -> FitResult:
-    """Fit J_M, B_M, J_L, B_L, K (and the delay unless given) to ``data`` with the gear ratio
-    ``n`` known (see the module docstring). ``sample_time``: the data's sampling, for the
-    hold (default: the data's own, e.g. a log's; ``None``: continuous data);
+    """Fit J_M, B_M, J_L, B_L, K (and the delay unless given; a log's Coulomb friction) to
+    ``data`` with the gear ratio ``n`` known (see the module docstring). ``sample_time``: the
+    data's sampling, for the hold (default: the data's own, a log's; ``None``: continuous);
     ``point_weight``: a factor in (0, 1] per point on top of the weights (a band
-    down-weighted)."""
-    n = validate.positive("--gear-ratio", n, reason="must be a finite number > 0")
-    if delay is not None:
-        delay = validate.nonnegative("--delay", delay, reason="must be a finite number >= 0 (s)")
-    T = sample_time if sample_time is not None else data.sample_time
-    if T is not None:
-        T = validate.positive("--sample-time", T, reason="must be a finite number > 0 (s)")
-        if data.freq_Hz[-1] >= 0.5 / T:
-            raise InputError(
-                "--sample-time", T, f"the data reach {data.freq_Hz[-1]:g} Hz, beyond Nyquist "
-                f"{0.5 / T:g} Hz",
-            )  # fmt: skip
-    coherence_weight = _coherence_weight(data)
-    base = coherence_weight if coherence_weight is not None else np.ones(data.freq_Hz.size)
+    down-weighted; such points take no part in the self-check)."""
+    n, delay, T = _validated(data, n, delay, sample_time)
+    coherence = _coherence_weight(data)
+    base = coherence if coherence is not None else np.ones(data.freq_Hz.size)
+    factor = np.ones(data.freq_Hz.size)
     if point_weight is not None:
         factor = validate.array("point_weight", point_weight, shape=(data.freq_Hz.size,))
         if np.any((factor <= 0) | (factor > 1)):
             raise InputError("point_weight", float(np.min(factor)), "must be in (0, 1]")
         base = base * factor
-        if coherence_weight is not None:
-            coherence_weight = base
-    first, tau0 = first_fit(data, n=n, weight=base, delay=delay, sample_time=T)
-    p0 = TwoInertiaParams(n=n, **first)
-    tau_max = 0.5 / float(data.freq_Hz[-1])
-    delay_scale = T if T is not None else 0.1 * tau_max
-    tau0 = min(tau0, tau_max)
-
-    def weights_for(
-        p: TwoInertiaParams, tau: float, keep: NDArray[np.bool_] | None = None
-    ) -> tuple[FloatArray, FloatArray]:
-        used = base if keep is None else np.where(keep, base, 0.0)
-        if coherence_weight is not None:
-            return used, used
-        return _spread_weights(p, tau, data, T, used)
-
-    weights = weights_for(p0, tau0)
+        if coherence is not None:
+            coherence = base
+    step = 3 if data.kind == "log" else 1
+    noise = data_noise(data.H, None if coherence is None else base, step)
+    bound = delay_bound(data, T) if delay is None else max(delay, 1e-12)
+    w_top = float(data.omega[-1])
+    delay_scale = T if T is not None else 0.1 * bound
+    gain = data.friction_gain
+    friction_scale = 1.0 / float(np.median(np.abs(gain))) if gain is not None else 1.0
+    if not (math.isfinite(friction_scale) and friction_scale > 0):
+        friction_scale = 1.0
     problem = FitProblem(
-        data, n=n, weights=weights, sample_time=T, delay=delay, delay_scale=delay_scale
+        data, n=n, sample_time=T, delay_scale=delay_scale, friction_scale=friction_scale
     )
-    z_first = problem.start(first, tau0)
-    z, iterations = problem.solve(z_first, tau_max)
-    outliers = _outliers(problem, z)
-    if outliers.any() or coherence_weight is None:
-        # once more without the outliers, and with the spread of the refined residuals
-        p1, tau1 = problem.values(z)
-        weights = weights_for(p1, tau1, ~outliers)
-        problem = FitProblem(
-            data, n=n, weights=weights, sample_time=T, delay=delay, delay_scale=delay_scale
-        )
-        z, more = problem.solve(z, tau_max)
-        iterations += more
+    m = data.freq_Hz.size
+    idx = np.unique(np.linspace(0, m - 1, min(m, _SEARCH_POINTS)).round().astype(np.intp))
+    sub = problem
+    if idx.size < m:
+        sub = FitProblem(
+            data.subset(np.isin(np.arange(m), idx)), n=n, sample_time=T,
+            delay_scale=delay_scale, friction_scale=friction_scale,
+        )  # fmt: skip
+    fit = _Fit(data, problem, sub, idx, base, coherence, noise, step, delay, bound)
+    first, best = _search(fit, n, T)
+    x = best.x
+    iterations = best.iterations
+    # once more without the outliers, and with the spread of the refined residuals
+    weights = (base, base) if coherence is not None else _spread(problem, x, base)
+    outliers = _outliers(problem, x, weights)
+    if outliers.any() or coherence is None:
+        keep = np.where(outliers, 0.0, base)
+        weights = (keep, keep) if coherence is not None else _spread(problem, x, keep)
+        best = problem.solve(x, weights, fit.bounds(x))
+        x, iterations = best.x, iterations + best.iterations
+    profile = None
+    if delay is None:
+        profile, better = _profile(fit, x, weights, w_top)
+        if better is not None:
+            again = problem.solve(better, weights, fit.bounds(better))
+            if again.cost < best.cost:
+                best, x = again, again.x
+                iterations += again.iterations
+                profile, _ = _profile(fit, x, weights, w_top)
     return _result(
-        problem, z, z_first=z_first, first=first, iterations=iterations, settings=settings or {}
+        fit, best, weights, first=first, profile=profile, iterations=iterations,
+        settings=settings or FitSettings(), factor=factor,
+    )  # fmt: skip
+
+
+def _search(fit: _Fit, n: float, T: float | None) -> tuple[StartPoint, Solution]:
+    """The start points (the delay scan's best basins, or the given delay, and the shape's
+    guesses), each refined on the subset; the best one refined on all points."""
+    weights = fit.on_sub(fit.search_weights())
+    data = fit.sub.data
+    if fit.delay is not None:
+        candidates = [scan_one(data, n, weights, fit.delay, T)]
+    else:
+        candidates = basins(delay_scan(data, n, weights, T, fit.bound))
+        if not candidates:
+            candidates = [scan_one(data, n, weights, 0.0, T)]
+    starts = [StartPoint(c.plant, c.delay, "rational fit") for c in candidates if c.plant]
+    starts += [StartPoint(p, candidates[0].delay, "asymptotes") for p in asymptote_starts(data, n)]
+    best: tuple[Solution, StartPoint] | None = None
+    for start in starts:
+        x0 = fit.sub.start(start.plant, start.delay)
+        sol = fit.sub.solve(x0, weights, fit.bounds(x0), SEARCH_ITERATIONS)
+        if best is None or sol.cost < best[0].cost:
+            best = (sol, start)
+    assert best is not None  # at least the shape's starts
+    fit.reference = fit.sub.start(best[1].plant, best[1].delay)
+    x = best[0].x
+    sol = fit.problem.solve(x, fit.search_weights(), fit.bounds(x), MAX_ITERATIONS)
+    return best[1], Solution(sol.x, sol.cost, sol.status, sol.iterations + best[0].iterations)
+
+
+def _profile(
+    fit: _Fit, x: FloatArray, weights: Weights, w_top: float
+) -> tuple[DelayProfile, FloatArray | None]:
+    """The criterion at each delay of a grid over ``[0, bound]`` (the delay fixed, the plant
+    refitted on the subset, warm-started outward from the optimum; scaled to all points), and
+    the variables of a grid point below the optimum (``None``: none)."""
+    problem = fit.sub
+    sub_weights = fit.on_sub(weights)
+    count = min(max(math.ceil(fit.bound * w_top / 0.25), 8) + 1, _PROFILE_POINTS)
+    grid = np.linspace(0.0, fit.bound, count)
+    values = np.full(count, math.inf)
+    tau_opt = x[DELAY] * problem.delay_scale
+    centre = int(np.argmin(np.abs(grid - tau_opt)))
+    xs: list[FloatArray | None] = [None] * count
+    for order in (range(centre, count), range(centre - 1, -1, -1)):
+        warm = x.copy()
+        for i in order:
+            trial = warm.copy()
+            trial[DELAY] = grid[i] / problem.delay_scale
+            bounds = fit.bounds(trial, (grid[i], grid[i]))
+            sol = problem.solve(trial, sub_weights, bounds, PROFILE_ITERATIONS)
+            values[i] = sol.cost
+            xs[i] = sol.x
+            if math.isfinite(sol.cost):
+                warm = sol.x
+    current = problem.cost(x, sub_weights)
+    i_min = int(np.argmin(values))
+    better = None
+    if values[i_min] < current * (1 - 1e-6) - 1e-300:
+        better = xs[i_min]
+    scale = fit.data.freq_Hz.size / fit.idx.size
+    return DelayProfile(grid, values * scale, fit.bound), better
+
+
+# ---------------------------------------------------------------------------------------------
+# the result, its warnings and its self-check
+
+
+def _covariance(J: FloatArray, s2: float) -> FloatArray:
+    JtJ = J.T @ J
+    scale = np.sqrt(np.maximum(np.diag(JtJ), 1e-300))
+    normalised = JtJ / np.outer(scale, scale)
+    return np.asarray(
+        s2 * np.linalg.pinv(normalised, rcond=1e-13, hermitian=True) / np.outer(scale, scale),
+        dtype=float,
     )
 
 
 def _result(
-    problem: FitProblem,
-    z: FloatArray,
-    *,
-    z_first: FloatArray,
-    first: dict[str, float],
-    iterations: int,
-    settings: dict[str, Any],
-) -> FitResult:
-    data, T, delay = problem.data, problem.sample_time, problem.fixed_delay
-    p, tau = problem.values(z)
-    r = problem.residuals(z)
-    J = np.asarray(problem.jacobian(z), dtype=float)
-    m, k = int(np.count_nonzero(r)), z.size
+    fit: _Fit, best: Solution, weights: Weights, *, first: StartPoint,
+    profile: DelayProfile | None, iterations: int, settings: FitSettings, factor: FloatArray,
+) -> FitResult:  # fmt: skip
+    problem, data = fit.problem, fit.data
+    x = best.x
+    p, tau, friction = problem.values(x)
+    free = list(range(5))
+    if fit.delay is None:
+        free.append(DELAY)
+    if problem.has_friction:
+        free.append(FRICTION)
+    names = tuple(("J_M", "B_M", "J_L", "B_L", "K", "delay", "friction")[i] for i in free)
+    r = problem.residuals(x, weights)
+    J = problem.jacobian_at(x, weights)[:, free]
+    m, k = int(np.count_nonzero(r)), len(free)
     dof = max(m - k, 1)
     s2 = float(r @ r) / dof
-    lo, hi = problem.bounds(z_first, 0.5 / float(data.freq_Hz[-1]))
-    at_bound = [i for i in range(k) if min(z[i] - lo[i], hi[i] - z[i]) < 1e-6]
-    names = FIT_KEYS + (("delay",) if problem.estimate_delay else ())
-    JtJ = J.T @ J
-    scale = np.sqrt(np.maximum(np.diag(JtJ), 1e-300))
-    normalised = JtJ / np.outer(scale, scale)
-    cov = s2 * np.linalg.pinv(normalised, rcond=1e-13, hermitian=True) / np.outer(scale, scale)
+    cov = _covariance(J, s2)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     corr = cov / np.outer(np.maximum(sd, 1e-300), np.maximum(sd, 1e-300))
-    se: dict[str, float] = {}
-    for i, key in enumerate(FIT_KEYS):
-        se[key] = float(getattr(p, key)) * float(sd[i])
-    if problem.estimate_delay:
-        se["delay"] = float(sd[5] * problem.delay_scale)
-    used = (problem.weights[0] > 0) | (problem.weights[1] > 0)
-    ratio = model_response(p, data.omega[used], tau, T) / data.H[used]
-    mag_db = 20 * np.log10(np.abs(ratio))
-    phase_deg = np.rad2deg(np.angle(ratio))
-    residuals: dict[str, Any] = {
-        "points": int(used.sum()),
-        "outliers": int((~used).sum()),
-        "outlier_freq_Hz": [float(f) for f in data.freq_Hz[~used]],
-        "parameters": int(k),
-        "rms_mag_dB": float(np.sqrt(np.mean(mag_db**2))),
-        "rms_phase_deg": float(np.sqrt(np.mean(phase_deg**2))),
-        "max_abs_mag_dB": float(np.max(np.abs(mag_db))),
-        "max_abs_phase_deg": float(np.max(np.abs(phase_deg))),
-        "weighted_rss": float(r @ r),
-        "residual_variance": s2,
-        "degrees_of_freedom": int(dof),
-    }
-    notes = _warnings(p, se, data, [names[i] for i in at_bound])
+    se_of = dict(zip(names, sd, strict=True))
+    se = ParameterValues(
+        **{key: float(getattr(p, key)) * float(se_of[key]) for key in FIT_KEYS},
+        delay=float(se_of["delay"] * problem.delay_scale) if "delay" in se_of else None,
+        friction=(
+            float(se_of["friction"] * problem.friction_scale) if "friction" in se_of else None
+        ),
+    )  # fmt: skip
+    used = (weights[0] > 0) | (weights[1] > 0)
+    corrected = data.H if not problem.has_friction else data.H / (1 - friction * _gain(data))
+    ratio = model_response(p, data.omega, tau, problem.sample_time) / corrected
+    noise = _roughness(ratio[_check_points(fit, weights, factor)])
+    mag_db = 20 * np.log10(np.abs(ratio[used]))
+    phase_deg = np.rad2deg(np.angle(ratio[used]))
+    residuals = ResidualStats(
+        points=int(used.sum()),
+        outliers=int((~used).sum()),
+        outlier_freq_Hz=tuple(float(f) for f in data.freq_Hz[~used]),
+        parameters=k,
+        rms_mag_dB=float(np.sqrt(np.mean(mag_db**2))),
+        rms_phase_deg=float(np.sqrt(np.mean(phase_deg**2))),
+        max_abs_mag_dB=float(np.max(np.abs(mag_db))),
+        max_abs_phase_deg=float(np.max(np.abs(phase_deg))),
+        weighted_rss=float(r @ r),
+        residual_variance=s2,
+        degrees_of_freedom=int(dof),
+        noise_mag_dB=float(20 / math.log(10) * np.median(noise[2])),
+        noise_phase_deg=float(math.degrees(np.median(noise[3]))),
+    )
+    lo, hi = fit.bounds(x)
+    at_bound = [FIT_KEYS[i] for i in range(5) if min(x[i] - lo[i], hi[i] - x[i]) < 1e-6]
+    undetermined = _undetermined(p, se, data, at_bound)
+    notes = _warnings(undetermined)
     if not used.all():
         notes.append(
             f"{int((~used).sum())} of {used.size} points left out as outliers (residual beyond "
             f"{_OUTLIER:g} robust standard deviations), {_ranges(data.freq_Hz[~used])} Hz"
         )
+    feedback = None
+    if data.whole is not None:
+        w = data.whole
+        model = model_response(p, w.omega, tau, problem.sample_time)
+        feedback = feedback_test(w, model, float(data.freq_Hz[-1]))
+    check = _self_check(
+        fit,
+        best,
+        weights,
+        ratio,
+        factor,
+        undetermined,
+        tau,
+        feedback,
+        has_excitation=data.estimator != "H1",
+    )
+    if feedback is not None and feedback.detected and data.estimator == "H1":
+        notes.append(
+            "the log looks like closed-loop data: above the fitted band "
+            f"({feedback.band_Hz[0]:.4g}–{feedback.band_Hz[1]:.4g} Hz) the torque follows the "
+            "angle (its H1 estimate is off the plant's by "
+            f"{feedback.median_mag_dB:.3g} dB, {feedback.median_phase_deg:.3g}° at the median): "
+            "under feedback H1 is biased toward the inverse of the controller wherever the "
+            "loop's noise is not small beside the excitation, inside the band too; add the "
+            "excitation signal as a column 'excitation' for an unbiased estimate"
+        )
+    if problem.has_friction and se.friction is not None and friction > 3 * se.friction:
+        notes.append(
+            f"Coulomb friction {friction:.3g} N·m ± {se.friction:.2g} at the motor, estimated "
+            "beside the plant (B_M is the viscous part alone)"
+        )
+    elif problem.has_friction and se.friction is not None and friction < -3 * se.friction:
+        notes.append(
+            f"the friction comes out negative ({friction:.3g} N·m ± {se.friction:.2g}): the "
+            "model does not explain the log's nonlinearity"
+        )
     return FitResult(
         estimate=p,
+        friction=friction if problem.has_friction else None,
         standard_error=se,
-        correlation=[[float(c) for c in row] for row in corr],
-        names=names,
+        correlation=Correlation(names, np.asarray(corr, dtype=float)),
         delay=tau,
-        delay_estimated=delay is None,
-        sample_time=T,
+        delay_estimated=fit.delay is None,
+        sample_time=problem.sample_time,
         first=first,
         residuals=residuals,
         settings=settings,
         warnings=tuple(notes),
+        check=check,
+        delay_profile=profile,
         freq_Hz=data.freq_Hz,
         H=data.H,
-        weights=problem.weights,
+        weights=weights,
+        solver=best,
+        estimator=data.estimator,
+        weighting="coherence" if fit.coherence is not None else "residual spread",
+        friction_gain=data.friction_gain,
+        feedback=feedback,
+        start=problem.start(first.plant, first.delay),
+        delay_scale=problem.delay_scale,
+        friction_scale=problem.friction_scale,
         iterations=iterations,
-        extra={"start": [float(x) for x in z_first], "delay_scale": problem.delay_scale},
     )
+
+
+def _gain(data: FrequencyData) -> ComplexArray:
+    assert data.friction_gain is not None
+    return data.friction_gain
+
+
+def _self_check(  # noqa: PLR0917  (the pieces of one result, in one place)
+    fit: _Fit, best: Solution, weights: Weights, ratio: ComplexArray, factor: FloatArray,
+    undetermined: dict[str, list[str]], tau: float, feedback: FeedbackTest | None, *,
+    has_excitation: bool,
+) -> SelfCheck:  # fmt: skip
+    data, problem = fit.data, fit.problem
+    outcomes: list[CheckOutcome] = []
+    advice: list[str] = []
+    part = _check_points(fit, weights, factor)
+    lm, ph, sm, sp = _roughness(ratio[part])
+    noise_db = 20 / math.log(10) * float(np.median(sm))
+    noise_deg = math.degrees(float(np.median(sp)))
+    rm, rp = rms(lm / sm), rms(ph / sp)
+    close_m, close_p = rms(lm) <= TOLERANCE_LN, rms(ph) <= TOLERANCE_RAD
+    outcomes.append(
+        CheckOutcome(
+            "residuals", (rm <= RATIO_LIMIT or close_m) and (rp <= RATIO_LIMIT or close_p),
+            f"residuals {rm:.3g}× (magnitude) and {rp:.3g}× (phase) the noise the data imply "
+            f"({noise_db:.3g} dB, {noise_deg:.3g}° at the median); at most {RATIO_LIMIT:g}, "
+            f"or within {TOLERANCE_DB:g} dB and {TOLERANCE_DEG:g}° rms",
+        )
+    )  # fmt: skip
+    if part.size >= 20 and not (close_m and close_p):
+        z_runs = min(runs_z(lm) if not close_m else 0.0, runs_z(ph) if not close_p else 0.0)
+        outcomes.append(
+            CheckOutcome(
+                "structure", z_runs >= RUNS_Z,
+                f"runs test on the residuals' signs: z = {z_runs:.3g} (at least {RUNS_Z:g})",
+            )
+        )  # fmt: skip
+    held = _held_out(fit, best, weights, part)
+    if held is not None:
+        hm, hp = held[0], held[1]
+        hm_ok = hm <= RATIO_LIMIT or held[2] <= TOLERANCE_LN
+        hp_ok = hp <= RATIO_LIMIT or held[3] <= TOLERANCE_RAD
+        outcomes.append(
+            CheckOutcome(
+                "held out", hm_ok and hp_ok,
+                f"a quarter of the points, held out and predicted: {hm:.3g}× and {hp:.3g}× the "
+                f"noise (at most {RATIO_LIMIT:g})",
+            )
+        )  # fmt: skip
+    loose = [k for k in ("J_M", "J_L", "K") if k in undetermined]
+    outcomes.append(
+        CheckOutcome(
+            "determined", not loose,
+            "J_M, J_L and K determined" if not loose else
+            f"the data do not determine {', '.join(loose)}: {undetermined[loose[0]][0]}",
+        )
+    )  # fmt: skip
+    outcomes.append(
+        CheckOutcome(
+            "converged", best.converged, f"IPOPT: {best.status}, {best.iterations} iterations"
+        )
+    )
+    if fit.delay is None:
+        inside = tau < 0.98 * fit.bound
+        outcomes.append(
+            CheckOutcome(
+                "delay", inside,
+                f"delay {tau:.4g} s, search range 0–{fit.bound:.4g} s",
+            )
+        )  # fmt: skip
+    if feedback is not None and not has_excitation:
+        outcomes.append(
+            CheckOutcome(
+                "open loop", not feedback.detected,
+                f"feedback test above the band ({feedback.points} bins): H1 off the model by "
+                f"{feedback.median_mag_dB:.3g} dB, {feedback.median_phase_deg:.3g}° at the median "
+                f"(at most {FEEDBACK_DB:g} dB, {FEEDBACK_DEG:g}°)",
+            )
+        )  # fmt: skip
+    failed = {o.name for o in outcomes if not o.passed}
+    if failed:
+        if fit.delay is None:
+            advice.append("give the drive's delay (--delay S) if it is known")
+        advice.append("restrict the fit to the band the excitation covers (--band LO HI)")
+        if "determined" in failed:
+            advice.append("measure a band that holds the resonance and the anti-resonance")
+        if data.kind == "frf" and problem.sample_time is None:
+            advice.append(
+                "if a digital drive measured this response, give its sample time "
+                "(--sample-time S): the continuous model cannot fit data near the drive's "
+                "Nyquist frequency"
+            )
+        if "open loop" in failed or (data.kind == "log" and not has_excitation):
+            advice.append(
+                "if the log was measured under feedback, add the excitation signal to it as a "
+                "column 'excitation'"
+            )
+        advice.append("excite more (a larger amplitude, a longer log or more averages)")
+    return SelfCheck(tuple(outcomes), tuple(advice))
+
+
+def _check_points(fit: _Fit, weights: Weights, factor: FloatArray) -> NDArray[np.intp]:
+    """The points the self-check looks at: used, not down-weighted, every ``step``-th."""
+    return np.flatnonzero((weights[0] > 0) & (factor >= 1.0))[:: fit.step]
+
+
+def _roughness(ratio: ComplexArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The residuals ``ln|ratio|``, ``arg ratio`` and their local noise (in order)."""
+    lm, ph = np.log(np.abs(ratio)), np.angle(ratio)
+    return lm, ph, local_noise(lm), local_noise(ph)
+
+
+def _held_out(
+    fit: _Fit, best: Solution, weights: Weights, part: NDArray[np.intp]
+) -> tuple[float, float, float, float] | None:
+    """Every fourth of the check's points left out, the model refitted on the others, and the
+    held-out points' residuals in units of the local noise and as they are (``None``: too few
+    points)."""
+    held = np.arange(_HELD_OUT // 2, part.size, _HELD_OUT)
+    if held.size < 5:
+        return None
+    keep = (weights[0].copy(), weights[1].copy())
+    keep[0][part[held]] = 0.0
+    keep[1][part[held]] = 0.0
+    sol = fit.problem.solve(best.x, keep, fit.bounds(best.x), SEARCH_ITERATIONS)
+    p, tau, friction = fit.problem.values(sol.x)
+    data = fit.data
+    H = data.H if data.friction_gain is None else data.H / (1 - friction * data.friction_gain)
+    ratio = model_response(p, data.omega[part], tau, fit.problem.sample_time) / H[part]
+    lm, ph, sm, sp = _roughness(ratio)
+    return rms((lm / sm)[held]), rms((ph / sp)[held]), rms(lm[held]), rms(ph[held])
 
 
 def _ranges(freqs: FloatArray) -> str:
@@ -538,31 +788,36 @@ def _ranges(freqs: FloatArray) -> str:
     return ", ".join(f"{f:.4g}" for f in freqs)
 
 
-def _warnings(
-    p: TwoInertiaParams, se: dict[str, float], data: FrequencyData, at_bound: list[str]
-) -> list[str]:
-    notes = []
+def _undetermined(
+    p: TwoInertiaParams, se: ParameterValues, data: FrequencyData, at_bound: list[str]
+) -> dict[str, list[str]]:
+    """The parameters the data do not determine, each with its reasons: an anti-resonance
+    outside the band (J_L, B_L, K), a resonance above it (J_M, K: below the resonance the
+    joint moves as one body), a bound reached, a relative standard error above
+    :data:`POORLY_DETERMINED`."""
+    reasons: dict[str, list[str]] = {}
     f_lo, f_hi = float(data.freq_Hz[0]), float(data.freq_Hz[-1])
     f_a, f_r = antiresonance(p) / (2 * np.pi), resonance(p) / (2 * np.pi)
     if not f_lo <= f_a <= f_hi:
-        notes.append(
-            f"no anti-resonance in the band {f_lo:g}–{f_hi:g} Hz (the fit puts it at "
-            f"{f_a:.4g} Hz): the data do not determine J_L, B_L and K"
+        why = (
+            f"no anti-resonance in the band {f_lo:g}–{f_hi:g} Hz (the fit puts it at {f_a:.4g} Hz)"
         )
-    if not f_lo <= f_r <= f_hi:
-        notes.append(
-            f"no resonance in the band {f_lo:g}–{f_hi:g} Hz (the fit puts it at {f_r:.4g} Hz):"
-            " the data do not determine J_M and K"
-        )
+        for key in ("J_L", "B_L", "K"):
+            reasons.setdefault(key, []).append(why)
+    if f_r > f_hi:
+        why = f"no resonance in the band {f_lo:g}–{f_hi:g} Hz (the fit puts it at {f_r:.4g} Hz)"
+        for key in ("J_M", "K"):
+            reasons.setdefault(key, []).append(why)
     for key in at_bound:
-        notes.append(f"{key} is not determined by the data (the fit drives it to a bound)")
+        reasons.setdefault(key, []).append("the fit drives it to a bound")
     for key in FIT_KEYS:
-        if key in at_bound:
-            continue
         rel = se[key] / float(getattr(p, key))
-        if not rel <= POORLY_DETERMINED:
-            notes.append(
-                f"{key} is not determined by the data: standard error {100 * rel:.3g} % of "
-                "the estimate"
-            )
-    return notes
+        if key not in at_bound and not rel <= POORLY_DETERMINED:
+            reasons.setdefault(key, []).append(f"standard error {100 * rel:.3g} % of the estimate")
+    return {key: reasons[key] for key in FIT_KEYS if key in reasons}
+
+
+def _warnings(reasons: dict[str, list[str]]) -> list[str]:
+    return [
+        f"{key} is not determined by the data: {'; '.join(why)}" for key, why in reasons.items()
+    ]
