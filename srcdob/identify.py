@@ -13,11 +13,9 @@ Two kinds of data, both CSV with a header row (lines starting with ``#`` are com
   friction regressor are estimated by :func:`srcdob.spectral.log_response`.
 
 The model (:func:`model_response`) is the two-inertia ``P_MM`` of :mod:`srcdob.plant` behind a
-transport delay ``τ`` and, when the data were sampled, a zero-order hold at the sample time
-``T`` (the drive's measurement of a held torque): the pulse response
-``(1 − e^(−jωT))/(jT) Σ_k P(j ω_k)/ω_k``, ``ω_k = ω + 2πk/T``, summed over ``|k| ≤ 8``
-(exact to about ``2 (ωT/2π)⁴/8³``, 1e-5 at a fifth of the sample rate). With the gear ratio
-``n`` known, the five parameters J_M, B_M, J_L, B_L, K are all determined by ``P_MM``: its
+transport delay ``τ`` and, when the data were sampled, the exact zero-order-hold
+discretisation at the sample time ``T`` (the drive's measurement of a held torque). With the
+gear ratio ``n`` known, the five parameters J_M, B_M, J_L, B_L, K are all determined by ``P_MM``: its
 rational form ``N(s)/(s D(s))`` has two zero and four pole coefficients, one fixed by scale.
 
 A core module: no optimiser (the fit is :mod:`srcdob.optimise.fit`).
@@ -40,7 +38,6 @@ from srcdob.params import TwoInertiaParams, unknown_key
 from srcdob.plant import StateSpace, zoh
 
 __all__ = [
-    "ALIAS_TERMS",
     "FIT_KEYS",
     "FRF_COLUMNS",
     "LOG_COLUMNS",
@@ -73,7 +70,6 @@ FRF_COLUMNS = ("freq_Hz", "mag_dB", "phase_deg", "real", "imag", "coherence")
 LOG_COLUMNS = ("t", "T_M", "theta_M", "theta_L", "excitation")
 MIN_POINTS = 10  # frequency points needed for five parameters (and a delay) with some to spare
 MIN_LOG_SAMPLES = 1024
-ALIAS_TERMS = 8
 DATA_FILE_LIMIT = 256 << 20
 _UNIFORM_RTOL = 1e-6
 MAX_MAG_DB = 600.0  # |mag_dB| at most (10^±30): beyond, a response in any unit over- or underflows
@@ -182,21 +178,11 @@ def model_response(
     omega: ArrayLike,
     delay: float = 0.0,
     sample_time: float | None = None,
-    terms: int = ALIAS_TERMS,
 ) -> ComplexArray:
-    """The fitted model: ``P_MM`` behind the delay ``delay`` (s) and, with ``sample_time``, a
-    zero-order hold sampled at that time (the aliasing sum of the module's docstring)."""
-    w = np.asarray(omega, dtype=float)
-    if sample_time is None:
-        H = continuous_response(p, w)
-    else:
-        ws = 2 * np.pi / sample_time
-        total = np.zeros(w.shape, dtype=complex)
-        for k in range(-terms, terms + 1):
-            wk = w + k * ws
-            total += continuous_response(p, wk) / wk
-        H = (1 - np.exp(-1j * w * sample_time)) / (1j * sample_time) * total
-    return np.asarray(H * np.exp(-1j * w * delay), dtype=complex)
+    """The fitted model: ``P_MM`` behind the delay ``delay`` (s) and, with ``sample_time``,
+    the exact zero-order hold sampled at that time (:func:`response`; the fit's casadi model,
+    :mod:`srcdob.optimise.fit_problem`, is the same response built symbolically)."""
+    return response(p, omega, delay=delay, sample_time=sample_time)
 
 
 def plant_system(p: TwoInertiaParams, gravity: float = 0.0) -> StateSpace:
@@ -226,7 +212,7 @@ def response(
 ) -> ComplexArray:
     """The exact response a measurement sees: continuous, or with ``sample_time`` the exact
     zero-order-hold discretisation (:func:`srcdob.plant.zoh`), behind ``delay`` seconds.
-    (:func:`model_response` is the fit's form of the same, without ``gravity``.)"""
+    (:func:`model_response` is the fit's name for the same, without ``gravity``.)"""
     w = np.asarray(omega, dtype=float)
     if sample_time is None:
         H = continuous_response(p, w, gravity)

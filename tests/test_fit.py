@@ -310,10 +310,16 @@ def test_bad_options_are_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[st
     path.write_text(_frf_text(_good_rows()), "utf-8")
     out = ["--out", str(tmp_path / "o")]
     for extra, needle in (
-        (["--gear-ratio", "0"], "--gear-ratio = 0.0: must be a finite number > 0"),
+        (["--gear-ratio", "0"], "--gear-ratio = 0.0: must be a finite number in (0, 1e+06]"),
         (["--gear-ratio", "-3"], "--gear-ratio = -3.0"),
-        (["--gear-ratio", "120", "--band", "2000", "3000"], "0 frequency points left by --band"),
-        (["--gear-ratio", "120", "--exclude", "0", "5000"], "0 frequency points left by --exclude"),
+        (
+            ["--gear-ratio", "120", "--band", "2000", "3000"],
+            "--band = [2000.0, 3000.0]: 0 frequency points left",
+        ),
+        (
+            ["--gear-ratio", "120", "--exclude", "0", "5000"],
+            "--exclude = [0.0, 5000.0]: 0 frequency points left",
+        ),
     ):
         code, _, err = _run(["fit", str(path), *extra, *out], capsys)
         assert code == 2, err

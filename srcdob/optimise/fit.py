@@ -316,8 +316,8 @@ def _outliers(problem: FitProblem, x: FloatArray, weights: Weights) -> NDArray[n
 @dataclass
 class _Fit:
     """The state of one fit while it runs (not part of the result): the problem on all points
-    and on the evenly spaced subset ``idx`` of at most :data:`_SEARCH_POINTS` that the delay
-    search and the profile use."""
+    and on the subset ``idx`` of at most :data:`_SEARCH_POINTS`, spread in log-frequency, that
+    the delay search and the profile use."""
 
     data: FrequencyData
     problem: FitProblem
@@ -349,6 +349,17 @@ class _Fit:
 
     def on_sub(self, weights: Weights) -> Weights:
         return weights[0][self.idx], weights[1][self.idx]
+
+
+def _spread_indices(freq_Hz: FloatArray, count: int) -> NDArray[np.intp]:
+    """At most ``count`` indices spread evenly in log-frequency (all of them when there are
+    fewer): linear bins keep the low band, where the modes often are."""
+    m = freq_Hz.size
+    if m <= count:
+        return np.arange(m)
+    targets = np.geomspace(freq_Hz[0], freq_Hz[-1], count)
+    idx = np.clip(np.searchsorted(freq_Hz, targets), 0, m - 1)
+    return np.unique(np.concatenate([idx, [0, m - 1]])).astype(np.intp)
 
 
 def _validated(
@@ -418,7 +429,7 @@ def fit_frequency_response(
         data, n=n, sample_time=T, delay_scale=delay_scale, friction_scale=friction_scale
     )
     m = data.freq_Hz.size
-    idx = np.unique(np.linspace(0, m - 1, min(m, _SEARCH_POINTS)).round().astype(np.intp))
+    idx = _spread_indices(data.freq_Hz, _SEARCH_POINTS)
     sub = problem
     if idx.size < m:
         sub = FitProblem(

@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from srcdob.identify import ALIAS_TERMS, FIT_KEYS, FrequencyData
+from srcdob.identify import FIT_KEYS, FrequencyData
 from srcdob.params import TwoInertiaParams
 
 __all__ = [
@@ -42,6 +42,8 @@ VARIABLES = (*FIT_KEYS, "delay", "friction")
 DELAY, FRICTION = 5, 6
 _BOUND = 25.0  # ln(parameter) within ±25 of the start
 _DAMPING_FLOOR = 1e-7  # of critical damping: the least damping the fit considers
+_SQUARINGS = 30  # the sampled model's scaling and squaring (see _sampled)
+_TAYLOR = 8
 # IPOPT's statuses of a solution (a search direction below rounding: converged as far as the
 # data's own rounding allows)
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
@@ -77,6 +79,62 @@ class Solution:
         return self.status in _CONVERGED
 
 
+def _sampled(
+    J_M: Any, B_M: Any, JL: Any, BL: Any, K: Any, T: float, omega: FloatArray
+) -> tuple[Any, Any]:
+    """Real and imaginary parts of the exact zero-order-hold response ``θ_M/T_M`` at
+    ``omega``, symbolically in the parameters (load quantities referred to the motor).
+
+    ``E = expm([[A, B], [0, 0]] T)`` holds ``Φ`` and ``Γ`` of the sampled plant; it is computed
+    as ``Ẽ = E − I`` by scaling and squaring (a Taylor series of ``Ẽ`` for ``T/2³⁰``, then
+    ``Ẽ ← Ẽ (2I + Ẽ)`` thirty times: no ``1 + small`` is ever formed, and a mode up to 10⁴
+    times the sample rate keeps the series' argument below one). In the delta operator
+    ``δ = (z − 1)/T`` the response is ``C (δI − F)⁻¹ G`` with ``F = (Φ − I)/T``, ``G = Γ/T``,
+    whose characteristic polynomial and adjugate come from the Faddeev–LeVerrier recursion;
+    near ``z = 1`` (the low band of a fast drive) the delta form keeps the accuracy that
+    polynomials in ``z`` lose. In the motor's states ``θ_M, ω_M`` and the load's referred to
+    the motor (``θ_L' = n θ_L``), ``P_MM`` is that of :mod:`srcdob.plant`."""
+    A = ca.MX.zeros(5, 5)
+    A[0, 1] = 1.0
+    A[1, 0], A[1, 1], A[1, 2], A[1, 4] = -K / J_M, -B_M / J_M, K / J_M, 1.0 / J_M
+    A[2, 3] = 1.0
+    A[3, 0], A[3, 2], A[3, 3] = K / JL, -K / JL, -BL / JL
+    h = T / 2.0**_SQUARINGS
+    M = A * h
+    term, E = M, M
+    for k in range(2, _TAYLOR + 1):
+        term = term @ M / k
+        E = E + term
+    eye = ca.DM.eye(5)
+    for _ in range(_SQUARINGS):
+        E = E @ (2 * eye + E)
+    F, G = E[:4, :4] / T, E[:4, 4] / T
+    # Faddeev–LeVerrier: adj(δI − F) = Σ N_k δ^(4−k), det(δI − F) = δ⁴ + Σ c_j δ^j
+    eye4 = ca.DM.eye(4)
+    N = eye4
+    c = [None] * 4
+    numerator = [N[0, :] @ G]
+    for k in range(1, 5):
+        FN = F @ N
+        c[4 - k] = -ca.trace(FN) / k
+        if k < 4:
+            N = FN + c[4 - k] * eye4
+            numerator.append(N[0, :] @ G)
+    zr, zi = np.cos(omega * T) - 1.0, np.sin(omega * T)
+    dr, di = ca.DM(zr / T), ca.DM(zi / T)
+
+    def horner(coefs: list[Any]) -> tuple[Any, Any]:
+        pr, pi = coefs[0], 0 * dr
+        for coef in coefs[1:]:
+            pr, pi = pr * dr - pi * di + coef, pr * di + pi * dr
+        return pr, pi
+
+    nr, ni = horner(numerator)  # δ³ … δ⁰
+    qr, qi = horner([1.0, c[3], c[2], c[1], c[0]])
+    mag = qr**2 + qi**2
+    return (nr * qr + ni * qi) / mag, (ni * qr - nr * qi) / mag
+
+
 class FitProblem:
     """The weighted residuals of ``data`` (gear ratio ``n``; ``sample_time``: the hold in the
     model, ``None`` for continuous data) and their solver."""
@@ -110,6 +168,8 @@ class FitProblem:
         }
 
     def _residuals(self, x: Any, w: Any) -> Any:
+        """The weighted residuals; the plant's response continuous or, sampled, the exact
+        zero-order hold (:func:`_sampled`)."""
         J_M, B_M, J_L, B_L, K = (ca.exp(x[i]) for i in range(5))
         n2 = self.n**2
         JL, BL = J_L / n2, B_L / n2
@@ -129,15 +189,7 @@ class FitProblem:
         if T is None:
             re, im = plant(omega)
         else:
-            ws = 2 * np.pi / T
-            re, im = 0, 0
-            for k in range(-ALIAS_TERMS, ALIAS_TERMS + 1):
-                wk = omega + k * ws
-                pr, pi = plant(wk)
-                re, im = re + pr / ca.DM(wk), im + pi / ca.DM(wk)
-            # times (1 − e^(−jωT))/(jT) = (sin ωT − j(1 − cos ωT))/T
-            hr, hi = np.sin(omega * T) / T, -(1 - np.cos(omega * T)) / T
-            re, im = re * ca.DM(hr) - im * ca.DM(hi), re * ca.DM(hi) + im * ca.DM(hr)
+            re, im = _sampled(J_M, B_M, JL, BL, K, T, omega)
         phi = ca.DM(omega) * (x[DELAY] * self.delay_scale)
         c, s = ca.cos(phi), ca.sin(phi)
         re, im = re * c + im * s, im * c - re * s

@@ -1,0 +1,341 @@
+"""``srcdob fit`` on data from an independent generator (``tests/fit_cases.py``, no srcdob code):
+the cases of issue 19 (delay, linear bins, a resonance near Nyquist, closed loop, friction) and
+the data of issue 16 that no two-inertia model explains. Each fit is right within J_M, J_L,
+K 3 %, B_L 25 % with the truth within ±3 standard errors, or exits 1 with its reason and no
+study file."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fit_cases as fc
+from srcdob import identify
+from srcdob.cli import main
+from srcdob.identify import FIT_KEYS, FrequencyData, TimeLog
+from srcdob.optimise.fit import FitResult, fit_frequency_response
+from srcdob.params import load_study
+
+T = 1e-4
+PD = (
+    (fc.KNEE.J_M + fc.KNEE.J_L / fc.KNEE.n**2) * (2 * math.pi * 10) ** 2,
+    2 * 0.7 * (2 * math.pi * 10) * (fc.KNEE.J_M + fc.KNEE.J_L / fc.KNEE.n**2),
+)  # a PD position loop of about 10 Hz on the knee
+
+
+def _errors(result: FitResult, joint: fc.Joint) -> dict[str, float]:
+    return {k: float(getattr(result.estimate, k)) / getattr(joint, k) - 1 for k in FIT_KEYS}
+
+
+def _within_bounds(result: FitResult, joint: fc.Joint, se_keys: tuple[str, ...] = FIT_KEYS):
+    err = _errors(result, joint)
+    for key in ("J_M", "J_L", "K"):
+        assert abs(err[key]) < 0.03, (key, err)
+    assert abs(err["B_L"]) < 0.25, err
+    for key in se_keys:  # the truth inside the reported ±3 standard errors
+        true, est = getattr(joint, key), float(getattr(result.estimate, key))
+        assert abs(est - true) <= 3 * result.standard_error[key], (key, est, true, err)
+    assert result.check.passed, [o.detail for o in result.check.failures]
+
+
+def _log_data(log: fc.Log, excitation: bool = False) -> tuple[FrequencyData, TimeLog]:
+    tl = TimeLog(
+        log.t, log.T_M, log.theta_M, log.theta_L, "<test>", log.excitation if excitation else None
+    )
+    return identify.select_band(identify.h1_estimate(tl), min_coherence=0.5), tl
+
+
+def _run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    code = main(args)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+# ---------------------------------------------------------------------------------------------
+# issue 19: the delay, sampled data, closed loop, friction
+
+
+@pytest.mark.slow
+def test_multisine_log_with_one_sample_of_delay(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # the log that gave delay 5 samples, J_M → 0, K +38,000 % with exit 0
+    u = fc.multisine(T, 10.0, (1.0, 1000.0), 0.2, seed=3)
+    log = fc.simulate(fc.KNEE, u, T=T, delay=1, counts=65536)
+    path = tmp_path / "multisine.csv"
+    path.write_text(log.text(), "utf-8")
+    out = tmp_path / "fit"
+    code, _, err = _run(["fit", str(path), "--gear-ratio", "120", "--out", str(out),
+                         "--formats", "png"], capsys)  # fmt: skip
+    assert code == 0, err
+    study = load_study(out / "study.toml")
+    assert study.implementation.sample_time == T  # the log's t column
+    assert study.implementation.delay_samples == 1
+    lo, hi = study.uncertainty["J_L"]
+    assert lo < fc.KNEE.J_L < hi
+    data, _ = _log_data(log)
+    result = fit_frequency_response(data, fc.KNEE.n)
+    assert result.sample_time == T
+    assert result.delay == pytest.approx(T, rel=0.02)
+    _within_bounds(result, fc.KNEE)
+    profile = result.delay_profile
+    assert profile is not None
+    assert profile.delay_s[0] == 0.0 and profile.bound_s > 4 * T
+    best = int(np.argmin(profile.criterion))
+    assert abs(profile.delay_s[best] - T) <= profile.delay_s[1]  # the profile's lowest point
+
+
+def _linear_bins(top: float) -> np.ndarray:
+    return np.arange(1.0, top + 0.5, 1.0)
+
+
+@pytest.mark.parametrize("top", [1000.0, 1630.0, 2287.0, 2865.0, 3500.0, 4500.0])
+def test_exact_sampled_frf_on_linear_bins(top: float) -> None:
+    # the knee on a 10 kHz drive with one sample of delay, measured up to `top`
+    f = _linear_bins(top)
+    H = fc.frf(fc.KNEE, f, delay=T, sample_time=T)
+    result = fit_frequency_response(FrequencyData(f, H), fc.KNEE.n, sample_time=T)
+    assert max(abs(e) for e in _errors(result, fc.KNEE).values()) < 1e-6
+    assert result.delay == pytest.approx(T, rel=1e-6)
+    assert result.check.passed
+
+
+@pytest.mark.parametrize("top", [1000.0, 2287.0, 4500.0])
+def test_exact_continuous_frf_with_a_delay_on_linear_bins(top: float) -> None:
+    f = _linear_bins(top)
+    H = fc.frf(fc.KNEE, f, delay=1.5 * T)
+    result = fit_frequency_response(FrequencyData(f, H), fc.KNEE.n)
+    assert max(abs(e) for e in _errors(result, fc.KNEE).values()) < 1e-9
+    assert result.delay == pytest.approx(1.5 * T, rel=1e-9)
+    assert result.check.passed
+
+
+@pytest.mark.parametrize("spacing", ["log", "linear"])
+def test_resonance_at_400_hz_on_a_1_khz_drive(
+    spacing: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    joint = fc.joint_with_resonance(400.0)
+    f = np.geomspace(1.0, 450.0, 400) if spacing == "log" else np.arange(1.0, 450.5, 1.0)
+    H = fc.noisy(fc.frf(joint, f, delay=1e-3, sample_time=1e-3), 2.0, 2.0, seed=4)
+    result = fit_frequency_response(FrequencyData(f, H), joint.n, sample_time=1e-3)
+    _within_bounds(result, joint, ("J_M", "J_L", "B_L", "K"))
+    # without the drive's sample time the continuous model cannot fit it: exit 1, and why
+    path = tmp_path / "fast.csv"
+    path.write_text(fc.frf_text(f, H), "utf-8")
+    out = tmp_path / "fit"
+    code, _, err = _run(["fit", str(path), "--gear-ratio", "50", "--out", str(out),
+                         "--formats", "png"], capsys)  # fmt: skip
+    assert code == 1, err
+    assert "--sample-time" in err
+    assert not (out / "study.toml").exists()
+    assert (out / "fit.json").exists()
+    code, _, err = _run(["fit", str(path), "--gear-ratio", "50", "--out", str(out),
+                         "--sample-time", "1e-3", "--formats", "png"], capsys)  # fmt: skip
+    assert code == 0, err
+    assert load_study(out / "study.toml").implementation.sample_time == 1e-3
+
+
+@pytest.mark.slow
+def test_closed_loop_log_with_the_excitation_column() -> None:
+    u = fc.multisine(T, 10.0, (1.0, 1000.0), 0.2, seed=4)
+    log = fc.simulate(fc.KNEE, u, T=T, delay=1, angle_noise=2e-4, pd=PD, seed=5)
+    data, _ = _log_data(log, excitation=True)
+    assert data.estimator.startswith("instrumental variable")
+    result = fit_frequency_response(data, fc.KNEE.n)
+    _within_bounds(result, fc.KNEE, ("J_M", "J_L", "B_L", "K"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("band", [None, (1.0, 1000.0)])
+def test_closed_loop_log_without_it_is_exit_1_naming_feedback(
+    band: tuple[float, float] | None, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    u = fc.multisine(T, 10.0, (1.0, 1000.0), 0.2, seed=4)
+    log = fc.simulate(fc.KNEE, u, T=T, delay=1, angle_noise=2e-4, pd=PD, seed=5)
+    path = tmp_path / "closed.csv"
+    path.write_text(log.text(), "utf-8")
+    out = tmp_path / "fit"
+    extra = [] if band is None else ["--band", str(band[0]), str(band[1])]
+    code, _, err = _run(["fit", str(path), "--gear-ratio", "120", "--out", str(out),
+                         "--formats", "png", *extra], capsys)  # fmt: skip
+    assert code == 1, err
+    assert "'excitation'" in err
+    assert not (out / "study.toml").exists()
+    if band is not None:  # the H1 above the band is the controller's, not the plant's
+        assert "closed-loop" in err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("loop", ["open", "closed"])
+def test_coulomb_friction_is_estimated_beside_the_plant(loop: str) -> None:
+    u = fc.multisine(T, 10.0, (1.0, 1000.0), 0.2, seed=6)
+    pd = None if loop == "open" else PD
+    noise = 0.0 if loop == "open" else 2e-4
+    log = fc.simulate(fc.KNEE, u, T=T, delay=1, coulomb=0.002, pd=pd, angle_noise=noise, seed=7)
+    data, _ = _log_data(log, excitation=loop == "closed")
+    result = fit_frequency_response(data, fc.KNEE.n)
+    _within_bounds(result, fc.KNEE)  # B_M too: viscous damping, not friction
+    assert result.friction is not None and result.standard_error.friction is not None
+    assert abs(result.friction - 0.002) <= 3 * result.standard_error.friction
+    assert any(w.startswith("Coulomb friction") for w in result.warnings)
+
+
+# ---------------------------------------------------------------------------------------------
+# issue 16: data no two-inertia model explains are exit 1, never a proposed study
+
+
+def _knee_frf(f: np.ndarray) -> np.ndarray:
+    return fc.frf(fc.KNEE, f)
+
+
+def _clipped_log() -> fc.Log:
+    u = fc.multisine(T, 4.0, (1.0, 1000.0), 0.2, seed=8)
+    return fc.simulate(fc.KNEE, u, T=T, delay=1, clip=0.25)
+
+
+@pytest.mark.parametrize(
+    "case", ["random noise", "constant response", "phase in radians", "clipped torque"]
+)
+def test_data_the_model_cannot_explain_is_exit_1_without_a_study(
+    case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rng = np.random.default_rng(11)
+    f = np.geomspace(1.0, 1000.0, 300)
+    if case == "random noise":
+        H = 10 ** (rng.normal(-20, 35, f.size) / 20) * np.exp(
+            1j * rng.uniform(-np.pi, np.pi, f.size)
+        )
+        text = fc.frf_text(f, H)
+    elif case == "constant response":
+        text = fc.frf_text(f, np.full(f.size, 10 ** (33.5 / 20), dtype=complex))
+    elif case == "phase in radians":
+        text = fc.frf_text(f, fc.noisy(_knee_frf(f), 1.0, 1.0, seed=2), phase_unit="rad")
+    else:
+        text = _clipped_log().text()
+    path = tmp_path / "bad.csv"
+    path.write_text(text, "utf-8")
+    out = tmp_path / "fit"
+    code, stdout, err = _run(["fit", str(path), "--gear-ratio", "120", "--out", str(out),
+                              "--formats", "png"], capsys)  # fmt: skip
+    assert code == 1, (stdout, err)
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("srcdob fit: the fitted model does not explain the data"), last
+    assert "try:" in last
+    assert not (out / "study.toml").exists()
+    assert "rejected" in (out / "fit.json").read_text("utf-8")
+
+
+@pytest.mark.parametrize(
+    ("rows", "extra", "needle"),
+    [
+        ("zero torque", [], "T_M = 0.0: the column is constant"),
+        ("frf", ["--gear-ratio", "1e308"], "--gear-ratio = 1e+308: must be a finite number in"),
+        ("1e5 dB", [], "mag_dB = 100000.0: must be within ±600 dB"),
+    ],
+)
+def test_hostile_values_are_exit_2_naming_the_field(
+    rows: str, extra: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = np.geomspace(1.0, 1000.0, 50)
+    if rows == "zero torque":
+        t = np.arange(2000) * T
+        text = "t,T_M,theta_M\n" + "".join(f"{x!r},0.0,{math.sin(x)!r}\n" for x in t)
+    else:
+        text = fc.frf_text(f, _knee_frf(f))
+        if rows == "1e5 dB":
+            lines = text.splitlines()
+            cells = lines[5].split(",")
+            lines[5] = ",".join([cells[0], "100000.0", cells[2]])
+            text = "\n".join(lines) + "\n"
+    path = tmp_path / "data.csv"
+    path.write_text(text, "utf-8")
+    out = tmp_path / "fit"
+    args = ["fit", str(path), "--out", str(out), *(extra or ["--gear-ratio", "120"])]
+    code, _, err = _run(args, capsys)
+    assert code == 2, err
+    assert len(err.strip().splitlines()) == 1, err
+    assert needle in err, err
+    assert not out.exists()
+
+
+_GOOD_NAMES = ["knee fit", "Knie – links", 'a "quoted" name', "back\\slash"]
+_BAD_NAMES = [
+    "",
+    "   ",
+    "two\nlines",
+    "tab\there",
+    "del\x7f",
+    'quote"\nnewline',
+    "nul\x00",
+    "sep\u2028",
+]
+
+
+def _knee_file(tmp_path: Path, name: str = "knee.csv") -> Path:
+    f = np.geomspace(1.0, 1000.0, 200)
+    path = tmp_path / name
+    path.write_text(fc.frf_text(f, fc.noisy(_knee_frf(f), 1.0, 1.0, seed=3)), "utf-8")
+    return path
+
+
+@pytest.mark.parametrize("name", _BAD_NAMES)
+def test_a_name_with_control_characters_is_exit_2(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "fit"
+    args = ["fit", str(_knee_file(tmp_path)), "--gear-ratio", "120", "--name", name,
+            "--out", str(out)]  # fmt: skip
+    code, _, err = _run(args, capsys)
+    assert code == 2, err
+    assert err.startswith("srcdob fit: error: --name = "), err
+    assert len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("name", _GOOD_NAMES)
+def test_every_study_written_loads_back_with_its_name(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "fit"
+    data = _knee_file(tmp_path, 'odd\nname "x".csv')  # a data file whose name holds a newline
+    args = ["fit", str(data), "--gear-ratio", "120", "--name", name, "--out", str(out),
+            "--formats", "png"]  # fmt: skip
+    code, _, err = _run(args, capsys)
+    assert code == 0, err
+    text = (out / "study.toml").read_text("utf-8")
+    study = load_study(out / "study.toml")
+    assert study.name == name
+    assert study.source["data"] == 'odd\nname "x".csv'
+    assert tomllib.loads(text)["source"]["data"] == study.source["data"]
+    assert all(line.startswith("#") or "odd" not in line or "=" in line
+               for line in text.splitlines())  # fmt: skip
+
+
+def test_library_errors_name_the_python_parameters() -> None:
+    f = np.geomspace(1.0, 1000.0, 50)
+    data = FrequencyData(f, _knee_frf(f))
+    from srcdob.errors import InputError
+
+    for kwargs, field in (
+        ({"n": -1.0}, "n"),
+        ({"n": 1e308}, "n"),
+        ({"n": 120.0, "delay": -1.0}, "delay"),
+        ({"n": 120.0, "sample_time": 0.0}, "sample_time"),
+        ({"n": 120.0, "sample_time": 1e-3}, "sample_time"),  # the data reach beyond Nyquist
+        ({"n": 120.0, "point_weight": np.zeros(f.size)}, "point_weight"),
+    ):
+        with pytest.raises(InputError) as info:
+            fit_frequency_response(data, **kwargs)  # type: ignore[arg-type]
+        assert info.value.field == field, (kwargs, str(info.value))
+    with pytest.raises(InputError) as info:
+        identify.select_band(data, band=(2000.0, 3000.0))
+    assert info.value.field == "band"
+    log = TimeLog(np.arange(2000) * T, np.sin(np.arange(2000.0)), np.cos(np.arange(2000.0)))
+    with pytest.raises(InputError) as info:
+        identify.h1_estimate(log, segment=10)
+    assert info.value.field == "segment"
