@@ -15,8 +15,9 @@ Two kinds of data, both CSV with a header row (lines starting with ``#`` are com
 The model (:func:`model_response`) is the two-inertia ``P_MM`` of :mod:`srcdob.plant` behind a
 transport delay ``τ`` and, when the data were sampled, the exact zero-order-hold
 discretisation at the sample time ``T`` (the drive's measurement of a held torque). With the
-gear ratio ``n`` known, the five parameters J_M, B_M, J_L, B_L, K are all determined by ``P_MM``: its
-rational form ``N(s)/(s D(s))`` has two zero and four pole coefficients, one fixed by scale.
+gear ratio ``n`` known, the five parameters J_M, B_M, J_L, B_L, K are all determined by
+``P_MM``: its rational form ``N(s)/(s D(s))`` has two zero and four pole coefficients, one fixed
+by scale.
 
 A core module: no optimiser (the fit is :mod:`srcdob.optimise.fit`).
 """

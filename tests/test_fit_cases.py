@@ -10,10 +10,10 @@ import math
 import tomllib
 from pathlib import Path
 
+import fit_cases as fc
 import numpy as np
 import pytest
 
-import fit_cases as fc
 from srcdob import identify
 from srcdob.cli import main
 from srcdob.identify import FIT_KEYS, FrequencyData, TimeLog
@@ -31,7 +31,7 @@ def _errors(result: FitResult, joint: fc.Joint) -> dict[str, float]:
     return {k: float(getattr(result.estimate, k)) / getattr(joint, k) - 1 for k in FIT_KEYS}
 
 
-def _within_bounds(result: FitResult, joint: fc.Joint, se_keys: tuple[str, ...] = FIT_KEYS):
+def _within_bounds(result: FitResult, joint: fc.Joint, se_keys: tuple[str, ...] = FIT_KEYS) -> None:
     err = _errors(result, joint)
     for key in ("J_M", "J_L", "K"):
         assert abs(err[key]) < 0.03, (key, err)
@@ -84,7 +84,8 @@ def test_multisine_log_with_one_sample_of_delay(
     _within_bounds(result, fc.KNEE)
     profile = result.delay_profile
     assert profile is not None
-    assert profile.delay_s[0] == 0.0 and profile.bound_s > 4 * T
+    assert profile.delay_s[0] == 0.0
+    assert profile.bound_s > 4 * T
     best = int(np.argmin(profile.criterion))
     assert abs(profile.delay_s[best] - T) <= profile.delay_s[1]  # the profile's lowest point
 
@@ -179,7 +180,8 @@ def test_coulomb_friction_is_estimated_beside_the_plant(loop: str) -> None:
     data, _ = _log_data(log, excitation=loop == "closed")
     result = fit_frequency_response(data, fc.KNEE.n)
     _within_bounds(result, fc.KNEE)  # B_M too: viscous damping, not friction
-    assert result.friction is not None and result.standard_error.friction is not None
+    assert result.friction is not None
+    assert result.standard_error.friction is not None
     assert abs(result.friction - 0.002) <= 3 * result.standard_error.friction
     assert any(w.startswith("Coulomb friction") for w in result.warnings)
 
@@ -244,7 +246,7 @@ def test_hostile_values_are_exit_2_naming_the_field(
     f = np.geomspace(1.0, 1000.0, 50)
     if rows == "zero torque":
         t = np.arange(2000) * T
-        text = "t,T_M,theta_M\n" + "".join(f"{x!r},0.0,{math.sin(x)!r}\n" for x in t)
+        text = "t,T_M,theta_M\n" + "".join(f"{float(x)!r},0.0,{math.sin(x)!r}\n" for x in t)
     else:
         text = fc.frf_text(f, _knee_frf(f))
         if rows == "1e5 dB":
@@ -330,12 +332,13 @@ def test_library_errors_name_the_python_parameters() -> None:
         ({"n": 120.0, "point_weight": np.zeros(f.size)}, "point_weight"),
     ):
         with pytest.raises(InputError) as info:
-            fit_frequency_response(data, **kwargs)  # type: ignore[arg-type]
+            fit_frequency_response(data, **kwargs)
         assert info.value.field == field, (kwargs, str(info.value))
     with pytest.raises(InputError) as info:
         identify.select_band(data, band=(2000.0, 3000.0))
     assert info.value.field == "band"
-    log = TimeLog(np.arange(2000) * T, np.sin(np.arange(2000.0)), np.cos(np.arange(2000.0)))
+    t = np.arange(2000, dtype=float) * T
+    log = TimeLog(t, np.sin(np.arange(2000.0)), np.cos(np.arange(2000.0)))
     with pytest.raises(InputError) as info:
         identify.h1_estimate(log, segment=10)
     assert info.value.field == "segment"

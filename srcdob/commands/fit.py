@@ -86,7 +86,11 @@ def _flag(err: InputError) -> InputError:
 def check_name(name: str) -> str:
     """``--name``: a non-empty name of at most 200 characters, none of them a control,
     format or unassigned character (the study file escapes the rest)."""
-    bad = [ch for ch in name if unicodedata.category(ch).startswith("C")]
+    bad = [
+        ch
+        for ch in name
+        if unicodedata.category(ch)[0] == "C" or unicodedata.category(ch) in ("Zl", "Zp")
+    ]
     if not name.strip() or bad or len(name) > _NAME_LIMIT:
         raise InputError(
             "--name", name, f"must be a non-empty name of at most {_NAME_LIMIT} characters "

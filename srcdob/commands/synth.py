@@ -98,8 +98,11 @@ def _finite_plant(p: TwoInertiaParams, omega: list[float], sample_time: float | 
             sys = zoh(identify.plant_system(p), sample_time)
             ok = all(bool(np.all(np.isfinite(M))) for M in (sys.A, sys.B))
     if not ok:
-        key = max(("J_M", "B_M", "J_L", "B_L", "K", "n"),
-                  key=lambda k: abs(math.log10(max(abs(float(getattr(p, k))), 1e-300))))  # fmt: skip
+
+        def size(k: str) -> float:
+            return abs(math.log10(max(abs(float(getattr(p, k))), 1e-300)))
+
+        key = max(("J_M", "B_M", "J_L", "B_L", "K", "n"), key=size)
         raise InputError(
             f"plant.{key}", float(getattr(p, key)),
             "the plant's response over- or underflows at these values (not finite at "

@@ -103,6 +103,8 @@ _OUTLIER_FLOOR = 0.05  # ... and its own error exceeds this (ln or rad: 0.43 dB,
 _PROFILE_POINTS = 61  # at most this many delays in the reported profile
 _HELD_OUT = 4  # every fourth point is held out by the self-check
 _SEARCH_POINTS = 400  # the delay search and the profile run on at most this many points
+NOISY_DB = 3.0  # data whose noise exceeds 3 dB or 20° at the median determine nothing
+NOISY_DEG = 20.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -542,13 +544,16 @@ def _result(
     profile: DelayProfile | None, iterations: int, settings: FitSettings, factor: FloatArray,
 ) -> FitResult:  # fmt: skip
     problem, data = fit.problem, fit.data
-    x = best.x
-    p, tau, friction = problem.values(x)
     free = list(range(5))
     if fit.delay is None:
         free.append(DELAY)
     if problem.has_friction:
         free.append(FRICTION)
+    lo, hi = fit.bounds(best.x)
+    inside = [i for i in free if min(best.x[i] - lo[i], hi[i] - best.x[i]) > 1e-6]
+    x = problem.polish(best.x, weights, inside, (lo, hi)) if best.converged else best.x
+    best = Solution(x, problem.cost(x, weights), best.status, best.iterations)
+    p, tau, friction = problem.values(x)
     names = tuple(("J_M", "B_M", "J_L", "B_L", "K", "delay", "friction")[i] for i in free)
     r = problem.residuals(x, weights)
     J = problem.jacobian_at(x, weights)[:, free]
@@ -587,7 +592,6 @@ def _result(
         noise_mag_dB=float(20 / math.log(10) * np.median(noise[2])),
         noise_phase_deg=float(math.degrees(np.median(noise[3]))),
     )
-    lo, hi = fit.bounds(x)
     at_bound = [FIT_KEYS[i] for i in range(5) if min(x[i] - lo[i], hi[i] - x[i]) < 1e-6]
     undetermined = _undetermined(p, se, data, at_bound)
     notes = _warnings(undetermined)
@@ -686,6 +690,14 @@ def _self_check(  # noqa: PLR0917  (the pieces of one result, in one place)
             f"residuals {rm:.3g}× (magnitude) and {rp:.3g}× (phase) the noise the data imply "
             f"({noise_db:.3g} dB, {noise_deg:.3g}° at the median); at most {RATIO_LIMIT:g}, "
             f"or within {TOLERANCE_DB:g} dB and {TOLERANCE_DEG:g}° rms",
+        )
+    )  # fmt: skip
+    usable = noise_db <= NOISY_DB and noise_deg <= NOISY_DEG
+    outcomes.append(
+        CheckOutcome(
+            "noise", usable,
+            f"the data's noise {noise_db:.3g} dB, {noise_deg:.3g}° at the median (at most "
+            f"{NOISY_DB:g} dB and {NOISY_DEG:g}°: beyond, the data are mostly noise)",
         )
     )  # fmt: skip
     if part.size >= 20 and not (close_m and close_p):

@@ -14,6 +14,8 @@ Each test gives a :class:`CheckOutcome`; the fit passes when every one does (:cl
   or within :data:`TOLERANCE_DB` and :data:`TOLERANCE_DEG` rms: a systematic error that small
   is the estimator's (a chirp's H1 has about 0.02 dB and 0.2°; leakage near a sharp resonance),
   not a wrong plant's.
+* **noise** (usable) — that noise at most 3 dB and 20° at the median: beyond, the data are
+  mostly noise whatever a fit's standard errors say.
 * **structure** — a Wald–Wolfowitz runs test on the signs of each residual along frequency:
   too few runs (``z`` below :data:`RUNS_Z`) is structure the model leaves; not applied to a
   residual within the tolerance.

@@ -41,6 +41,7 @@ FloatArray = NDArray[np.float64]
 VARIABLES = (*FIT_KEYS, "delay", "friction")
 DELAY, FRICTION = 5, 6
 _BOUND = 25.0  # ln(parameter) within ±25 of the start
+_LIMIT = math.log(1e30)  # ... and every parameter within 1e-30 to 1e30 (SI)
 _DAMPING_FLOOR = 1e-7  # of critical damping: the least damping the fit considers
 _SQUARINGS = 30  # the sampled model's scaling and squaring (see _sampled)
 _TAYLOR = 8
@@ -59,7 +60,10 @@ def _options(hess: Any, iterations: int) -> dict[str, Any]:
         "ipopt.sb": "yes",
         "ipopt.max_iter": iterations,
         "ipopt.tol": 1e-12,
-        "ipopt.acceptable_tol": 1e-9,
+        # a point where the error has stayed below 1e-6 for ten iterations is as good as the
+        # data's rounding allows (IPOPT otherwise cycles there to its iteration limit)
+        "ipopt.acceptable_tol": 1e-6,
+        "ipopt.acceptable_iter": 10,
         "hess_lag": hess,
         "calc_lam_p": False,  # no multipliers of the weights (and no derivative of √w at 0)
     }
@@ -79,7 +83,7 @@ class Solution:
         return self.status in _CONVERGED
 
 
-def _sampled(
+def _sampled(  # noqa: PLR0917  (the plant's parameters, as in _residuals)
     J_M: Any, B_M: Any, JL: Any, BL: Any, K: Any, T: float, omega: FloatArray
 ) -> tuple[Any, Any]:
     """Real and imaginary parts of the exact zero-order-hold response ``θ_M/T_M`` at
@@ -112,7 +116,7 @@ def _sampled(
     # Faddeev–LeVerrier: adj(δI − F) = Σ N_k δ^(4−k), det(δI − F) = δ⁴ + Σ c_j δ^j
     eye4 = ca.DM.eye(4)
     N = eye4
-    c = [None] * 4
+    c: list[Any] = [0.0] * 4
     numerator = [N[0, :] @ G]
     for k in range(1, 5):
         FN = F @ N
@@ -208,7 +212,7 @@ class FitProblem:
     # -- conversions -----------------------------------------------------------------------
 
     def start(self, params: TwoInertiaParams, tau: float, friction: float = 0.0) -> FloatArray:
-        z = [math.log(float(getattr(params, k))) for k in FIT_KEYS]
+        z = [min(max(math.log(float(getattr(params, k))), -_LIMIT), _LIMIT) for k in FIT_KEYS]
         return np.array([*z, tau / self.delay_scale, friction / self.friction_scale])
 
     def values(self, x: FloatArray) -> tuple[TwoInertiaParams, float, float]:
@@ -241,13 +245,15 @@ class FitProblem:
         data, and a bound keeps IPOPT from walking down a flat logarithm); ``delay`` (s) as
         given (equal ends: fixed); the friction free, or fixed at ``fixed_friction`` (always 0
         without a friction regressor)."""
+        x0 = x0.copy()
+        x0[:5] = np.clip(x0[:5], -_LIMIT + _BOUND, _LIMIT - _BOUND)
         lo, hi = x0 - _BOUND, x0 + _BOUND
         J_M, _, J_L, _, K = np.exp(x0[:5])
         n2 = self.n**2
         critical_M = 2 * math.sqrt(K * J_M)
         critical_L = 2 * n2 * math.sqrt(K * J_L / n2)
-        lo[1] = math.log(_DAMPING_FLOOR * critical_M)
-        lo[3] = math.log(_DAMPING_FLOOR * critical_L)
+        lo[1] = max(math.log(_DAMPING_FLOOR * critical_M), -_LIMIT)
+        lo[3] = max(math.log(_DAMPING_FLOOR * critical_L), -_LIMIT)
         hi[1], hi[3] = max(hi[1], lo[1] + 1.0), max(hi[3], lo[3] + 1.0)
         lo[DELAY], hi[DELAY] = delay[0] / self.delay_scale, delay[1] / self.delay_scale
         if not self.has_friction:
@@ -257,6 +263,33 @@ class FitProblem:
         else:
             lo[FRICTION] = hi[FRICTION] = fixed_friction / self.friction_scale
         return lo, hi
+
+    def polish(
+        self,
+        x: FloatArray,
+        weights: tuple[FloatArray, FloatArray],
+        free: list[int],
+        bounds: tuple[FloatArray, FloatArray],
+        steps: int = 3,
+    ) -> FloatArray:
+        """Up to ``steps`` Gauss–Newton steps over the ``free`` variables, each kept only if
+        it stays within ``bounds`` and lowers the cost: IPOPT stops at a gradient of 1e-12,
+        and on noise-free data a Gauss–Newton step from there reaches the rounding of the
+        residuals."""
+        cost = self.cost(x, weights)
+        for _ in range(steps):
+            r = self.residuals(x, weights)
+            J = self.jacobian_at(x, weights)[:, free]
+            step, *_ = np.linalg.lstsq(J, -r, rcond=None)
+            trial = x.copy()
+            trial[free] += step
+            if np.any(trial < bounds[0]) or np.any(trial > bounds[1]):
+                break
+            new = self.cost(trial, weights)
+            if not new < cost:
+                break
+            x, cost = trial, new
+        return x
 
     def solve(
         self,
