@@ -14,20 +14,25 @@ Run: ``python benchmarks/bench_sweep.py`` (``--trivial N``: the number of trivia
 from __future__ import annotations
 
 import argparse
+import json
 import time
+from collections.abc import Sequence
 from dataclasses import replace
 
 from srcdob.execution import echo, run_tasks
+from srcdob.io import dumps_json
 from srcdob.params import load_study
-from srcdob.pipeline import sweep_study
+from srcdob.pipeline import SweepRow, sweep_study
+
+_VARIABLE = ("seconds", "attempts")  # what differs between runs
 
 GRID = ["max_Ms=1.2:2.0:4", "controller=src+srcdob,pid+dob", "delay_samples=1,2"]
 
 
-def _results(rows: object) -> list[dict[str, object]]:
+def _results(rows: Sequence[SweepRow]) -> list[dict[str, object]]:
     return [
-        {k: v for k, v in r.items() if k not in ("seconds", "attempts")}
-        for r in rows  # type: ignore[attr-defined]
+        {k: v for k, v in json.loads(dumps_json(r.record())).items() if k not in _VARIABLE}
+        for r in rows
     ]
 
 
@@ -53,9 +58,9 @@ def main() -> None:
         timings[workers] = time.perf_counter() - start
         results[workers] = sweep
     assert _results(results[1].rows) == _results(results[2].rows), "results differ"
-    task_seconds = [float(r["seconds"]) for r in results[1].rows]
+    task_seconds = [float(r.seconds or 0.0) for r in results[1].rows]
     mean_task = sum(task_seconds) / len(task_seconds)
-    feasible = sum(r["status"] == "feasible" for r in results[1].rows)
+    feasible = sum(r.status == "feasible" for r in results[1].rows)
     count = len(results[1].rows)
     print(f"{count}-task sweep ({feasible} feasible): mean task {mean_task:.3f} s (serial)")
     print(f"  1 worker  (in process): {timings[1]:7.2f} s")

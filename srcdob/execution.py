@@ -26,22 +26,19 @@ error; a result (even one saying "infeasible") is never retried.
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 import signal
-import sys
-import time
 import traceback
 from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
-from typing import Any, TextIO
+from typing import Any
 
 from srcdob.errors import InputError
 
-__all__ = ["ATTEMPTS", "Outcome", "TaskProgress", "echo", "run_tasks"]
+__all__ = ["ATTEMPTS", "Outcome", "echo", "run_tasks"]
 
 ATTEMPTS = 2  # a failing task is tried twice in all: retried once
 
@@ -70,57 +67,6 @@ def echo(payload: Any) -> Any:
 def _error_text(err: BaseException) -> str:
     lines = traceback.format_exception_only(type(err), err)
     return lines[-1].strip() if lines else type(err).__name__
-
-
-class TaskProgress:
-    """Progress across tasks on ``stream`` (stderr): on a terminal a bar with the count, the
-    failures and an estimate of the time left (from the mean time per task finished so far in
-    this run); elsewhere one line per tenth of the tasks; nothing with ``quiet``."""
-
-    def __init__(
-        self,
-        total: int,
-        label: str,
-        *,
-        done: int = 0,
-        quiet: bool = False,
-        stream: TextIO | None = None,
-    ) -> None:
-        self.stream = sys.stderr if stream is None else stream
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.quiet = quiet
-        self.total, self.label = max(total, 1), label
-        self.done, self.skipped, self.failed = done, done, 0
-        self.start = time.perf_counter()
-        self.every = max(1, math.ceil((self.total - done) / 10))
-
-    def eta(self) -> float | None:
-        ran = self.done - self.skipped
-        if ran <= 0:
-            return None
-        return (time.perf_counter() - self.start) / ran * (self.total - self.done)
-
-    def step(self, ok: bool = True) -> None:
-        self.done = min(self.done + 1, self.total)
-        self.failed += not ok
-        if self.quiet:
-            return
-        eta = self.eta()
-        left = f"{eta:.0f} s left" if eta is not None else ""
-        failed = f", {self.failed} failed" if self.failed else ""
-        line = f"{self.label} {self.done}/{self.total}{failed} {left}"
-        if self.tty:
-            filled = round(30 * self.done / self.total)
-            bar = f"[{'#' * filled}{'.' * (30 - filled)}]"
-            end = "\n" if self.done == self.total else ""
-            self.stream.write(
-                f"\r{self.label} {bar} {self.done}/{self.total}{failed} {left:<14}{end}"
-            )
-        elif (self.done - self.skipped) % self.every == 0 or self.done == self.total:
-            self.stream.write(line + "\n")
-        else:
-            return
-        self.stream.flush()
 
 
 Finished = Callable[[Outcome], None]
@@ -239,10 +185,18 @@ def _local(
         else:
             pending.appendleft(key)
 
-    def submit(key: str) -> None:
+    def submit(key: str, queue: deque[str]) -> bool:
+        """Start ``key``; ``False`` (the key back at the front of ``queue``) when the pool
+        broke after the last wait returned (its lost tasks are reported by their futures)."""
         assert pool is not None
+        try:
+            fut = pool.submit(func, payloads[key])
+        except BrokenProcessPool:
+            queue.appendleft(key)
+            return False
         runs[key] += 1
-        inflight[pool.submit(func, payloads[key])] = key
+        inflight[fut] = key
+        return True
 
     def collect(fut: Future[Any], lost: list[str]) -> None:
         key = inflight.pop(fut)
@@ -261,12 +215,17 @@ def _local(
                 pool = ProcessPoolExecutor(
                     workers, mp_context=context, initializer=_ignore_interrupt
                 )
+            broken = False
             if suspects:
                 if not inflight:  # a suspect runs alone
-                    submit(suspects.popleft())
+                    broken = not submit(suspects.popleft(), suspects)
             else:
-                while pending and len(inflight) < workers:
-                    submit(pending.popleft())
+                while pending and len(inflight) < workers and not broken:
+                    broken = not submit(pending.popleft(), pending)
+            if broken and not inflight:  # nothing in flight to report it: a new pool
+                pool.shutdown(wait=True, cancel_futures=True)
+                pool = None
+                continue
             alone = len(inflight) == 1
             done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
             lost: list[str] = []

@@ -105,10 +105,13 @@ def test_run_study_goes_on_after_a_failed_stage(monkeypatch: pytest.MonkeyPatch)
 
         return stage
 
+    from srcdob.pipeline import run as stages  # where run_study looks the stages up
+
     for name in ("verify", "derive", "analyse", "simulate"):
-        monkeypatch.setattr(pipeline, f"{name}_study", fake(name))
-    monkeypatch.setattr(pipeline, "tune_study", fake("tune", fail=True))
-    monkeypatch.setattr(pipeline, "certify_table", fake("certify"))
+        monkeypatch.setattr(stages, f"{name}_study", fake(name))
+    monkeypatch.setattr(stages, "tune_study", fake("tune", fail=True))
+    monkeypatch.setattr(stages, "certify_table", fake("certify"))
+    monkeypatch.setattr(stages, "compare_tuned", fake("compare"))
     started: list[str] = []
     finished: list[tuple[str, object]] = []
     results = pipeline.run_study(
@@ -116,7 +119,7 @@ def test_run_study_goes_on_after_a_failed_stage(monkeypatch: pytest.MonkeyPatch)
         started=started.append,
         finished=lambda stage, result: finished.append((stage, result)),
     )
-    assert calls == ["verify", "derive", "analyse", "simulate", "tune"]
+    assert calls == ["verify", "derive", "analyse", "simulate", "tune", "compare"]
     assert started == list(pipeline.STAGES)
     assert [stage for stage, _ in finished] == list(pipeline.STAGES)
     assert isinstance(dict(finished)["tune"], CheckFailed)
@@ -137,7 +140,7 @@ def test_run_reports_a_failed_stage_and_skips_certify(
     def infeasible(*args: object, **kwargs: object) -> object:
         raise CheckFailed("infeasible")
 
-    monkeypatch.setattr(pipeline, "tune_study", infeasible)
+    monkeypatch.setattr(pipeline.run, "tune_study", infeasible)
     skips = [a for stage in ("verify", "derive", "analyse", "simulate") for a in ("--skip", stage)]
     assert main(["run", "--out", str(tmp_path), *skips]) == 1
     captured = capsys.readouterr()

@@ -46,7 +46,6 @@ HOSTILE = '<script>alert(1)</script> #set page(width: 1pt) \\input{x} $x$ ]} "q"
 @dataclasses.dataclass
 class Built:
     results: StudyResults
-    extras: rep.Extras
     data: dict[str, Any]
     html: str
     pdf: bytes
@@ -56,13 +55,11 @@ class Built:
 @pytest.fixture(scope="module")
 def built() -> Built:
     results = run_study(load_study(None))
-    extras = rep.complete(results)
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("SOURCE_DATE_EPOCH", str(EPOCH))
         data = rep.roundtrip(
             rep.report_data(
                 results,
-                extras,
                 study_text=KNEE.read_text("utf-8"),
                 source="the built-in knee study",
                 command="srcdob run --out results",
@@ -78,7 +75,7 @@ def built() -> Built:
         "certificates": json.loads(dumps_json(results.certificates.as_dict())),
         "summary": json.loads(dumps_json(results.analysis.summary())),
     }
-    return Built(results, extras, data, rep.render_html(data), rep.render_pdf(data), files)
+    return Built(results, data, rep.render_html(data), rep.render_pdf(data), files)
 
 
 def _parse(html: str) -> Any:
@@ -199,7 +196,6 @@ def test_report_data_is_a_function_of_the_results(built: Built) -> None:
     again = rep.roundtrip(
         rep.report_data(
             built.results,
-            built.extras,
             study_text=KNEE.read_text("utf-8"),
             source="the built-in knee study",
             command="srcdob run --out results",
@@ -458,7 +454,6 @@ def test_user_strings_are_text_in_html_and_pdf(built: Built) -> None:
     data = rep.roundtrip(
         rep.report_data(
             results,
-            built.extras,
             study_text=f'name = "{HOSTILE}"\n',
             source=f"study file {HOSTILE}.toml",
             command=f"srcdob run --config '{HOSTILE}.toml'",
@@ -519,7 +514,6 @@ def test_srcdob_report_and_run_write_both_files(
     from srcdob import pipeline
 
     monkeypatch.setattr(pipeline, "run_study", lambda study, **kwargs: built.results)
-    monkeypatch.setattr(rep, "complete", lambda results: built.extras)
     assert main(["report", "--out", str(tmp_path / "a"), "--quiet"]) == 0
     for name in ("report.html", "report.pdf", "report/report.json"):
         assert (tmp_path / "a" / name).stat().st_size > 10_000
@@ -541,18 +535,28 @@ def test_srcdob_report_rejects_bad_input(
     assert main(["report", "--from", str(tmp_path), "--config", str(KNEE)]) == 2
 
 
-def test_progress_is_quiet_unless_a_terminal() -> None:
-    from srcdob.commands.report import StageProgress
+def test_progress_bars_on_a_terminal_lines_elsewhere_nothing_when_quiet() -> None:
+    from srcdob.commands.progress import StageDisplay
+    from srcdob.progress import Step
 
     class Terminal(io.StringIO):
         def isatty(self) -> bool:
             return True
 
-    tty, pipe, quiet_tty = Terminal(), io.StringIO(), Terminal()
-    for stream, quiet in ((tty, False), (pipe, False), (quiet_tty, True)):
-        progress = StageProgress(2, "srcdob run", quiet=quiet, stream=stream)
-        progress.started("verify")
-        progress.finished("verify")
-    assert "[1/2] verify done in" in tty.getvalue()
-    assert pipe.getvalue() == ""
+    tty, pipe, quiet_tty, quiet_pipe = Terminal(), io.StringIO(), Terminal(), io.StringIO()
+    for stream, quiet in ((tty, False), (pipe, False), (quiet_tty, True), (quiet_pipe, True)):
+        with StageDisplay(2, "srcdob run", quiet=quiet, stream=stream) as show:
+            show.started("verify")
+            show.finished("verify")
+            show.started("tune")
+            show.step(Step(1, 3, "tune", "start 1"))
+            show.finished("tune")
+    assert "srcdob run: tune" in tty.getvalue()  # the bar, drawn by tqdm
+    assert "2/2" in tty.getvalue()
+    lines = pipe.getvalue().splitlines()
+    assert [line.split(" done in")[0] for line in lines] == [
+        "srcdob run: [1/2] verify",
+        "srcdob run: [2/2] tune",
+    ]
     assert quiet_tty.getvalue() == ""
+    assert quiet_pipe.getvalue() == ""

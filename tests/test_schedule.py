@@ -74,7 +74,7 @@ def test_omega_follows_the_coefficients(design: ScheduledDesign) -> None:
 
 
 def _table_with(design: ScheduledDesign) -> GainTable:
-    from srcdob.pipeline import _gain_row
+    from srcdob.pipeline import gain_row
 
     robust = tune_range(STUDY, with_spec(SPEC, multistart=1))
     return GainTable(
@@ -82,7 +82,7 @@ def _table_with(design: ScheduledDesign) -> GainTable:
         STUDY.uncertainty,
         STUDY.implementation,
         SPEC.controller,
-        (_gain_row(robust, STUDY),),
+        (gain_row(robust, STUDY),),
         {"scheduled": design.as_dict()},
     )
 

@@ -15,9 +15,11 @@ from typing import Any
 import pytest
 
 from srcdob.cli import main
+from srcdob.io import dumps_json
 from srcdob.optimise.sweep import KILL_ENV, KILL_ONCE_ENV, parse_grid, plan_sweep
 from srcdob.params import load_study
-from srcdob.pipeline import Sweep, sweep_study
+from srcdob.pipeline import Sweep, SweepRow, sweep_study
+from srcdob.reports.sweep import TaskFiles
 
 STUDY = """\
 name = "tiny"
@@ -47,19 +49,25 @@ def config(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def _results(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+def _records(rows: Sequence[SweepRow]) -> list[dict[str, Any]]:
+    """The rows' JSON records as a file holds them."""
+    return [json.loads(dumps_json(r.record())) for r in rows]
+
+
+def _results(rows: Sequence[Mapping[str, Any]] | Sequence[SweepRow]) -> list[dict[str, Any]]:
     """The rows without what differs between runs: the wall time and the attempts."""
-    return [{k: v for k, v in r.items() if k not in ("seconds", "attempts")} for r in rows]
+    records = [r if isinstance(r, Mapping) else json.loads(dumps_json(r.record())) for r in rows]
+    return [{k: v for k, v in r.items() if k not in ("seconds", "attempts")} for r in records]
 
 
 @pytest.fixture(scope="module")
 def serial(config: Path, tmp_path_factory: pytest.TempPathFactory) -> Sweep:
     out = tmp_path_factory.mktemp("serial")
-    return sweep_study(load_study(config), GRID, tasks_dir=out, workers=1)
+    return sweep_study(load_study(config), GRID, journal=TaskFiles(out), workers=1)
 
 
 def test_serial_sweep_rows(serial: Sweep) -> None:
-    assert [r["settings"] for r in serial.rows] == [
+    assert [r.settings for r in serial.rows] == [
         {"max_Ms": 1.2, "controller": "src+srcdob"},
         {"max_Ms": 1.2, "controller": "pid+dob"},
         {"max_Ms": 2.0, "controller": "src+srcdob"},
@@ -67,7 +75,7 @@ def test_serial_sweep_rows(serial: Sweep) -> None:
     ]
     assert serial.ran == 4
     assert serial.resumed == 0
-    for row in serial.rows:
+    for row in _records(serial.rows):
         assert row["status"] in ("feasible", "infeasible")
         if row["status"] == "feasible":
             assert row["worst_Ms"] <= row["max_Ms"] * (1 + 1e-9)
@@ -77,12 +85,12 @@ def test_serial_sweep_rows(serial: Sweep) -> None:
 
 
 def test_two_local_processes_equal_serial(serial: Sweep, config: Path, tmp_path: Path) -> None:
-    local = sweep_study(load_study(config), GRID, tasks_dir=tmp_path, workers=2)
+    local = sweep_study(load_study(config), GRID, journal=TaskFiles(tmp_path), workers=2)
     assert _results(local.rows) == _results(serial.rows)
     # the journal holds exactly the rows
-    for row in local.rows:
+    for row in _records(local.rows):
         stored = json.loads((tmp_path / f"{row['id']}.json").read_text(encoding="utf-8"))
-        assert stored == dict(row)
+        assert stored == row
 
 
 def test_dask_local_cluster_equals_serial(serial: Sweep, config: Path, tmp_path: Path) -> None:
@@ -91,7 +99,10 @@ def test_dask_local_cluster_equals_serial(serial: Sweep, config: Path, tmp_path:
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
     ) as cluster:
         remote = sweep_study(
-            load_study(config), GRID, tasks_dir=tmp_path, scheduler=cluster.scheduler_address
+            load_study(config),
+            GRID,
+            journal=TaskFiles(tmp_path),
+            scheduler=cluster.scheduler_address,
         )
     assert _results(remote.rows) == _results(serial.rows)
 
@@ -107,7 +118,7 @@ def _cli(
 
 
 def test_killed_worker_is_retried(serial: Sweep, config: Path, tmp_path: Path) -> None:
-    victim = serial.rows[1]["id"]
+    victim = serial.rows[1].id
     marker = tmp_path / "killed"
     out = tmp_path / "out"
     done = _cli(config, out, "--workers", "2", env={KILL_ENV: victim, KILL_ONCE_ENV: str(marker)})
@@ -118,12 +129,12 @@ def test_killed_worker_is_retried(serial: Sweep, config: Path, tmp_path: Path) -
     attempts = {r["id"]: r["attempts"] for r in summary["rows"]}
     assert attempts[victim] == 2
     assert sorted(p.name for p in (out / "tasks").glob("*.json")) == sorted(
-        f"{r['id']}.json" for r in serial.rows
+        f"{r.id}.json" for r in serial.rows
     )
 
 
 def test_task_that_always_kills_is_reported(serial: Sweep, config: Path, tmp_path: Path) -> None:
-    victim = serial.rows[2]["id"]
+    victim = serial.rows[2].id
     out = tmp_path / "out"
     done = _cli(config, out, "--workers", "2", env={KILL_ENV: victim})
     assert done.returncode == 1, done.stderr
@@ -132,19 +143,19 @@ def test_task_that_always_kills_is_reported(serial: Sweep, config: Path, tmp_pat
     assert rows[victim]["status"] == "failed"
     assert rows[victim]["error"] == "worker process died while running this task"
     assert rows[victim]["attempts"] >= 2
-    others = [r for r in serial.rows if r["id"] != victim]
-    assert _results([rows[r["id"]] for r in others]) == _results(others)
+    others = [r for r in serial.rows if r.id != victim]
+    assert _results([rows[r.id] for r in others]) == _results(others)
     assert not (out / "tasks" / f"{victim}.json").exists()  # failures are not journaled
 
 
 def test_resume_runs_only_what_is_missing(serial: Sweep, config: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     # serially in this process: the third task kills the sweep itself (an interrupted sweep)
-    crashed = _cli(config, out, "--workers", "1", env={KILL_ENV: serial.rows[2]["id"]})
+    crashed = _cli(config, out, "--workers", "1", env={KILL_ENV: serial.rows[2].id})
     assert crashed.returncode < 0  # killed by a signal
     assert not (out / "sweep.json").exists()
     journal = sorted(p.name for p in (out / "tasks").glob("*.json"))
-    assert journal == sorted(f"{r['id']}.json" for r in serial.rows[:2])
+    assert journal == sorted(f"{r.id}.json" for r in serial.rows[:2])
     resumed = _cli(config, out, "--workers", "1", "--resume")
     assert resumed.returncode == 0, resumed.stderr
     assert "ran 2, resumed 2" in resumed.stderr
@@ -202,7 +213,7 @@ def test_report_takes_a_finished_sweep(
 ) -> None:
     """`srcdob report --sweep DIR` adds the sweep's sections (from DIR/sweep.json and its SVG
     figures alone) before the reproducibility section; a folder without a sweep is exit 2."""
-    from srcdob.commands.report import with_sweep
+    from srcdob.commands.reporting import with_sweep
     from srcdob.io import staged_output
     from srcdob.reports.document import to_html
     from srcdob.reports.sweep import load_sweep_sections, stage_sweep

@@ -8,37 +8,30 @@ report``) saved, without recomputing; it writes into ``DIR`` unless ``--out`` sa
 The exit code is the run's (1 when a stage failed, e.g. an infeasible tuning specification,
 whose report says so at the top); 2 on bad input.
 
-While the study runs, a progress line per stage (and the tuner's own bar) goes to stderr when
-it is a terminal; ``--quiet`` silences both.
+While the study runs, its progress goes to stderr (:mod:`srcdob.commands.progress`: bars on a
+terminal, a line per stage elsewhere); ``--quiet`` silences it.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
-import time
-from collections.abc import Iterator
-from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TextIO
+from typing import TYPE_CHECKING
 
 from srcdob.commands import add_config, config_from_args
+from srcdob.commands.progress import StageDisplay
+from srcdob.commands.reporting import add_quiet, stage_study_report, sweep_of, with_sweep
 from srcdob.errors import InputError
-from srcdob.io import StagedOutput, check_output_folder, staged_output
+from srcdob.io import check_output_folder, staged_output
 from srcdob.pipeline import STAGES
 
 if TYPE_CHECKING:
-    from srcdob.pipeline import StudyResults
+    pass
 
 __all__ = [
-    "StageProgress",
     "add_arguments",
-    "command_line",
-    "quiet_stderr",
     "run",
-    "stage_study_report",
-    "study_source",
 ]
 
 
@@ -67,146 +60,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "as a section of the report",
     )
     add_quiet(parser)
-
-
-def sweep_of(args: argparse.Namespace) -> list[dict[str, Any]] | None:
-    """The report sections of ``--sweep DIR`` (checked before any other work), or ``None``."""
-    folder = getattr(args, "sweep", None)
-    if folder is None:
-        return None
-    from srcdob.reports.sweep import load_sweep_sections
-
-    return load_sweep_sections(folder)
-
-
-def with_sweep(data: dict[str, Any], extra: list[dict[str, Any]] | None) -> dict[str, Any]:
-    """The report data with a sweep's sections (:func:`sweep_of`) before the reproducibility
-    section (``data`` itself when there are none)."""
-    if extra is None:
-        return data
-    sections = list(data["sections"])
-    at = next(
-        (k for k, sec in enumerate(sections) if sec.get("id") == "reproducibility"), len(sections)
-    )
-    return {**data, "sections": [*sections[:at], *extra, *sections[at:]]}
-
-
-def add_quiet(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--quiet", action="store_true", help="no progress display on stderr")
-
-
-class StageProgress:
-    """One line per stage on ``stream`` (stderr): ``[k/N] stage … done in 1.2 s``, only when
-    it is a terminal and not ``quiet``."""
-
-    def __init__(
-        self, stages: int, label: str, *, quiet: bool = False, stream: TextIO | None = None
-    ) -> None:
-        self.stream = sys.stderr if stream is None else stream
-        tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.enabled = tty and not quiet
-        self.total, self.label, self.count = stages, label, 0
-        self.start = time.perf_counter()
-
-    def started(self, stage: str) -> None:
-        self.count += 1
-        self.start = time.perf_counter()
-        self.write(f"{self.label}: [{self.count}/{self.total}] {stage} …")
-
-    def finished(self, stage: str, result: Any = None) -> None:
-        from srcdob.errors import CheckFailed
-
-        outcome = "failed" if isinstance(result, CheckFailed) else "done"
-        seconds = time.perf_counter() - self.start
-        self.write(
-            f"{self.label}: [{self.count}/{self.total}] {stage} {outcome} in {seconds:.1f} s"
-        )
-
-    def write(self, line: str) -> None:
-        if self.enabled:
-            self.stream.write(line + "\n")
-            self.stream.flush()
-
-
-class _NotATerminal:
-    """stderr as the tuner's progress bar sees it under ``--quiet``: not a terminal."""
-
-    def __init__(self, stream: TextIO) -> None:
-        self._stream = stream
-
-    def isatty(self) -> bool:
-        return False
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._stream, name)
-
-
-@contextlib.contextmanager
-def quiet_stderr(quiet: bool) -> Iterator[None]:
-    """Under ``quiet``, stderr reports that it is not a terminal (the tuner's progress bar,
-    :class:`srcdob.optimise.tune.Progress`, stays silent); what is written still appears."""
-    if not quiet:
-        yield
-        return
-    saved = sys.stderr
-    sys.stderr = _NotATerminal(saved)
-    try:
-        yield
-    finally:
-        sys.stderr = saved
-
-
-def study_source(config: str | None) -> tuple[str, str]:
-    """The study file's text and where it came from (the built-in study's own file)."""
-    if config is None:
-        text = resources.files("srcdob").joinpath("data/knee.toml").read_text(encoding="utf-8")
-        return text, "the built-in knee study (Table I of the paper, read as SI values)"
-    try:
-        text = Path(config).read_text(encoding="utf-8")
-    except OSError as err:
-        raise InputError("--config", config, err.strerror or "cannot be read") from None
-    return text, f"study file {config}"
-
-
-def command_line(command: str, args: argparse.Namespace) -> str:
-    """The command as it can be typed again (from the parsed options, not from sys.argv)."""
-    import shlex
-
-    parts = ["srcdob", command]
-    if getattr(args, "config", None) is not None:
-        parts += ["--config", args.config]
-    if getattr(args, "out", None) is not None:
-        parts += ["--out", args.out]
-    for stage in getattr(args, "skip", None) or []:
-        parts += ["--skip", stage]
-    if getattr(args, "sweep", None) is not None:
-        parts += ["--sweep", args.sweep]
-    return shlex.join(parts)
-
-
-def stage_study_report(
-    results: StudyResults,
-    stage: StagedOutput,
-    args: argparse.Namespace,
-    command: str,
-    progress: StageProgress | None = None,
-) -> list[str]:
-    """Build the report of ``results`` and add its files to ``stage`` (the step ``srcdob run``
-    ends with); their names, none when no stage produced a result."""
-    from srcdob.reports.report import has_content, report_data, roundtrip, stage_report
-
-    if not has_content(results):
-        return []
-    text, source = study_source(getattr(args, "config", None))
-    if progress is not None:
-        progress.started("report")
-    data = report_data(results, study_text=text, source=source, command=command_line(command, args))
-    data = with_sweep(data, sweep_of(args))
-    before = set(stage.names)
-    stage_report(stage, roundtrip(data))
-    if progress is not None:
-        progress.finished("report")
-    return sorted(set(stage.names) - before)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -240,14 +93,15 @@ def run(args: argparse.Namespace) -> int:
         return report_robot(args, study)
     check_output_folder(args.out)
     sweep_of(args)  # a bad --sweep stops before the study runs (read again for the report)
-    progress = StageProgress(len(STAGES) + 1, "srcdob report", quiet=args.quiet)
-    with quiet_stderr(args.quiet):
-        results = run_study(study, started=progress.started, finished=progress.finished)
-    for stage, message in results.failures.items():
-        print(f"srcdob report: {stage}: {message}", file=sys.stderr)
-    with staged_output(args.out) as files:
-        written = stage_study_report(results, files, args, "report", progress)
-        if not written:
-            raise InputError("--out", args.out, "no stage produced a result: nothing to report")
+    with StageDisplay(len(STAGES) + 1, "srcdob report", quiet=args.quiet) as progress:
+        results = run_study(
+            study, started=progress.started, finished=progress.finished, progress=progress.step
+        )
+        for stage, message in results.failures.items():
+            progress.echo(f"srcdob report: {stage}: {message}", sys.stderr)
+        with staged_output(args.out) as files:
+            written = stage_study_report(results, files, args, "report", progress)
+            if not written:
+                raise InputError("--out", args.out, "no stage produced a result: nothing to report")
     print(f"wrote {', '.join(written)} to {Path(args.out).as_posix()}", file=sys.stderr)
     return results.exit_code

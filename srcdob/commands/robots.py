@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from srcdob.commands.stages import replay
 from srcdob.errors import CheckFailed, InputError
 from srcdob.io import StagedOutput, check_output_folder, staged_output
 from srcdob.robot import Robot
@@ -83,46 +84,31 @@ def _tune_joint(payload: tuple[Any, Any, bool]) -> Any:
             return err
 
 
-def _parallel(robot: Robot, func: Any, payloads: list[Any], workers: int) -> list[Any]:
+def _parallel(
+    robot: Robot, func: Any, payloads: list[Any], workers: int, *, quiet: bool = False
+) -> list[Any]:
     """``func`` of each joint's payload in ``workers`` local processes, in joint order; a joint
     whose task failed twice (its process died, or it raised) is a :class:`CheckFailed`."""
-    from srcdob.execution import TaskProgress, prestart, run_tasks
+    from srcdob.commands.progress import TaskDisplay
+    from srcdob.execution import prestart, run_tasks
+    from srcdob.progress import Step
 
     prestart(_PRELOAD)
-    bar = TaskProgress(len(payloads), "srcdob joints", quiet=False)
-    outcomes = run_tasks(
-        func,
-        [(name, payload) for (name, _), payload in zip(robot.joints, payloads, strict=True)],
-        workers=workers,
-        preload=_PRELOAD,
-        finished=lambda outcome: bar.step(outcome.ok),
-    )
+    with TaskDisplay(len(payloads), "srcdob joints", quiet=quiet) as bar:
+        outcomes = run_tasks(
+            func,
+            [(name, payload) for (name, _), payload in zip(robot.joints, payloads, strict=True)],
+            workers=workers,
+            preload=_PRELOAD,
+            finished=lambda outcome: bar.step(
+                Step(0, len(payloads), "joints", outcome.key, outcome.ok)
+            ),
+        )
     out = []
     for name, _ in robot.joints:
         outcome = outcomes[name]
         out.append(outcome.value if outcome.ok else CheckFailed(f"joint {name}: {outcome.error}"))
     return out
-
-
-def _replay(results: StudyResults, view: StagedOutput) -> None:
-    """The files and texts of a joint's finished stages, as ``srcdob run`` writes them while
-    they finish (in the order they ran)."""
-    from srcdob.commands.run import _finished
-
-    fields = {
-        "verify": "verification",
-        "derive": "derivation",
-        "analyse": "analysis",
-        "simulate": "simulation",
-        "tune": "tuning",
-        "certify": "certificates",
-    }
-    for stage in results.stages:
-        print(f"== srcdob {stage}")
-        if stage in results.failures:
-            _finished(view, stage, CheckFailed(results.failures[stage]))
-        else:
-            _finished(view, stage, getattr(results, fields[stage]))
 
 
 def check_robot(robot: Robot, controller: str | None = None) -> None:
@@ -146,7 +132,7 @@ def _warnings(robot: Robot) -> None:
 def _joint_report(
     results: StudyResults, name: str, args: argparse.Namespace, command: str
 ) -> dict[str, Any] | None:
-    from srcdob.commands.report import command_line
+    from srcdob.commands.reporting import command_line
     from srcdob.reports.report import has_content, report_data, roundtrip
 
     if not has_content(results):
@@ -191,7 +177,7 @@ def _robot_report(
     *,
     command: str,
 ) -> None:
-    from srcdob.commands.report import command_line
+    from srcdob.commands.reporting import command_line
     from srcdob.io import STUDY_FILE_LIMIT, read_text_file
     from srcdob.reports.report import roundtrip, stage_report
     from srcdob.reports.robot import robot_report_data
@@ -217,8 +203,8 @@ def _done(args: argparse.Namespace, files: StagedOutput, code: int) -> int:
 
 def run_robot(args: argparse.Namespace, robot: Robot) -> int:
     """``srcdob run --config ROBOT``: every stage of every joint, then the robot's files."""
-    from srcdob.commands.report import StageProgress, quiet_stderr
-    from srcdob.commands.run import _finished
+    from srcdob.commands.progress import StageDisplay
+    from srcdob.commands.stages import write_stage
     from srcdob.pipeline import STAGES, run_study
 
     check_robot(robot)
@@ -232,22 +218,23 @@ def run_robot(args: argparse.Namespace, robot: Robot) -> int:
         for name, study in robot.joints:
             print(f"==== joint {name}")
             folder = files.folder(name)
-            progress = StageProgress(
-                len(STAGES) - len(set(args.skip)), f"srcdob run [{name}]", quiet=args.quiet
-            )
+            stages = len(STAGES) - len(set(args.skip))
+            with StageDisplay(stages, f"srcdob run [{name}]", quiet=args.quiet) as show:
 
-            def started(stage: str, progress: StageProgress = progress) -> None:
-                progress.started(stage)
-                print(f"== srcdob {stage}")
+                def started(stage: str, show: StageDisplay = show) -> None:
+                    show.started(stage)
+                    if stage != "compare":
+                        show.echo(f"== srcdob {stage}")
 
-            def finished(
-                stage: str, result: Any, progress: StageProgress = progress, view: Any = folder
-            ) -> None:
-                _finished(view, stage, result)
-                progress.finished(stage, result)
+                def finished(
+                    stage: str, result: Any, show: StageDisplay = show, view: Any = folder
+                ) -> None:
+                    write_stage(view, stage, result, show)
+                    show.finished(stage, result)
 
-            with quiet_stderr(args.quiet):
-                res = run_study(study, skip=args.skip, started=started, finished=finished)
+                res = run_study(
+                    study, skip=args.skip, started=started, finished=finished, progress=show.step
+                )
             _joint_done(res, name, folder, args, results=results, reports=reports)
         summary = _robot_run_files(files, robot, results, reports, args)
     return _done(args, files, int(summary["exit_code"]))
@@ -291,7 +278,7 @@ def _run_robot_parallel(args: argparse.Namespace, robot: Robot, workers: int) ->
 
     check_output_folder(args.out)
     payloads = [(study, tuple(args.skip)) for _, study in robot.joints]
-    done = _parallel(robot, _run_joint, payloads, workers)
+    done = _parallel(robot, _run_joint, payloads, workers, quiet=args.quiet)
     results: list[StudyResults] = []
     reports: list[tuple[str, dict[str, Any]]] = []
     with staged_output(args.out) as files:
@@ -302,7 +289,7 @@ def _run_robot_parallel(args: argparse.Namespace, robot: Robot, workers: int) ->
                 print(f"srcdob run: {outcome}", file=sys.stderr)
                 res = StudyResults(study=study, failures={"run": str(outcome)})
             folder = files.folder(name)
-            _replay(res, folder)
+            replay(res, folder)
             _joint_done(res, name, folder, args, results=results, reports=reports)
         summary = _robot_run_files(files, robot, results, reports, args)
     return _done(args, files, int(summary["exit_code"]))
@@ -325,7 +312,7 @@ def tune_robot(args: argparse.Namespace, robot: Robot) -> int:
             (study, tuning_spec(study, args.controller), not args.no_schedule)
             for _, study in robot.joints
         ]
-        done = _parallel(robot, _tune_joint, payloads, workers)
+        done = _parallel(robot, _tune_joint, payloads, workers, quiet=getattr(args, "quiet", False))
     with staged_output(args.out) as files:
         for k, (name, study) in enumerate(robot.joints):
             print(f"==== joint {name}")
@@ -351,7 +338,7 @@ def tune_robot(args: argparse.Namespace, robot: Robot) -> int:
 def report_robot(args: argparse.Namespace, robot: Robot) -> int:
     """``srcdob report --config ROBOT --out DIR``: every joint run in memory; each joint's
     report in ``DIR/<joint>/``, the robot report (summary first) at the top."""
-    from srcdob.commands.report import StageProgress, quiet_stderr
+    from srcdob.commands.progress import StageDisplay
     from srcdob.pipeline import STAGES, run_study
     from srcdob.reports.report import stage_report
     from srcdob.reports.robot import robot_summary
@@ -363,9 +350,10 @@ def report_robot(args: argparse.Namespace, robot: Robot) -> int:
     reports: list[tuple[str, dict[str, Any]]] = []
     with staged_output(args.out) as files:
         for name, study in robot.joints:
-            progress = StageProgress(len(STAGES), f"srcdob report [{name}]", quiet=args.quiet)
-            with quiet_stderr(args.quiet):
-                res = run_study(study, started=progress.started, finished=progress.finished)
+            with StageDisplay(len(STAGES), f"srcdob report [{name}]", quiet=args.quiet) as show:
+                res = run_study(
+                    study, started=show.started, finished=show.finished, progress=show.step
+                )
             for stage, message in res.failures.items():
                 print(f"srcdob report: joint {name}: {stage}: {message}", file=sys.stderr)
             results.append(res)

@@ -71,13 +71,15 @@ def _prepare(out: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     import os
 
-    from srcdob.execution import TaskProgress, prestart
+    from srcdob.commands.progress import TaskDisplay
+    from srcdob.execution import prestart
     from srcdob.pipeline import SWEEP_PRELOAD, sweep_study
+    from srcdob.progress import Step
 
     if args.scheduler is None and (args.workers or os.cpu_count() or 1) > 1:
         # the local workers' forkserver imports srcdob and casadi while this process does
         prestart(SWEEP_PRELOAD)
-    from srcdob.reports.sweep import stage_sweep, sweep_markdown
+    from srcdob.reports.sweep import TaskFiles, stage_sweep, sweep_markdown
 
     if args.scheduler is not None:
         if args.workers is not None:
@@ -94,28 +96,35 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--workers", args.workers, "must be an integer >= 1")
     study = study_from_args(args)
     out = check_output_folder(args.out)
-    progress: list[TaskProgress] = []
+    progress: list[TaskDisplay] = []
 
     def planned(plan: SweepPlan, resumed: int) -> None:
         _prepare(out)
-        bar = TaskProgress(len(plan.tasks), "srcdob sweep", done=resumed, quiet=args.quiet)
+        bar = TaskDisplay(len(plan.tasks), "srcdob sweep", done=resumed, quiet=args.quiet)
         progress.append(bar)
         if resumed and not args.quiet:
             print(f"srcdob sweep: {resumed} of {len(plan.tasks)} tasks resumed", file=sys.stderr)
 
-    def step(ok: bool) -> None:
-        progress[0].step(ok)
+    def step(done: Step) -> None:
+        progress[0].step(done)
 
-    sweep = sweep_study(
-        study,
-        args.grid,
-        tasks_dir=out / "tasks",
-        workers=args.workers,
-        scheduler=args.scheduler,
-        resume=args.resume,
-        progress=step,
-        planned=planned,
-    )
+    def warn(text: str) -> None:
+        print(f"srcdob sweep: warning: {text}", file=sys.stderr)
+
+    try:
+        sweep = sweep_study(
+            study,
+            args.grid,
+            journal=TaskFiles(out / "tasks", warn),
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            progress=step,
+            planned=planned,
+        )
+    finally:
+        for bar in progress:
+            bar.close()
     with staged_output(out) as stage:
         stage_sweep(stage, sweep)
     print(sweep_markdown(sweep).split("\n\n")[1])

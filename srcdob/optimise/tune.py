@@ -32,10 +32,9 @@ from __future__ import annotations
 
 import itertools
 import math
-import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, TextIO
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -53,33 +52,12 @@ from srcdob.optimise.robustness import _MARGINAL, Box, RobustnessReport, robustn
 from srcdob.params import Implementation, Study, TwoInertiaParams
 from srcdob.plant import plant_ss, sampled_plant
 
-__all__ = ["Evaluation", "Progress", "TuningResult", "evaluate", "objective_value", "tune_range"]
+__all__ = ["Evaluation", "TuningResult", "evaluate", "objective_value", "tune_range"]
 
 _SCAN = 7  # scan points per axis for the multi-start
 _RHO = 100.0  # sharpness of the soft minimum over frequency (in ln|·|² units)
 _ACTIVE = 1e-4  # a soft constraint with less slack (ln units) counts as active
 FloatArray = NDArray[np.float64]
-
-
-class Progress:
-    """A one-line progress bar on ``stream`` (stderr), silent when it is not a terminal."""
-
-    def __init__(self, total: int, label: str, stream: TextIO | None = None) -> None:
-        self.stream = sys.stderr if stream is None else stream
-        self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.total, self.label, self.done = max(total, 1), label, 0
-
-    def step(self, note: str = "") -> None:
-        self.done = min(self.done + 1, self.total)
-        if self.enabled:
-            filled = round(30 * self.done / self.total)
-            self.stream.write(
-                f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] "
-                f"{self.done}/{self.total} {note[:30]:<30}"
-            )
-            if self.done == self.total:
-                self.stream.write("\n")
-            self.stream.flush()
 
 
 @dataclass(frozen=True)

@@ -387,7 +387,7 @@ def write_tuning(stage: StagedOutput, tuning: Tuning) -> None:
     stage.write_text("gains.md", to_markdown(table))
     stage.write_text("gains.tex", to_latex(table))
     stage.write_text("gains.h", to_c_header(table))
-    stage.write_text("comparison.md", comparison_markdown(tuning.comparison))
+    stage.write_text("comparison.md", comparison_markdown(tuning.comparison.as_dicts()))
     dense = schedule_csv(table.meta.get("scheduled"))
     if dense:
         stage.write_text("schedule.csv", dense)
@@ -474,7 +474,7 @@ def tuning_text(tuning: Tuning) -> str:
             name, f"derived from the {fs:g} Hz sampling, see optimise.config.sampling_defaults"
         )
         lines.append(f"{name} = {shown} (not in [tuning]: {why})")
-    lines.append(_table_text(tuning.table, tuning.comparison))
+    lines.append(_table_text(tuning.table, tuning.comparison.as_dicts()))
     lines += _schedule_text(tuning.table.meta)
     return "\n".join(lines)
 

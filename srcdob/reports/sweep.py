@@ -21,7 +21,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -31,10 +31,12 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from srcdob.io import StagedOutput
-    from srcdob.pipeline import Sweep
+    from srcdob.optimise.sweep import SweepTask
+    from srcdob.pipeline import Sweep, SweepRow
 
 __all__ = [
     "SWEEP_COLUMNS",
+    "TaskFiles",
     "pareto_figure",
     "sample_rate_figure",
     "stage_sweep",
@@ -70,15 +72,6 @@ SWEEP_COLUMNS = (
 )
 
 
-def _value(row: Mapping[str, Any], column: str) -> Any:
-    if column in ("J_L_min", "J_L_max"):
-        rng = row.get("J_L_range")
-        return rng[0 if column == "J_L_min" else 1] if rng else None
-    if column == "message":
-        return row.get("infeasible") or row.get("error")
-    return row.get(column)
-
-
 def _text(value: Any) -> str:
     if value is None:
         return ""
@@ -96,10 +89,9 @@ def sweep_csv(sweep: Sweep) -> str:
     columns = [c for c in SWEEP_COLUMNS if c not in keys]  # a grid key is shown once
     writer.writerow(["id", *keys, *columns])
     for row in sweep.rows:
-        settings = row["settings"]
         writer.writerow(
-            [row["id"], *(_text(settings[k]) for k in keys)]
-            + [_text(_value(row, c)) for c in columns]
+            [row.id, *(_text(row.settings[k]) for k in keys)]
+            + [_text(row.value(c)) for c in columns]
         )
     return buffer.getvalue()
 
@@ -115,11 +107,11 @@ def _fronts(sweep: Sweep, key: str) -> dict[str, tuple[list[float], list[float],
     out: dict[str, tuple[list[float], list[float], list[float]]] = {}
     best: dict[str, dict[float, float]] = {}
     for row in sweep.rows:
-        if row["status"] != "feasible":
+        if row.status != "feasible":
             continue
-        x = float(row["settings"][key]) if key in row["settings"] else float(row[key])
-        y = _number(row.get("disturbance"))
-        per = best.setdefault(str(row["controller"]), {})
+        x = float(row.settings[key]) if key in row.settings else float(row.value(key))
+        y = _number(row.disturbance)
+        per = best.setdefault(str(row.controller), {})
         per[x] = min(per.get(x, math.inf), y)
     for name in sorted(best):
         xs = sorted(best[name])
@@ -200,7 +192,7 @@ def _figures(sweep: Sweep) -> list[tuple[str, str, Figure]]:
 
 def sweep_summary(sweep: Sweep) -> dict[str, Any]:
     """The JSON of ``sweep.json``: the grid, counts and the rows (grid order)."""
-    counts = {s: sum(r["status"] == s for r in sweep.rows) for s in ("feasible", "infeasible")}
+    counts = {s: sum(r.status == s for r in sweep.rows) for s in ("feasible", "infeasible")}
     counts["failed"] = len(sweep.failed)
     return {
         "study": sweep.plan.study.name,
@@ -208,7 +200,7 @@ def sweep_summary(sweep: Sweep) -> dict[str, Any]:
         "grid": [{"key": a.key, "values": list(a.values), "spec": a.text} for a in sweep.plan.axes],
         "tasks": len(sweep.rows),
         "counts": counts,
-        "rows": [dict(r) for r in sweep.rows],
+        "rows": [r.record() for r in sweep.rows],
     }
 
 
@@ -355,8 +347,8 @@ def stage_sweep(stage: StagedOutput, sweep: Sweep) -> None:
 
     tasks = stage.folder("tasks")
     for row in sweep.rows:
-        if row["status"] != "failed":
-            tasks.write_json(f"{row['id']}.json", row)
+        if row.status != "failed":
+            tasks.write_json(f"{row.id}.json", row.record())
     stage.write_text("sweep.csv", sweep_csv(sweep))
     stage.write_text("sweep.json", dumps_json(sweep_summary(sweep)))
     drawn = []
@@ -367,3 +359,46 @@ def stage_sweep(stage: StagedOutput, sweep: Sweep) -> None:
         drawn.append((stem, caption, files["svg"].decode("utf-8")))
     stage.write_text("sweep.md", sweep_markdown(sweep, [(s, c) for s, c, _ in drawn]))
     stage.write_text("sweep.html", sweep_html(sweep, drawn))
+
+
+class TaskFiles:
+    """The journal of a sweep as files, ``<folder>/<task id>.json`` (the
+    :class:`srcdob.pipeline.Journal` that ``srcdob sweep`` gives the pipeline): a finished row
+    is written the moment it finishes, atomically; a resume reads a task's file back only
+    when it is a valid record (:meth:`srcdob.pipeline.SweepRow.from_record`) of this task, on
+    this study, with these settings — anything else is run again, and ``warn`` hears why."""
+
+    def __init__(self, folder: str | Path, warn: Callable[[str], None] | None = None) -> None:
+        self.folder = Path(folder)
+        self.warn = warn
+
+    def read(self, task: SweepTask, digest: str) -> SweepRow | None:
+        import json
+
+        from srcdob.errors import InputError
+        from srcdob.io import GAINS_FILE_LIMIT, read_text_file
+        from srcdob.pipeline.sweep import SweepRow, matches
+
+        path = self.folder / f"{task.id}.json"
+        if not path.exists():
+            return None
+        try:
+            row = SweepRow.from_record(
+                json.loads(read_text_file(path, "tasks", GAINS_FILE_LIMIT, "task file"))
+            )
+        except (InputError, ValueError, RecursionError) as err:
+            problem = str(err)
+        else:
+            if matches(row, task, digest):
+                return row
+            problem = "another task's, study's or settings' record"
+        if self.warn is not None:
+            self.warn(
+                f"{path.as_posix()}: not a finished task of this sweep ({problem}); run again"
+            )
+        return None
+
+    def write(self, row: SweepRow) -> None:
+        from srcdob.io import atomic_write_bytes, dumps_json
+
+        atomic_write_bytes(self.folder / f"{row.id}.json", dumps_json(row.record()).encode())

@@ -1,0 +1,49 @@
+"""What every section of the report reads: the results, the study, and the JSON of the output
+files whose numbers the report quotes (so that each quoted number is that file's number)."""
+
+from __future__ import annotations
+
+import json
+from typing import TYPE_CHECKING, Any
+
+from srcdob.io import dumps_json
+
+if TYPE_CHECKING:
+    from srcdob.pipeline import StudyResults
+    from srcdob.reports.document import Block
+
+__all__ = ["Context"]
+
+
+class Context:
+    """The results being reported and the sections built so far."""
+
+    def __init__(self, results: StudyResults) -> None:
+        self.r = results
+        self.study = results.study
+        self.sections: list[dict[str, Any]] = []
+        self.gains: dict[str, Any] | None = None
+        self.certs: dict[str, Any] | None = None
+        self.summary: dict[str, Any] | None = None
+        if results.tuning is not None:
+            from srcdob.optimise.tables import to_json
+
+            self.gains = json.loads(to_json(results.tuning.table))
+        if results.certificates is not None:
+            self.certs = json.loads(dumps_json(results.certificates.as_dict()))
+        if results.analysis is not None:
+            self.summary = json.loads(dumps_json(results.analysis.summary()))
+
+    @property
+    def analysed(self) -> str:
+        """Whose gains the analysed controllers have: paper, tuned or given."""
+        return str((self.summary or {}).get("label", "paper"))
+
+    @property
+    def analysed_whose(self) -> str:
+        return {"paper": "paper's", "tuned": "tuned", "given": "given"}.get(
+            self.analysed, self.analysed
+        )
+
+    def section(self, ident: str, title: str, blocks: list[Block], level: int = 1) -> None:
+        self.sections.append({"id": ident, "title": title, "level": level, "blocks": blocks})

@@ -1,0 +1,174 @@
+"""Section 8, the gain tables and the interpolating schedule."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from srcdob.reports.document import Block
+
+if TYPE_CHECKING:
+    from srcdob.pipeline import Tuning
+from srcdob.reports.report import text as t
+from srcdob.reports.report.context import Context
+from srcdob.reports.report.text import fmt
+
+
+def build_gains(ctx: Context) -> None:
+    r = ctx.r
+    if r.tuning is None or ctx.gains is None:
+        ctx.section("gains", "Gain tables", [t.p("No gain table: the tuning did not produce one.")])
+        return
+    table = r.tuning.table
+    gains_rows, robust_rows = [], []
+    for k, row in enumerate(table.rows):
+        src = f"gains:rows/{k}"
+        name = "robust" if k == 0 else f"bin {k}"
+        gains_rows.append(
+            [
+                name,
+                t.interval(*row.J_L_range),
+                t.cell(row.nominal_J_L, f"{src}/nominal_J_L"),
+                t.cell(row.omega_C, f"{src}/omega_C", 6),
+                t.cell(row.omega_Q, f"{src}/omega_Q", 6),
+                t.cell(row.gamma, f"{src}/gamma"),
+                t.cell(row.kp, f"{src}/kp", 6),
+                t.cell(row.ki, f"{src}/ki", 6),
+                t.cell(row.kd, f"{src}/kd", 6),
+                t.cell(row.q_pole, f"{src}/q_pole", 6),
+            ]
+        )
+        robust_rows.append(
+            [
+                name,
+                "yes" if row.stable else "NO",
+                t.cell(row.worst_disk_margin, f"{src}/worst_disk_margin"),
+                t.cell(row.worst_Ms, f"{src}/worst_Ms"),
+                t.cell(row.worst_gain_margin_dB, f"{src}/worst_gain_margin_dB"),
+                t.cell(row.worst_phase_margin_deg, f"{src}/worst_phase_margin_deg"),
+                t.cell(row.worst_decay_rate, f"{src}/worst_decay_rate"),
+                t.cell(row.worst_damping, f"{src}/worst_damping"),
+                t.binding_text(row.binding, row.binding_J_L).replace(" (interior optimum)", ""),
+            ]
+        )
+    first = table.rows[0]
+    blocks: list[Block] = [
+        t.p(
+            f"Controller {table.controller}, sample time "
+            f"{fmt(ctx.study.implementation.sample_time)} s; "
+            f"the same for every row: α = {fmt(first.alpha)} kg·m², β = {fmt(first.beta)} "
+            f"N·m·s/rad (B_Mn = 0 design), δ = {fmt(first.delta)} N·m·s/rad. As in "
+            "tuning/gains.md; the C header tuning/gains.h holds the same rows with the "
+            "difference equations."
+        ),
+        t.table(
+            "gain-table",
+            [
+                "Gains of each row. γ in kg·m², k_p in 1/s², k_i in 1/s³, k_d in 1/s; a_Q = "
+                "exp(−ω_Q T_s) is the pole of the discretised Q filter."
+            ],
+            [
+                "row",
+                "J_L range (kg·m²)",
+                "J_Ln (kg·m²)",
+                "ω_C (rad/s)",
+                "ω_Q (rad/s)",
+                "γ",
+                "k_p",
+                "k_i",
+                "k_d",
+                "a_Q",
+            ],
+            gains_rows,
+            "llrrrrrrrr",
+            size="small",
+        ),
+        t.table(
+            "robustness-table",
+            ["Worst-case robustness of each row over its J_L range."],
+            [
+                "row",
+                "stable",
+                "disk α",
+                "Ms",
+                "GM (dB)",
+                "PM (°)",
+                "decay (1/s)",
+                "ζ_min",
+                "binding",
+            ],
+            robust_rows,
+            "lcrrrrrrl",
+            size="small",
+        ),
+    ]
+    blocks += schedule_blocks(r.tuning)
+    ctx.section("gains", "Gain tables", blocks)
+
+
+def schedule_blocks(tuning: Tuning) -> list[Block]:
+    """The interpolating schedule: its form and coefficients, and a few of its rows (numbers
+    from its record in gains.json)."""
+    if tuning.schedule_failure is not None:
+        return [t.p(f"No interpolating schedule: {tuning.schedule_failure}")]
+    if tuning.scheduled is None:
+        return []
+    scheduled = tuning.scheduled.as_dict()
+    table = scheduled["table"]
+    step = max(1, (len(table) - 1) // 8)
+    picks = sorted({*range(0, len(table), step), len(table) - 1})
+    rows = []
+    for k in picks:
+        row = table[k]
+        src = f"gains:meta/scheduled/table/{k}"
+        rows.append(
+            [
+                t.cell(row["J_L"], f"{src}/J_L"),
+                t.cell(row["omega_C"], f"{src}/omega_C", 6),
+                t.cell(row["omega_Q"], f"{src}/omega_Q", 6),
+                t.cell(row["kp"], f"{src}/kp", 6),
+                t.cell(row["worst_Ms"], f"{src}/worst_Ms", 3),
+                t.cell(row["worst_disk_margin"], f"{src}/worst_disk_margin", 3),
+                t.cell(row["worst_decay_rate"], f"{src}/worst_decay_rate", 3),
+                t.cell(row["objective_ratio"], f"{src}/objective_ratio", 3),
+            ]
+        )
+    coefficients = "; ".join(
+        f"{key}: " + ", ".join(fmt(c, 6) for c in scheduled[f"{key}_coefficients"])
+        for key in ("omega_C", "omega_Q")
+    )
+    verdict = (
+        f"It meets every constraint at each of the {len(table)} frozen J_L values checked."
+        if scheduled["meets_constraints"]
+        else f"It does NOT meet every constraint: {'; '.join(scheduled['violations'][:3])}."
+    )
+    return [
+        t.p(
+            "Interpolating schedule (tuning/schedule.csv, gains.h, gains.json "
+            f"meta.scheduled): ln ω = Σ c_i xⁱ with x = ln(J_L/{fmt(scheduled['center'])})"
+            f"/{fmt(scheduled['half_span'])}, degree {scheduled['degree']}, the controller "
+            "at each J_L designed with J_Ln = J_L; fitted to the best fixed designs of "
+            f"narrow bins at {len(scheduled['anchors'])} anchors. Coefficients "
+            f"{coefficients}. {verdict}"
+        ),
+        t.table(
+            "schedule-table",
+            [
+                "The interpolating schedule at some of its frozen J_L values (worst case on "
+                "the plant at that J_L; objective relative to the anchors' narrow-bin "
+                "designs)."
+            ],
+            [
+                "J_L (kg·m²)",
+                "ω_C (rad/s)",
+                "ω_Q (rad/s)",
+                "k_p",
+                "Ms",
+                "disk α",
+                "decay (1/s)",
+                "objective ratio",
+            ],
+            rows,
+            "rrrrrrrr",
+            size="small",
+        ),
+    ]

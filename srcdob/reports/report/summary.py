@@ -1,0 +1,272 @@
+"""Section 1, the summary: the recommended gains, the margins over the range, what binds,
+the certificates' verdict, the comparison with the paper and the baseline, the warnings."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from srcdob.reports.document import Block, Inline
+from srcdob.reports.report import text as t
+from srcdob.reports.report.context import Context
+from srcdob.reports.report.text import User, fmt
+
+
+def warnings(ctx: Context) -> list[Inline]:
+    out: list[Inline] = []
+    r = ctx.r
+    for stage, message in r.failures.items():
+        if stage == "tune":
+            continue  # said at the top
+        out.append([{"b": f"{stage} failed: "}, User(message.replace("\n", " "))])
+    for note in ctx.study.warnings:
+        out.append(["Study file: ", User(note)])
+    if r.tuning is not None:
+        for note in r.tuning.results[0].evaluation.report.warnings:
+            out.append(
+                [
+                    "Tuned design: ",
+                    note.split(": ", 1)[-1],
+                    " — SRC cancels this resonance from its apparent plant, it does not damp it.",
+                ]
+            )
+        scheduled = r.tuning.scheduled
+        if scheduled is not None and scheduled.violations:
+            out.append(
+                [
+                    {"b": "Interpolating schedule: "},
+                    "does not meet every constraint (",
+                    User("; ".join(scheduled.violations[:3])),
+                    ").",
+                ]
+            )
+        rows = r.tuning.table.rows[1:]
+        for k in range(len(rows) - 1):
+            a, b = rows[k].omega_C, rows[k + 1].omega_C
+            ratio = max(a, b) / min(a, b)
+            if ratio > t.RATIO_WARN:
+                out.append(
+                    [
+                        f"Schedule bins {k + 1} and {k + 2} differ strongly: ",
+                        t.sym("omega_C"),
+                        f" = {fmt(a)} and {fmt(b)} rad/s (a factor {ratio:.1f} between "
+                        f"neighbouring rows, J_L = {fmt(rows[k].J_L_range[1])} kg·m² at "
+                        "their border); switching between them needs bumpless transfer, or "
+                        "use the robust row.",
+                    ]
+                )
+    if r.analysis is not None:
+        whose = ctx.analysed_whose
+        for name, report in r.analysis.robustness.items():
+            for note in report.warnings:
+                out.append(
+                    [f"{whose[0].upper()}{whose[1:]} {name}: ", note.split(": ", 1)[-1], "."]
+                )
+        for note in r.analysis.notes:
+            out.append(["Analysis and simulation: ", User(note)])
+        if r.analysis.unstable:
+            names = ", ".join(r.analysis.unstable)
+            out.append([{"b": "Unstable: "}, f"the digital loop of {names} on the true plant."])
+    if r.verification is not None and not r.verification.holds:
+        out.append([{"b": "A check of the derivation does not hold "}, "(Table 6)."])
+    if r.certificates is not None:
+        for label, cert in r.certificates.certificates:
+            if not cert.proven:
+                out.append([f"{label}, {cert.method} loop: not proven — {cert.verdict}"])
+    return out
+
+
+def build_summary(ctx: Context) -> None:
+    r, blocks = ctx.r, []
+    lo, hi = ctx.study.range_of("J_L")
+    if "tune" in r.failures:
+        first, *rest = r.failures["tune"].splitlines()
+        blocks.append(
+            t.note(
+                "error",
+                {"b": "The tuning specification is infeasible. "},
+                "No design meets every constraint of the study's [tuning]: ",
+                t.tuner_text(first.split(": ", 1)[-1]),
+                ". The best achievable values are listed below; there is no gain table "
+                "and no certificate.",
+            )
+        )
+        blocks.append(t.ul([[t.tuner_text(line)] for line in rest]))
+    if r.tuning is not None and ctx.gains is not None:
+        row = r.tuning.table.rows[0]
+        blocks.append(
+            t.p(
+                {"b": "Recommended gains. "},
+                "The robust SRC+SRCDOB design for the whole range J_L ∈ ",
+                f"{t.interval(lo, hi)} kg·m² is ",
+                t.sym("omega_C"),
+                f" = {fmt(row.omega_C)} rad/s ({t.hz(row.omega_C)} Hz) and ",
+                t.sym("omega_Q"),
+                f" = {fmt(row.omega_Q)} rad/s ({t.hz(row.omega_Q or 0)} Hz); a schedule of "
+                f"{len(r.tuning.table.rows) - 1} geometric J_L bins is in ",
+                {"ref": "gains", "t": "section 8"},
+                ". Gains for firmware: tuning/gains.h; every row can be re-checked from "
+                "tuning/gains.json.",
+            )
+        )
+        blocks.append(
+            t.p(
+                {"b": "Guaranteed margins. "},
+                f"Over J_L ∈ {t.interval(lo, hi)} kg·m² (worst case over "
+                f"{r.tuning.spec.grid_points} samples, refined between them, digital loop "
+                f"at T_s = {fmt(ctx.study.implementation.sample_time)} s): Ms ≤ "
+                f"{fmt(row.worst_Ms, 3)}, disk margin α ≥ {fmt(row.worst_disk_margin, 3)}, "
+                f"gain margin ≥ {fmt(row.worst_gain_margin_dB, 3)} dB, phase margin ≥ "
+                f"{fmt(row.worst_phase_margin_deg, 3)}°, decay rate ≥ "
+                f"{fmt(row.worst_decay_rate, 3)} 1/s, damping ζ ≥ "
+                f"{fmt(row.worst_damping, 3)}. ",
+                {"b": "What binds: "},
+                t.binding_text(row.binding, row.binding_J_L),
+                " for the robust row; in the schedule "
+                + "; ".join(
+                    f"bin {k}: {t.binding_text(b.binding, b.binding_J_L)}"
+                    for k, b in enumerate(r.tuning.table.rows[1:], start=1)
+                )
+                + ".",
+            )
+        )
+    if r.tuning is not None:
+        blocks.append(recommended_table(ctx))
+    if r.certificates is not None:
+        certs = r.certificates.certificates
+        proven = sum(c.proven for _, c in certs)
+        level = "ok" if proven == len(certs) else "warning"
+        blocks.append(
+            t.note(
+                level,
+                {"b": "Certificates: "},
+                f"{proven} of {len(certs)} LMI certificates proven — every row of the gain "
+                "table is stable for every constant J_L in its range, continuous and digital "
+                "loop"
+                if proven == len(certs)
+                else f"{proven} of {len(certs)} LMI certificates proven (see section 6)",
+                " (",
+                {"ref": "certificates", "t": "section 6"},
+                " says exactly what is covered).",
+            )
+        )
+    comparison = comparison_table(ctx)
+    if comparison is not None:
+        blocks.append(comparison)
+    for warning in warnings(ctx):
+        blocks.append(t.note("warning", *warning))
+    if r.verification is not None:
+        holds = sum(c.holds for c in r.verification.checks)
+        wrong = sum(e.status == "wrong" for e in r.verification.errata)
+        blocks.append(
+            t.p(
+                {"b": "Derivation. "},
+                f"{holds} of {len(r.verification.checks)} identities of the derivation hold "
+                f"exactly; the paper has {wrong} errata (",
+                {"ref": "errata", "t": "section 3.5"}
+                if r.derivation is not None
+                else {"ref": "derivation", "t": "section 3"},
+                ").",
+            )
+        )
+    ctx.section("summary", "Summary", blocks)
+
+
+def recommended_table(ctx: Context) -> Block:
+    assert ctx.r.tuning is not None
+    table = ctx.r.tuning.table
+    rows: list[list[Any]] = []
+    for k, row in enumerate(table.rows):
+        src = f"gains:rows/{k}"
+        rows.append(
+            [
+                "robust" if k == 0 else f"bin {k}",
+                t.interval(*row.J_L_range),
+                t.cell(row.omega_C, f"{src}/omega_C"),
+                t.cell(row.omega_Q, f"{src}/omega_Q"),
+                t.cell(row.kp, f"{src}/kp"),
+                t.cell(row.ki, f"{src}/ki"),
+                t.cell(row.kd, f"{src}/kd"),
+                t.cell(row.worst_Ms, f"{src}/worst_Ms", 3),
+                t.cell(row.worst_phase_margin_deg, f"{src}/worst_phase_margin_deg", 3),
+                t.binding_text(row.binding, row.binding_J_L).replace(" (interior optimum)", ""),
+            ]
+        )
+    return t.table(
+        "recommended",
+        [
+            "Recommended gains: the robust row for the whole range, then the schedule (C_FB "
+            "gains k_p in 1/s², k_i in 1/s³, k_d in 1/s; worst case over each row's range)."
+        ],
+        [
+            "row",
+            "J_L range (kg·m²)",
+            "ω_C (rad/s)",
+            "ω_Q (rad/s)",
+            "k_p",
+            "k_i",
+            "k_d",
+            "Ms",
+            "PM (°)",
+            "binds",
+        ],
+        rows,
+        "llrrrrrrrl",
+        size="small",
+    )
+
+
+def comparison_table(ctx: Context) -> Block | None:
+    r = ctx.r
+    if r.tuning is None or ctx.gains is None:
+        return None
+    rows: list[list[Any]] = []
+    for k, entry in enumerate(r.tuning.comparison.as_dicts()):
+        src = f"gains:meta/comparison/{k}"
+        label = entry["label"].replace("omega_C", "ω_C").replace("omega_Q", "ω_Q")
+        if "infeasible" in entry:
+            rows.append([label, *["–"] * 7, "infeasible"])
+            continue
+        violated = (
+            ", ".join(
+                t.CONSTRAINT_TEXT[v][1] if v in t.CONSTRAINT_TEXT else v
+                for v in entry.get("violated", [])
+            )
+            or "none"
+        )
+        rows.append(
+            [
+                label,
+                t.cell(entry["omega_C"], f"{src}/omega_C"),
+                t.cell(entry["omega_Q"], f"{src}/omega_Q"),
+                t.cell(entry["objective"], f"{src}/objective"),
+                t.cell(entry["worst_Ms"], f"{src}/worst_Ms", 3),
+                t.cell(entry["worst_disk_margin"], f"{src}/worst_disk_margin", 3),
+                t.cell(entry["worst_gain_margin_dB"], f"{src}/worst_gain_margin_dB", 3),
+                t.cell(entry["worst_phase_margin_deg"], f"{src}/worst_phase_margin_deg", 3),
+                violated,
+            ]
+        )
+    return t.table(
+        "comparison",
+        [
+            "The tuned designs beside the paper's hand-picked gains and the PID+DOB "
+            "baseline, all on the same digital implementation, plant samples and "
+            "constraints (worst case over the J_L range; objective: ",
+            {"ref": "tuning", "t": "section 5"},
+            ", smaller is better).",
+        ],
+        [
+            "design",
+            ["ω_C (rad/s)"],
+            ["ω_Q (rad/s)"],
+            "objective",
+            "Ms",
+            "disk α",
+            "GM (dB)",
+            "PM (°)",
+            "violates",
+        ],
+        rows,
+        "lrrrrrrrl",
+        size="small",
+    )

@@ -1,0 +1,274 @@
+"""What the sections are made of: numbers at their precision, the program's prose with its
+notation typeset, and the blocks of :mod:`srcdob.reports.document` (paragraphs, notes, tables,
+equations, figures)."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import os
+import re
+from collections.abc import Sequence
+from typing import Any
+
+from srcdob.errors import InputError
+from srcdob.reports.document import Block, Inline
+from srcdob.reports.maths import Node, break_lines, identifier, subscript
+
+TWO_PI = 2 * math.pi
+LINE = 40.0  # width of a display line, in em (see maths.width)
+RATIO_WARN = 3.0  # neighbouring schedule rows whose ω_C differ by more than this are flagged
+
+# ---------------------------------------------------------------------------------------------
+# formatting
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+# how the JSON outputs write non-finite numbers (srcdob.io)
+_NON_FINITE = ("inf", "-inf", "nan")
+
+
+def number(value: Any) -> float:
+    """A number of an output file: a float, or one of the strings JSON writes for ±∞ and NaN.
+
+    >>> number("-inf"), number(2)
+    (-inf, 2.0)
+    """
+    return float(value) if not isinstance(value, str) or value in _NON_FINITE else math.nan
+
+
+def fmt(value: Any, digits: int = 4, *, zeros: bool = False) -> str:
+    """A number for a table: ``digits`` significant figures, powers of ten as ×10ⁿ;
+    ``zeros`` keeps trailing zeros (a measured 2.00 is not a limit of 2).
+
+    >>> fmt(65.4524880896181), fmt(1.7056e-10), fmt(None), fmt(math.inf), fmt(1.99986, 3)
+    ('65.45', '1.706×10⁻¹⁰', '–', '∞', '2')
+    >>> fmt(1.99986, 3, zeros=True)
+    '2.00'
+    """
+    if value is None:
+        return "–"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, str) and value not in _NON_FINITE:
+        return value
+    x = float(value)
+    if math.isnan(x):
+        return "n/a"
+    if math.isinf(x):
+        return "∞" if x > 0 else "−∞"
+    if x == 0:
+        return "0"
+    alt = "#" if zeros else ""
+    if 1e-3 <= abs(x) < 1e6:
+        text = f"{x:{alt}.{digits}g}".rstrip(".")
+        if "e" not in text:
+            return text.replace("-", "−")
+    mantissa, exponent = f"{x:.{digits - 1}e}".split("e")
+    if not zeros and "." in mantissa:
+        mantissa = mantissa.rstrip("0").rstrip(".")
+    power = f"10{str(int(exponent)).translate(_SUPERSCRIPT)}"
+    text = power if mantissa in ("1", "-1") else f"{mantissa}×{power}"
+    return ("−" + text if mantissa == "-1" else text).replace("-", "−")
+
+
+def cell(value: Any, src: str | None = None, digits: int = 4, unit: str = "") -> dict[str, Any]:
+    """A table cell showing a number (3 digits: a measured value, trailing zeros kept) and
+    holding it exactly, with the output file and path it comes from (``src``)."""
+    cell: dict[str, Any] = {"c": [fmt(value, digits, zeros=digits <= 3) + unit]}
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        cell["v"] = float(value) if math.isfinite(float(value)) else repr(float(value))
+    if src is not None:
+        cell["src"] = src
+    return cell
+
+
+def m(node: Node) -> dict[str, Node]:
+    return {"m": node}
+
+
+class User(str):
+    """A user-provided string (study name, file name, a warning quoting a value): always
+    shown as plain text, never read for notation."""
+
+    __slots__ = ()
+
+
+# X_Y, θ_L^ref, ΔP_XY, d̂_SRC, θ̇_SRC, ω_a² in the program's own prose
+_NOTATION = re.compile(
+    r"(?<![\w/.\-])(Δ?)([A-Za-zα-ωθ])([\u0302\u0307]?)_([A-Za-z0-9]+)"
+    r"(?:\^([A-Za-z0-9]+)|([²³]))?(?![\w])"
+)
+_GREEK_NAMES = {"α", "β", "γ", "δ", "ζ", "θ", "ω", "λ"}
+
+
+def _notation(match: re.Match[str]) -> Node:
+    delta, base, accent, sub, sup, sup_digit = match.groups()
+    node: Node = ["i", base]
+    if accent:
+        node = ["acc", "hat" if accent == "\u0302" else "dot", node]
+    sub_node = subscript(sub)
+    exponent: Node | None = None
+    if sup:
+        exponent = ["n", sup] if sup.isdigit() else ["i", sup]
+    elif sup_digit:
+        exponent = ["n", "23"["²³".index(sup_digit)]]
+    tree: Node = (
+        ["sub", node, sub_node] if exponent is None else ["subsup", node, sub_node, exponent]
+    )
+    return ["row", [["i", "Δ"], tree]] if delta else tree
+
+
+def rich(text: str) -> Inline:
+    """The program's prose with its notation typeset: ``J_L`` becomes J with subscript L
+    (user strings, :class:`User`, are kept as they are).
+
+    >>> rich("at J_L = 0.3")
+    ['at ', {'m': ['sub', ['i', 'J'], ['i', 'L']]}, ' = 0.3']
+    """
+    if isinstance(text, User):
+        return [str(text)]
+    out: Inline = []
+    pos = 0
+    for match in _NOTATION.finditer(text):
+        if match.start() > pos:
+            out.append(text[pos : match.start()])
+        out.append(m(_notation(match)))
+        pos = match.end()
+    if pos < len(text):
+        out.append(text[pos:])
+    return out
+
+
+def inline(runs: Sequence[Any]) -> Inline:
+    out: Inline = []
+    for run in runs:
+        if isinstance(run, str):
+            out.extend(rich(run))
+        else:
+            out.append(run)
+    return out
+
+
+def sym(name: str) -> dict[str, Node]:
+    return m(identifier(name))
+
+
+def p(*runs: Any) -> Block:
+    return {"type": "p", "content": inline(runs)}
+
+
+def note(level: str, *runs: Any) -> Block:
+    return {"type": "note", "level": level, "content": inline(runs)}
+
+
+def ul(items: Sequence[Inline]) -> Block:
+    return {"type": "ul", "items": [inline(i) for i in items]}
+
+
+def cellify(c: Any) -> Any:
+    if isinstance(c, dict) and "c" in c:
+        return c
+    if isinstance(c, str):
+        return rich(c)
+    return inline(c)
+
+
+def eq(node: Node, tag: str = "") -> Block:
+    return {"type": "eq", "lines": break_lines(node, LINE), "tag": tag}
+
+
+def table(
+    ident: str,
+    caption: Inline,
+    head: Sequence[Any],
+    rows: Sequence[Sequence[Any]],
+    align: str,
+    *,
+    size: str = "",
+) -> Block:
+    if len(align) != len(head) or any(len(r) != len(head) for r in rows):
+        raise ValueError(f"table {ident}: columns do not match")
+    return {
+        "type": "table",
+        "id": ident,
+        "caption": inline(caption),
+        "head": [cellify(h) for h in head],
+        "rows": [[cellify(c) for c in r] for r in rows],
+        "align": align,
+        "size": size,
+    }
+
+
+def eqn(lhs: str | Node, rhs: Node) -> Node:
+    left = identifier(lhs) if isinstance(lhs, str) else lhs
+    return ["row", [left, ["o", "="], rhs]]
+
+
+def hz(omega: float) -> str:
+    return fmt(number(omega) / TWO_PI)
+
+
+def interval(lo: float, hi: float) -> str:
+    return f"[{fmt(lo)}, {fmt(hi)}]"
+
+
+CONSTRAINT_TEXT = {
+    "max_Ms": ("peak sensitivity", "Ms", "≤", ""),
+    "min_disk_margin": ("disk margin", "α", "≥", ""),
+    "min_gain_margin_dB": ("gain margin (both directions)", "GM", "≥", " dB"),
+    "min_phase_margin_deg": ("phase margin", "PM", "≥", "°"),
+    "min_decay_rate": ("closed-loop decay rate", "σ", "≥", " 1/s"),
+    "min_damping": ("closed-loop damping ratio", "ζ", "≥", ""),
+}
+
+
+def tuner_text(text: str) -> str:
+    """The tuner's message (its own words and numbers) with ω for omega."""
+    return text.replace("omega_C", "ω_C").replace("omega_Q", "ω_Q")
+
+
+def binding_text(binding: str, where: Any) -> str:
+    if binding == "none":
+        return "none (interior optimum)"
+    name = binding.split(".", maxsplit=1)[0]
+    text = CONSTRAINT_TEXT[name][1] + " limit" if name in CONSTRAINT_TEXT else binding
+    if binding.endswith(".lo"):
+        text = f"lower bound of {name.removesuffix('_bounds')}"
+    elif binding.endswith(".hi"):
+        text = f"upper bound of {name.removesuffix('_bounds')}"
+    if isinstance(where, float) and math.isfinite(where):
+        text += f" at J_L = {fmt(where)} kg·m²"
+    return text
+
+
+def report_time() -> _dt.datetime:
+    """The report's date: ``SOURCE_DATE_EPOCH`` when set (reproducible builds), else now."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if epoch is not None and epoch.strip():
+        try:
+            seconds = int(epoch)
+        except ValueError:
+            raise InputError("SOURCE_DATE_EPOCH", epoch, "must be an integer (seconds)") from None
+        return _dt.datetime.fromtimestamp(seconds, tz=_dt.UTC)
+    return _dt.datetime.now(tz=_dt.UTC).replace(microsecond=0)
+
+
+# ---------------------------------------------------------------------------------------------
+# figures
+
+
+def svg(fig: Any, prefix: str) -> str:
+    """The figure as SVG text, its element ids prefixed (several figures share one page)."""
+    from srcdob.reports.figures import figure_bytes
+
+    svg = figure_bytes(fig, "svg").decode("utf-8")
+    svg = re.sub(r'\bid="([^"]+)"', lambda m: f'id="{prefix}-{m[1]}"', svg)
+    svg = re.sub(r'href="#([^"]+)"', lambda m: f'href="#{prefix}-{m[1]}"', svg)
+    return re.sub(r"url\(#([^)]+)\)", lambda m: f"url(#{prefix}-{m[1]})", svg)
+
+
+def fig(ident: str, fig: Any, caption: Inline) -> Block:
+    return {"type": "fig", "id": ident, "svg": svg(fig, ident), "caption": inline(caption)}
