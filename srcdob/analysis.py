@@ -30,8 +30,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from srcdob.arrays import ComplexArray, FloatArray
 from srcdob.controllers import Controller
 from srcdob.digital import ControllerParameters
 from srcdob.errors import InputError
@@ -59,9 +59,6 @@ __all__ = [
     "psrc_times_s2",
     "sensitivities",
 ]
-
-FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,4 +1,4 @@
-"""The controllers as LTI systems: the digital implementation of DESIGN.md and the ideal loop.
+"""The controllers as LTI systems: the digital implementation (docs/design.md) and the ideal loop.
 
 Digital (``impl`` given, ``dt = T_s``; inputs ``[r, theta_M, theta_L]``, the sampled encoder
 angles): velocities by backward difference ``ω̂[k] = (θ[k] − θ[k−1])/T_s``; the integrators of the

@@ -158,7 +158,7 @@ def knee_params() -> TwoInertiaParams:
 
 @dataclass(frozen=True)
 class Implementation:
-    """How the controller runs on the drive (DESIGN.md, "Default digital implementation").
+    """How the controller runs on the drive (docs/design.md, "The digital implementation").
 
     ``sample_time`` T_s in s; ``delay_samples``: samples between measuring and applying the
     torque; ``torque_limit``: motor torque saturation in N·m (``None``: none);
@@ -166,7 +166,7 @@ class Implementation:
     quantisation in simulations (``None``: ideal).
 
     ``observer``: the digital observer's velocity form. ``"velocity"`` (the default of
-    DESIGN.md) is d̂ = Q(T_M + ω_Q p) − ω_Q p with Q exact for a held input; its nominalised
+    docs/design.md) is d̂ = Q(T_M + ω_Q p) − ω_Q p with Q exact for a held input; its nominalised
     plant is (1 − e^(−ω_Q T_s))/(ω_Q T_s)·(1/s²) at low frequency (0.83 at ω_Q = 600·2π rad/s
     and 10 kHz). ``"matched"`` uses the gain w = (1 − e^(−ω_Q T_s))/T_s in place of ω_Q, so that
     d̂ = Q(T_M − Δp/T_s) compares the torque with the momentum change over the sample (exact

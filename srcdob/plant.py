@@ -21,9 +21,10 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from srcdob import validate
+from srcdob.arrays import ComplexArray, FloatArray
 from srcdob.errors import InputError
 from srcdob.params import Implementation, TwoInertiaParams
 
@@ -45,9 +46,6 @@ __all__ = [
 PLANT_STATES = ("theta_M", "omega_M", "theta_L", "omega_L")
 PLANT_INPUTS = ("T_M", "d_M", "d_L")
 PLANT_OUTPUTS = ("theta_M", "theta_L", "omega_M", "omega_L")
-
-FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
 
 
 @dataclass(frozen=True, eq=False)
@@ -304,7 +302,8 @@ def frequency_grid(
 
 
 def resonance_damping(p: TwoInertiaParams) -> float:
-    """Damping ratio of the plant's oscillatory pole pair (0 when it is overdamped)."""
+    """Damping ratio of the plant's oscillatory pole pair; 1.0 when there is none (an
+    overdamped plant: its ζ ≥ 1, and 1 is what the tuner's damping limits compare with)."""
     A, _, _ = plant_matrices(p)
     poles = np.linalg.eigvals(A)
     complex_poles = poles[poles.imag > 0]

@@ -3,7 +3,7 @@
 The controller runs at the sample time ``T_s`` on sampled encoder angles; the torque it computes
 at sample ``k`` is applied through a zero-order hold after ``delay_samples`` samples; the plant
 between samples is the exact ZOH discretisation, so the plant state is exact at the sample
-instants (DESIGN.md, "Default digital implementation").  Disturbances and the reference are
+instants (docs/design.md, "The digital implementation").  Disturbances and the reference are
 sampled and held like the torque (exact for the step scenarios, whose steps fall on samples).
 
 Two paths give the same answer when there is no nonlinearity (tested):
@@ -24,10 +24,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
 from srcdob import validate
 from srcdob._threads import single_blas_thread
+from srcdob.arrays import FloatArray
 from srcdob.controllers import Controller
 from srcdob.digital import controller_ss
 from srcdob.errors import CheckFailed, InputError
@@ -46,7 +46,6 @@ __all__ = [
     "trajectory_scenario",
 ]
 
-FloatArray = NDArray[np.float64]
 
 SCENARIO_NAMES = ("motor-step", "load-step", "tracking")
 

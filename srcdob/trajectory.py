@@ -20,9 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from srcdob import validate
+from srcdob.arrays import FloatArray
 from srcdob.errors import InputError
 
 __all__ = [
@@ -37,7 +37,6 @@ __all__ = [
     "piecewise_minimum_jerk",
 ]
 
-FloatArray = NDArray[np.float64]
 
 # |θ_L^ref| of a trajectory file at most (about 160 000 turns of the joint)
 MAX_REFERENCE_ANGLE = 1e6

@@ -28,8 +28,8 @@ from collections.abc import Sequence
 from typing import Literal, TypeVar
 
 import numpy as np
-from numpy.typing import NDArray
 
+from srcdob.arrays import FloatArray
 from srcdob.errors import InputError
 
 __all__ = [
@@ -45,7 +45,6 @@ __all__ = [
     "within",
 ]
 
-FloatArray = NDArray[np.float64]
 Choice = TypeVar("Choice")
 
 NOT_A_NUMBER = "must be a number"

@@ -12,6 +12,7 @@ from srcdob.controllers import SRCDOB, Controller
 from srcdob.errors import InputError
 from srcdob.loops import closed_loop
 from srcdob.optimise import certify as cert
+from srcdob.optimise import certify_digital as cert_digital
 from srcdob.optimise.certify import Certificate, Piece, certify, family_matrices
 from srcdob.params import Implementation, Loop, Study, knee_params
 
@@ -69,8 +70,8 @@ def test_problems_are_dpp() -> None:
     problem, params, _ = cert.continuous_problem(7, 2)
     assert problem.is_dcp(dpp=True)
     assert set(params) == {"lam", "A0", "A1"}
-    cells, E, G, _ = cert._digital_cells(PAPER, _study(), IMPL, *NARROW, cells=2)
-    digital, rho2, _, _ = cert._digital_problem(cells, E, G)
+    cells, E, G, _ = cert_digital._digital_cells(PAPER, _study(), IMPL, *NARROW, cells=2)
+    digital, rho2, _, _ = cert_digital._digital_problem(cells, E, G)
     assert digital.is_dcp(dpp=True)
     assert rho2.is_nonneg()
 
@@ -106,7 +107,7 @@ def test_one_point_range(impl: Implementation | None) -> None:
 def test_cell_bound_covers_the_true_loop() -> None:
     """Inside a cell the true digital loop matrix is the linearised one plus E Δ G with
     ‖Δ‖₂ within the stated radius (5 interior points of one wide cell; the structure to 1e-9)."""
-    cells, E, G, W = cert._digital_cells(PAPER, _study(), IMPL, 0.08, 0.12, cells=1)
+    cells, E, G, W = cert_digital._digital_cells(PAPER, _study(), IMPL, 0.08, 0.12, cells=1)
     (cell,) = cells
     lo, hi = 1 / 0.12, 1 / 0.08
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
@@ -303,7 +304,7 @@ def test_a_fast_sampled_resonance_is_not_proven_and_does_not_crash() -> None:
     tests/test_study_matrix.py): the cells' remainder bound overflows; the piece is reported
     as not attempted, never a ValueError/OverflowError from cvxpy or math.exp."""
     from srcdob.controllers import make_controller
-    from srcdob.optimise.certify import _digital_piece
+    from srcdob.optimise.certify_digital import digital_piece
     from srcdob.params import parse_study
 
     study = parse_study(
@@ -317,7 +318,7 @@ def test_a_fast_sampled_resonance_is_not_proven_and_does_not_crash() -> None:
     )  # fmt: skip
     ctrl = make_controller("src+srcdob", study.plant, 9.1, 0.9042)
     lo, hi = study.range_of("J_L")
-    piece = _digital_piece(
+    piece = digital_piece(
         ctrl, study, study.implementation, lo, hi, cells=8, solver="CLARABEL", bisections=0
     )
     assert not piece.proven

@@ -61,3 +61,36 @@ def test_imports_go_one_way(name: str, path: Path) -> None:
     own = LAYERS.index(_layer(name))
     later = sorted(m for m in _imports(path) if LAYERS.index(_layer(m)) > own)
     assert not later, f"{name} ({LAYERS[own]}) imports from later layers: {later}"
+
+
+def _command_graph() -> dict[str, set[str]]:
+    names = {n for n, _ in MODULES if n.startswith("srcdob.commands")}
+    return {n: _imports(p) & names - {n} for n, p in MODULES if n in names}
+
+
+def test_a_command_never_imports_another_command() -> None:
+    """Each sub-command module (``srcdob.commands.<command>``) imports only the shared ones
+    (options, stages, reporting, robots, progress), and those import no command."""
+    from srcdob.cli import COMMANDS
+
+    commands = {f"srcdob.commands.{c}" for c in COMMANDS}
+    graph = _command_graph()
+    assert commands <= set(graph)
+    for name, imported in sorted(graph.items()):
+        assert not (imported & commands), f"{name} imports the commands {imported & commands}"
+
+
+def test_no_import_cycle_among_the_commands() -> None:
+    graph = _command_graph()
+    done: set[str] = set()
+
+    def visit(node: str, path: tuple[str, ...]) -> None:
+        assert node not in path, f"import cycle: {' -> '.join((*path, node))}"
+        if node in done:
+            return
+        for nxt in sorted(graph[node]):
+            visit(nxt, (*path, node))
+        done.add(node)
+
+    for node in sorted(graph):
+        visit(node, ())

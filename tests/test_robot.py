@@ -14,8 +14,8 @@ from srcdob.cli import main
 from srcdob.errors import InputError
 from srcdob.optimise.config import TuningSpec
 from srcdob.optimise.tables import from_json
-from srcdob.optimise.writers import to_c_header
 from srcdob.params import default_study
+from srcdob.reports.gain_tables import to_c_header
 from srcdob.robot import (
     MAX_BINS,
     Robot,

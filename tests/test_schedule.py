@@ -14,9 +14,9 @@ import pytest
 from srcdob.optimise.schedule import ScheduledDesign, neighbour_jumps, tune_schedule
 from srcdob.optimise.tables import GainTable
 from srcdob.optimise.tune import evaluate, tune_range, with_spec
-from srcdob.optimise.writers import schedule_csv, to_c_header
 from srcdob.params import default_study
 from srcdob.pipeline import tuning_spec
+from srcdob.reports.gain_tables import schedule_csv, to_c_header
 
 STUDY = default_study()
 SPEC = tuning_spec(STUDY)

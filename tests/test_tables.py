@@ -1,4 +1,4 @@
-"""Tests of srcdob/optimise/tables.py and srcdob/optimise/writers.py: gain rows, gains.json
+"""Tests of srcdob/optimise/tables.py and srcdob/reports/gain_tables.py: gain rows, gains.json
 round trip and the five writers (one file for both: the writers are only meaningful on tables)."""
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ from srcdob.optimise.tables import (
     gain_fields,
     to_json,
 )
-from srcdob.optimise.writers import to_c_header, to_csv, to_latex, to_markdown
 from srcdob.params import Implementation, knee_params
+from srcdob.reports.gain_tables import to_c_header, to_csv, to_latex, to_markdown
 
 TS = 1e-4
 PLANT = knee_params()
@@ -36,7 +36,7 @@ J_L_RANGE = (0.05, 0.3)
 
 
 def _blocks(omega_Q: float | None) -> dict[str, DifferenceEquation]:
-    """The default implementation's blocks (DESIGN.md), from their defining recursions."""
+    """The default implementation's blocks (docs/design.md), from their defining recursions."""
     blocks = {
         # ω̂[k] = (θ[k] − θ[k−1]) / T_s
         "velocity": DifferenceEquation(b=(1 / TS, -1 / TS), a=(1.0,)),

@@ -357,17 +357,23 @@ def test_core_layer_imports_only_errors_numpy_and_the_standard_library() -> None
     import sys
     from pathlib import Path
 
-    tree = ast.parse(Path(validate.__file__).read_text(encoding="utf-8"))
-    imported: set[str] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            imported |= {alias.name for alias in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            imported.add(node.module)
-    third_party = {
-        name
-        for name in imported
-        if name.split(".")[0] not in sys.stdlib_module_names and name != "__future__"
-    }
-    assert third_party <= {"numpy", "numpy.typing", "srcdob.errors"}, third_party
-    assert "srcdob.errors" in third_party
+    from srcdob import arrays
+
+    def third_party(path: str) -> set[str]:
+        imported: set[str] = set()
+        for node in ast.walk(ast.parse(Path(path).read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                imported |= {alias.name for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                imported.add(node.module)
+        return {
+            name
+            for name in imported
+            if name.split(".")[0] not in sys.stdlib_module_names and name != "__future__"
+        }
+
+    found = third_party(validate.__file__)
+    # srcdob.arrays holds the numpy array types and imports numpy alone
+    assert found <= {"numpy", "numpy.typing", "srcdob.errors", "srcdob.arrays"}, found
+    assert "srcdob.errors" in found
+    assert third_party(arrays.__file__) <= {"numpy", "numpy.typing"}

@@ -1,8 +1,11 @@
 """Sub-commands of the ``srcdob`` CLI, one module each (``add_arguments`` and ``run``).
 
-A command parses its arguments, makes one call into :mod:`srcdob.pipeline`, and hands the
-result to the writers of :mod:`srcdob.reports.outputs`. This module holds the options that
-several commands share.
+A command parses its arguments, calls the library (a stage of :mod:`srcdob.pipeline`, the
+fit of :mod:`srcdob.optimise.fit`, the synthetic data of :mod:`srcdob.identify`, a robot's
+joints through :mod:`srcdob.commands.robots`), hands the results to the writers of
+:mod:`srcdob.reports` and shows progress (:mod:`srcdob.commands.progress`). A command module
+never imports another command module; what several share lives in this module (options) and in
+:mod:`.stages`, :mod:`.reporting`, :mod:`.robots` and :mod:`.progress`.
 """
 
 from __future__ import annotations

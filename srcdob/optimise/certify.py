@@ -32,22 +32,31 @@ from __future__ import annotations
 
 import math
 import threading
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.linalg
-from numpy.typing import NDArray
 
 from srcdob import validate
 from srcdob._threads import single_blas_thread
+from srcdob.arrays import FloatArray
 from srcdob.controllers import Controller
 from srcdob.errors import InputError
 from srcdob.loops import closed_loop
+from srcdob.optimise.certify_digital import digital_piece
+from srcdob.optimise.lmi import (
+    MARGIN,
+    REL_ROUNDING,
+    Piece,
+    balance,
+    frame,
+    proven,
+    refine,
+    solve,
+    sym,
+)
 from srcdob.params import Implementation, Loop, Study, TwoInertiaParams
-from srcdob.plant import PLANT_STATES, plant_matrices
 
 __all__ = [
     "DEFAULT_SOLVER",
@@ -60,9 +69,6 @@ __all__ = [
 ]
 
 DEFAULT_SOLVER = "CLARABEL"
-_MARGIN = 1e-6  # strictness of the LMIs in normalised units, far above the solver's 1e-8
-_REL_ROUNDING = 1e-13  # rounding allowance of the re-check per state (≈ 500 eps), relative
-FloatArray = NDArray[np.float64]
 
 _CONTINUOUS_ASSUMPTIONS = (
     "Ideal continuous-time loop (true velocities, exact integrators, no delay). The true plant "
@@ -73,7 +79,7 @@ _CONTINUOUS_ASSUMPTIONS = (
     "interval (time-invariant parameters, and also arbitrarily time-varying ones)."
 )
 _DIGITAL_ASSUMPTIONS = (
-    "Digital loop of DESIGN.md (ZOH plant, backward-difference velocities, forward-Euler "
+    "Digital loop of docs/design.md (ZOH plant, backward-difference velocities, forward-Euler "
     "integrators, exact Q, the stated delay); only J_L uncertain, other parameters nominal. "
     "The range of 1/J_L is cut into cells; within a cell the loop matrix differs from "
     "its tangent at the cell centre by E Δ G with ‖Δ‖₂ bounded through the second derivative "
@@ -82,28 +88,6 @@ _DIGITAL_ASSUMPTIONS = (
     "with A(θ)ᵀPA(θ) ≼ ρ²P for every J_L in each certified "
     "interval, hence Schur stability with |z| ≤ ρ (decay rate −ln ρ / T_s)."
 )
-
-
-@dataclass(frozen=True)
-class Piece:
-    """One interval ``[J_L_lo, J_L_hi]`` and what is proven on it: ``proven``, the certified
-    ``decay_rate`` in 1/s (``None`` if not proven; 0 if stability is proven but the margin is
-    below the decay-rate bisection's resolution), the condition number of ``P`` in the scaled
-    coordinates, the solver ``status`` of the deciding solve."""
-
-    J_L_lo: float
-    J_L_hi: float
-    proven: bool
-    decay_rate: float | None
-    condition_number: float | None
-    status: str
-
-    def __post_init__(self) -> None:
-        ends = (self.J_L_lo, self.J_L_hi)
-        why = "must be 0 < lo <= hi"
-        validate.interval("J_L_lo", *ends, sign="positive", reason=why, shown=ends)
-        if self.proven and self.decay_rate is None:
-            raise InputError("decay_rate", None, "a proven piece needs its decay rate")
 
 
 @dataclass(frozen=True)
@@ -203,39 +187,6 @@ def family_matrices(
     return [np.asarray(closed_loop(ctrl, p, impl).system.A) for p in plants]
 
 
-def _balance(matrices: Sequence[FloatArray]) -> FloatArray:
-    """Diagonal scaling ``t`` (powers of 2) balancing the sum of ``|A_i|``: ``T A T⁻¹`` with
-    ``T = diag(t)`` has rows and columns of comparable norms."""
-    total = np.sum([np.abs(A) for A in matrices], axis=0)
-    _, (scale, _) = scipy.linalg.matrix_balance(total, permute=False, separate=True)
-    return np.asarray(1.0 / scale, dtype=float)  # matrix_balance returns D with D⁻¹ M D
-
-
-def _lyapunov_frame(A: FloatArray, discrete: bool) -> FloatArray:
-    """Upper-triangular ``R`` with ``P₀ = RᵀR`` the Lyapunov solution of ``A`` (``AᵀP₀A − P₀ =
-    −I`` or ``AᵀP₀ + P₀A = −I``): in the coordinates ``R x`` the identity is a Lyapunov matrix of
-    ``A``, so the LMI's ``P`` stays near ``I`` and well conditioned for the solver."""
-    if discrete:
-        P0 = scipy.linalg.solve_discrete_lyapunov(A.T, np.eye(len(A)))
-    else:
-        P0 = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(len(A)))
-    P0 = _sym(P0)
-    P0 = P0 / np.linalg.norm(P0, 2)
-    return np.asarray(scipy.linalg.cholesky(P0), dtype=float)
-
-
-def _frame(A: FloatArray, discrete: bool) -> FloatArray:
-    """:func:`_lyapunov_frame`, or the identity when ``A`` itself is not stable."""
-    try:
-        return _lyapunov_frame(A, discrete)
-    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError, ValueError):
-        return np.eye(len(A))
-
-
-def _sym(M: Any) -> Any:
-    return 0.5 * (M + M.T)
-
-
 # ---------------------------------------------------------------------------------------------
 # continuous time: vertices
 
@@ -252,7 +203,7 @@ def continuous_problem(n_states: int, n_vertices: int) -> tuple[Any, dict[str, A
     A = [cp.Parameter((n_states, n_states), name=f"A{i}") for i in range(n_vertices)]
     eye = np.eye(n_states)
     constraints = [P >> eye, P << t * eye]
-    constraints += [_sym(Ai.T @ P + P @ Ai + 2 * lam * P) << -_MARGIN * eye for Ai in A]
+    constraints += [sym(Ai.T @ P + P @ Ai + 2 * lam * P) << -MARGIN * eye for Ai in A]
     problem = cp.Problem(cp.Minimize(t), constraints)
     params = {"lam": lam, **{f"A{i}": Ai for i, Ai in enumerate(A)}}
     return problem, params, P
@@ -282,36 +233,14 @@ def _continuous_problem_cached(n_states: int, n_vertices: int) -> tuple[Any, dic
     return cache[key]
 
 
-def _solve(problem: Any, solver: str, fresh: bool = False) -> str:
-    """Solve; ``fresh``: from a new solver instance and no previous point (as a problem built
-    anew), the first solve of a piece; later solves of a piece may reuse the solver."""
-    import cvxpy as cp
-
-    with warnings.catch_warnings():
-        # the status already says "optimal_inaccurate"; the float64 re-check decides anyway
-        warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
-        try:
-            problem.solve(solver=solver, warm_start=not fresh)
-        except cp.error.SolverError as err:
-            return f"solver_error: {err}"
-        except ValueError as err:  # cvxpy refuses data with NaN or Inf: nothing to prove with
-            if "NaN or Inf" not in str(err):
-                raise
-            return (
-                "not attempted: the LMI data are not finite (the cells' remainder bound "
-                "overflows: the sampled loop varies too fast over this J_L piece)"
-            )
-    return str(problem.status)
-
-
 def _continuous_check(matrices: Sequence[FloatArray], P: FloatArray, lam: float) -> bool:
     """The proof: ``P ≻ 0`` and ``A_iᵀP + PA_i + 2λP ≺ 0`` at every vertex, in float64."""
     if np.linalg.eigvalsh(P).min() <= 0:
         return False
     for A in matrices:
         L = A.T @ P + P @ A + 2 * lam * P
-        bound = _REL_ROUNDING * len(A) * (2 * np.linalg.norm(A, 2) + 2 * lam) * np.linalg.norm(P, 2)
-        if np.linalg.eigvalsh(_sym(L)).max() >= -bound:
+        bound = REL_ROUNDING * len(A) * (2 * np.linalg.norm(A, 2) + 2 * lam) * np.linalg.norm(P, 2)
+        if np.linalg.eigvalsh(sym(L)).max() >= -bound:
             return False
     return True
 
@@ -320,11 +249,11 @@ def _continuous_piece(
     ctrl: Controller, study: Study, lo: float, hi: float, *, solver: str, bisections: int
 ) -> Piece:
     raw = family_matrices(ctrl, vertex_plants(study, (lo, hi)), None)
-    t = _balance(raw)
+    t = balance(raw)
     scaled = [(t[:, None] * A) / t[None, :] for A in raw]
     nu = max(float(np.linalg.norm(A, 2)) for A in scaled)
     normal = [A / nu for A in scaled]
-    R = _frame(np.mean(normal, axis=0), discrete=False)
+    R = frame(np.mean(normal, axis=0), discrete=False)
     Rinv = np.linalg.inv(R)
     normal = [R @ A @ Rinv for A in normal]
     problem, params, P = _continuous_problem_cached(len(t), len(normal))
@@ -335,270 +264,17 @@ def _continuous_piece(
     def attempt(lam: float) -> tuple[str, FloatArray | None]:
         nonlocal solves
         params["lam"].value = lam
-        status = _solve(problem, solver, fresh=solves == 0)
+        status = solve(problem, solver, fresh=solves == 0)
         solves += 1
-        if status in ("optimal", "optimal_inaccurate") and P.value is not None:
-            value = np.asarray(_sym(P.value), dtype=float)
-            if _continuous_check(normal, value, lam):
-                return status, value
-            return f"{status} (rejected by the eigenvalue re-check)", None
-        return status, None
+        return proven(status, P, lambda value: _continuous_check(normal, value, lam))
 
     status, best = attempt(0.0)
     if best is None:
         return Piece(lo, hi, False, None, None, status)
     # the decay rate cannot exceed the slowest vertex's eigenvalue decay
     upper = min(-float(np.linalg.eigvals(A).real.max()) for A in normal)
-    good, bad = 0.0, upper
-    for _ in range(bisections):
-        mid = 0.5 * (good + bad)
-        _, value = attempt(mid)
-        if value is None:
-            bad = mid
-        else:
-            good, best = mid, value
+    good, best = refine(attempt, 0.0, upper, bisections, best)
     return Piece(lo, hi, True, good * nu, float(np.linalg.cond(best)), status)
-
-
-# ---------------------------------------------------------------------------------------------
-# digital: cells with a perturbation bound
-
-
-def _augmented(p: TwoInertiaParams, Ts: float) -> FloatArray:
-    """``X = T_s [[A_p, b_T], [0, 0]]`` whose exponential gives the ZOH plant's ``[Φ, Γ_T]``."""
-    A, B, _ = plant_matrices(p)
-    X = np.zeros((5, 5))
-    X[:4, :4], X[:4, 4] = A, B[:, 0]
-    return X * Ts
-
-
-def _lognorm(M: FloatArray) -> float:
-    return float(np.linalg.eigvalsh(_sym(M)).max())
-
-
-@dataclass(frozen=True)
-class _Cell:
-    """One cell of θ = 1/J_L in scaled coordinates: the loop matrix at the centre ``A``, its
-    θ-derivative times the half width ``dA`` (so the linearised loop runs over ``A ± dA``), and
-    the bound ``radius`` on ``‖Δ‖₂`` of the second-order remainder ``E Δ G``."""
-
-    A: FloatArray
-    dA: FloatArray
-    radius: float
-
-
-def _digital_cells(
-    ctrl: Controller, study: Study, impl: Implementation, lo: float, hi: float, *, cells: int
-) -> tuple[list[_Cell], FloatArray, FloatArray, FloatArray]:
-    """Cells of equal width in ``θ = 1/J_L`` over ``[lo, hi]`` (J_L), the scaled ``E``, ``G`` and
-    the similarity ``W`` (a cell's ``A`` is ``W A_loop W⁻¹``).
-
-    With ``M(θ) = exp(X(θ))`` (``X = T_s [[A_p, b_T], [0, 0]]``, affine in θ, slope ``X₁``) the loop
-    matrix is ``A(θ) = R + E M(θ)[:4] G``. Taylor with integral remainder: ``M(θ) = M(θ_c) +
-    (θ − θ_c) M'(θ_c) + Δ`` with ``‖Δ‖ ≤ (θ − θ_c)²/2 ‖X₁‖² exp(max μ(X))`` (the second
-    derivative of ``exp`` is a simplex integral of ``e^{s₁X} X₁ e^{s₂X} X₁ e^{s₃X}``, of area
-    1/2, ``‖e^{sX}‖ ≤ e^{s μ(X)}``, and the log-norm ``μ`` is convex in θ, so its maximum over the
-    cell is at an end).
-    """
-    Ts = impl.sample_time
-    edges = np.linspace(1.0 / hi, 1.0 / lo, cells + 1)
-    centres = 0.5 * (edges[:-1] + edges[1:])
-    loops = [closed_loop(ctrl, study.plant.with_values(J_L=1.0 / c), impl) for c in centres]
-    system = loops[0].system
-    if system.states[:4] != PLANT_STATES:
-        raise InputError("loop states", system.states[:4], f"expected {PLANT_STATES} first")
-    N = system.A.shape[0]
-    E = np.zeros((N, 4))
-    E[:4, :4] = np.eye(4)
-    G = np.zeros((5, N))
-    G[:4, :4] = np.eye(4)
-    G[4] = system.C[system.outputs.index("T_M")]  # the torque applied to the ZOH
-    t = _balance([lp.system.A for lp in loops])
-
-    def X(theta: float) -> FloatArray:
-        return _augmented(study.plant.with_values(J_L=1.0 / theta), Ts)
-
-    # X is affine in θ: its slope from two points a factor 2 apart (also for a one-point range,
-    # whose single cell has zero width and zero remainder: the LMI at that plant)
-    X1 = (X(2 * edges[0]) - X(edges[0])) / edges[0]
-    # scaling of the augmented state: plant states as in the loop, the torque balanced
-    s_p = t[:4]
-    gamma = float(np.linalg.norm(s_p * X(centres[0])[:4, 4]))
-    g_row = float(np.linalg.norm(G[4] / t))
-    s_u = math.sqrt(gamma / g_row) if gamma > 0 and g_row > 0 else 1.0
-    s_a = np.append(s_p, s_u)
-
-    def scale_aug(M: FloatArray) -> FloatArray:
-        return np.asarray((s_a[:, None] * M) / s_a[None, :])
-
-    E_s = (t[:, None] * E) / s_p[None, :]
-    G_s = (s_a[:, None] * G) / t[None, :]
-    X1_norm = float(np.linalg.norm(scale_aug(X1), 2))
-    mu = [_lognorm(scale_aug(X(th))) for th in edges]
-    out = []
-    for k, lp in enumerate(loops):
-        half = 0.5 * (edges[k + 1] - edges[k])
-        _, dM = scipy.linalg.expm_frechet(X(centres[k]), X1)
-        dA = E @ dM[:4] @ G * half
-        growth = max(mu[k], mu[k + 1])  # the bound overflows for fast modes over long samples
-        radius = (
-            0.5 * half**2 * X1_norm**2 * math.exp(growth) * (1 + 1e-9)
-            if growth < _MAX_LOG_GROWTH
-            else math.inf
-        )
-        out.append(
-            _Cell(
-                (t[:, None] * lp.system.A) / t[None, :],
-                (t[:, None] * dA) / t[None, :],
-                radius,
-            )
-        )
-    R = _frame(out[len(out) // 2].A, discrete=True)
-    Rinv = np.linalg.inv(R)
-    out = [_Cell(R @ c.A @ Rinv, R @ c.dA @ Rinv, c.radius) for c in out]
-    return out, R @ E_s, G_s @ Rinv, R * t[None, :]
-
-
-def _s_matrix(
-    A: Any,
-    E: FloatArray,
-    G: FloatArray,
-    P: Any,
-    *,
-    rho2: Any,
-    tau: Any,
-    radius: float,
-) -> Any:
-    """``[A E]ᵀ P [A E] + diag(−ρ² P + τ r̄² GᵀG, −τ I)``: negative definite iff (S-procedure)
-    ``(A + EΔG)ᵀ P (A + EΔG) ≺ ρ² P`` for every ``‖Δ‖₂ ≤ r̄``."""
-    import cvxpy as cp
-
-    N, m = E.shape
-    AE = np.hstack([A, E])
-    top = -rho2 * P + tau * radius**2 * (G.T @ G)
-    if isinstance(P, np.ndarray):
-        M = AE.T @ P @ AE
-        M[:N, :N] += top
-        M[N:, N:] -= tau * np.eye(m)
-        return M
-    block = cp.bmat(  # type: ignore[attr-defined]
-        [[top, np.zeros((N, m))], [np.zeros((m, N)), -tau * np.eye(m)]]
-    )
-    return AE.T @ P @ AE + block
-
-
-def _digital_problem(
-    cells: Sequence[_Cell], E: FloatArray, G: FloatArray
-) -> tuple[Any, Any, Any, list[Any]]:
-    """Common ``P`` with, per cell and for both ends ``A ± dA`` of its linearised loop, the
-    S-procedure LMI with a common ``τ ≥ 0`` (the matrix is convex in the linear coordinate, so
-    the ends cover the cell). ``rho2`` is the parameter; minimise ``t`` with ``I ≼ P ≼ t I``."""
-    import cvxpy as cp
-
-    N = E.shape[0]
-    P = cp.Variable((N, N), symmetric=True, name="P")
-    t = cp.Variable(name="t")
-    rho2 = cp.Parameter(nonneg=True, name="rho2")
-    eye = np.eye(N + E.shape[1])
-    # the slack of a slow sampled loop is about 1 − |z|² (1e-3 at 10 kHz): express each LMI in
-    # units of it so that the solver's tolerance (1e-8) is small against the slack
-    radius = max(float(np.abs(np.linalg.eigvals(cell.A)).max()) for cell in cells)
-    unit = max(1.0 - min(radius, 1.0) ** 2, 1e-9)
-    constraints = [P >> np.eye(N), P << t * np.eye(N)]
-    taus = []
-    for k, cell in enumerate(cells):
-        tau = cp.Variable(nonneg=True, name=f"tau{k}")
-        taus.append(tau)
-        for sign in (-1.0, 1.0):
-            M = _s_matrix(cell.A + sign * cell.dA, E, G, P, rho2=rho2, tau=tau, radius=cell.radius)
-            constraints.append(_sym(M) / unit << -_MARGIN * eye)
-    # a small weight on the multipliers keeps them O(‖P‖): unbounded τ would only inflate the
-    # rounding allowance of the float64 re-check
-    objective = cp.Minimize(t + 1e-3 * sum(taus))
-    return cp.Problem(objective, constraints), rho2, P, taus
-
-
-def _digital_check(
-    cells: Sequence[_Cell],
-    E: FloatArray,
-    G: FloatArray,
-    P: FloatArray,
-    *,
-    taus: Sequence[float],
-    rho: float,
-) -> bool:
-    """The proof, in float64: ``P ≻ 0``, ``τ_k ≥ 0`` and every cell's two S-procedure matrices
-    negative definite (then ``xᵀA(θ)ᵀPA(θ)x < ρ² xᵀPx`` for every θ in the cell)."""
-    if np.linalg.eigvalsh(P).min() <= 0:
-        return False
-    for cell, tau in zip(cells, taus, strict=True):
-        if tau < 0:
-            return False
-        for sign in (-1.0, 1.0):
-            A = cell.A + sign * cell.dA
-            M = _s_matrix(A, E, G, P, rho2=rho**2, tau=tau, radius=cell.radius)
-            # forming M and its eigenvalues are backward stable: errors ≲ N eps (‖M‖ + terms)
-            scale = (np.linalg.norm(A, 2) + 1) ** 2 * np.linalg.norm(P, 2) + np.linalg.norm(M, 2)
-            if np.linalg.eigvalsh(_sym(M)).max() >= -_REL_ROUNDING * len(M) * scale:
-                return False
-    return True
-
-
-# ln of the largest factor exp(μ) of a cell's remainder bound that is worth an LMI: beyond it the
-# radius (squared in the LMI) is far too large to prove anything, or not even a float64
-_MAX_LOG_GROWTH = 200.0
-
-
-def _digital_piece(
-    ctrl: Controller,
-    study: Study,
-    impl: Implementation,
-    lo: float,
-    hi: float,
-    *,
-    cells: int,
-    solver: str,
-    bisections: int,
-) -> Piece:
-    grid, E, G, _ = _digital_cells(ctrl, study, impl, lo, hi, cells=cells)
-    if not all(cell.radius**2 < 1e100 for cell in grid):  # nothing an LMI could prove
-        return Piece(
-            lo,
-            hi,
-            False,
-            None,
-            None,
-            "not attempted: the cells' remainder bound is not finite (the sampled loop varies "
-            "too fast over this J_L piece for the linearisation to bound it)",
-        )
-    problem, rho2, P, taus = _digital_problem(grid, E, G)
-
-    def attempt(rho: float) -> tuple[str, FloatArray | None]:
-        rho2.value = rho**2
-        status = _solve(problem, solver)
-        if status in ("optimal", "optimal_inaccurate") and P.value is not None:
-            value = np.asarray(_sym(P.value), dtype=float)
-            tau_values = [float(tau.value) for tau in taus]
-            if _digital_check(grid, E, G, value, taus=tau_values, rho=rho):
-                return status, value
-            return f"{status} (rejected by the eigenvalue re-check)", None
-        return status, None
-
-    status, best = attempt(1.0)
-    if best is None:
-        return Piece(lo, hi, False, None, None, status)
-    # no P can prove a radius below the largest spectral radius at the cell centres
-    good = 1.0
-    bad = max(float(np.abs(np.linalg.eigvals(cell.A)).max()) for cell in grid)
-    for _ in range(bisections):
-        mid = 0.5 * (good + bad)
-        _, value = attempt(mid)
-        if value is None:
-            bad = mid
-        else:
-            good, best = mid, value
-    decay = max(0.0, -math.log(good) / impl.sample_time)  # 0: stable, rate not quantified
-    return Piece(lo, hi, True, decay, float(np.linalg.cond(best)), status)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -728,7 +404,7 @@ def certify(
     def piece(a: float, b: float) -> Piece:
         if impl is None:
             return _continuous_piece(ctrl, study, a, b, solver=solver, bisections=bisections)
-        return _digital_piece(
+        return digital_piece(
             ctrl, study, impl, a, b, cells=cells, solver=solver, bisections=bisections
         )
 

@@ -30,6 +30,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from srcdob.arrays import FloatArray
 from srcdob.controllers import Controller, make_controller
 from srcdob.digital import ControllerParameters, controller_ss
 from srcdob.frequency import CasadiComplex, controller_response, frequency_variable
@@ -44,8 +45,6 @@ __all__ = [
     "sampled_plant",
     "tunable_parameters",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 def tunable_parameters(

@@ -2,9 +2,10 @@
 
 Plant samples: ``J_L`` on a geometric grid (required), the corners of every other uncertain
 parameter (``K``, ``B_L``, ``J_M``, ``B_M``).  Per sample, stability by the closed-loop
-eigenvalues first (DESIGN.md); then the margins at the plant input (:mod:`srcdob.margins`:
-classical gain and phase margins with their frequencies, the disk margin α with its disk gain
-and phase margins, Ms) and the closed-loop modes (smallest damping ratio and decay rate).
+eigenvalues first (docs/design.md, "Margins"); then the margins at the plant input
+(:mod:`srcdob.margins`: classical gain and phase margins with their frequencies, the disk
+margin α with its disk gain and phase margins, Ms) and the closed-loop modes (smallest damping
+ratio and decay rate).
 
 Worst cases are refined between grid points: bounded scalar minimisation over ``ln J_L``
 between the neighbours of the worst grid sample (other parameters at that sample's corner).
@@ -42,6 +43,7 @@ from srcdob.digital import ControllerParameters, controller_ss
 from srcdob.errors import InputError
 from srcdob.loops import Mode, fixed_poles, interconnect, loop_response
 from srcdob.margins import Margins, analysis_grid, margins, margins_from_response
+from srcdob.optimise.metrics import METRICS, worst_where
 from srcdob.params import LOOPS, PLANT_KEYS, Implementation, Loop, Study, TwoInertiaParams
 from srcdob.plant import StateSpace, plant_ss, resonance_damping, sampled_plant
 
@@ -56,15 +58,6 @@ __all__ = [
     "samples_of",
 ]
 
-# gain-table field -> (Sample attribute, True when larger is worse)
-METRICS: dict[str, tuple[str, bool]] = {
-    "worst_Ms": ("Ms", True),
-    "worst_disk_margin": ("disk_margin", False),
-    "worst_gain_margin_dB": ("gain_margin_dB", False),
-    "worst_phase_margin_deg": ("phase_margin_deg", False),
-    "worst_decay_rate": ("decay_rate", False),
-    "worst_damping": ("damping", False),
-}
 # a pole this close to the unit circle (relative) decays slower than rounding can tell apart
 _MARGINAL = 1e-9
 # below this plant damping ratio an SRC loop's instability is blamed on the plant's resonance
@@ -193,7 +186,7 @@ class RobustnessReport:
         fields (nan for an unstable design)."""
         out: dict[str, Any] = {}
         for key, worst in self.worst.items():
-            where = f"{key.removesuffix('_dB').removesuffix('_deg')}_J_L"
+            where = worst_where(key)
             finite = self.stable or key in ("worst_decay_rate", "worst_damping")
             out[key] = worst.value if finite else math.nan
             out[where] = worst.J_L if finite else math.nan

@@ -37,7 +37,7 @@ import os
 import signal
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 from srcdob.errors import CheckFailed, InputError
@@ -343,11 +343,3 @@ def run_task(payload: tuple[str, Mapping[str, Any], Study]) -> dict[str, Any]:
 def variant_of(task: SweepTask) -> tuple[str, Mapping[str, Any], Study]:
     """The payload :func:`run_task` takes."""
     return (task.id, dict(task.settings), task.study)
-
-
-def with_settings(study: Study, **settings: Any) -> Study:
-    """``study`` with grid settings applied (as a task would have them)."""
-    for key in settings:
-        if key not in GRID_KEYS:
-            raise InputError("settings", key, "not a grid key")
-    return _variant(replace(study), settings)

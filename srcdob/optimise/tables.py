@@ -4,7 +4,7 @@ A :class:`GainTable` is what ``srcdob tune`` produces: the nominal plant, the un
 the implementation, the controller name and one :class:`GainRow` per range of ``J_L`` (one row
 for the robust design, one per bin for the schedule).  :func:`to_json` writes ``gains.json``
 and :func:`from_json` reads it back, so every row's claims can be re-checked from that file
-alone; the CSV, Markdown, LaTeX and C writers are in :mod:`srcdob.optimise.writers`.
+alone; the CSV, Markdown, LaTeX and C writers are in :mod:`srcdob.reports.gain_tables`.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from srcdob.controllers import CONTROLLER_NAMES, Controller, controller_gains, m
 from srcdob.digital import q_pole
 from srcdob.errors import InputError
 from srcdob.io import dumps_json
+from srcdob.optimise.metrics import worst_where
 from srcdob.params import PLANT_KEYS, Implementation, TwoInertiaParams
 
 __all__ = [
@@ -167,7 +168,7 @@ class GainRow:
                 value = _float(f.name, getattr(self, f.name), finite=False)
                 object.__setattr__(self, f.name, value)
                 # an unstable loop has no meaningful margins: nan, and nan for where, too
-                where = _where_of(f.name)
+                where = worst_where(f.name)
                 at = _float(where, getattr(self, where), finite=False)
                 object.__setattr__(self, where, at if math.isnan(at) else self._in_range(where))
         if self.stable:
@@ -213,14 +214,11 @@ class GainRow:
         return out
 
 
-def _where_of(name: str) -> str:
-    return f"{name.removesuffix('_dB').removesuffix('_deg')}_J_L"
-
-
 def gain_fields(ctrl: Controller, sample_time: float) -> dict[str, Any]:
     """The design part of a :class:`GainRow` for a controller (margins are the tuner's).
 
-    ``q_pole = exp(−ω_Q T_s)``: the exactly discretised Q filter of DESIGN.md.
+    ``q_pole = exp(−ω_Q T_s)``: the exactly discretised Q filter (docs/design.md, "The digital
+    implementation").
     """
     pole = None if ctrl.omega_Q is None else q_pole(ctrl.omega_Q, sample_time)
     gains = {k: v for k, v in controller_gains(ctrl).items() if k != "controller"}
@@ -244,7 +242,8 @@ def _check_meta(meta: object) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class GainTable:
-    """Rows of one controller for one study: what ``gains.json`` holds (DESIGN.md).
+    """Rows of one controller for one study: what ``gains.json`` holds (docs/design.md,
+    "gains.json").
 
     ``plant``: nominal values (a :class:`TwoInertiaParams` or its mapping); ``uncertainty``:
     ranges of the true plant; ``implementation``: the digital timing the rows were tuned for;

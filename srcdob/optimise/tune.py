@@ -39,9 +39,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import scipy.linalg
-from numpy.typing import NDArray
 
 from srcdob._threads import single_blas_thread
+from srcdob.arrays import FloatArray
 from srcdob.controllers import Controller, make_controller
 from srcdob.digital import controller_ss
 from srcdob.errors import CheckFailed
@@ -57,7 +57,6 @@ __all__ = ["Evaluation", "TuningResult", "evaluate", "objective_value", "tune_ra
 _SCAN = 7  # scan points per axis for the multi-start
 _RHO = 100.0  # sharpness of the soft minimum over frequency (in ln|·|² units)
 _ACTIVE = 1e-4  # a soft constraint with less slack (ln units) counts as active
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -124,7 +124,7 @@ class SweepRow:
     def from_record(cls, record: object) -> SweepRow:
         """A row from its JSON record, every field checked (type, finite where a tuned value
         must be): a task file that is not one raises :class:`srcdob.errors.InputError`."""
-        from srcdob.optimise.robustness import METRICS
+        from srcdob.optimise.metrics import WORST_KEYS, worst_where
 
         if not isinstance(record, Mapping):
             raise InputError("record", type(record).__name__, "must be a JSON object")
@@ -152,9 +152,8 @@ class SweepRow:
             for key in ("omega_C", "objective", "disturbance"):
                 if numbers[key] is None:
                     raise InputError(key, None, "a feasible task records it")
-            for metric in METRICS:
-                where = f"{metric.removesuffix('_dB').removesuffix('_deg')}_J_L"
-                for key in (metric, where):
+            for metric in WORST_KEYS:
+                for key in (metric, worst_where(metric)):
                     value = _number(record, key)
                     if value is None:
                         raise InputError(key, None, "a feasible task records it")

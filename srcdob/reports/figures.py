@@ -22,7 +22,8 @@ from srcdob.errors import InputError
 from srcdob.io import StagedOutput
 
 if TYPE_CHECKING:  # annotations only
-    from srcdob.analysis import BodeSet, Curve, FloatArray
+    from srcdob.analysis import BodeSet, Curve
+    from srcdob.arrays import FloatArray
     from srcdob.simulate import SimulationResult
 
 __all__ = [

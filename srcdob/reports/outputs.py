@@ -17,6 +17,7 @@ import numpy as np
 
 from srcdob.errors import InputError
 from srcdob.io import StagedOutput
+from srcdob.optimise.metrics import WORST_KEYS
 
 if TYPE_CHECKING:
     from srcdob.analysis import BodeSet
@@ -336,12 +337,7 @@ def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
         "omega_C",
         "omega_Q",
         "objective",
-        "worst_Ms",
-        "worst_disk_margin",
-        "worst_gain_margin_dB",
-        "worst_phase_margin_deg",
-        "worst_decay_rate",
-        "worst_damping",
+        *WORST_KEYS,
         "steady_state_error",
     ]
     lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
@@ -379,7 +375,7 @@ TUNING_FILES = (
 def write_tuning(stage: StagedOutput, tuning: Tuning) -> None:
     """The gain table as JSON, CSV, Markdown, LaTeX and a C header, and ``comparison.md``."""
     from srcdob.optimise.tables import to_json
-    from srcdob.optimise.writers import schedule_csv, to_c_header, to_csv, to_latex, to_markdown
+    from srcdob.reports.gain_tables import schedule_csv, to_c_header, to_csv, to_latex, to_markdown
 
     table = tuning.table
     stage.write_text("gains.json", to_json(table))

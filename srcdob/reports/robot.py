@@ -4,7 +4,7 @@
   ω_C and ω_Q, the worst Ms and disk margin, the certificates' verdict and the exit status;
   :func:`robot_markdown` — the same as ``robot.md``;
 * :func:`combined_header` — ``gains.h``: every joint's gain table as the single-study writer
-  :func:`srcdob.optimise.writers.to_c_header` prints it (prefix ``srcdob_joint_<name>``), then
+  :func:`srcdob.reports.gain_tables.to_c_header` prints it (prefix ``srcdob_joint_<name>``), then
   one ``struct`` per joint gathering that joint's arrays and constants;
 * :func:`robot_report_data` — one report: the summary across joints first, then every section
   of each joint's own report (ids prefixed ``<joint>--``, titles ``<joint>: …``).
@@ -214,9 +214,9 @@ def _c_string(text: str) -> str:
 
 def combined_header(robot: Robot, tables: Sequence[tuple[str, Any]]) -> str:
     """``gains.h`` of a robot: ``tables`` are ``(joint, GainTable)`` pairs of the joints that
-    were tuned; each joint's table printed by :func:`srcdob.optimise.writers.to_c_header`
+    were tuned; each joint's table printed by :func:`srcdob.reports.gain_tables.to_c_header`
     with the prefix :func:`joint_prefix`, then a ``struct`` per joint."""
-    from srcdob.optimise.writers import to_c_header
+    from srcdob.reports.gain_tables import to_c_header
 
     tuned = [name for name, _ in tables]
     missing = [name for name, _ in robot.joints if name not in tuned]

@@ -25,6 +25,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from srcdob.optimise.metrics import WORST_KEYS
 from srcdob.reports.figures import FORMATS, figure_bytes
 
 if TYPE_CHECKING:
@@ -59,12 +60,7 @@ SWEEP_COLUMNS = (
     "omega_Q",
     "objective",
     "disturbance",
-    "worst_Ms",
-    "worst_disk_margin",
-    "worst_gain_margin_dB",
-    "worst_phase_margin_deg",
-    "worst_decay_rate",
-    "worst_damping",
+    *WORST_KEYS,
     "binding",
     "attempts",
     "seconds",

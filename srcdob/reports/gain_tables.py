@@ -16,6 +16,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from srcdob.errors import InputError
+from srcdob.optimise.metrics import WORST_KEYS
 from srcdob.optimise.tables import SRC_TYPES, GainRow, GainTable
 
 __all__ = ["to_c_header", "to_csv", "to_latex", "to_markdown"]
@@ -54,6 +55,8 @@ _COLUMNS = (
         "stable", "stable", "stable", "bool", "closed loop stable over the whole range (1 = yes)"
     ),
     _Column("objective", "objective", "objective", "objective", "objective value"),
+    _Column("worst_Ms", "Ms", r"$M_s$", "1", "worst peak sensitivity ||S||_inf"),
+    _Column("worst_Ms_J_L", "at J_L", r"at $J_L$", "inertia", "J_L of that worst case"),
     _Column(
         "worst_disk_margin",
         "disk margin",
@@ -62,8 +65,6 @@ _COLUMNS = (
         "worst symmetric disk margin 1/||S - 1/2||_inf",
     ),
     _Column("worst_disk_margin_J_L", "at J_L", r"at $J_L$", "inertia", "J_L of that worst case"),
-    _Column("worst_Ms", "Ms", r"$M_s$", "1", "worst peak sensitivity ||S||_inf"),
-    _Column("worst_Ms_J_L", "at J_L", r"at $J_L$", "inertia", "J_L of that worst case"),
     _Column(
         "worst_gain_margin_dB",
         "GM",
@@ -100,17 +101,7 @@ _GAIN_KEYS = (
     "kd",
     "q_pole",
 )
-_ROBUST_KEYS = (
-    "stable",
-    "worst_disk_margin",
-    "worst_Ms",
-    "worst_gain_margin_dB",
-    "worst_phase_margin_deg",
-    "worst_decay_rate",
-    "worst_damping",
-    "binding",
-    "objective",
-)
+_ROBUST_KEYS = ("stable", *WORST_KEYS, "binding", "objective")
 
 # unit key -> (ASCII for CSV heads and C comments, Markdown, LaTeX)
 _UNITS = {
@@ -421,8 +412,7 @@ def to_c_header(table: GainTable, prefix: str = "srcdob_gains") -> str:
 # the columns of the interpolating schedule's dense table in the header and schedule.csv
 SCHEDULE_COLUMNS = (
     "J_L", "omega_C", "omega_Q", "alpha", "beta", "gamma", "delta", "kp", "ki", "kd",
-    "worst_Ms", "worst_disk_margin", "worst_gain_margin_dB", "worst_phase_margin_deg",
-    "worst_decay_rate", "worst_damping", "objective", "objective_ratio",
+    *WORST_KEYS, "objective", "objective_ratio",
 )  # fmt: skip
 
 
