@@ -16,7 +16,17 @@ so ``import srcdob`` stays light (no casadi, cvxpy or matplotlib until they are 
   :func:`tune_range`, :func:`evaluate`, :func:`certify`;
 - the whole job, stage by stage (:mod:`srcdob.pipeline`): :func:`verify_study`,
   :func:`derive_study`, :func:`analyse_study`, :func:`simulate_study`, :func:`tune_study`,
-  :func:`certify_table`, :func:`certify_design`, :func:`run_study`.
+  :func:`certify_table`, :func:`certify_design`, :func:`run_study`; design sweeps
+  (:func:`sweep_study`, :func:`plan_sweep`) and robots (:func:`load_robot`, :func:`run_robot`,
+  :func:`tune_robot`);
+- identification: :func:`load_data`, :func:`fit_frequency_response` (:class:`FitResult`),
+  the data types :class:`FrequencyData`, :class:`TimeLog`, synthetic data
+  :func:`synth_log`, :func:`model_response`, and :func:`h1_estimate`;
+- figures (matplotlib, returned, never shown): :func:`bode_figure` of a :class:`BodeSet`,
+  :func:`open_loop` and :func:`loop_figure` (Bode and Nyquist of a loop with its margins
+  marked), :func:`figure_bytes`;
+- progress of long calls: pass ``progress=`` a callable taking a :class:`Step` (silent by
+  default).
 
 The loop analysed: functions that take a :class:`Study` analyse its digital implementation
 unless ``loop="continuous"`` is asked for by name; functions that take a plant take the
@@ -35,6 +45,7 @@ from typing import TYPE_CHECKING, Any
 from srcdob._version import __version__
 
 if TYPE_CHECKING:
+    from srcdob.analysis import BodeSet, Curve, open_loop
     from srcdob.controllers import (
         PID,
         PIDDOB,
@@ -46,12 +57,22 @@ if TYPE_CHECKING:
     )
     from srcdob.digital import controller_ss, difference_equations
     from srcdob.errors import CheckFailed, InputError
+    from srcdob.identify import (
+        FrequencyData,
+        TimeLog,
+        h1_estimate,
+        load_data,
+        model_response,
+        synth_log,
+    )
     from srcdob.loops import ClosedLoop, closed_loop, loop_transfer
     from srcdob.margins import Margins
     from srcdob.margins import margins as loop_margins
     from srcdob.optimise.certify import Certificate, certify
     from srcdob.optimise.config import TuningSpec
+    from srcdob.optimise.fit import FitResult, fit_frequency_response
     from srcdob.optimise.robustness import RobustnessReport, robustness
+    from srcdob.optimise.sweep import plan_sweep
     from srcdob.optimise.tables import GainRow, GainTable
     from srcdob.optimise.tune import Evaluation, TuningResult, evaluate, tune_range
     from srcdob.paper import PAPER_SETTINGS, PaperSetting
@@ -68,19 +89,27 @@ if TYPE_CHECKING:
         CertificateSet,
         Simulation,
         StudyResults,
+        Sweep,
+        SweepRow,
         Tuning,
         Verification,
         analyse_study,
         certify_design,
         certify_table,
         derive_study,
+        run_robot,
         run_study,
         simulate_study,
+        sweep_study,
+        tune_robot,
         tune_study,
         tuning_spec,
         verify_study,
     )
     from srcdob.plant import StateSpace, antiresonance, plant_ss, resonance, sampled_plant
+    from srcdob.progress import Step
+    from srcdob.reports.figures import bode_figure, figure_bytes, loop_figure
+    from srcdob.robot import Robot, load_robot
     from srcdob.simulate import Scenario, SimulationResult, builtin_scenario
     from srcdob.simulate import simulate as simulate_loop
 
@@ -132,14 +161,29 @@ _EXPORTS: dict[str, str] = {
             "certify_design",
             "certify_table",
             "derive_study",
+            "run_robot",
             "run_study",
             "simulate_study",
+            "Sweep",
+            "SweepRow",
+            "sweep_study",
+            "tune_robot",
             "tune_study",
             "tuning_spec",
             "verify_study",
         ),
         "srcdob.pipeline",
     ),
+    **dict.fromkeys(("BodeSet", "Curve", "open_loop"), "srcdob.analysis"),
+    **dict.fromkeys(
+        ("FrequencyData", "TimeLog", "h1_estimate", "load_data", "model_response", "synth_log"),
+        "srcdob.identify",
+    ),
+    **dict.fromkeys(("FitResult", "fit_frequency_response"), "srcdob.optimise.fit"),
+    "plan_sweep": "srcdob.optimise.sweep",
+    "Step": "srcdob.progress",
+    **dict.fromkeys(("bode_figure", "figure_bytes", "loop_figure"), "srcdob.reports.figures"),
+    **dict.fromkeys(("Robot", "load_robot"), "srcdob.robot"),
 }
 
 __all__ = [
@@ -149,25 +193,34 @@ __all__ = [
     "SRC",
     "SRCDOB",
     "Analysis",
+    "BodeSet",
     "Certificate",
     "CertificateSet",
     "CheckFailed",
     "ClosedLoop",
     "Controller",
+    "Curve",
     "Evaluation",
+    "FitResult",
+    "FrequencyData",
     "GainRow",
     "GainTable",
     "Implementation",
     "InputError",
     "Margins",
     "PaperSetting",
+    "Robot",
     "RobustnessReport",
     "Scenario",
     "Simulation",
     "SimulationResult",
     "StateSpace",
+    "Step",
     "Study",
     "StudyResults",
+    "Sweep",
+    "SweepRow",
+    "TimeLog",
     "Tuning",
     "TuningResult",
     "TuningSpec",
@@ -176,6 +229,7 @@ __all__ = [
     "__version__",
     "analyse_study",
     "antiresonance",
+    "bode_figure",
     "builtin_scenario",
     "certify",
     "certify_design",
@@ -186,20 +240,33 @@ __all__ = [
     "derive_study",
     "difference_equations",
     "evaluate",
+    "figure_bytes",
+    "fit_frequency_response",
+    "h1_estimate",
+    "load_data",
+    "load_robot",
     "load_study",
+    "loop_figure",
     "loop_margins",
     "loop_transfer",
     "make_controller",
+    "model_response",
+    "open_loop",
     "paper_controllers",
     "parse_study",
+    "plan_sweep",
     "plant_ss",
     "resonance",
     "robustness",
+    "run_robot",
     "run_study",
     "sampled_plant",
     "simulate_loop",
     "simulate_study",
+    "sweep_study",
+    "synth_log",
     "tune_range",
+    "tune_robot",
     "tune_study",
     "tuning_spec",
     "verify_study",

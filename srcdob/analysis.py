@@ -53,6 +53,7 @@ __all__ = [
     "ModeSummary",
     "PlantSummary",
     "compliances",
+    "open_loop",
     "plant_bode",
     "plant_summary",
     "psrc_bode",
@@ -276,6 +277,34 @@ def sensitivities(
             tuple(s_l),
         ),
     )
+
+
+def open_loop(
+    ctrls: dict[str, Controller], plant: TwoInertiaParams, impl: Implementation | None
+) -> BodeSet:
+    """The loop transfer ``L`` of each controller (keyed by label) broken at the motor torque
+    (:func:`srcdob.loops.loop_transfer`; ``S = 1/(1 + L)``), the digital loop of ``impl`` to
+    Nyquist and the ideal continuous one: what the margins are read from
+    (:func:`srcdob.reports.figures.loop_figure` draws them with the margins marked).
+
+    >>> from srcdob.controllers import paper_controllers
+    >>> from srcdob.params import default_study
+    >>> study = default_study()
+    >>> ctrl = paper_controllers(study.plant)["src+srcdob"]
+    >>> data = open_loop({"paper": ctrl}, study.plant, study.implementation)
+    >>> [c.label for c in data.curves]
+    ['paper (continuous)', 'paper (digital)']
+    """
+    from srcdob.loops import loop_transfer
+
+    w_c, w_d = _grids(plant, impl)
+    curves = []
+    for label, ctrl in ctrls.items():
+        for variant in _variants(impl):
+            w = w_d if variant is not None else w_c
+            L = loop_transfer(ctrl, plant, variant).freqresp(w).reshape(-1)
+            curves.append(Curve(f"{label} ({_suffix(variant)})", w, L, label, variant is not None))
+    return BodeSet("open_loop", "Loop transfer L at the motor torque", "L", tuple(curves))
 
 
 _COMPLIANCES = (

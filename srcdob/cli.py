@@ -20,7 +20,7 @@ from typing import NoReturn
 from srcdob._version import __version__
 from srcdob.errors import CheckFailed, InputError
 
-__all__ = ["COMMANDS", "main"]
+__all__ = ["COMMANDS", "FLAGS", "main"]
 
 # name -> one-line help; the module is srcdob.commands.<name>
 COMMANDS: dict[str, str] = {
@@ -35,6 +35,18 @@ COMMANDS: dict[str, str] = {
     "fit": "identify J_M, B_M, J_L, B_L, K from a measured frequency response or time log",
     "sweep": "tune over a grid of study settings (design sweeps) on local processes or Dask",
     "synth": "synthetic identification data (frequency response or chirp log) from a study",
+}
+
+
+# the library's parameter names -> the flags that give them (a command module may add its own
+# as FLAGS): library errors name the parameter, the command line the flag
+FLAGS: dict[str, str] = {
+    "workers": "--workers",
+    "scheduler": "--scheduler",
+    "grid": "--grid",
+    "out": "--out",
+    "formats": "--formats",
+    "run_dir": "--from",
 }
 
 
@@ -97,7 +109,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         with _numerics(args.command):
             return int(module.run(args))
     except InputError as err:
-        print(f"srcdob {args.command}: error: {err}", file=sys.stderr)
+        flags = {**FLAGS, **getattr(module, "FLAGS", {})}
+        print(f"srcdob {args.command}: error: {err.renamed(flags)}", file=sys.stderr)
         return 2
     except CheckFailed as err:
         print(f"srcdob {args.command}: {err}", file=sys.stderr)

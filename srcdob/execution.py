@@ -113,7 +113,7 @@ def _workers(workers: int | None) -> int:
         import os
 
         return os.cpu_count() or 1
-    return integer("--workers", workers, minimum=1, reason="must be an integer >= 1")
+    return integer("workers", workers, minimum=1, reason="must be an integer >= 1")
 
 
 def _serial(func: Callable[[Any], Any], items: Sequence[tuple[str, Any]], finish: Finished) -> None:
@@ -262,14 +262,14 @@ def _dask(
         dist: Any = importlib.import_module("distributed")
     except ImportError:
         raise InputError(
-            "--scheduler",
+            "scheduler",
             address,
             "needs dask.distributed, which is not installed: pip install 'srcdob[distributed]'",
         ) from None
     try:
         client = dist.Client(address, timeout="10s", set_as_default=False)
     except (OSError, TimeoutError) as err:
-        raise InputError("--scheduler", address, f"cannot connect ({err})") from None
+        raise InputError("scheduler", address, f"cannot connect ({err})") from None
     payloads = dict(items)
     failed: dict[str, int] = dict.fromkeys(payloads, 0)
     try:

@@ -104,7 +104,7 @@ def _umask() -> int:
     return mask
 
 
-def check_output_folder(root: str | Path, field: str = "--out") -> Path:
+def check_output_folder(root: str | Path, field: str = "out") -> Path:
     """``root`` as a folder srcdob may (re)write as a whole, or an :class:`InputError` naming
     ``field``: it must not be a file or lie under one, and if it exists it must be empty or
     hold a :data:`MANIFEST` (a folder srcdob wrote before: it is replaced as a whole, so stale
@@ -113,7 +113,7 @@ def check_output_folder(root: str | Path, field: str = "--out") -> Path:
     >>> check_output_folder("/dev/null")
     Traceback (most recent call last):
     ...
-    srcdob.errors.InputError: --out = '/dev/null': is not a folder
+    srcdob.errors.InputError: out = '/dev/null': is not a folder
     """
     path = Path(root)
     text = str(root)
@@ -149,7 +149,7 @@ class StagedOutput:
     into place as a whole (an error or Ctrl-C at any point leaves the previous results
     intact). :meth:`folder` gives a view that writes into a subfolder."""
 
-    def __init__(self, root: Path, field: str = "--out") -> None:
+    def __init__(self, root: Path, field: str = "out") -> None:
         self.root = root
         self.field = field
         self._files: dict[str, bytes] = {}
@@ -227,7 +227,7 @@ def _swap(new: Path, root: Path) -> None:
 
 
 @contextmanager
-def staged_output(root: str | Path, field: str = "--out") -> Iterator[StagedOutput]:
+def staged_output(root: str | Path, field: str = "out") -> Iterator[StagedOutput]:
     """Collect outputs; on success move them into ``root`` as a whole; on error write nothing.
     The folder is checked first (:func:`check_output_folder`)."""
     stage = StagedOutput(check_output_folder(root, field), field)

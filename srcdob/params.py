@@ -388,22 +388,23 @@ def parse_study(data: Mapping[str, Any]) -> Study:
     )
 
 
-def load_study(path: str | Path | None = None) -> Study:
-    """Load a TOML study file; ``None`` gives the built-in knee study (Table I)."""
+def load_study(path: str | Path | None = None, *, field: str = "path") -> Study:
+    """Load a TOML study file; ``None`` gives the built-in knee study (Table I). Errors about
+    the file name ``field`` (the command line passes ``--config``)."""
     if path is None:
         text = resources.files("srcdob").joinpath("data/knee.toml").read_text(encoding="utf-8")
         source = "built-in knee study"
     else:
         from srcdob.io import STUDY_FILE_LIMIT, read_text_file
 
-        text = read_text_file(path, "--config", STUDY_FILE_LIMIT, "study")
+        text = read_text_file(path, field, STUDY_FILE_LIMIT, "study")
         source = str(path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise InputError("--config", source, f"not valid TOML ({err})") from None
+        raise InputError(field, source, f"not valid TOML ({err})") from None
     except RecursionError:
-        raise InputError("--config", source, "not valid TOML (nested too deeply)") from None
+        raise InputError(field, source, "not valid TOML (nested too deeply)") from None
     return parse_study(data)
 
 

@@ -310,20 +310,20 @@ def _read(path: str | Path, field_name: str) -> tuple[dict[str, Any], str]:
         raise InputError(field_name, str(path), "not valid TOML (nested too deeply)") from None
 
 
-def load_robot(path: str | Path) -> Robot:
-    """Load a robot file (:func:`example_path` for the shipped leg)."""
-    data, _ = _read(path, "--config")
+def load_robot(path: str | Path, *, field: str = "path") -> Robot:
+    """Load a robot file (:func:`example_path` for the shipped leg); errors name ``field``."""
+    data, _ = _read(path, field)
     if not is_robot_file(data):
-        raise InputError("--config", str(path), "not a robot file (it has no [[joint]] entries)")
+        raise InputError(field, str(path), "not a robot file (it has no [[joint]] entries)")
     return parse_robot(data)
 
 
-def load_config(path: str | Path | None) -> Study | Robot:
-    """What ``--config`` names: a study file, a robot file (one with ``[[joint]]``), or with
-    ``None`` the built-in knee study."""
+def load_config(path: str | Path | None, *, field: str = "path") -> Study | Robot:
+    """A study file, a robot file (one with ``[[joint]]``), or with ``None`` the built-in
+    knee study; errors name ``field`` (the command line passes ``--config``)."""
     from srcdob.params import load_study
 
     if path is None:
         return load_study(None)
-    data, _ = _read(path, "--config")
+    data, _ = _read(path, field)
     return parse_robot(data) if is_robot_file(data) else parse_study(data)

@@ -233,11 +233,14 @@ def parse_trajectory_csv(text: str, source: str = "<text>") -> Trajectory:
     return Trajectory(t=values[:, 0], theta_L_ref=values[:, 1], source=source)
 
 
-def load_trajectory_csv(path: str | Path, sample_time: float | None = None) -> Trajectory:
-    """Read a trajectory CSV; with ``sample_time``, also check it is sampled at that rate."""
+def load_trajectory_csv(
+    path: str | Path, sample_time: float | None = None, *, field: str = "path"
+) -> Trajectory:
+    """Read a trajectory CSV; with ``sample_time``, also check it is sampled at that rate.
+    Errors about the file name ``field`` (the command line passes ``--trajectory``)."""
     from srcdob.io import TRAJECTORY_FILE_LIMIT, read_text_file
 
-    text = read_text_file(path, "--trajectory", TRAJECTORY_FILE_LIMIT, "trajectory file")
+    text = read_text_file(path, field, TRAJECTORY_FILE_LIMIT, "trajectory file")
     trajectory = parse_trajectory_csv(text, source=str(path))
     if sample_time is not None:
         trajectory.check_sample_time(sample_time)

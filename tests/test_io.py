@@ -124,7 +124,7 @@ def test_output_folders_that_are_refused(
     before = _tree(tmp_path)
     with pytest.raises(InputError, match=problem) as err:
         check_output_folder(tmp_path / target)
-    assert err.value.field == "--out"
+    assert err.value.field == "out"  # the parameter; the command line names its --out
     assert _tree(tmp_path) == before
 
 

@@ -134,6 +134,9 @@ def test_load_study_errors(tmp_path: object, text: str | None, fragment: str) ->
         path.write_text(text)
     with pytest.raises(InputError, match=fragment) as err:
         load_study(path)
+    assert err.value.field == "path"  # the library names its parameter
+    with pytest.raises(InputError, match=fragment) as err:
+        load_study(path, field="--config")  # as the command line asks
     assert err.value.field == "--config"
 
 

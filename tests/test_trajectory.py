@@ -131,6 +131,9 @@ def test_sample_rate_mismatch(tmp_path: Path) -> None:
 def test_missing_file_is_input_error(tmp_path: Path) -> None:
     with pytest.raises(InputError) as err:
         load_trajectory_csv(tmp_path / "nope.csv")
+    assert err.value.field == "path"
+    with pytest.raises(InputError) as err:
+        load_trajectory_csv(tmp_path / "nope.csv", field="--trajectory")
     assert err.value.field == "--trajectory"
 
 

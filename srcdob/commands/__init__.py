@@ -64,7 +64,7 @@ def print_warnings(study: Study) -> None:
 
 def study_from_args(args: argparse.Namespace) -> Study:
     """Load the study named by ``--config`` and print its warnings on stderr."""
-    study = load_study(args.config)
+    study = load_study(args.config, field="--config")
     print_warnings(study)
     return study
 
@@ -74,7 +74,7 @@ def config_from_args(args: argparse.Namespace) -> Study | Robot:
     warnings printed on stderr (a robot's are printed per joint when it runs)."""
     from srcdob.robot import load_config
 
-    config = load_config(args.config)
+    config = load_config(args.config, field="--config")
     if isinstance(config, Study):
         print_warnings(config)
     return config

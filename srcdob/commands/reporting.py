@@ -33,7 +33,7 @@ def sweep_of(args: argparse.Namespace) -> list[dict[str, Any]] | None:
         return None
     from srcdob.reports.sweep import load_sweep_sections
 
-    return load_sweep_sections(folder)
+    return load_sweep_sections(folder, field="--sweep")
 
 
 def with_sweep(data: dict[str, Any], extra: list[dict[str, Any]] | None) -> dict[str, Any]:

@@ -29,9 +29,6 @@ if TYPE_CHECKING:
 
 __all__ = ["add_workers", "check_robot", "report_robot", "run_robot", "tune_robot"]
 
-# what each local worker's forkserver imports once, warmed (the modules of a tuning)
-_PRELOAD = ("srcdob.optimise.sweep_worker",)
-
 
 def add_workers(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -61,54 +58,15 @@ def workers_of(args: argparse.Namespace, robot: Robot | None) -> int:
     return max(1, min(value or os.cpu_count() or 1, len(robot.joints)))
 
 
-def _run_joint(payload: tuple[Any, tuple[str, ...]]) -> Any:
-    """A worker's task: every stage of one joint (its results come back pickled)."""
-    from srcdob._threads import one_blas_thread
-    from srcdob.pipeline import run_study
-
-    study, skip = payload
-    with one_blas_thread():
-        return run_study(study, skip=skip)
-
-
-def _tune_joint(payload: tuple[Any, Any, bool]) -> Any:
-    """A worker's task: one joint's tuning, or the message of its infeasibility."""
-    from srcdob._threads import one_blas_thread
-    from srcdob.pipeline import tune_study
-
-    study, spec, schedule = payload
-    with one_blas_thread():
-        try:
-            return tune_study(study, spec, schedule=schedule)
-        except CheckFailed as err:
-            return err
-
-
 def _parallel(
     robot: Robot, func: Any, payloads: list[Any], workers: int, *, quiet: bool = False
 ) -> list[Any]:
-    """``func`` of each joint's payload in ``workers`` local processes, in joint order; a joint
-    whose task failed twice (its process died, or it raised) is a :class:`CheckFailed`."""
+    """:func:`srcdob.pipeline.robot.joint_tasks` with the joints' progress shown."""
     from srcdob.commands.progress import TaskDisplay
-    from srcdob.execution import prestart, run_tasks
-    from srcdob.progress import Step
+    from srcdob.pipeline.robot import joint_tasks
 
-    prestart(_PRELOAD)
     with TaskDisplay(len(payloads), "srcdob joints", quiet=quiet) as bar:
-        outcomes = run_tasks(
-            func,
-            [(name, payload) for (name, _), payload in zip(robot.joints, payloads, strict=True)],
-            workers=workers,
-            preload=_PRELOAD,
-            finished=lambda outcome: bar.step(
-                Step(0, len(payloads), "joints", outcome.key, outcome.ok)
-            ),
-        )
-    out = []
-    for name, _ in robot.joints:
-        outcome = outcomes[name]
-        out.append(outcome.value if outcome.ok else CheckFailed(f"joint {name}: {outcome.error}"))
-    return out
+        return joint_tasks(robot, func, payloads, workers, bar.step)
 
 
 def check_robot(robot: Robot, controller: str | None = None) -> None:
@@ -278,7 +236,9 @@ def _run_robot_parallel(args: argparse.Namespace, robot: Robot, workers: int) ->
 
     check_output_folder(args.out)
     payloads = [(study, tuple(args.skip)) for _, study in robot.joints]
-    done = _parallel(robot, _run_joint, payloads, workers, quiet=args.quiet)
+    from srcdob.pipeline.robot import run_joint
+
+    done = _parallel(robot, run_joint, payloads, workers, quiet=args.quiet)
     results: list[StudyResults] = []
     reports: list[tuple[str, dict[str, Any]]] = []
     with staged_output(args.out) as files:
@@ -312,7 +272,9 @@ def tune_robot(args: argparse.Namespace, robot: Robot) -> int:
             (study, tuning_spec(study, args.controller), not args.no_schedule)
             for _, study in robot.joints
         ]
-        done = _parallel(robot, _tune_joint, payloads, workers, quiet=getattr(args, "quiet", False))
+        from srcdob.pipeline.robot import tune_joint
+
+        done = _parallel(robot, tune_joint, payloads, workers, quiet=getattr(args, "quiet", False))
     with staged_output(args.out) as files:
         for k, (name, study) in enumerate(robot.joints):
             print(f"==== joint {name}")

@@ -97,7 +97,9 @@ def _scenarios(args: argparse.Namespace, impl: Implementation) -> list[Scenario]
     scenarios = []
     for name in names:
         if name == "tracking" and args.trajectory is not None:
-            trajectory = load_trajectory_csv(args.trajectory, impl.sample_time)
+            trajectory = load_trajectory_csv(
+                args.trajectory, impl.sample_time, field="--trajectory"
+            )
             scenarios.append(trajectory_scenario(trajectory))
         else:
             scenarios.append(builtin_scenario(name, impl.sample_time))

@@ -124,7 +124,7 @@ class SweepPlan:
 
 
 def _bad(text: str, problem: str) -> InputError:
-    return InputError("--grid", text, problem)
+    return InputError("grid", text, problem)
 
 
 def _number(text: str, token: str, kind: type) -> Any:
@@ -156,7 +156,7 @@ def parse_grid(text: str) -> GridAxis:
     >>> parse_grid("max_ms=2")
     Traceback (most recent call last):
     ...
-    srcdob.errors.InputError: --grid = 'max_ms=2': unknown key 'max_ms'; did you mean 'max_Ms'?
+    srcdob.errors.InputError: grid = 'max_ms=2': unknown key 'max_ms'; did you mean 'max_Ms'?
     """
     if not isinstance(text, str) or "=" not in text:
         raise _bad(str(text), "must be KEY=v1,v2,… or KEY=lo:hi:count")
@@ -257,7 +257,7 @@ def plan_sweep(study: Study, specs: Sequence[str | GridAxis]) -> SweepPlan:
 
     axes = tuple(s if isinstance(s, GridAxis) else parse_grid(s) for s in specs)
     if not axes:
-        raise InputError("--grid", None, "at least one KEY=VALUES specification is required")
+        raise InputError("grid", None, "at least one KEY=VALUES specification is required")
     seen: dict[str, str] = {}
     for axis in axes:
         if axis.key in seen:

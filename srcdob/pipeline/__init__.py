@@ -16,11 +16,13 @@ Read top to bottom, this is what ``srcdob run`` does (:func:`run_study` chains t
 7. :func:`compare_tuned` — the tuned design's time responses and sensitivities beside the
    compared controllers (what the design report shows).
 
-Beside the job: :func:`sweep_study`, one robust tuning per point of a grid of study settings.
+Beside the job: :func:`sweep_study`, one robust tuning per point of a grid of study settings,
+and :func:`run_robot`, :func:`tune_robot`, the job on every joint of a robot file.
 
 Each stage is a module of this package (``exact``, ``analyse``, ``tune``, ``certify``,
-``run``, ``sweep``). Every function takes a :class:`srcdob.params.Study`; the loop analysed is
-the study's digital implementation unless the continuous loop is asked for by name. Writing
+``run``, ``sweep``, ``robot``). Every function takes a :class:`srcdob.params.Study`; the loop
+analysed is the study's digital implementation unless the continuous loop is asked for by
+name. Writing
 files is the business of :mod:`srcdob.reports.outputs`; the command line
 (:mod:`srcdob.commands`) parses arguments, calls these and hands the results to the writers.
 Heavy packages (casadi, cvxpy) are imported by the functions that need them, so that
@@ -48,6 +50,7 @@ from srcdob.pipeline.certify import (
     study_of_table,
 )
 from srcdob.pipeline.exact import Verification, derive_study, verify_study
+from srcdob.pipeline.robot import run_robot, tune_robot
 from srcdob.pipeline.run import (
     STAGES,
     TUNED,
@@ -88,12 +91,14 @@ __all__ = [
     "derive_study",
     "gain_row",
     "paper_gains_fit",
+    "run_robot",
     "run_study",
     "simulate_study",
     "study_controllers",
     "study_of_table",
     "sweep_study",
     "true_plant",
+    "tune_robot",
     "tune_study",
     "tuned_controllers",
     "tuning_spec",

@@ -8,7 +8,8 @@ curve's group (controller or plant); continuous-time responses are dashed, digit
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+import math
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import matplotlib as mpl
@@ -24,6 +25,7 @@ from srcdob.io import StagedOutput
 if TYPE_CHECKING:  # annotations only
     from srcdob.analysis import BodeSet, Curve
     from srcdob.arrays import FloatArray
+    from srcdob.margins import Margins
     from srcdob.simulate import SimulationResult
 
 __all__ = [
@@ -31,6 +33,7 @@ __all__ = [
     "bode_figure",
     "figure_bytes",
     "figure_files",
+    "loop_figure",
     "sweep_figure",
     "time_response_figure",
     "tracking_error_figure",
@@ -141,6 +144,90 @@ def bode_figure(data: BodeSet, hz: bool = True, xlim: tuple[float, float] | None
             ax.set_xlim(*xlim)
         ax.grid(True, which="major", alpha=0.35)
         ax.grid(True, which="minor", alpha=0.12)
+    ax_mag.legend(fontsize=7, loc="best")
+    return fig
+
+
+def _loop_phase(c: Curve) -> FloatArray:
+    """The unwrapped phase of ``L`` shifted by whole turns so that it lies in (−360°, 0°] at
+    the gain crossover (|L| = 1; the first point without one), where the −180° line and the
+    phase margin are read."""
+    phase = c.phase_deg
+    if not phase.size:
+        return phase
+    mag = np.abs(c.response)
+    above = np.flatnonzero(np.isfinite(mag) & (mag >= 1.0))
+    at = int(above[-1]) if above.size else 0
+    turns = math.floor(phase[at] / 360.0)
+    return np.asarray(phase - 360.0 * (turns + 1 if phase[at] - 360.0 * turns > 0 else turns))
+
+
+def loop_figure(
+    data: BodeSet, margins: Mapping[str, Margins] | None = None, hz: bool = True
+) -> Figure:
+    """The loop transfer ``L`` (:func:`srcdob.analysis.open_loop`) as a Bode plot and a Nyquist
+    plot, with each curve's margins marked where ``margins`` (keyed by the curve's group, the
+    controller label) gives them: the phase margin at the gain crossover, the gain margins at
+    the phase crossovers, and on the Nyquist plot the critical point −1 and the circle of
+    radius 1/Ms about it that the curve touches (the peak sensitivity)."""
+    if not data.curves:
+        raise InputError("curves", data.key, "nothing to plot")
+    margins = margins or {}
+    fig = Figure(figsize=(7.0, 9.0))
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.95, bottom=0.06, hspace=0.32)
+    grid = fig.add_gridspec(3, 1, height_ratios=(1.0, 1.0, 1.4))
+    ax_mag, ax_ph, ax_ny = (fig.add_subplot(grid[i]) for i in range(3))
+    seen: list[str] = []
+    scale = 2 * np.pi if hz else 1.0
+    for c in data.curves:
+        x = c.hz if hz else c.omega
+        colour = _colour(c.group, seen)
+        style: dict[str, Any] = {"color": colour, "linestyle": "-" if c.discrete else "--"}
+        ax_mag.semilogx(x, c.magnitude_db, label=c.label, linewidth=1.3, **style)
+        phase = _loop_phase(c)
+        ax_ph.semilogx(x, phase, linewidth=1.3, **style)
+        ax_ny.plot(c.response.real, c.response.imag, linewidth=1.2, label=c.label, **style)
+        m = margins.get(c.group)
+        if m is None or not m.stable or not c.discrete:
+            continue
+        if math.isfinite(m.phase_margin_freq) and m.phase_margin_freq > 0:
+            xc = m.phase_margin_freq / scale
+            ax_ph.plot([xc, xc], [-180.0, -180.0 + m.phase_margin_deg], color=colour, lw=2.2)
+            ax_ph.annotate(
+                f"PM {m.phase_margin_deg:.1f}°", (xc, -180.0 + m.phase_margin_deg),
+                textcoords="offset points", xytext=(4, 4), fontsize=7, color=colour,
+            )  # fmt: skip
+        for g, w in zip(m.gain_margins, m.gain_crossings, strict=False):
+            if g > 0 and math.isfinite(g) and w > 0:
+                xg = w / scale
+                ax_mag.plot([xg, xg], [0.0, -20 * math.log10(g)], color=colour, lw=2.2)
+                ax_mag.annotate(
+                    f"GM {20 * math.log10(g):+.1f} dB", (xg, -20 * math.log10(g)),
+                    textcoords="offset points", xytext=(4, -10), fontsize=7, color=colour,
+                )  # fmt: skip
+        if math.isfinite(m.Ms) and m.Ms > 0:
+            t = np.linspace(0.0, 2 * np.pi, 181)
+            r = 1.0 / m.Ms
+            ax_ny.plot(-1 + r * np.cos(t), r * np.sin(t), color=colour, lw=0.8, linestyle=":")
+    ax_mag.set_ylim(-60.0, 80.0)  # where the margins are: the crossovers of |L| = 1
+    ax_mag.axhline(0.0, color="black", lw=0.7)
+    ax_ph.axhline(-180.0, color="black", lw=0.7)
+    ax_ny.plot([-1.0], [0.0], marker="+", color="black", markersize=9)
+    ax_ny.set_xlim(-3.0, 1.5)
+    ax_ny.set_ylim(-2.25, 2.25)
+    ax_ny.set_aspect("equal", adjustable="box")
+    ax_mag.set_title(data.title)
+    ax_mag.set_ylabel(f"|{data.quantity}| [dB]")
+    ax_ph.set_ylabel("phase [deg]")
+    ax_ph.set_xlabel("frequency [Hz]" if hz else "frequency [rad/s]")
+    ax_ny.set_xlabel(f"Re {data.quantity}")
+    ax_ny.set_ylabel(f"Im {data.quantity}")
+    ax_ny.set_title("Nyquist near −1 (dotted: the circle of radius 1/Ms)", fontsize=9)
+    for ax in (ax_mag, ax_ph):
+        _log_ticks(ax)
+        ax.grid(True, which="major", alpha=0.35)
+    ax_ny.grid(True, alpha=0.3)
     ax_mag.legend(fontsize=7, loc="best")
     return fig
 

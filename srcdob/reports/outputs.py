@@ -52,7 +52,7 @@ FIGURE_FORMATS = ("png", "svg", "pdf")
 _TWO_PI = 2 * math.pi
 
 
-def parse_formats(text: str, field: str = "--formats") -> tuple[str, ...]:
+def parse_formats(text: str, field: str = "formats") -> tuple[str, ...]:
     """Figure formats from a comma-separated list (``"png,svg"``), in the order given.
 
     >>> parse_formats("PNG, svg,png")

@@ -292,7 +292,7 @@ def robot_report_data(
     from srcdob.reports.report import FORMAT
 
     if not joint_reports:
-        raise InputError("--out", None, "no joint produced a result: nothing to report")
+        raise InputError("out", None, "no joint produced a result: nothing to report")
     first = joint_reports[0][1]
     links = []
     for name, data in joint_reports:

@@ -287,7 +287,7 @@ def sweep_markdown(sweep: Sweep, figures: Sequence[tuple[str, str]] = ()) -> str
     return "\n".join(out) + "\n"
 
 
-def load_sweep_sections(folder: str | Path, field: str = "--sweep") -> list[dict[str, Any]]:
+def load_sweep_sections(folder: str | Path, field: str = "folder") -> list[dict[str, Any]]:
     """The sections of :func:`sweep_sections` of a finished sweep's folder (its
     ``sweep.json`` and the SVG figures beside it), ids and titles prefixed for a report; an
     :class:`srcdob.errors.InputError` naming ``field`` when the folder holds no sweep."""

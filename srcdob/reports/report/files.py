@@ -98,7 +98,7 @@ def load_report_data(run_dir: str | Path) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except OSError as err:
         raise InputError(
-            "--from",
+            "run_dir",
             str(run_dir),
             f"no report data ({path.as_posix()}: "
             f"{err.strerror or 'cannot be read'}); run srcdob run first",
@@ -106,7 +106,7 @@ def load_report_data(run_dir: str | Path) -> dict[str, Any]:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as err:
-        raise InputError("--from", path.as_posix(), f"not valid JSON ({err})") from None
+        raise InputError("run_dir", path.as_posix(), f"not valid JSON ({err})") from None
     _check(data)
     return dict(data)
 
