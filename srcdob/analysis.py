@@ -30,8 +30,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from srcdob.arrays import ComplexArray, FloatArray
 from srcdob.controllers import Controller
 from srcdob.digital import ControllerParameters
 from srcdob.errors import InputError
@@ -53,15 +53,13 @@ __all__ = [
     "ModeSummary",
     "PlantSummary",
     "compliances",
+    "open_loop",
     "plant_bode",
     "plant_summary",
     "psrc_bode",
     "psrc_times_s2",
     "sensitivities",
 ]
-
-FloatArray = NDArray[np.float64]
-ComplexArray = NDArray[np.complex128]
 
 
 @dataclass(frozen=True, eq=False)
@@ -279,6 +277,34 @@ def sensitivities(
             tuple(s_l),
         ),
     )
+
+
+def open_loop(
+    ctrls: dict[str, Controller], plant: TwoInertiaParams, impl: Implementation | None
+) -> BodeSet:
+    """The loop transfer ``L`` of each controller (keyed by label) broken at the motor torque
+    (:func:`srcdob.loops.loop_transfer`; ``S = 1/(1 + L)``), the digital loop of ``impl`` to
+    Nyquist and the ideal continuous one: what the margins are read from
+    (:func:`srcdob.reports.figures.loop_figure` draws them with the margins marked).
+
+    >>> from srcdob.controllers import paper_controllers
+    >>> from srcdob.params import default_study
+    >>> study = default_study()
+    >>> ctrl = paper_controllers(study.plant)["src+srcdob"]
+    >>> data = open_loop({"paper": ctrl}, study.plant, study.implementation)
+    >>> [c.label for c in data.curves]
+    ['paper (continuous)', 'paper (digital)']
+    """
+    from srcdob.loops import loop_transfer
+
+    w_c, w_d = _grids(plant, impl)
+    curves = []
+    for label, ctrl in ctrls.items():
+        for variant in _variants(impl):
+            w = w_d if variant is not None else w_c
+            L = loop_transfer(ctrl, plant, variant).freqresp(w).reshape(-1)
+            curves.append(Curve(f"{label} ({_suffix(variant)})", w, L, label, variant is not None))
+    return BodeSet("open_loop", "Loop transfer L at the motor torque", "L", tuple(curves))
 
 
 _COMPLIANCES = (

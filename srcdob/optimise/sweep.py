@@ -37,7 +37,7 @@ import os
 import signal
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 from srcdob.errors import CheckFailed, InputError
@@ -124,7 +124,7 @@ class SweepPlan:
 
 
 def _bad(text: str, problem: str) -> InputError:
-    return InputError("--grid", text, problem)
+    return InputError("grid", text, problem)
 
 
 def _number(text: str, token: str, kind: type) -> Any:
@@ -156,7 +156,7 @@ def parse_grid(text: str) -> GridAxis:
     >>> parse_grid("max_ms=2")
     Traceback (most recent call last):
     ...
-    srcdob.errors.InputError: --grid = 'max_ms=2': unknown key 'max_ms'; did you mean 'max_Ms'?
+    srcdob.errors.InputError: grid = 'max_ms=2': unknown key 'max_ms'; did you mean 'max_Ms'?
     """
     if not isinstance(text, str) or "=" not in text:
         raise _bad(str(text), "must be KEY=v1,v2,… or KEY=lo:hi:count")
@@ -257,7 +257,7 @@ def plan_sweep(study: Study, specs: Sequence[str | GridAxis]) -> SweepPlan:
 
     axes = tuple(s if isinstance(s, GridAxis) else parse_grid(s) for s in specs)
     if not axes:
-        raise InputError("--grid", None, "at least one KEY=VALUES specification is required")
+        raise InputError("grid", None, "at least one KEY=VALUES specification is required")
     seen: dict[str, str] = {}
     for axis in axes:
         if axis.key in seen:
@@ -343,11 +343,3 @@ def run_task(payload: tuple[str, Mapping[str, Any], Study]) -> dict[str, Any]:
 def variant_of(task: SweepTask) -> tuple[str, Mapping[str, Any], Study]:
     """The payload :func:`run_task` takes."""
     return (task.id, dict(task.settings), task.study)
-
-
-def with_settings(study: Study, **settings: Any) -> Study:
-    """``study`` with grid settings applied (as a task would have them)."""
-    for key in settings:
-        if key not in GRID_KEYS:
-            raise InputError("settings", key, "not a grid key")
-    return _variant(replace(study), settings)

@@ -17,6 +17,7 @@ import numpy as np
 
 from srcdob.errors import InputError
 from srcdob.io import StagedOutput
+from srcdob.optimise.metrics import WORST_KEYS
 
 if TYPE_CHECKING:
     from srcdob.analysis import BodeSet
@@ -51,7 +52,7 @@ FIGURE_FORMATS = ("png", "svg", "pdf")
 _TWO_PI = 2 * math.pi
 
 
-def parse_formats(text: str, field: str = "--formats") -> tuple[str, ...]:
+def parse_formats(text: str, field: str = "formats") -> tuple[str, ...]:
     """Figure formats from a comma-separated list (``"png,svg"``), in the order given.
 
     >>> parse_formats("PNG, svg,png")
@@ -336,12 +337,7 @@ def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
         "omega_C",
         "omega_Q",
         "objective",
-        "worst_Ms",
-        "worst_disk_margin",
-        "worst_gain_margin_dB",
-        "worst_phase_margin_deg",
-        "worst_decay_rate",
-        "worst_damping",
+        *WORST_KEYS,
         "steady_state_error",
     ]
     lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
@@ -379,7 +375,7 @@ TUNING_FILES = (
 def write_tuning(stage: StagedOutput, tuning: Tuning) -> None:
     """The gain table as JSON, CSV, Markdown, LaTeX and a C header, and ``comparison.md``."""
     from srcdob.optimise.tables import to_json
-    from srcdob.optimise.writers import schedule_csv, to_c_header, to_csv, to_latex, to_markdown
+    from srcdob.reports.gain_tables import schedule_csv, to_c_header, to_csv, to_latex, to_markdown
 
     table = tuning.table
     stage.write_text("gains.json", to_json(table))
@@ -387,7 +383,7 @@ def write_tuning(stage: StagedOutput, tuning: Tuning) -> None:
     stage.write_text("gains.md", to_markdown(table))
     stage.write_text("gains.tex", to_latex(table))
     stage.write_text("gains.h", to_c_header(table))
-    stage.write_text("comparison.md", comparison_markdown(tuning.comparison))
+    stage.write_text("comparison.md", comparison_markdown(tuning.comparison.as_dicts()))
     dense = schedule_csv(table.meta.get("scheduled"))
     if dense:
         stage.write_text("schedule.csv", dense)
@@ -474,7 +470,7 @@ def tuning_text(tuning: Tuning) -> str:
             name, f"derived from the {fs:g} Hz sampling, see optimise.config.sampling_defaults"
         )
         lines.append(f"{name} = {shown} (not in [tuning]: {why})")
-    lines.append(_table_text(tuning.table, tuning.comparison))
+    lines.append(_table_text(tuning.table, tuning.comparison.as_dicts()))
     lines += _schedule_text(tuning.table.meta)
     return "\n".join(lines)
 
