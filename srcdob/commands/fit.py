@@ -14,7 +14,7 @@ from srcdob.errors import CheckFailed, InputError
 from srcdob.io import staged_output
 from srcdob.validate import interval, nonnegative, positive, within
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["FLAGS", "add_arguments", "check_name", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -63,7 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_formats_argument(parser)
 
 
-_FLAGS = {
+# the library's parameter names -> this command's flags (srcdob.cli renames errors through it)
+FLAGS = {
     "n": "--gear-ratio",
     "delay": "--delay",
     "sample_time": "--sample-time",
@@ -74,13 +75,6 @@ _FLAGS = {
     "point_weight": "--down-weight",
 }
 _NAME_LIMIT = 200
-
-
-def _flag(err: InputError) -> InputError:
-    """A library error naming a Python parameter, as the command line names it."""
-    if err.field in _FLAGS:
-        return InputError(_FLAGS[err.field], err.value, err.problem)
-    return err
 
 
 def check_name(name: str) -> str:
@@ -100,13 +94,6 @@ def check_name(name: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    try:
-        return _run(args)
-    except InputError as err:
-        raise _flag(err) from None
-
-
-def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from srcdob.identify import load_file, select_band
