@@ -87,7 +87,9 @@ class FrequencyData:
     ``friction_gain``: for a log, ``G = S_zs/S_zu`` of the Coulomb friction regressor (the
     response with a friction ``T_C`` is ``H/(1 − T_C G)``, :mod:`srcdob.spectral`), ``None``
     for a frequency response; ``estimator``: how ``H`` was obtained; ``whole``: for a log,
-    its H1 estimate on every bin below Nyquist (the feedback test looks above the fitted band).
+    its H1 estimate on every bin below Nyquist (the feedback test looks above the fitted band);
+    ``cubic_gain``: for a log, ``S_zc/S_zu`` of the cube of the torque (a torque that does not
+    act linearly: a saturating drive), ``None`` for a frequency response.
     """
 
     freq_Hz: FloatArray
@@ -100,6 +102,7 @@ class FrequencyData:
     friction_gain: ComplexArray | None = None
     estimator: str = "frequency response"
     whole: FrequencyData | None = None
+    cubic_gain: ComplexArray | None = None
 
     @property
     def omega(self) -> FloatArray:
@@ -108,9 +111,10 @@ class FrequencyData:
     def subset(self, keep: NDArray[np.bool_]) -> FrequencyData:
         coh = None if self.coherence is None else self.coherence[keep]
         gain = None if self.friction_gain is None else self.friction_gain[keep]
+        cubic = None if self.cubic_gain is None else self.cubic_gain[keep]
         return FrequencyData(
             self.freq_Hz[keep], self.H[keep], coh, self.averages, self.sample_time, self.source,
-            self.kind, gain, self.estimator, self.whole,
+            self.kind, gain, self.estimator, self.whole, cubic,
         )  # fmt: skip
 
 

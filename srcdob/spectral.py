@@ -14,6 +14,10 @@ window, half overlap, linear detrend per segment):
   ``S_zz S_vv / (N |S_zu|² |H|²)`` with ``v = y − H u`` (``S_vv = S_yy − 2 Re(H* S_uy) +
   |H|² S_uu``); the weight ``w`` is its inverse up to the segment count and ``γ² = w/(1 + w)``,
   which for ``z = u`` is exactly the ordinary coherence ``|S_uy|²/(S_uu S_yy)``.
+* **a torque that does not act linearly**: the cube of the torque, ``c = u³/mean(u²)`` less its
+  projection on ``u`` (the distortion alone), as one more input, ``θ_M = P (u + a c) + …``:
+  ``a`` (dimensionless) is zero for a linear drive and negative for one that saturates
+  (``G_c = S_zc/S_zu``, :attr:`FrequencyData.cubic_gain`).
 * **a Coulomb friction regressor**: the motor's direction of motion ``s = sign(θ_M[k+1] −
   θ_M[k−1])``. With ``θ_M = P (u − T_C s) + v``, ``S_zy = P (S_zu − T_C S_zs)``, so the data's
   response for a friction ``T_C`` is ``H / (1 − T_C G)`` with ``G = S_zs / S_zu``
@@ -43,6 +47,8 @@ FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 
 _EXCITED = 1e-4  # bins whose instrument spectrum is more than 40 dB below its peak: not excited
+_ROUNDING = 1e-8  # torque 80 dB below its peak: rounding and far leakage, for the feedback test
+_CHANCE = 1e-3  # the feedback test's coherent bins: γ² that independent signals reach this rarely
 FEEDBACK_DB = 6.0  # median model error above the fitted band beyond which a log is closed loop
 FEEDBACK_DEG = 45.0  # ... or median phase error
 
@@ -76,6 +82,13 @@ def log_response(log: TimeLog, segment: int | None = None) -> FrequencyData:
     _, Szu = scipy.signal.csd(z, u, **opts)
     _, Szy = scipy.signal.csd(z, y, **opts)
     _, Szs = scipy.signal.csd(z, s, **opts)
+    centred = u - np.mean(u)
+    power = max(float(np.mean(centred**2)), 1e-300)
+    cube = centred**3 / power  # N·m, the size of u
+    # less its part along u (Bussgang): what is left is the distortion alone, which no
+    # change of the plant's gain can mimic (a chirp's cube is 1.5 u in the band)
+    cube -= float(np.mean(cube * centred)) / power * centred
+    _, Szc = scipy.signal.csd(z, cube, **opts)
     keep = (f > 0) & (f < 0.5 * fs) & (Szz > _EXCITED * np.max(Szz)) & (np.abs(Szu) > 0)
     keep &= np.abs(Szy) > 0
     H = Szy[keep] / Szu[keep]
@@ -86,7 +99,8 @@ def log_response(log: TimeLog, segment: int | None = None) -> FrequencyData:
     coherence = ratio / (1.0 + ratio)
     averages = (size - nper) // (nper - nper // 2) + 1
     estimator = "H1" if log.excitation is None else "instrumental variable (excitation)"
-    below = (f > 0) & (f < 0.5 * fs) & (Suu > 0) & (Syy > 0)
+    # every bin below Nyquist where the torque is not merely rounding (80 dB below its peak)
+    below = (f > 0) & (f < 0.5 * fs) & (Suu > _ROUNDING * np.max(Suu)) & (Syy > 0)
     whole = FrequencyData(
         np.asarray(f[below], dtype=float), np.asarray(Suy[below] / Suu[below], dtype=complex),
         np.asarray(np.clip(np.abs(Suy[below]) ** 2 / (Suu[below] * Syy[below]), 0, 1)),
@@ -96,13 +110,15 @@ def log_response(log: TimeLog, segment: int | None = None) -> FrequencyData:
         np.asarray(f[keep], dtype=float), np.asarray(H, dtype=complex),
         np.asarray(np.clip(coherence, 0.0, 1.0), dtype=float), averages, log.sample_time,
         log.source, "log", np.asarray(Szs[keep] / Szu[keep], dtype=complex), estimator, whole,
+        np.asarray(Szc[keep] / Szu[keep], dtype=complex),
     )  # fmt: skip
 
 
 @dataclass(frozen=True)
 class FeedbackTest:
     """The feedback test of a log: over ``points`` bins above the fitted band
-    (``band_Hz``) where the torque and the angle are coherent (γ² ≥ 0.5), the median error
+    (``band_Hz``) where the torque and the angle are coherent (γ² at least 0.5, and more than
+    independent signals reach once in a thousand bins with the log's averages), the median error
     of the fitted model against the log's H1 estimate; ``detected`` when it exceeds
     :data:`FEEDBACK_DB` or :data:`FEEDBACK_DEG`."""
 
@@ -121,7 +137,10 @@ def feedback_test(whole: FrequencyData, model: ComplexArray, f_top: float) -> Fe
     ``whole``: the log's H1 on every bin below Nyquist; ``model``: the fitted model at its
     frequencies; ``None`` when fewer than ten coherent bins lie above ``f_top``."""
     assert whole.coherence is not None
-    sel = (whole.freq_Hz > f_top) & (whole.coherence >= 0.5)
+    # γ² of independent signals over n averages exceeds c with probability (1 − c)^(n − 1)
+    n = max(whole.averages or 2, 2)
+    threshold = max(0.5, 1.0 - _CHANCE ** (1.0 / (n - 1)))
+    sel = (whole.freq_Hz > f_top) & (whole.coherence >= threshold)
     if int(sel.sum()) < 10:
         return None
     ratio = whole.H[sel] / model[sel]

@@ -342,3 +342,21 @@ def test_library_errors_name_the_python_parameters() -> None:
     with pytest.raises(InputError) as info:
         identify.h1_estimate(log, segment=10)
     assert info.value.field == "segment"
+
+
+def test_standard_errors_are_calibrated_over_ten_seeds() -> None:
+    # 2 % and 2° on the knee's response: the truth inside ±3 SE in each of ten noisy seeds, and
+    # the errors' spread in units of the SE about one (neither over- nor under-confident)
+    f = np.geomspace(1.0, 1000.0, 500)
+    exact = fc.frf(fc.KNEE, f)
+    z = []
+    for seed in range(10):
+        result = fit_frequency_response(
+            FrequencyData(f, fc.noisy(exact, 2.0, 2.0, seed=100 + seed)), fc.KNEE.n
+        )
+        _within_bounds(result, fc.KNEE)
+        z += [
+            (float(getattr(result.estimate, k)) - getattr(fc.KNEE, k)) / result.standard_error[k]
+            for k in ("J_M", "J_L", "K", "B_L")
+        ]
+    assert 0.6 < float(np.sqrt(np.mean(np.square(z)))) < 1.5, z

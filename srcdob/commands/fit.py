@@ -5,14 +5,21 @@ the method)."""
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import unicodedata
+from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from srcdob.commands import add_formats_argument, formats_from_args
 from srcdob.errors import CheckFailed, InputError
 from srcdob.io import staged_output
 from srcdob.validate import interval, nonnegative, positive, within
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
 
 __all__ = ["FLAGS", "add_arguments", "check_name", "run"]
 
@@ -93,11 +100,19 @@ def check_name(name: str) -> str:
     return name
 
 
-def run(args: argparse.Namespace) -> int:
+def _factor(freq_Hz: NDArray[np.float64], down_weight: list[list[float]]) -> NDArray[np.float64]:
+    """The weight factor per point of the ``--down-weight`` bands."""
     import numpy as np
 
-    from srcdob.identify import load_file, select_band
-    from srcdob.optimise.fit import FitSettings, fit_frequency_response
+    factor = np.ones(freq_Hz.size)
+    for lo, hi, scale in down_weight:
+        factor[(freq_Hz >= lo) & (freq_Hz <= hi)] *= scale
+    return factor
+
+
+def run(args: argparse.Namespace) -> int:
+    from srcdob.identify import h1_estimate, load_file, select_band
+    from srcdob.optimise.fit import FitSettings, finer_segment, fit_frequency_response
     from srcdob.reports.fit_outputs import fit_text, write_fit
 
     n = within("--gear-ratio", args.gear_ratio, 0.0, 1e6, low_open=True,
@@ -119,9 +134,7 @@ def run(args: argparse.Namespace) -> int:
     band = None if args.band is None else (args.band[0], args.band[1])
     exclude = tuple((lo, hi) for lo, hi in args.exclude)
     chosen = select_band(data, band, exclude, args.min_coherence)
-    factor = np.ones(chosen.freq_Hz.size)
-    for lo, hi, scale in args.down_weight:
-        factor[(chosen.freq_Hz >= lo) & (chosen.freq_Hz <= hi)] *= scale
+    factor = _factor(chosen.freq_Hz, args.down_weight)
     settings = FitSettings(
         data_kind=data.kind,
         band_Hz=band,
@@ -139,6 +152,21 @@ def run(args: argparse.Namespace) -> int:
         chosen, n, delay=args.delay, sample_time=sample_time, settings=settings,
         point_weight=factor,
     )  # fmt: skip
+    if log is not None and args.segment is None and data.estimator == "H1":
+        # an open-loop log whose modes are narrow for its bins: once more with longer segments
+        # (an estimate under feedback keeps its averages: it needs them)
+        default = 2 ** round(math.log2(log.t.size / 8))
+        longer = finer_segment(result, log.t.size, default)
+        if longer is not None:
+            data = h1_estimate(log, longer)
+            chosen = select_band(data, band, exclude, args.min_coherence)
+            factor = _factor(chosen.freq_Hz, args.down_weight)
+            settings = replace(settings, segment=longer, welch_averages=data.averages,
+                               points_read=int(data.freq_Hz.size))  # fmt: skip
+            result = fit_frequency_response(
+                chosen, n, delay=args.delay, sample_time=sample_time, settings=settings,
+                point_weight=factor,
+            )  # fmt: skip
     with staged_output(args.out) as stage:
         write_fit(stage, result, Path(args.data).name, formats, name)
     print(fit_text(result))

@@ -21,7 +21,8 @@ Method (:func:`fit_frequency_response`):
    grid (warm-started from its neighbour); a delay whose profile falls below the optimum is
    refined once more, so that the reported delay is the profile's lowest point.
 4. **Uncertainty**: the covariance ``s² (JᵀJ)⁻¹`` from the Jacobian of the weighted residuals
-   and their variance; standard errors by the delta method; correlations. Parameters whose
+   and their variance, and the heteroscedasticity-consistent (sandwich) covariance; standard
+   errors, the larger of the two, by the delta method; correlations. Parameters whose
    relative standard error exceeds :data:`POORLY_DETERMINED`, one the fit drives to a bound,
    and a resonance or anti-resonance outside the band give warnings naming the parameters.
 5. **The self-check** (:mod:`srcdob.optimise.fit_check`): residuals within the noise the data
@@ -58,11 +59,13 @@ from srcdob.optimise.fit_check import (
     runs_z,
 )
 from srcdob.optimise.fit_problem import (
+    CUBIC,
     DELAY,
     FRICTION,
     MAX_ITERATIONS,
     PROFILE_ITERATIONS,
     SEARCH_ITERATIONS,
+    VARIABLES,
     FitProblem,
     Solution,
 )
@@ -74,11 +77,12 @@ from srcdob.optimise.fit_start import (
     scan_one,
 )
 from srcdob.params import TwoInertiaParams
-from srcdob.plant import antiresonance, resonance
+from srcdob.plant import antiresonance, resonance, resonance_damping
 from srcdob.spectral import FEEDBACK_DB, FEEDBACK_DEG, FeedbackTest, feedback_test
 
 __all__ = [
     "MAX_GEAR_RATIO",
+    "MODE_BINS",
     "POORLY_DETERMINED",
     "Correlation",
     "DelayProfile",
@@ -87,6 +91,7 @@ __all__ = [
     "ParameterValues",
     "ResidualStats",
     "StartPoint",
+    "finer_segment",
     "fit_frequency_response",
 ]
 
@@ -103,6 +108,8 @@ _OUTLIER_FLOOR = 0.05  # ... and its own error exceeds this (ln or rad: 0.43 dB,
 _PROFILE_POINTS = 61  # at most this many delays in the reported profile
 _HELD_OUT = 4  # every fourth point is held out by the self-check
 _SEARCH_POINTS = 400  # the delay search and the profile run on at most this many points
+MODE_BINS = 8  # a mode narrower than this many bins of a log's estimate asks for longer segments
+LINEAR_LIMIT = 0.01  # a cubic distortion term beyond 0.01 (and 3 SE): the torque is not linear
 NOISY_DB = 3.0  # data whose noise exceeds 3 dB or 20° at the median determine nothing
 NOISY_DEG = 20.0
 
@@ -113,8 +120,8 @@ NOISY_DEG = 20.0
 
 @dataclass(frozen=True)
 class ParameterValues:
-    """A value per fitted quantity (SI units; ``delay`` in s and ``friction`` in N·m, ``None``
-    when not estimated)."""
+    """A value per fitted quantity (SI units; ``delay`` in s, ``friction`` in N·m and the
+    dimensionless ``cubic`` torque term, ``None`` when not estimated)."""
 
     J_M: float
     B_M: float
@@ -123,6 +130,7 @@ class ParameterValues:
     K: float
     delay: float | None = None
     friction: float | None = None
+    cubic: float | None = None
 
     def __getitem__(self, key: str) -> float:
         value = getattr(self, key)
@@ -131,7 +139,7 @@ class ParameterValues:
         return float(value)
 
     def items(self) -> tuple[tuple[str, float], ...]:
-        keys = (*FIT_KEYS, "delay", "friction")
+        keys = (*FIT_KEYS, "delay", "friction", "cubic")
         return tuple((k, float(getattr(self, k))) for k in keys if getattr(self, k) is not None)
 
     def __contains__(self, key: object) -> bool:
@@ -207,7 +215,8 @@ class FitResult:
     """What :func:`fit_frequency_response` found.
 
     ``estimate``: the fitted plant (``n`` as given); ``friction``: the Coulomb friction at the
-    motor in N·m (``None``: not estimated, a frequency response); ``standard_error``; the
+    motor in N·m (``None``: not estimated, a frequency response); ``standard_error``;
+    ``cubic``: a log's cubic torque term (:mod:`srcdob.spectral`; 0 for a linear drive); the
     ``correlation`` of the estimated quantities; ``delay`` (s), fitted or given;
     ``first``: the start of the winning refinement; ``residuals``; ``settings``; ``warnings``:
     the parameters the data do not determine and other remarks; ``check``: the self-check;
@@ -221,6 +230,7 @@ class FitResult:
     estimate: TwoInertiaParams
     friction: float | None
     standard_error: ParameterValues
+    cubic: float | None
     correlation: Correlation
     delay: float
     delay_estimated: bool
@@ -238,8 +248,9 @@ class FitResult:
     estimator: str = "frequency response"
     weighting: str = "residual spread"
     friction_gain: ComplexArray | None = None
+    cubic_gain: ComplexArray | None = None
     feedback: FeedbackTest | None = None
-    start: FloatArray = field(default_factory=lambda: np.zeros(7))
+    start: FloatArray = field(default_factory=lambda: np.zeros(len(VARIABLES)))
     delay_scale: float = 1.0
     friction_scale: float = 1.0
     iterations: int = 0
@@ -254,10 +265,12 @@ class FitResult:
         return model_response(self.estimate, 2 * np.pi * f, self.delay, self.sample_time)
 
     def data_response(self) -> ComplexArray:
-        """The data's response with the fitted friction taken out (``H/(1 − T_C G)``)."""
-        if self.friction_gain is None or not self.friction:
-            return self.H
-        return np.asarray(self.H / (1 - self.friction * self.friction_gain), dtype=complex)
+        """The data's response with the fitted friction and cubic term taken out
+        (``H/(1 − T_C G e^(jωτ) + a G_c)``: the friction acts without the drive's delay)."""
+        return _without_friction(
+            self.H, self.friction_gain, self.friction, self.freq_Hz, self.delay,
+            self.cubic_gain, self.cubic,
+        )  # fmt: skip
 
     def relative_error(self, key: str) -> float:
         return self.standard_error[key] / float(getattr(self.estimate, key))
@@ -525,6 +538,27 @@ def _profile(
     return DelayProfile(grid, values * scale, fit.bound), better
 
 
+def finer_segment(result: FitResult, samples: int, segment: int) -> int | None:
+    """A longer Welch segment for a log whose fitted modes are narrow for its bins: the
+    Hann window smooths a peak over a few bins and the fit then reads the smoothing as
+    damping (B_L 5 % high, 3–5 standard errors, on a 20 Hz mode with 0.6 Hz bins). When the
+    half-power bandwidth of the resonance or the anti-resonance spans fewer than
+    :data:`MODE_BINS` bins of ``segment`` samples, a quarter of the log's ``samples`` (seven
+    half-overlapping averages), if that is longer; else ``None``."""
+    p, T = result.estimate, result.sample_time
+    if T is None:
+        return None
+    f_r = resonance(p) / (2 * math.pi)
+    f_a = antiresonance(p) / (2 * math.pi)
+    JL = p.J_L / p.n**2
+    zeta_a = (p.B_L / p.n**2) / (2 * math.sqrt(p.K * JL))
+    width = min(2 * resonance_damping(p) * f_r, 2 * zeta_a * f_a)
+    longer = samples // 4
+    if width * segment * T >= MODE_BINS or longer <= segment:
+        return None
+    return longer
+
+
 # ---------------------------------------------------------------------------------------------
 # the result, its warnings and its self-check
 
@@ -539,6 +573,20 @@ def _covariance(J: FloatArray, s2: float) -> FloatArray:
     )
 
 
+def _sandwich(J: FloatArray, r: FloatArray, dof: int) -> FloatArray:
+    """The heteroscedasticity-consistent covariance ``(JᵀJ)⁻¹ Jᵀ diag(r²) J (JᵀJ)⁻¹`` (HC1,
+    scaled by ``m/dof``): right when the weights are not the inverse variances (a coherence
+    estimated from a few averages, capped at 0.99)."""
+    m = r.size
+    JtJ = J.T @ J
+    scale = np.sqrt(np.maximum(np.diag(JtJ), 1e-300))
+    inv = np.linalg.pinv(JtJ / np.outer(scale, scale), rcond=1e-13, hermitian=True)
+    inv = inv / np.outer(scale, scale)
+    Jr = J * r[:, None]
+    meat = Jr.T @ Jr
+    return np.asarray(inv @ meat @ inv * (m / max(dof, 1)), dtype=float)
+
+
 def _result(
     fit: _Fit, best: Solution, weights: Weights, *, first: StartPoint,
     profile: DelayProfile | None, iterations: int, settings: FitSettings, factor: FloatArray,
@@ -549,19 +597,23 @@ def _result(
         free.append(DELAY)
     if problem.has_friction:
         free.append(FRICTION)
+    if data.cubic_gain is not None:
+        free.append(CUBIC)
     lo, hi = fit.bounds(best.x)
     inside = [i for i in free if min(best.x[i] - lo[i], hi[i] - best.x[i]) > 1e-6]
     x = problem.polish(best.x, weights, inside, (lo, hi)) if best.converged else best.x
     best = Solution(x, problem.cost(x, weights), best.status, best.iterations)
     p, tau, friction = problem.values(x)
-    names = tuple(("J_M", "B_M", "J_L", "B_L", "K", "delay", "friction")[i] for i in free)
+    names = tuple(VARIABLES[i] for i in free)
+    cubic = float(x[CUBIC]) if data.cubic_gain is not None else None
     r = problem.residuals(x, weights)
     J = problem.jacobian_at(x, weights)[:, free]
     m, k = int(np.count_nonzero(r)), len(free)
     dof = max(m - k, 1)
     s2 = float(r @ r) / dof
     cov = _covariance(J, s2)
-    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    sandwich = _sandwich(J, r, dof)
+    sd = np.sqrt(np.maximum(np.maximum(np.diag(cov), np.diag(sandwich)), 0.0))
     corr = cov / np.outer(np.maximum(sd, 1e-300), np.maximum(sd, 1e-300))
     se_of = dict(zip(names, sd, strict=True))
     se = ParameterValues(
@@ -570,9 +622,12 @@ def _result(
         friction=(
             float(se_of["friction"] * problem.friction_scale) if "friction" in se_of else None
         ),
+        cubic=float(se_of["cubic"]) if "cubic" in se_of else None,
     )  # fmt: skip
     used = (weights[0] > 0) | (weights[1] > 0)
-    corrected = data.H if not problem.has_friction else data.H / (1 - friction * _gain(data))
+    corrected = _without_friction(
+        data.H, data.friction_gain, friction, data.freq_Hz, tau, data.cubic_gain, cubic
+    )
     ratio = model_response(p, data.omega, tau, problem.sample_time) / corrected
     noise = _roughness(ratio[_check_points(fit, weights, factor)])
     mag_db = 20 * np.log10(np.abs(ratio[used]))
@@ -615,6 +670,7 @@ def _result(
         tau,
         feedback,
         has_excitation=data.estimator != "H1",
+        se=se,
     )
     if feedback is not None and feedback.detected and data.estimator == "H1":
         notes.append(
@@ -640,6 +696,7 @@ def _result(
         estimate=p,
         friction=friction if problem.has_friction else None,
         standard_error=se,
+        cubic=cubic,
         correlation=Correlation(names, np.asarray(corr, dtype=float)),
         delay=tau,
         delay_estimated=fit.delay is None,
@@ -657,6 +714,7 @@ def _result(
         estimator=data.estimator,
         weighting="coherence" if fit.coherence is not None else "residual spread",
         friction_gain=data.friction_gain,
+        cubic_gain=data.cubic_gain,
         feedback=feedback,
         start=problem.start(first.plant, first.delay),
         delay_scale=problem.delay_scale,
@@ -665,15 +723,24 @@ def _result(
     )
 
 
-def _gain(data: FrequencyData) -> ComplexArray:
-    assert data.friction_gain is not None
-    return data.friction_gain
+def _without_friction(  # noqa: PLR0917
+    H: ComplexArray, gain: ComplexArray | None, friction: float | None, freq_Hz: FloatArray,
+    delay: float, cubic_gain: ComplexArray | None = None, cubic: float | None = None,
+) -> ComplexArray:  # fmt: skip
+    """``H/(1 − T_C G e^(jωτ) + a G_c)``: the data's response with a friction ``T_C`` and a
+    cubic torque term ``a`` taken out."""
+    factor = np.ones(H.size, dtype=complex)
+    if gain is not None and friction:
+        factor -= friction * gain * np.exp(2j * np.pi * freq_Hz * delay)
+    if cubic_gain is not None and cubic:
+        factor += cubic * cubic_gain
+    return np.asarray(H / factor, dtype=complex)
 
 
 def _self_check(  # noqa: PLR0917  (the pieces of one result, in one place)
     fit: _Fit, best: Solution, weights: Weights, ratio: ComplexArray, factor: FloatArray,
     undetermined: dict[str, list[str]], tau: float, feedback: FeedbackTest | None, *,
-    has_excitation: bool,
+    has_excitation: bool, se: ParameterValues,
 ) -> SelfCheck:  # fmt: skip
     data, problem = fit.data, fit.problem
     outcomes: list[CheckOutcome] = []
@@ -720,6 +787,17 @@ def _self_check(  # noqa: PLR0917  (the pieces of one result, in one place)
                 f"noise (at most {RATIO_LIMIT:g})",
             )
         )  # fmt: skip
+    cubic = float(best.x[CUBIC]) if data.cubic_gain is not None else None
+    if cubic is not None and se.cubic is not None:
+        linear = not (abs(cubic) > 3 * se.cubic and abs(cubic) > LINEAR_LIMIT)
+        outcomes.append(
+            CheckOutcome(
+                "linear torque", linear,
+                f"the torque's cubic distortion term {cubic:.3g} ± {se.cubic:.2g} (of u³ less "
+                f"its part along u; at most {LINEAR_LIMIT:g} or within 3 standard errors): "
+                + ("a linear drive" if linear else "a saturating or clipped torque?"),
+            )
+        )  # fmt: skip
     loose = [k for k in ("J_M", "J_L", "K") if k in undetermined]
     outcomes.append(
         CheckOutcome(
@@ -755,6 +833,8 @@ def _self_check(  # noqa: PLR0917  (the pieces of one result, in one place)
         if fit.delay is None:
             advice.append("give the drive's delay (--delay S) if it is known")
         advice.append("restrict the fit to the band the excitation covers (--band LO HI)")
+        if "linear torque" in failed:
+            advice.append("keep the excitation below the drive's torque limit")
         if "determined" in failed:
             advice.append("measure a band that holds the resonance and the anti-resonance")
         if data.kind == "frf" and problem.sample_time is None:
@@ -798,7 +878,10 @@ def _held_out(
     sol = fit.problem.solve(best.x, keep, fit.bounds(best.x), SEARCH_ITERATIONS)
     p, tau, friction = fit.problem.values(sol.x)
     data = fit.data
-    H = data.H if data.friction_gain is None else data.H / (1 - friction * data.friction_gain)
+    cubic = float(sol.x[CUBIC]) if data.cubic_gain is not None else None
+    H = _without_friction(
+        data.H, data.friction_gain, friction, data.freq_Hz, tau, data.cubic_gain, cubic
+    )
     ratio = model_response(p, data.omega[part], tau, fit.problem.sample_time) / H[part]
     lm, ph, sm, sp = _roughness(ratio)
     return rms((lm / sm)[held]), rms((ph / sp)[held]), rms(lm[held]), rms(ph[held])

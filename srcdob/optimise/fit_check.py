@@ -24,6 +24,9 @@ Each test gives a :class:`CheckOutcome`; the fit passes when every one does (:cl
 * **determined** — J_M, J_L and K with relative standard errors at most
   :data:`srcdob.optimise.fit.POORLY_DETERMINED` (B_M and B_L may be poorly determined: a
   warning).
+* **linear torque** (a log) — the cubic distortion term of :mod:`srcdob.spectral` within 3
+  standard errors of zero or below 0.01: a saturating drive or a clipped torque scales the
+  whole response (every parameter alike, undetectably) and shows only in its distortion.
 * **converged** — IPOPT's status; **delay** — not at the search's bound.
 * **open loop** (a log without an excitation column) — no feedback found above the fitted
   band (:func:`srcdob.spectral.feedback_test`); with feedback the H1 estimate is biased.

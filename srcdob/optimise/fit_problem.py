@@ -1,10 +1,12 @@
 """The fit's weighted least-squares problem in casadi, solved by IPOPT with a Gauss–Newton Hessian.
 
 The residuals are the log-magnitude and phase errors of the model against the data,
-``ln|ratio|`` and ``arg(ratio)`` with ``ratio = H_model (1 − T_C G) / H`` (``G``: the data's
-friction regressor, zero for a frequency response), weighted per point. The variables are
-``x = (ln J_M, ln B_M, ln J_L, ln B_L, ln K, τ/τ_s, T_C/T_s)``: the five plant parameters in
-logarithms (positive by construction), the delay and the Coulomb friction scaled to about one;
+``ln|ratio|`` and ``arg(ratio)`` with ``ratio = H_model (1 − T_C G e^(jωτ)) / H`` (``G``: the
+data's friction regressor, zero for a frequency response; the friction acts at the motor
+without the drive's delay ``τ``), weighted per point. The variables are
+``x = (ln J_M, ln B_M, ln J_L, ln B_L, ln K, τ/τ_s, T_C/T_s, a)``: the five plant parameters in
+logarithms (positive by construction), the delay and the Coulomb friction scaled to about one,
+and a log's cubic torque term ``a`` (:mod:`srcdob.spectral`: ``ratio`` gains ``+ a G_c/H``);
 a variable is held fixed by equal bounds (a given delay, no friction for a frequency response,
 the delay profile's points). The weights are a parameter of the one compiled solver, so that
 reweighting, leaving points out and the profile reuse it.
@@ -32,14 +34,14 @@ from srcdob.identify import FIT_KEYS, FrequencyData
 from srcdob.params import TwoInertiaParams
 
 __all__ = [
-    "DELAY", "FRICTION", "MAX_ITERATIONS", "PROFILE_ITERATIONS", "SEARCH_ITERATIONS",
+    "CUBIC", "DELAY", "FRICTION", "MAX_ITERATIONS", "PROFILE_ITERATIONS", "SEARCH_ITERATIONS",
     "VARIABLES", "FitProblem", "Solution",
 ]  # fmt: skip
 
 FloatArray = NDArray[np.float64]
 
-VARIABLES = (*FIT_KEYS, "delay", "friction")
-DELAY, FRICTION = 5, 6
+VARIABLES = (*FIT_KEYS, "delay", "friction", "cubic")
+DELAY, FRICTION, CUBIC = 5, 6, 7
 _BOUND = 25.0  # ln(parameter) within ±25 of the start
 _LIMIT = math.log(1e30)  # ... and every parameter within 1e-30 to 1e30 (SI)
 _DAMPING_FLOOR = 1e-7  # of critical damping: the least damping the fit considers
@@ -200,9 +202,16 @@ class FitProblem:
         inv = 1.0 / self.data.H
         ar, ai = ca.DM(inv.real), ca.DM(inv.imag)
         if self.data.friction_gain is not None:
+            # the friction acts at the motor without the drive's delay: its term is the
+            # torque's advanced by the delay, G e^(jωτ)
             g = self.data.friction_gain * inv
+            gr, gi = ca.DM(g.real), ca.DM(g.imag)
             tc = x[FRICTION] * self.friction_scale
-            ar, ai = ar - tc * ca.DM(g.real), ai - tc * ca.DM(g.imag)
+            ar, ai = ar - tc * (gr * c - gi * s), ai - tc * (gr * s + gi * c)
+        if self.data.cubic_gain is not None:
+            # the cube of the commanded torque, delayed with it
+            g3 = self.data.cubic_gain * inv
+            ar, ai = ar + x[CUBIC] * ca.DM(g3.real), ai + x[CUBIC] * ca.DM(g3.imag)
         rr, ri = re * ar - im * ai, re * ai + im * ar
         m = omega.size
         r_mag = 0.5 * ca.log(rr**2 + ri**2)
@@ -213,7 +222,7 @@ class FitProblem:
 
     def start(self, params: TwoInertiaParams, tau: float, friction: float = 0.0) -> FloatArray:
         z = [min(max(math.log(float(getattr(params, k))), -_LIMIT), _LIMIT) for k in FIT_KEYS]
-        return np.array([*z, tau / self.delay_scale, friction / self.friction_scale])
+        return np.array([*z, tau / self.delay_scale, friction / self.friction_scale, 0.0])
 
     def values(self, x: FloatArray) -> tuple[TwoInertiaParams, float, float]:
         """The plant, the delay (s) and the friction (N·m) of ``x``."""
@@ -256,6 +265,10 @@ class FitProblem:
         lo[3] = max(math.log(_DAMPING_FLOOR * critical_L), -_LIMIT)
         hi[1], hi[3] = max(hi[1], lo[1] + 1.0), max(hi[3], lo[3] + 1.0)
         lo[DELAY], hi[DELAY] = delay[0] / self.delay_scale, delay[1] / self.delay_scale
+        if self.data.cubic_gain is None:
+            lo[CUBIC] = hi[CUBIC] = 0.0
+        else:
+            lo[CUBIC], hi[CUBIC] = -1.0, 1.0
         if not self.has_friction:
             fixed_friction = 0.0
         if fixed_friction is None:

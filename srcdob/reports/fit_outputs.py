@@ -173,6 +173,7 @@ def fit_json(result: FitResult, data_name: str) -> dict[str, Any]:
         "delay_estimated": result.delay_estimated,
         "sample_time_s": result.sample_time,
         "friction_Nm": result.friction,
+        "cubic_torque": result.cubic,
         "estimator": result.estimator,
         "first_fit": {
             **{k: float(getattr(result.first.plant, k)) for k in FIT_KEYS},
@@ -260,6 +261,8 @@ def fit_text(result: FitResult) -> str:
     delay = f"{result.delay:.4g} s" + (f" ± {se.delay:.2g}" if se.delay is not None else " (given)")
     if result.friction is not None and se.friction is not None:
         rows.append(f"  T_C  = {result.friction:.4g} N·m  ± {se.friction:.2g} (Coulomb friction)")
+    if result.cubic is not None and se.cubic is not None:
+        rows.append(f"  a    = {result.cubic:.3g}  ± {se.cubic:.2g} (cubic torque term; 0: linear)")
     res = result.residuals
     verdict = (
         "self-check passed"
