@@ -1,9 +1,10 @@
 """Benchmark: ``srcdob fit`` on 2,000 frequency points and on a 10 s log at 10 kHz (issue 10).
 
-Two problems, both the knee of Table I: a frequency response of 2,000 log-spaced points over
-1–1000 Hz with 2 % magnitude and 2° phase noise, and a 10 s chirp log at 10 kHz (16-bit
-encoder, one sample of delay; its H1 estimate). For each: the whole fit
-(:func:`srcdob.optimise.fit.fit_frequency_response`: delay search, refinement, outlier pass,
+Three problems, all the knee of Table I: a frequency response of 2,000 log-spaced points over
+1–1000 Hz with 2 % magnitude and 2° phase noise, a 10 s chirp log at 10 kHz (16-bit
+encoder, one sample of delay; its H1 estimate) and a 10 s multisine log (1–1000 Hz, 0.2 N·m
+rms, one sample of delay, 16-bit encoder; simulated by ``tests/fit_cases.py``). For each: the
+whole fit (:func:`srcdob.optimise.fit.fit_frequency_response`: delay search, refinement, outlier pass,
 delay profile, standard errors, self-check; for the log also the H1 estimate), median of
 ``ROUNDS`` calls after a warm-up; then the final refinement alone, casadi/IPOPT
 (:meth:`srcdob.optimise.fit_problem.FitProblem.solve`) beside ``scipy.optimize.least_squares``
@@ -67,7 +68,33 @@ def _problems() -> dict[str, Callable[[], Any]]:
         data = identify.select_band(identify.h1_estimate(log), min_coherence=0.5)
         return fit_frequency_response(data, p.n)
 
-    return {"2000-point frequency response": fit_frf, "10 s log at 10 kHz": fit_log}
+    # a multisine log of the knee (1–1000 Hz, 0.2 N·m rms, random phases), simulated apart
+    # from srcdob by the tests' generator when it is at hand
+    multisine = _multisine_log()
+
+    def fit_multisine() -> Any:
+        data = identify.select_band(identify.h1_estimate(multisine), min_coherence=0.5)
+        return fit_frequency_response(data, p.n)
+
+    return {
+        "2000-point frequency response": fit_frf,
+        "10 s chirp log at 10 kHz": fit_log,
+        "10 s multisine log at 10 kHz": fit_multisine,
+    }
+
+
+def _multisine_log() -> Any:
+    import sys
+    from pathlib import Path
+
+    from srcdob.identify import TimeLog
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    import fit_cases  # the tests' independent generator
+
+    u = fit_cases.multisine(1e-4, 10.0, (1.0, 1000.0), 0.2, seed=3)
+    log = fit_cases.simulate(fit_cases.KNEE, u, T=1e-4, delay=1)
+    return TimeLog(log.t, log.T_M, log.theta_M)
 
 
 def _refinements(result: Any) -> dict[str, tuple[float, float]]:
