@@ -4,8 +4,8 @@ Three problems, all the knee of Table I: a frequency response of 2,000 log-space
 1–1000 Hz with 2 % magnitude and 2° phase noise, a 10 s chirp log at 10 kHz (16-bit
 encoder, one sample of delay; its H1 estimate) and a 10 s multisine log (1–1000 Hz, 0.2 N·m
 rms, one sample of delay, 16-bit encoder; simulated by ``tests/fit_cases.py``). For each: the
-whole fit (:func:`srcdob.optimise.fit.fit_frequency_response`: delay search, refinement, outlier pass,
-delay profile, standard errors, self-check; for the log also the H1 estimate), median of
+whole fit (:func:`srcdob.optimise.fit.fit_frequency_response`: delay search, refinement,
+outlier pass, delay profile, standard errors, self-check; for a log also its H1 estimate), median of
 ``ROUNDS`` calls after a warm-up; then the final refinement alone, casadi/IPOPT
 (:meth:`srcdob.optimise.fit_problem.FitProblem.solve`) beside ``scipy.optimize.least_squares``
 (trust-region reflective, casadi's Jacobian) on the same weighted residuals from the same

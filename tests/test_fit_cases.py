@@ -59,7 +59,6 @@ def _run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str,
 # issue 19: the delay, sampled data, closed loop, friction
 
 
-@pytest.mark.slow
 def test_multisine_log_with_one_sample_of_delay(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -140,7 +139,6 @@ def test_resonance_at_400_hz_on_a_1_khz_drive(
     assert load_study(out / "study.toml").implementation.sample_time == 1e-3
 
 
-@pytest.mark.slow
 def test_closed_loop_log_with_the_excitation_column() -> None:
     u = fc.multisine(T, 10.0, (1.0, 1000.0), 0.2, seed=4)
     log = fc.simulate(fc.KNEE, u, T=T, delay=1, angle_noise=2e-4, pd=PD, seed=5)
@@ -150,8 +148,13 @@ def test_closed_loop_log_with_the_excitation_column() -> None:
     _within_bounds(result, fc.KNEE, ("J_M", "J_L", "B_L", "K"))
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("band", [None, (1.0, 1000.0)])
+@pytest.mark.parametrize(
+    "band",
+    [
+        pytest.param(None, marks=pytest.mark.slow, id="whole"),
+        pytest.param((1.0, 1000.0), id="band"),
+    ],
+)
 def test_closed_loop_log_without_it_is_exit_1_naming_feedback(
     band: tuple[float, float] | None, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -170,7 +173,6 @@ def test_closed_loop_log_without_it_is_exit_1_naming_feedback(
         assert "closed-loop" in err
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("loop", ["open", "closed"])
 def test_coulomb_friction_is_estimated_beside_the_plant(loop: str) -> None:
     u = fc.multisine(T, 10.0, (1.0, 1000.0), 0.2, seed=6)
