@@ -310,7 +310,7 @@ def test_bad_options_are_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[st
     path.write_text(_frf_text(_good_rows()), "utf-8")
     out = ["--out", str(tmp_path / "o")]
     for extra, needle in (
-        (["--gear-ratio", "0"], "--gear-ratio = 0.0: must be a finite number in (0, 1e+06]"),
+        (["--gear-ratio", "0"], "--gear-ratio = 0.0: must be a finite number in [0.001, 1e+06]"),
         (["--gear-ratio", "-3"], "--gear-ratio = -3.0"),
         (
             ["--gear-ratio", "120", "--band", "2000", "3000"],

@@ -21,6 +21,8 @@ if TYPE_CHECKING:
     import numpy as np
     from numpy.typing import NDArray
 
+    from srcdob.identify import FrequencyData
+
 __all__ = ["FLAGS", "add_arguments", "check_name", "run"]
 
 
@@ -110,13 +112,33 @@ def _factor(freq_Hz: NDArray[np.float64], down_weight: list[list[float]]) -> NDA
     return factor
 
 
-def run(args: argparse.Namespace) -> int:
-    from srcdob.identify import h1_estimate, load_file, select_band
-    from srcdob.optimise.fit import FitSettings, finer_segment, fit_frequency_response
-    from srcdob.reports.fit_outputs import fit_text, write_fit
+def _chosen(
+    data: FrequencyData, band: tuple[float, float] | None,
+    exclude: tuple[tuple[float, float], ...], min_coherence: float,
+) -> FrequencyData:  # fmt: skip
+    """The points to fit; too few coherent ones is data that explain nothing (exit 1), too
+    few in the bands asked for is bad input (exit 2)."""
+    from srcdob.identify import select_band
 
-    n = within("--gear-ratio", args.gear_ratio, 0.0, 1e6, low_open=True,
-               reason="must be a finite number in (0, 1e+06]")  # fmt: skip
+    try:
+        return select_band(data, band, exclude, min_coherence)
+    except InputError as err:
+        if err.field != "min_coherence":
+            raise
+        raise CheckFailed(
+            f"too few coherent points to fit ({err.problem}; coherence at least "
+            f"{min_coherence:g}): the log's torque does not explain its angle; excite more "
+            "(a larger amplitude, a longer log) or lower --min-coherence"
+        ) from None
+
+
+def run(args: argparse.Namespace) -> int:
+    from srcdob.identify import h1_estimate, load_file
+    from srcdob.optimise.fit import FitSettings, finer_segment, fit_frequency_response
+    from srcdob.reports.fit_outputs import fit_text, study_toml, write_fit
+
+    n = within("--gear-ratio", args.gear_ratio, 1e-3, 1e6,
+               reason="must be a finite number in [0.001, 1e+06]")  # fmt: skip
     if args.delay is not None:
         nonnegative("--delay", args.delay, reason="must be a finite number >= 0 (s)")
     if args.sample_time is not None:
@@ -133,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
         print("warning: --sample-time ignored: a log's own sampling is used", file=sys.stderr)
     band = None if args.band is None else (args.band[0], args.band[1])
     exclude = tuple((lo, hi) for lo, hi in args.exclude)
-    chosen = select_band(data, band, exclude, args.min_coherence)
+    chosen = _chosen(data, band, exclude, args.min_coherence)
     factor = _factor(chosen.freq_Hz, args.down_weight)
     settings = FitSettings(
         data_kind=data.kind,
@@ -147,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
         welch_averages=data.averages,
         segment=args.segment,
     )
-    sample_time = data.sample_time if log is not None else args.sample_time
+    sample_time = None if log is not None else args.sample_time  # a log's: its t column
     result = fit_frequency_response(
         chosen, n, delay=args.delay, sample_time=sample_time, settings=settings,
         point_weight=factor,
@@ -159,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
         longer = finer_segment(result, log.t.size, default)
         if longer is not None:
             data = h1_estimate(log, longer)
-            chosen = select_band(data, band, exclude, args.min_coherence)
+            chosen = _chosen(data, band, exclude, args.min_coherence)
             factor = _factor(chosen.freq_Hz, args.down_weight)
             settings = replace(settings, segment=longer, welch_averages=data.averages,
                                points_read=int(data.freq_Hz.size))  # fmt: skip
@@ -167,11 +189,23 @@ def run(args: argparse.Namespace) -> int:
                 chosen, n, delay=args.delay, sample_time=sample_time, settings=settings,
                 point_weight=factor,
             )  # fmt: skip
+    data_name = Path(args.data).name
+    study, unusable = None, None
+    if result.check.passed:
+        try:
+            study = study_toml(result, data_name, name)
+        except InputError as err:  # e.g. modes the study's sample time cannot resolve
+            unusable = str(err)
     with staged_output(args.out) as stage:
-        write_fit(stage, result, Path(args.data).name, formats, name)
+        write_fit(stage, result, data_name, formats, study)
     print(fit_text(result))
     for note in result.warnings:
         print(f"warning: {note}", file=sys.stderr)
+    if unusable is not None:
+        raise CheckFailed(
+            f"the fitted plant makes no valid study, so no study.toml is written ({unusable}); "
+            "fit.json and the figure show the fit"
+        )
     if not result.check.passed:
         failed = "; ".join(o.detail for o in result.check.failures)
         raise CheckFailed(

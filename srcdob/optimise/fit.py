@@ -82,6 +82,7 @@ from srcdob.spectral import FEEDBACK_DB, FEEDBACK_DEG, FeedbackTest, feedback_te
 
 __all__ = [
     "MAX_GEAR_RATIO",
+    "MIN_GEAR_RATIO",
     "MODE_BINS",
     "POORLY_DETERMINED",
     "Correlation",
@@ -101,6 +102,7 @@ Weights = tuple[FloatArray, FloatArray]
 
 POORLY_DETERMINED = 0.3  # relative standard error above which a parameter counts as undetermined
 MAX_GEAR_RATIO = 1e6  # the model squares n; beyond this no gear is physical
+MIN_GEAR_RATIO = 1e-3  # ... nor below this (a gear that speeds the load up a thousandfold)
 _MAX_WEIGHT = 100.0  # γ²/(1 − γ²) at most (γ² = 0.99): an estimated coherence near one says little
 _SIGMA_FLOOR = 1e-7  # ln-magnitude / radian spread below which data count as noise-free
 _OUTLIER = 6.0  # robust standard deviations beyond which a point is left out of the second pass
@@ -381,26 +383,24 @@ def _validated(
     data: FrequencyData, n: float, delay: float | None, sample_time: float | None
 ) -> tuple[float, float | None, float | None]:
     n = validate.within(
-        "n", n, 0.0, MAX_GEAR_RATIO, low_open=True,
-        reason=f"must be a finite number in (0, {MAX_GEAR_RATIO:g}]",
+        "n", n, MIN_GEAR_RATIO, MAX_GEAR_RATIO,
+        reason=f"must be a finite number in [{MIN_GEAR_RATIO:g}, {MAX_GEAR_RATIO:g}]",
     )  # fmt: skip
     if delay is not None:
         delay = validate.nonnegative("delay", delay, reason="must be a finite number >= 0 (s)")
         if delay > 1.0:
             raise InputError("delay", delay, "must be at most 1 s")
     T = sample_time if sample_time is not None else data.sample_time
+    # a log's own sampling is its t column
+    field = "sample_time" if sample_time is not None or data.kind != "log" else "t"
     if T is not None:
         T = validate.within(
-            "sample_time",
-            T,
-            0.0,
-            1.0,
-            low_open=True,
-            reason="must be a finite number in (0, 1] (s)",
-        )
+            field, T, 1e-9, 0.1,
+            reason="must be a finite number in [1e-09, 0.1] s (the sample times a study takes)",
+        )  # fmt: skip
         if data.freq_Hz[-1] >= 0.5 / T:
             raise InputError(
-                "sample_time", T, f"the data reach {data.freq_Hz[-1]:g} Hz, at or beyond "
+                field, T, f"the data reach {data.freq_Hz[-1]:g} Hz, at or beyond "
                 f"Nyquist {0.5 / T:g} Hz",
             )  # fmt: skip
     return n, delay, T
@@ -431,6 +431,8 @@ def fit_frequency_response(
         base = base * factor
         if coherence is not None:
             coherence = base
+    if not np.any(base > 0):
+        raise InputError("coherence", 0.0, f"zero at every point of {data.source}: no information")
     step = 3 if data.kind == "log" else 1
     noise = data_noise(data.H, None if coherence is None else base, step)
     bound = delay_bound(data, T) if delay is None else max(delay, 1e-12)

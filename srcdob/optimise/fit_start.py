@@ -58,6 +58,13 @@ def rational_fit(
     iterations: int = _SK_ITERATIONS,
 ) -> tuple[FloatArray, FloatArray] | None:  # fmt: skip
     """Sanathanan–Koerner iterations: ``(a, d)`` of the scaled rational model, or ``None``."""
+    with np.errstate(all="ignore"):  # data of any scale; a failure is None
+        return _sk(omega, H, weight, omega0, iterations)
+
+
+def _sk(
+    omega: FloatArray, H: ComplexArray, weight: FloatArray, omega0: float, iterations: int
+) -> tuple[FloatArray, FloatArray] | None:
     import scipy.optimize
 
     s = 1j * omega / omega0

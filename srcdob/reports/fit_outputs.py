@@ -364,10 +364,11 @@ def fit_figure(result: FitResult) -> Figure:
 
 def write_fit(
     stage: StagedOutput, result: FitResult, data_name: str, formats: Sequence[str],
-    name: str = "fit",
+    study: str | None,
 ) -> None:  # fmt: skip
-    """Stage ``fit.json``, ``fit.<fmt>`` and, when the self-check passed, ``study.toml``."""
-    if result.check.passed:
-        stage.write_text("study.toml", study_toml(result, data_name, name))
+    """Stage ``fit.json``, ``fit.<fmt>`` and, when given (the self-check passed and the
+    fitted plant makes a study: :func:`study_toml`), ``study.toml``."""
+    if study is not None:
+        stage.write_text("study.toml", study)
     stage.write_json("fit.json", fit_json(result, data_name))
     figure_files(stage, "fit", fit_figure(result), formats)
