@@ -1,6 +1,9 @@
 """``srcdob fit``: the two-inertia parameters of a joint from its measured frequency response or
-an excitation log (see :mod:`srcdob.identify` for the formats, :mod:`srcdob.optimise.fit` for
-the method)."""
+an excitation log (see :mod:`srcdob.identify` for the formats, :mod:`srcdob.spectral` for a
+log's estimate, :mod:`srcdob.optimise.fit` for the method). Exit 0 with ``study.toml``,
+``fit.json`` and the figure when the fit passes its self-check; exit 1 with what failed and what
+to try, ``fit.json`` and the figure but no ``study.toml``, when it does not (or when too few
+coherent points are left, or the fitted plant makes no valid study); exit 2 for bad input."""
 
 from __future__ import annotations
 

@@ -537,7 +537,11 @@ def _profile(
     if values[i_min] < current * (1 - 1e-6) - 1e-300:
         better = xs[i_min]
     scale = fit.data.freq_Hz.size / fit.idx.size
-    return DelayProfile(grid, values * scale, fit.bound), better
+    # with the optimum itself among the points (the grid's neighbours bracket it)
+    at = int(np.searchsorted(grid, tau_opt))
+    delays = np.insert(grid, at, tau_opt)
+    criteria = np.insert(values, at, current) * scale
+    return DelayProfile(delays, criteria, fit.bound), better
 
 
 def finer_segment(result: FitResult, samples: int, segment: int) -> int | None:
