@@ -107,7 +107,7 @@ def _refinements(result: Any) -> dict[str, tuple[float, float]]:
 
     data = FrequencyData(
         result.freq_Hz, result.H, sample_time=result.sample_time,
-        friction_gain=result.friction_gain,
+        friction_gain=result.friction_gain, cubic_gain=result.cubic_gain,
     )  # fmt: skip
     problem = FitProblem(
         data, n=result.estimate.n, sample_time=result.sample_time,

@@ -362,3 +362,15 @@ def test_standard_errors_are_calibrated_over_ten_seeds() -> None:
             for k in ("J_M", "J_L", "K", "B_L")
         ]
     assert 0.6 < float(np.sqrt(np.mean(np.square(z)))) < 1.5, z
+
+
+@pytest.mark.parametrize("delay", [1e-3, 2e-2])
+def test_a_long_delay_is_found_from_the_phase(delay: float) -> None:
+    # 2π and 40π rad of delay at the top frequency: the search's bound is read from the phase
+    f = np.geomspace(1.0, 1000.0, 500)
+    H = fc.noisy(fc.frf(fc.KNEE, f, delay=delay), 2.0, 2.0, seed=1)
+    result = fit_frequency_response(FrequencyData(f, H), fc.KNEE.n)
+    _within_bounds(result, fc.KNEE)
+    assert result.delay == pytest.approx(delay, rel=1e-3)
+    assert result.delay_profile is not None
+    assert result.delay_profile.bound_s > delay
