@@ -4,7 +4,7 @@ Each sub-command lives in ``srcdob.commands.<name>`` with ``add_arguments(parser
 ``run(args) -> int``; modules are imported only when their command runs, so ``srcdob verify``
 never pays for casadi or matplotlib.  Exit codes: 0 success, 1 a check failed or a
 specification is infeasible, 2 bad input or a path the system refuses (one line on stderr, no
-traceback), 130 interrupted (Ctrl-C; nothing half-written).
+traceback), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM); nothing half-written.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from collections.abc import Iterator, Sequence
 from types import ModuleType
 from typing import NoReturn
 
+from srcdob import interrupt
 from srcdob._version import __version__
 from srcdob.errors import CheckFailed, InputError
 
@@ -106,7 +107,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(stop.code or 0)
     module = modules[args.command]
     try:
-        with _numerics(args.command):
+        with interrupt.handled(), _numerics(args.command):
             return int(module.run(args))
     except InputError as err:
         flags = {**FLAGS, **getattr(module, "FLAGS", {})}
@@ -115,13 +116,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CheckFailed as err:
         print(f"srcdob {args.command}: {err}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
         # staged outputs are moved into place only at the end: nothing half-written is left
+        code = err.exit_code if isinstance(err, interrupt.Interrupted) else 130
+        what = "terminated" if code == 143 else "interrupted"
         print(
-            f"srcdob {args.command}: interrupted; previous results left as they were",
+            f"srcdob {args.command}: {what}; previous results left as they were",
             file=sys.stderr,
         )
-        return 130
+        return code
     except OSError as err:  # an input or output path the system refuses
         where = f"{err.filename}: " if err.filename is not None else ""
         print(f"srcdob {args.command}: error: {where}{err.strerror or err}", file=sys.stderr)

@@ -26,7 +26,10 @@ error; a result (even one saying "infeasible") is never retried.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
+import os
+import re
 import signal
 import traceback
 from collections import deque
@@ -133,9 +136,46 @@ def _serial(func: Callable[[Any], Any], items: Sequence[tuple[str, Any]], finish
             finish(Outcome(key, error=error, attempts=ATTEMPTS, runs=ATTEMPTS))
 
 
-def _ignore_interrupt() -> None:
-    """Worker initialiser: Ctrl-C is the parent's to handle (it stops the pool)."""
+_PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when its parent dies
+
+
+def _worker_init() -> None:
+    """Worker initialiser: Ctrl-C is the parent's to handle (it stops the pool), and a worker
+    never outlives its parent: on Linux it is killed when the forkserver that forked it goes
+    (which goes when the command does, however the command ends, SIGKILL included)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # the forkserver hands every child the write end of its "alive" pipe: a worker holding it
+    # keeps the forkserver waiting (and itself, on a queue nobody feeds) after the command is
+    # killed; closed here, the forkserver goes with the command and the workers with it
+    from multiprocessing import forkserver
+
+    server = getattr(forkserver, "_forkserver", None)
+    alive = getattr(server, "_forkserver_alive_fd", None)
+    if isinstance(alive, int):
+        with contextlib.suppress(OSError):
+            os.close(alive)
+        server._forkserver_alive_fd = None  # type: ignore[union-attr]
+    try:
+        import ctypes
+
+        parent = os.getppid()
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        if os.getppid() != parent:  # the parent died before the request took effect
+            os._exit(1)
+    except (OSError, AttributeError):
+        pass  # not Linux: the pool's own shutdown is all there is
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now: its workers killed (a task in flight is abandoned), nothing waited
+    for (the command is being interrupted or is failing)."""
+    processes = list(getattr(pool, "_processes", {}).values())
+    for process in processes:
+        process.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.join(timeout=5)
 
 
 def prestart(preload: Sequence[str]) -> None:
@@ -212,9 +252,7 @@ def _local(
     try:
         while pending or suspects or inflight:
             if pool is None:
-                pool = ProcessPoolExecutor(
-                    workers, mp_context=context, initializer=_ignore_interrupt
-                )
+                pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_init)
             broken = False
             if suspects:
                 if not inflight:  # a suspect runs alone
@@ -244,10 +282,93 @@ def _local(
                 suspects.extend(sorted(lost, key=order.__getitem__))
     except BaseException:
         if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
+            _stop(pool)
         raise
     if pool is not None:
         pool.shutdown(wait=True)
+
+
+# a Dask scheduler address: [protocol://]host:port
+_ADDRESS = re.compile(
+    r"(?:(?P<proto>tcp|tls)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):(?P<port>\d{1,5})"
+)
+CONNECT_SECONDS = 15.0  # to reach the scheduler and finish its handshake
+WORKERS_SECONDS = 30.0  # for the first worker to be there
+
+
+def scheduler_address(address: str) -> str:
+    """A Dask scheduler address, ``[tcp|tls://]host:port``, checked before anything is
+    done (an :class:`InputError` naming ``scheduler`` otherwise).
+
+    >>> scheduler_address("127.0.0.1:8786")
+    '127.0.0.1:8786'
+    >>> scheduler_address("http://127.0.0.1:8787")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    srcdob.errors.InputError: scheduler = 'http://127.0.0.1:8787': not a Dask scheduler ...
+    """
+    match = _ADDRESS.fullmatch(address.strip()) if isinstance(address, str) else None
+    if match is None or not 0 < int(match["port"]) < 65536:
+        hint = (
+            " (the dashboard's http address is not the scheduler's)"
+            if "http" in str(address)
+            else ""
+        )
+        raise InputError(
+            "scheduler", address, f"not a Dask scheduler address: [tcp://|tls://]HOST:PORT{hint}"
+        )
+    return address.strip()
+
+
+def _connect(dist: Any, address: str) -> Any:
+    """A client of the scheduler at ``address`` that has at least one worker, within bounded
+    times: a port that refuses, a server that never answers (or answers another protocol) and
+    a scheduler without workers are each an :class:`InputError` with the reason, never a
+    hang. The client connects in a helper thread, so that its own retries cannot outlast the
+    deadline."""
+    import threading
+
+    found: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            found["client"] = dist.Client(
+                address, timeout=f"{CONNECT_SECONDS:g}s", set_as_default=False
+            )
+        except BaseException as err:  # reported by the caller
+            found["error"] = err
+
+    thread = threading.Thread(target=connect, name="srcdob-dask-connect", daemon=True)
+    thread.start()
+    thread.join(CONNECT_SECONDS + 5.0)
+    if "client" not in found:
+        err = found.get("error")
+        why = (
+            f"cannot connect ({err})"
+            if err is not None
+            else (f"no Dask scheduler answered within {CONNECT_SECONDS + 5:g} s")
+        )
+        raise InputError("scheduler", address, why)
+    client = found["client"]
+    try:
+        client.wait_for_workers(1, timeout=WORKERS_SECONDS)
+    except (TimeoutError, OSError) as err:
+        client.close()
+        raise InputError(
+            "scheduler",
+            address,
+            f"the scheduler has no workers (none within {WORKERS_SECONDS:g} s)",
+        ) from err
+    except Exception as err:
+        client.close()
+        if "timed out" in str(err).lower() or type(err).__name__ == "TimeoutError":
+            raise InputError(
+                "scheduler",
+                address,
+                f"the scheduler has no workers (none within {WORKERS_SECONDS:g} s)",
+            ) from None
+        raise
+    return client
 
 
 def _dask(
@@ -266,10 +387,7 @@ def _dask(
             address,
             "needs dask.distributed, which is not installed: pip install 'srcdob[distributed]'",
         ) from None
-    try:
-        client = dist.Client(address, timeout="10s", set_as_default=False)
-    except (OSError, TimeoutError) as err:
-        raise InputError("scheduler", address, f"cannot connect ({err})") from None
+    client = _connect(dist, scheduler_address(address))
     payloads = dict(items)
     failed: dict[str, int] = dict.fromkeys(payloads, 0)
     try:

@@ -233,7 +233,8 @@ class Study:
     ``tuning`` holds the raw ``[tuning]`` table, validated by :mod:`srcdob.optimise`;
     ``warnings`` lists non-fatal remarks found while loading (e.g. a range that excludes the
     nominal value); ``source``: where the plant values come from (the ``[source]`` table that
-    ``srcdob fit`` writes, checked by :func:`parse_source`; empty: not stated).
+    ``srcdob fit`` writes, checked by :func:`parse_source`; empty: not stated); ``text``: the
+    file as it was read (``None`` for a study made in code).
     """
 
     name: str
@@ -243,6 +244,9 @@ class Study:
     tuning: Mapping[str, Any] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     source: Mapping[str, Any] = field(default_factory=dict)
+    # the study file as it was read, once, at the start (None: built in code); the report
+    # shows this text and its SHA-256, whatever happens to the file later
+    text: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -405,7 +409,7 @@ def load_study(path: str | Path | None = None, *, field: str = "path") -> Study:
         raise InputError(field, source, f"not valid TOML ({err})") from None
     except RecursionError:
         raise InputError(field, source, "not valid TOML (nested too deeply)") from None
-    return parse_study(data)
+    return replace(parse_study(data), text=text)
 
 
 def default_study() -> Study:

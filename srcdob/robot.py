@@ -47,7 +47,7 @@ from __future__ import annotations
 import re
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -147,6 +147,8 @@ class Robot:
     notes: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     # each joint's own [tuning] keys (to name a bad tuning value: joint[...] or the shared one)
     own_tuning: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    # the robot file as it was read, once (None: made in code)
+    text: str | None = field(default=None, compare=False, repr=False)
 
     def study(self, name: str) -> Study:
         """The study of joint ``name``."""
@@ -312,10 +314,10 @@ def _read(path: str | Path, field_name: str) -> tuple[dict[str, Any], str]:
 
 def load_robot(path: str | Path, *, field: str = "path") -> Robot:
     """Load a robot file (:func:`example_path` for the shipped leg); errors name ``field``."""
-    data, _ = _read(path, field)
+    data, text = _read(path, field)
     if not is_robot_file(data):
         raise InputError(field, str(path), "not a robot file (it has no [[joint]] entries)")
-    return parse_robot(data)
+    return replace(parse_robot(data), text=text)
 
 
 def load_config(path: str | Path | None, *, field: str = "path") -> Study | Robot:
@@ -325,5 +327,7 @@ def load_config(path: str | Path | None, *, field: str = "path") -> Study | Robo
 
     if path is None:
         return load_study(None)
-    data, _ = _read(path, field)
-    return parse_robot(data) if is_robot_file(data) else parse_study(data)
+    data, text = _read(path, field)
+    if is_robot_file(data):
+        return replace(parse_robot(data), text=text)
+    return replace(parse_study(data), text=text)

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from srcdob.cli import main
-from srcdob.io import MANIFEST
+from srcdob.io import staged_output
 
 PLANT = {"J_M": "4e-5", "B_M": "1e-5", "J_L": "0.1", "B_L": "10.0", "K": "1.05", "n": "120"}
 UNCERTAINTY = {"J_L": "[0.05, 0.3]"}
@@ -339,10 +339,8 @@ def _snapshot(root: Path) -> dict[str, bytes]:
 
 def _previous_results(d: Path) -> None:
     """An output folder of an earlier run (a file and the manifest srcdob leaves)."""
-    out = d / "out"
-    out.mkdir()
-    (out / "summary.json").write_text('{"earlier": true}\n', encoding="utf-8")
-    (out / MANIFEST).write_text("summary.json\n", encoding="utf-8")
+    with staged_output(d / "out") as stage:
+        stage.write_text("summary.json", '{"earlier": true}\n')
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.ident for c in CASES])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 from pathlib import Path
 
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 
 from srcdob.errors import InputError
-from srcdob.io import MANIFEST, check_output_folder, dumps_json, staged_output
+from srcdob.io import MANIFEST, check_output_folder, dumps_json, read_manifest, staged_output
 
 
 def test_staged_output_writes_on_success(tmp_path: Path) -> None:
@@ -19,7 +20,11 @@ def test_staged_output_writes_on_success(tmp_path: Path) -> None:
     assert (tmp_path / "out" / "a.txt").read_text() == "x"
     assert (tmp_path / "out" / "b.json").read_text() == '{\n  "a": [\n    0.5\n  ],\n  "z": 1\n}\n'
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [MANIFEST, "a.txt", "b.json"]
-    assert (tmp_path / "out" / MANIFEST).read_text() == "a.txt\nb.json\n"
+    digests = {
+        n: (hashlib.sha256((tmp_path / "out" / n).read_bytes()).hexdigest(),)
+        for n in ("a.txt", "b.json")
+    }
+    assert read_manifest(tmp_path / "out") == digests
 
 
 def test_staged_output_writes_nothing_on_error(tmp_path: Path) -> None:
@@ -37,6 +42,10 @@ def test_json_non_finite() -> None:
     assert dumps_json([math.inf, -math.inf, math.nan]) == '[\n  "inf",\n  "-inf",\n  "nan"\n]\n'
 
 
+def _sha(payload: bytes) -> str:
+    return hashlib.sha256(payload).hexdigest()
+
+
 def _tree(root: Path) -> dict[str, bytes]:
     return {
         str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
@@ -52,13 +61,13 @@ def test_rerun_replaces_the_whole_set(tmp_path: Path) -> None:
     with staged_output(out) as stage:
         stage.write_text("new.png", "2")
         stage.folder("sub").write_text("y.csv", "2")
-    assert _tree(out) == {
-        MANIFEST: b"new.png\nsub/\n",
-        "new.png": b"2",
-        f"sub/{MANIFEST}": b"y.csv\n",
-        "sub/y.csv": b"2",
-    }
-    assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no temporary folder left
+    files = _tree(out)
+    assert sorted(files) == [MANIFEST, "new.png", f"sub/{MANIFEST}", "sub/y.csv"]
+    assert (files["new.png"], files["sub/y.csv"]) == (b"2", b"2")
+    assert read_manifest(out) == {"new.png": (_sha(b"2"),), "sub": None}
+    assert read_manifest(out / "sub") == {"y.csv": (_sha(b"2"),)}
+    # no staging folder left; the staging lock stays beside the output
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".out.srcdob-lock", "out"]
 
 
 def test_interrupt_during_commit_leaves_the_previous_results(
@@ -88,7 +97,7 @@ def test_interrupt_during_commit_leaves_the_previous_results(
         rerun()
     monkeypatch.undo()
     assert _tree(out) == before
-    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".out.srcdob-lock", "out"]
 
 
 def test_files_follow_the_umask(tmp_path: Path) -> None:
@@ -113,7 +122,7 @@ def test_files_follow_the_umask(tmp_path: Path) -> None:
         (
             lambda d: (d / "mine").mkdir() or (d / "mine" / "notes.txt").write_text("x"),
             "mine",
-            "holds files srcdob did not write",
+            "holds what srcdob did not write",
         ),
     ],
 )
@@ -185,3 +194,187 @@ def test_hostile_study_files_exit_2(tmp_path: Path, capsys: pytest.CaptureFixtur
         assert err.count("\n") == 1, err
         assert problem in err
         assert "--config" in err
+
+
+# ---------------------------------------------------------------------------------------------
+# never delete or replace what srcdob did not write (issue 16)
+
+
+def _run_into(out: Path, text: str = "1") -> None:
+    with staged_output(out) as stage:
+        stage.write_text("a.txt", text)
+        stage.folder("sub").write_text("b.csv", text)
+
+
+@pytest.mark.parametrize(
+    ("change", "named"),
+    [
+        (lambda out: (out / "my-notes.txt").write_text("mine"), "my-notes.txt"),
+        (lambda out: (out / "sub" / "notes.md").write_text("mine"), "sub/notes.md"),
+        (lambda out: (out / "a.txt").write_text("edited"), "a.txt (changed since"),
+        (lambda out: (out / "extra").mkdir(), "extra"),
+        (lambda out: (out / "link").symlink_to(out / "a.txt"), "link"),
+        (lambda out: (out / MANIFEST).write_text("a.txt\nsub/\n"), "a.txt"),  # old format
+    ],
+    ids=["user-file", "user-file-in-subfolder", "edited-file", "user-folder", "link", "manifest"],
+)
+def test_a_rerun_refuses_a_folder_holding_what_srcdob_did_not_write(
+    tmp_path: Path, change: object, named: str
+) -> None:
+    out = tmp_path / "out"
+    _run_into(out)
+    change(out)  # type: ignore[operator]
+    before = _tree(tmp_path)
+    with pytest.raises(InputError, match="did not write") as err:
+        _run_into(out, "2")
+    assert named in str(err.value)
+    assert _tree(tmp_path) == before
+
+
+def test_a_stray_manifest_does_not_make_a_folder_srcdobs(tmp_path: Path) -> None:
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / ".bashrc").write_text("alias ll='ls -l'\n")
+    (home / "work.txt").write_text("mine\n")
+    (home / MANIFEST).write_text("# srcdob output 2: whatever\n.bashrc\nwork.txt\n")
+    before = _tree(tmp_path)
+    with pytest.raises(InputError, match="did not write"):
+        _run_into(home)
+    assert _tree(tmp_path) == before
+    # a manifest in the current format naming files whose content it does not hold
+    (home / MANIFEST).write_text(
+        "# srcdob output 2: the files srcdob wrote into this folder (sha256 name)\n"
+        f"{'0' * 64} .bashrc\n{'0' * 64} work.txt\n"
+    )
+    before = _tree(tmp_path)
+    with pytest.raises(InputError, match="changed since"):
+        _run_into(home)
+    assert _tree(tmp_path) == before
+
+
+def test_output_through_a_symbolic_link_goes_where_it_points(tmp_path: Path) -> None:
+    real = tmp_path / "real"
+    _run_into(real)
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    _run_into(link, "2")
+    assert link.is_symlink()
+    assert (real / "a.txt").read_text() == "2"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".real.srcdob-lock", "link", "real"]
+
+
+@pytest.mark.parametrize("kind", ["folder", "fifo", "device"])
+def test_a_file_output_never_replaces_a_folder_a_fifo_or_a_device(
+    tmp_path: Path, kind: str
+) -> None:
+    import os
+
+    from srcdob.io import atomic_write_bytes
+
+    if kind == "folder":
+        target = tmp_path / "f"
+        target.mkdir()
+    elif kind == "fifo":
+        target = tmp_path / "f"
+        os.mkfifo(target)
+    else:
+        target = Path("/dev/null")
+    with pytest.raises(InputError, match="writes a file only over a file"):
+        atomic_write_bytes(target, b"x")
+    if kind == "device":
+        assert target.is_char_device()
+    else:
+        assert not target.is_file()
+
+
+def test_the_swap_is_an_exchange_and_a_kill_after_it_leaves_the_new_set(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """At every instant --out is the old set or the new one: the new one is exchanged in
+    atomically; killed before the old set is removed, the next run removes it."""
+    import shutil
+
+    from srcdob import io
+
+    out = tmp_path / "out"
+    _run_into(out)
+    seen: list[bool] = []
+    real_exchange = io._exchange
+
+    def exchange(a: Path, b: Path) -> bool:
+        done = real_exchange(a, b)
+        seen.append(done)
+        assert (b / "a.txt").read_text() == ("2" if done else "1")  # never missing
+        return done
+
+    def killed(path: object, **_: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(io, "_exchange", exchange)
+    monkeypatch.setattr(shutil, "rmtree", killed)
+    with pytest.raises(KeyboardInterrupt):
+        _run_into(out, "2")
+    monkeypatch.undo()
+    if not seen or not seen[0]:
+        pytest.skip("no atomic exchange on this system")
+    assert (out / "a.txt").read_text() == "2"
+    stale = [p for p in tmp_path.iterdir() if p.name not in ("out", ".out.srcdob-lock")]
+    assert len(stale) == 1  # the old set, left by the kill
+    _run_into(out, "3")  # the next run removes it
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".out.srcdob-lock", "out"]
+    assert (out / "a.txt").read_text() == "3"
+
+
+def test_staging_folders_are_removed_only_while_no_commit_stages(tmp_path: Path) -> None:
+    import os
+
+    from srcdob import io
+
+    out = tmp_path / "out"
+    held = io._lock_staging(out)  # a commit staging: nothing is removed meanwhile
+    stale = tmp_path / ".out.srcdob-stale"
+    mine = tmp_path / ".out.notes"  # not srcdob's
+    for folder in (stale, mine):
+        folder.mkdir()
+        (folder / "x").write_text("x")
+    try:
+        other = io._lock_staging(out)
+        os.close(other)
+        assert stale.exists()
+    finally:
+        os.close(held)
+    fd = io._lock_staging(out)  # nobody staging: the stale folder goes
+    os.close(fd)
+    assert not stale.exists()
+    assert mine.exists()
+
+
+_CONCURRENT = """
+import sys
+from pathlib import Path
+from srcdob.io import staged_output
+out, tag = Path(sys.argv[1]), sys.argv[2]
+for k in range(int(sys.argv[3])):
+    with staged_output(out) as stage:
+        for i in range(20):
+            stage.folder(f"d{i % 3}").write_text(f"f{i}.txt", f"{tag} {k}")
+"""
+
+
+def test_concurrent_runs_into_one_folder_the_later_wins_whole(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    runs = [
+        subprocess.Popen([sys.executable, "-c", _CONCURRENT, str(out), tag, "15"])
+        for tag in ("A", "B")
+    ]
+    assert [run.wait(timeout=120) for run in runs] == [0, 0]
+    contents = {p.read_text() for p in out.rglob("f*.txt")}
+    assert len(contents) == 1  # one run's set, whole
+    assert len(list(out.rglob("f*.txt"))) == 20
+    from srcdob.io import foreign_entries
+
+    assert foreign_entries(out) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".out.srcdob-lock", "out"]

@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError("--sweep", args.sweep, "not with a robot file (give one study)")
         return report_robot(args, study)
     check_output_folder(args.out)
-    sweep_of(args)  # a bad --sweep stops before the study runs (read again for the report)
+    sweep = sweep_of(args)  # read once, before the study runs (a bad --sweep stops here)
     with StageDisplay(len(STAGES) + 1, "srcdob report", quiet=args.quiet) as progress:
         results = run_study(
             study, started=progress.started, finished=progress.finished, progress=progress.step
@@ -100,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         for stage, message in results.failures.items():
             progress.echo(f"srcdob report: {stage}: {message}", sys.stderr)
         with staged_output(args.out) as files:
-            written = stage_study_report(results, files, args, "report", progress)
+            written = stage_study_report(results, files, args, "report", progress, sweep=sweep)
             if not written:
                 raise InputError("--out", args.out, "no stage produced a result: nothing to report")
     print(f"wrote {', '.join(written)} to {Path(args.out).as_posix()}", file=sys.stderr)

@@ -5,15 +5,12 @@ beside a run's files. Shared by ``srcdob run``, ``srcdob report`` and the robot 
 from __future__ import annotations
 
 import argparse
-from importlib import resources
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
-
-from srcdob.errors import InputError
 
 if TYPE_CHECKING:
     from srcdob.commands.progress import StageDisplay
     from srcdob.io import StagedOutput
+    from srcdob.params import Study
     from srcdob.pipeline import StudyResults
 
 __all__ = [
@@ -52,16 +49,12 @@ def add_quiet(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress display on stderr")
 
 
-def study_source(config: str | None) -> tuple[str, str]:
-    """The study file's text and where it came from (the built-in study's own file)."""
+def study_source(study: Study, config: str | None) -> tuple[str | None, str]:
+    """The study file's text as it was read when the command started (never read again: the
+    report shows what was run) and where it came from."""
     if config is None:
-        text = resources.files("srcdob").joinpath("data/knee.toml").read_text(encoding="utf-8")
-        return text, "the built-in knee study (Table I of the paper, read as SI values)"
-    try:
-        text = Path(config).read_text(encoding="utf-8")
-    except OSError as err:
-        raise InputError("--config", config, err.strerror or "cannot be read") from None
-    return text, f"study file {config}"
+        return study.text, "the built-in knee study (Table I of the paper, read as SI values)"
+    return study.text, f"study file {config}"
 
 
 def command_line(command: str, args: argparse.Namespace) -> str:
@@ -86,18 +79,21 @@ def stage_study_report(
     args: argparse.Namespace,
     command: str,
     progress: StageDisplay | None = None,
+    *,
+    sweep: list[dict[str, Any]] | None = None,
 ) -> list[str]:
     """Build the report of ``results`` and add its files to ``stage`` (the step ``srcdob run``
-    ends with); their names, none when no stage produced a result."""
+    ends with); their names, none when no stage produced a result. ``sweep``: the sections of
+    ``--sweep`` (:func:`sweep_of`, read once when the command started)."""
     from srcdob.reports.report import has_content, report_data, roundtrip, stage_report
 
     if not has_content(results):
         return []
-    text, source = study_source(getattr(args, "config", None))
+    text, source = study_source(results.study, getattr(args, "config", None))
     if progress is not None:
         progress.started("report")
     data = report_data(results, study_text=text, source=source, command=command_line(command, args))
-    data = with_sweep(data, sweep_of(args))
+    data = with_sweep(data, sweep)
     before = set(stage.names)
     stage_report(stage, roundtrip(data))
     if progress is not None:

@@ -136,16 +136,14 @@ def _robot_report(
     command: str,
 ) -> None:
     from srcdob.commands.reporting import command_line
-    from srcdob.io import STUDY_FILE_LIMIT, read_text_file
     from srcdob.reports.report import roundtrip, stage_report
     from srcdob.reports.robot import robot_report_data
 
-    text = read_text_file(args.config, "--config", STUDY_FILE_LIMIT, "study")
     data = robot_report_data(
         robot,
         summary,
         reports,
-        robot_text=text,
+        robot_text=robot.text or "",
         source=str(args.config),
         command=command_line(command, args),
     )

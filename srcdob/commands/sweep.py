@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from srcdob.commands import add_config, add_out, study_from_args
 from srcdob.errors import InputError
-from srcdob.io import MANIFEST, atomic_write_bytes, check_output_folder, staged_output
+from srcdob.io import check_output_folder, staged_output
 
 if TYPE_CHECKING:
     from srcdob.optimise.sweep import SweepPlan
@@ -61,18 +60,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress display on stderr")
 
 
-def _prepare(out: Path) -> None:
-    """The output folder, marked as srcdob's before the first task file goes into it."""
-    out.mkdir(parents=True, exist_ok=True)
-    if not (out / MANIFEST).exists():
-        atomic_write_bytes(out / MANIFEST, b"tasks/\n")
-
-
 def run(args: argparse.Namespace) -> int:
     import os
 
     from srcdob.commands.progress import TaskDisplay
-    from srcdob.execution import prestart
+    from srcdob.execution import prestart, scheduler_address
     from srcdob.pipeline import SWEEP_PRELOAD, sweep_study
     from srcdob.progress import Step
 
@@ -84,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
     if args.scheduler is not None:
         if args.workers is not None:
             raise InputError("--workers", args.workers, "not with --scheduler (the cluster's)")
+        scheduler_address(args.scheduler)  # a malformed address before any work
         try:
             import distributed  # noqa: F401
         except ImportError:
@@ -99,7 +92,6 @@ def run(args: argparse.Namespace) -> int:
     progress: list[TaskDisplay] = []
 
     def planned(plan: SweepPlan, resumed: int) -> None:
-        _prepare(out)
         bar = TaskDisplay(len(plan.tasks), "srcdob sweep", done=resumed, quiet=args.quiet)
         progress.append(bar)
         if resumed and not args.quiet:

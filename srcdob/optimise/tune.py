@@ -40,6 +40,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from srcdob import interrupt
 from srcdob._threads import single_blas_thread
 from srcdob.arrays import FloatArray
 from srcdob.controllers import Controller, make_controller
@@ -228,6 +229,7 @@ class _Problem:
             res = self.solver(
                 x0=x, p=shift, lbx=[0, 0, -ca.inf], ubx=[1, 1, ca.inf], lbg=0, ubg=ca.inf
             )
+            interrupt.check()  # IPOPT stops on Ctrl-C and returns as if done: not a result
             x = np.array(res["x"], dtype=float).ravel()
             soft = np.array(self.soft(x), dtype=float).ravel()
             if attempt == 0 and soft.min() > _ACTIVE:

@@ -362,26 +362,31 @@ class TaskFiles:
     :class:`srcdob.pipeline.Journal` that ``srcdob sweep`` gives the pipeline): a finished row
     is written the moment it finishes, atomically; a resume reads a task's file back only
     when it is a valid record (:meth:`srcdob.pipeline.SweepRow.from_record`) of this task, on
-    this study, with these settings — anything else is run again, and ``warn`` hears why."""
+    this study, with these settings, and with the content srcdob wrote (its digest in the
+    folder's manifest) — anything else is run again, and ``warn`` hears why."""
 
     def __init__(self, folder: str | Path, warn: Callable[[str], None] | None = None) -> None:
         self.folder = Path(folder)
         self.warn = warn
+        self.started = False
 
     def read(self, task: SweepTask, digest: str) -> SweepRow | None:
+        import hashlib
         import json
 
         from srcdob.errors import InputError
-        from srcdob.io import GAINS_FILE_LIMIT, read_text_file
+        from srcdob.io import GAINS_FILE_LIMIT, read_manifest, read_text_file
         from srcdob.pipeline.sweep import SweepRow, matches
 
         path = self.folder / f"{task.id}.json"
         if not path.exists():
             return None
+        listed = (read_manifest(self.folder) or {}).get(path.name) or ()
         try:
-            row = SweepRow.from_record(
-                json.loads(read_text_file(path, "tasks", GAINS_FILE_LIMIT, "task file"))
-            )
+            text = read_text_file(path, "tasks", GAINS_FILE_LIMIT, "task file")
+            if hashlib.sha256(text.encode("utf-8")).hexdigest() not in listed:
+                raise InputError("tasks", path.name, "changed since srcdob wrote it")
+            row = SweepRow.from_record(json.loads(text))
         except (InputError, ValueError, RecursionError) as err:
             problem = str(err)
         else:
@@ -395,6 +400,11 @@ class TaskFiles:
         return None
 
     def write(self, row: SweepRow) -> None:
-        from srcdob.io import atomic_write_bytes, dumps_json
+        """Keep a finished row: the first one creates the folder and marks it srcdob's (in
+        its parent's manifest too), so that nothing exists before the first result."""
+        from srcdob.io import dumps_json, journal_write, list_in_manifest
 
-        atomic_write_bytes(self.folder / f"{row.id}.json", dumps_json(row.record()).encode())
+        if not self.started:
+            list_in_manifest(self.folder.parent, self.folder.name, folder_entry=True)
+            self.started = True
+        journal_write(self.folder, f"{row.id}.json", dumps_json(row.record()).encode())

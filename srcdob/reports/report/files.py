@@ -80,15 +80,10 @@ def write_report(out: str | Path, data: Mapping[str, Any], *, save_data: bool = 
     """``out/report.html``, ``out/report.pdf`` and (``save_data``) ``out/report/report.json``
     written beside a finished run's other files (``srcdob report --from``), each replaced
     atomically. Both documents are printed before anything is written."""
-    from srcdob.io import atomic_write_bytes
+    from srcdob.io import add_to_output
 
-    root = Path(out)
     files = report_files(data, save_data=save_data)
-    written = []
-    for name, payload in sorted(files.items()):
-        atomic_write_bytes(root / name, payload)
-        written.append(root / name)
-    return written
+    return add_to_output(Path(out), files)
 
 
 def load_report_data(run_dir: str | Path) -> dict[str, Any]:
