@@ -9,8 +9,11 @@ import hashlib
 import json
 import math
 import os
+import select
 import shutil
+import stat
 import tempfile
+import time
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -62,10 +65,53 @@ GAINS_FILE_LIMIT = 16 << 20
 TRAJECTORY_FILE_LIMIT = 256 << 20
 
 
+STREAM_SECONDS = 10.0  # how long a FIFO, socket or device may take to deliver its text
+
+
+def _read_stream(path: str | Path, field: str, limit: int, what: str) -> bytes:
+    """The bytes of a FIFO, socket or character device, read without blocking forever: at
+    most ``STREAM_SECONDS`` in all, at most ``limit`` bytes."""
+    text_path = str(path)
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    chunks: list[bytes] = []
+    size = 0
+    deadline = time.monotonic() + STREAM_SECONDS
+    try:
+        while True:
+            try:
+                chunk = os.read(fd, 1 << 16)  # b"" at once: the end, or a FIFO with no writer
+            except BlockingIOError:  # a writer that has not written yet: wait, bounded
+                left = deadline - time.monotonic()
+                ready, _, _ = select.select([fd], [], [], max(left, 0.0))
+                if not ready:
+                    raise InputError(
+                        field,
+                        text_path,
+                        f"delivered no end of its text within {STREAM_SECONDS:g} s",
+                    ) from None
+                continue
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+            if size > limit:
+                raise InputError(
+                    field, text_path, f"larger than {limit} bytes, the limit for a {what}"
+                )
+    finally:
+        os.close(fd)
+    if not size:
+        raise InputError(field, text_path, "is empty (a FIFO or device nobody writes to?)")
+    return b"".join(chunks)
+
+
 def read_text_file(path: str | Path, field: str, limit: int, what: str = "file") -> str:
     """The text of a UTF-8 file (a byte-order mark is allowed), or an :class:`InputError`
     naming ``field`` and the path: unreadable, larger than ``limit`` bytes (checked while
-    reading, so ``/dev/zero`` is no problem), or not UTF-8.
+    reading, so ``/dev/zero`` is no problem), or not UTF-8. A FIFO, socket or character
+    device (``/dev/stdin``, a pipe) is read once, without waiting more than
+    ``STREAM_SECONDS`` for it (a FIFO with no writer is empty, never a hang); a folder or
+    a block device is refused.
 
     >>> read_text_file("/dev/zero", "--config", 1024, "study")
     Traceback (most recent call last):
@@ -74,8 +120,16 @@ def read_text_file(path: str | Path, field: str, limit: int, what: str = "file")
     """
     text_path = str(path)
     try:
-        with open(path, "rb") as handle:
-            payload = handle.read(limit + 1)
+        mode = os.stat(path).st_mode
+        if stat.S_ISDIR(mode):
+            raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), text_path)
+        if stat.S_ISREG(mode):
+            with open(path, "rb") as handle:
+                payload = handle.read(limit + 1)
+        elif stat.S_ISFIFO(mode) or stat.S_ISCHR(mode) or stat.S_ISSOCK(mode):
+            payload = _read_stream(path, field, limit, what)
+        else:
+            raise InputError(field, text_path, "is not a regular file, a pipe or a device")
     except OSError as err:
         raise InputError(field, text_path, err.strerror or "cannot be read") from None
     if len(payload) > limit:

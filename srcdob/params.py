@@ -403,13 +403,26 @@ def load_study(path: str | Path | None = None, *, field: str = "path") -> Study:
 
         text = read_text_file(path, field, STUDY_FILE_LIMIT, "study")
         source = str(path)
+    return replace(parse_study(loads_toml(text, field, source)), text=text)
+
+
+MAX_TOML_KEYS = 10_000  # a study needs a few dozen, a robot of 64 joints a few thousand
+
+
+def loads_toml(text: str, field: str, source: str) -> dict[str, Any]:
+    """A study or robot file's TOML, or an :class:`InputError` naming ``field``: not valid,
+    nested too deeply, or with more than :data:`MAX_TOML_KEYS` keys (counted before parsing,
+    so that no document can keep the parser or the checks busy for long)."""
+    if text.count("=") > MAX_TOML_KEYS:
+        raise InputError(
+            field, source, f"more than {MAX_TOML_KEYS} keys: not a study or robot file"
+        )
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise InputError(field, source, f"not valid TOML ({err})") from None
     except RecursionError:
         raise InputError(field, source, "not valid TOML (nested too deeply)") from None
-    return replace(parse_study(data), text=text)
 
 
 def default_study() -> Study:

@@ -45,7 +45,6 @@ are run (the tuner's own checks, with the same names).
 from __future__ import annotations
 
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from importlib import resources
@@ -54,7 +53,7 @@ from typing import Any
 
 from srcdob import validate
 from srcdob.errors import InputError
-from srcdob.params import Implementation, Study, parse_study, unknown_key
+from srcdob.params import Implementation, Study, loads_toml, parse_study, unknown_key
 
 __all__ = [
     "JOINT_KEYS",
@@ -304,12 +303,7 @@ def _read(path: str | Path, field_name: str) -> tuple[dict[str, Any], str]:
     from srcdob.io import STUDY_FILE_LIMIT, read_text_file
 
     text = read_text_file(path, field_name, STUDY_FILE_LIMIT, "study")
-    try:
-        return tomllib.loads(text), text
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(field_name, str(path), f"not valid TOML ({err})") from None
-    except RecursionError:
-        raise InputError(field_name, str(path), "not valid TOML (nested too deeply)") from None
+    return loads_toml(text, field_name, str(path)), text
 
 
 def load_robot(path: str | Path, *, field: str = "path") -> Robot:

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from srcdob.cli import main
-from srcdob.io import staged_output
+from srcdob.io import MANIFEST, staged_output
 
 PLANT = {"J_M": "4e-5", "B_M": "1e-5", "J_L": "0.1", "B_L": "10.0", "K": "1.05", "n": "120"}
 UNCERTAINTY = {"J_L": "[0.05, 0.3]"}
@@ -323,6 +323,104 @@ CASES += [
         {"mine/gains.md": "keep me\n"},
     ),
 ]
+
+
+# --- what srcdob did not write is never replaced (issue 16): the earlier run's folder
+def _add_notes(d: Path) -> None:
+    (d / "out" / "my-notes.txt").write_text("mine\n", encoding="utf-8")
+
+
+def _edit_output(d: Path) -> None:
+    (d / "out" / "summary.json").write_text('{"edited": true}\n', encoding="utf-8")
+
+
+def _stray_manifest(d: Path) -> None:
+    home = d / "home"
+    home.mkdir()
+    (home / ".bashrc").write_text("alias ll='ls -l'\n", encoding="utf-8")
+    (home / "work.txt").write_text("mine\n", encoding="utf-8")
+    (home / MANIFEST).write_text(".bashrc\nwork.txt\n", encoding="utf-8")
+
+
+def _fifo(d: Path) -> None:
+    os.mkfifo(d / "fifo.toml")
+
+
+def _fifo_out(d: Path) -> None:
+    os.mkfifo(d / "fifo.csv")
+
+
+CASES += [
+    Case(
+        "out-user-file-added", ("derive", "--out", "{d}/out"), 2, "my-notes.txt", setup=_add_notes
+    ),
+    Case(
+        "out-output-edited", ("derive", "--out", "{d}/out"), 2, "changed since", setup=_edit_output
+    ),
+    Case(
+        "out-stray-manifest",
+        ("derive", "--out", "{d}/home"),
+        2,
+        "did not write",
+        setup=_stray_manifest,
+    ),
+    Case(
+        "tune-out-user-file-added",
+        ("tune", "--out", "{d}/out"),
+        2,
+        "my-notes.txt",
+        setup=_add_notes,
+    ),
+    Case(
+        "synth-out-folder",
+        ("synth", "frf", "--out", "{d}/folder"),
+        2,
+        "over a file",
+        {"folder/x": "x"},
+    ),
+    Case("synth-out-device", ("synth", "frf", "--out", "/dev/null"), 2, "over a file"),
+    Case(
+        "synth-out-fifo",
+        ("synth", "frf", "--out", "{d}/fifo.csv"),
+        2,
+        "over a file",
+        setup=_fifo_out,
+    ),
+    Case(
+        "config-fifo-no-writer",
+        ("verify", "--config", "{d}/fifo.toml"),
+        2,
+        "nobody writes",
+        setup=_fifo,
+    ),
+    Case("config-dev-null", ("verify", "--config", "/dev/null"), 2, "is empty"),
+    Case(
+        "config-too-many-keys",
+        ("verify", "--config", "{d}/keys.toml"),
+        2,
+        "more than 10000 keys",
+        {"keys.toml": "".join(f"k{i:x}.a = 1\n" for i in range(20000))},
+    ),
+    Case(
+        "sweep-scheduler-garbage",
+        ("sweep", "--grid", "max_Ms=1.5", "--scheduler", "garbage", *_OUT),
+        2,
+        "--scheduler",
+    ),
+    Case(
+        "sweep-scheduler-empty",
+        ("sweep", "--grid", "max_Ms=1.5", "--scheduler", "", *_OUT),
+        2,
+        "--scheduler",
+    ),
+    Case(
+        "sweep-scheduler-http",
+        ("sweep", "--grid", "max_Ms=1.5", "--scheduler", "http://127.0.0.1:8787", *_OUT),
+        2,
+        "dashboard",
+    ),
+]
+
 if os.geteuid() != 0:  # root writes into read-only folders
     CASES.append(
         Case("out-read-only", ("derive", "--out", "{d}/ro/out"), 2, "ro", setup=_read_only)
