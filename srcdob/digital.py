@@ -33,7 +33,8 @@ it on numbers (with the torque limit, anti-windup and bumpless gain switching a 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -326,6 +327,9 @@ class ControllerProgram:
     the new gains at a switch).  :func:`controller_ss` is this program evaluated on
     coefficient vectors, :class:`srcdob.runtime.DriveController` on numbers, and the C
     library of ``srcdob codegen`` is its equations printed as C.
+
+    ``overrides``: values that replace named numbers (for instance every number rounded to
+    single precision, as a ``float`` build of the C library holds them); empty by default.
     """
 
     parameters: ControllerParameters
@@ -335,6 +339,7 @@ class ControllerProgram:
     outputs: tuple[tuple[str, str], ...]
     bumpless: tuple[tuple[str, str], ...]
     memory: tuple[tuple[str, str], ...]
+    overrides: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def digital(self) -> bool:
@@ -372,7 +377,10 @@ class ControllerProgram:
 
     def number(self, name: str) -> Scalar:
         """The value of a named number: a :class:`ControllerParameters` field, or ``q_gain``
-        (``1 − a``, computed once so that every view multiplies by the same double)."""
+        (``1 − a``, computed once so that every view multiplies by the same double), unless
+        :attr:`overrides` gives it."""
+        if name in self.overrides:
+            return self.overrides[name]
         par = self.parameters
         if name == "q_gain":
             if par.a is None:
@@ -469,7 +477,7 @@ def controller_program(par: ControllerParameters) -> ControllerProgram:
         signal("e_L", _sum("r", "-theta_L"), "e_L = θ_L^ref − θ_L", "load-side error", "rad")
         if use_I:
             signal("e_I", _sum(("e_M", "beta"), ("e_L", "delta")), "e_I = β·e_M + δ·e_L",
-                   "integral part of the SRC error, eq. (12)", "N·m·s·rad")  # fmt: skip
+                   "integral part of the SRC error, eq. (12)", "N·m·s")  # fmt: skip
         signal("e_SRC", _sum(("e_M", "alpha"), ("e_L", "gamma"), *["I_SRC"] * use_I),
                "e_SRC = α·e_M + γ·e_L" + " + I_SRC" * use_I, "SRC error, eq. (12)",
                e_unit)  # fmt: skip
@@ -525,7 +533,7 @@ def controller_program(par: ControllerParameters) -> ControllerProgram:
             eqs.append(Equation("z", _sum("v", "-z"), "dz/dt = ω_Q·(v − z)", "Q, eq. (21)",
                                 "N·m", kind="update", scale="omega_Q"))  # fmt: skip
     if use_I:
-        eqs.append(_integrator(digital, "I_SRC", "e_I", source="eq. (12)", unit="N·m·s·rad"))
+        eqs.append(_integrator(digital, "I_SRC", "e_I", source="eq. (12)", unit="kg·m²·rad"))
     eqs.append(
         _integrator(digital, "I_e", error, source="integral action of C_FB", unit=f"{e_unit}·s")
     )

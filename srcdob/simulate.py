@@ -14,6 +14,13 @@ Two paths give the same answer when there is no nonlinearity (tested):
   stepped sample by sample, with saturation of the computed torque and quantisation of the
   measured angles in the loop.
 
+Two options run the controller as the drive does, :class:`srcdob.runtime.DriveController`
+(its block description stepped on numbers, as the C library of ``srcdob codegen`` runs it),
+on the same ZOH plant: ``anti_windup=True`` (the observer fed the limited torque, conditional
+integration while the limit acts) and ``switches`` (gains switched bumplessly during the run,
+e.g. between the rows of a binned schedule). Both are off by default; without them nothing
+changes.
+
 :func:`simulate_continuous` runs the ideal continuous-time loop (true derivatives, no delay) for
 comparison.
 """
@@ -21,6 +28,7 @@ comparison.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,6 +42,7 @@ from srcdob.errors import CheckFailed, InputError
 from srcdob.loops import closed_loop
 from srcdob.params import Implementation, TwoInertiaParams
 from srcdob.plant import StateSpace, plant_ss, zoh
+from srcdob.runtime import DriveController
 from srcdob.trajectory import Trajectory, hip_reaction_torque, knee_step_trajectory
 
 __all__ = [
@@ -339,6 +348,69 @@ def _step_loop(
     return X, np.array(computed), np.ascontiguousarray(Z[:, iT])
 
 
+def _drive_loop(
+    plant_d: StateSpace,
+    drive: DriveController,
+    *,
+    delay: int,
+    scenario: Scenario,
+    switches: list[tuple[int, Controller]],
+    q_M: float,
+    q_L: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The ZOH plant stepped with the drive's controller; returns the plant states ``X``
+    (N × 4) and the applied torque. ``switches``: ``(sample, controller)`` pairs, sorted; the
+    gains switch before the step at that sample. Encoders as in :func:`_step_loop`."""
+    N = scenario.t.size
+    Ap, Bp = plant_d.A, plant_d.B
+    X = np.zeros((N, Ap.shape[0]))
+    applied = np.zeros(N)
+    pending = [0.0] * delay
+    r, d_M, d_L = scenario.r, scenario.d_M, scenario.d_L
+    queue = list(switches)
+    floor = math.floor
+    for k in range(N):
+        x = X[k]
+        while queue and queue[0][0] <= k:
+            drive.switch(queue.pop(0)[1])
+        th_M, th_L = float(x[0]), float(x[2])
+        if q_M:
+            th_M = q_M * floor(th_M / q_M)
+        if q_L:
+            th_L = q_L * floor(th_L / q_L)
+        T = drive.step(float(r[k]), th_M, th_L)
+        if delay:
+            slot = k % delay
+            T, pending[slot] = pending[slot], T
+        applied[k] = T
+        if k + 1 < N:
+            X[k + 1] = Ap @ x + Bp @ np.array([T, d_M[k], d_L[k]])
+    return X, applied
+
+
+def _switch_samples(
+    scenario: Scenario, ctrl: Controller, switches: Sequence[tuple[float, Controller]]
+) -> list[tuple[int, Controller]]:
+    """``(time, controller)`` as ``(first sample at or after time, controller)``, checked."""
+    out = []
+    dt = scenario.sample_time
+    for index, item in enumerate(switches):
+        if not (isinstance(item, tuple | list) and len(item) == 2):
+            raise InputError(f"switches[{index}]", item, "must be a (time, controller) pair")
+        time, target = item
+        at = validate.number(f"switches[{index}] time", time)
+        if getattr(target, "name", None) != ctrl.name:
+            raise InputError(
+                f"switches[{index}] controller",
+                getattr(target, "name", target),
+                f"must be a {ctrl.name} like the controller it replaces",
+            )
+        # the half-sample margin of the built-in steps: a switch "at 0.5 s" is at that sample
+        k = int(np.searchsorted(scenario.t, at - 0.5 * dt))
+        out.append((k, target))
+    return sorted(out, key=lambda pair: pair[0])
+
+
 def _is_nonlinear(impl: Implementation) -> bool:
     return (
         impl.torque_limit is not None
@@ -372,6 +444,8 @@ def simulate(
     *,
     label: str | None = None,
     step_by_step: bool | None = None,
+    anti_windup: bool = False,
+    switches: Sequence[tuple[float, Controller]] = (),
 ) -> SimulationResult:
     """Run the digital controller ``ctrl`` on the (true) plant ``plant`` through ``scenario``.
 
@@ -381,12 +455,44 @@ def simulate(
     ``impl``; ``False`` with nonlinearities is an error).  ``label`` names the controller in
     the result (default ``ctrl.name``).  An unstable closed loop whose run overflows raises
     :class:`srcdob.errors.CheckFailed` (CLI exit 1); one that stays finite is returned as is.
+
+    ``anti_windup`` (with ``impl.torque_limit``) and ``switches`` — ``(time in s, controller)``
+    pairs, the gains of a controller of the same type taking over bumplessly at the first
+    sample at or after that time — run :class:`srcdob.runtime.DriveController` on the ZOH
+    plant (see :mod:`srcdob.runtime` for what they do); by default the controller's states
+    see the unlimited command and its gains stay fixed.
     """
     scenario.check_sample_time(impl.sample_time)
     name = label if label is not None else ctrl.name
     nonlinear = _is_nonlinear(impl)
-    if step_by_step is False and nonlinear:
-        raise InputError("step_by_step", step_by_step, "saturation/quantisation need steps")
+    if step_by_step is False and (nonlinear or anti_windup or switches):
+        raise InputError(
+            "step_by_step", step_by_step, "saturation/quantisation/anti-windup/switches need steps"
+        )
+    validate.boolean("anti_windup", anti_windup)
+    if anti_windup or switches:
+        plans = _switch_samples(scenario, ctrl, switches)
+        drive = DriveController(ctrl, impl, anti_windup=anti_windup)
+        with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported below
+            X, applied = _drive_loop(
+                zoh(plant_ss(plant), impl.sample_time),
+                drive,
+                delay=impl.delay_samples,
+                scenario=scenario,
+                switches=plans,
+                q_M=_quantiser(impl.motor_encoder_counts),
+                q_L=_quantiser(impl.load_encoder_counts),
+            )
+        _diverged(name, scenario, [X[:, i] for i in range(X.shape[1])] + [applied])
+        return _result(
+            scenario,
+            name,
+            theta_M=X[:, 0],
+            theta_L=X[:, 2],
+            omega_M=X[:, 1],
+            omega_L=X[:, 3],
+            T_M=applied,
+        )
     if not (nonlinear or step_by_step):
         loop = closed_loop(ctrl, plant, impl)
         y = _linear_run(loop.system, scenario)
