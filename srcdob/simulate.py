@@ -14,12 +14,13 @@ Two paths give the same answer when there is no nonlinearity (tested):
   stepped sample by sample, with saturation of the computed torque and quantisation of the
   measured angles in the loop.
 
-Two options run the controller as the drive does, :class:`srcdob.runtime.DriveController`
+Three options run the controller as the drive does, :class:`srcdob.runtime.DriveController`
 (its block description stepped on numbers, as the C library of ``srcdob codegen`` runs it),
 on the same ZOH plant: ``anti_windup=True`` (the observer fed the limited torque, conditional
-integration while the limit acts) and ``switches`` (gains switched bumplessly during the run,
-e.g. between the rows of a binned schedule). Both are off by default; without them nothing
-changes.
+integration while the limit acts), ``switches`` (gains switched bumplessly during the run,
+e.g. between the rows of a binned schedule) and ``single_precision=True`` (the controller's
+numbers and arithmetic in binary32, as a ``float`` build: :mod:`srcdob.precision`; the plant
+stays in double). All are off by default; without them nothing changes.
 
 :func:`simulate_continuous` runs the ideal continuous-time loop (true derivatives, no delay) for
 comparison.
@@ -28,8 +29,9 @@ comparison.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,12 +39,12 @@ from numpy.typing import NDArray
 from srcdob import validate
 from srcdob._threads import single_blas_thread
 from srcdob.controllers import Controller
-from srcdob.digital import controller_ss
+from srcdob.digital import ControllerParameters, controller_program, controller_ss
 from srcdob.errors import CheckFailed, InputError
 from srcdob.loops import closed_loop
 from srcdob.params import Implementation, TwoInertiaParams
 from srcdob.plant import StateSpace, plant_ss, zoh
-from srcdob.runtime import DriveController
+from srcdob.runtime import Design, DriveController
 from srcdob.trajectory import Trajectory, hip_reaction_torque, knee_step_trajectory
 
 __all__ = [
@@ -354,7 +356,7 @@ def _drive_loop(
     *,
     delay: int,
     scenario: Scenario,
-    switches: list[tuple[int, Controller]],
+    switches: list[tuple[int, Design]],
     q_M: float,
     q_L: float,
 ) -> tuple[FloatArray, FloatArray]:
@@ -378,7 +380,7 @@ def _drive_loop(
             th_M = q_M * floor(th_M / q_M)
         if q_L:
             th_L = q_L * floor(th_L / q_L)
-        T = drive.step(float(r[k]), th_M, th_L)
+        T = float(drive.step(float(r[k]), th_M, th_L))
         if delay:
             slot = k % delay
             T, pending[slot] = pending[slot], T
@@ -446,6 +448,7 @@ def simulate(
     step_by_step: bool | None = None,
     anti_windup: bool = False,
     switches: Sequence[tuple[float, Controller]] = (),
+    single_precision: bool = False,
 ) -> SimulationResult:
     """Run the digital controller ``ctrl`` on the (true) plant ``plant`` through ``scenario``.
 
@@ -460,19 +463,35 @@ def simulate(
     pairs, the gains of a controller of the same type taking over bumplessly at the first
     sample at or after that time — run :class:`srcdob.runtime.DriveController` on the ZOH
     plant (see :mod:`srcdob.runtime` for what they do); by default the controller's states
-    see the unlimited command and its gains stay fixed.
+    see the unlimited command and its gains stay fixed. ``single_precision`` runs it in
+    binary32 (numbers and arithmetic) like a ``float`` build of the generated C.
     """
     scenario.check_sample_time(impl.sample_time)
     name = label if label is not None else ctrl.name
     nonlinear = _is_nonlinear(impl)
-    if step_by_step is False and (nonlinear or anti_windup or switches):
-        raise InputError(
-            "step_by_step", step_by_step, "saturation/quantisation/anti-windup/switches need steps"
-        )
     validate.boolean("anti_windup", anti_windup)
-    if anti_windup or switches:
-        plans = _switch_samples(scenario, ctrl, switches)
-        drive = DriveController(ctrl, impl, anti_windup=anti_windup)
+    validate.boolean("single_precision", single_precision)
+    drive_path = anti_windup or bool(switches) or single_precision
+    if step_by_step is False and (nonlinear or drive_path):
+        raise InputError(
+            "step_by_step",
+            step_by_step,
+            "saturation, quantisation, anti-windup, switches and single precision need steps",
+        )
+    if drive_path:
+        at = _switch_samples(scenario, ctrl, switches)
+        design: Design = ctrl
+        plans: list[tuple[int, Design]] = list(at)
+        real: Callable[[Any], Any] = float
+        if single_precision:
+            from srcdob.precision import single_precision as rounded
+
+            def program(c: Controller) -> Design:
+                return rounded(controller_program(ControllerParameters.of(c, impl)))
+
+            design, real = program(ctrl), np.float32
+            plans = [(k, program(c)) for k, c in at]
+        drive = DriveController(design, impl, anti_windup=anti_windup, real=real)
         with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported below
             X, applied = _drive_loop(
                 zoh(plant_ss(plant), impl.sample_time),
