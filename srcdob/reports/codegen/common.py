@@ -8,6 +8,7 @@ optional delay line with the analysed computation delay); the gain-set fields an
 from __future__ import annotations
 
 import re
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -19,7 +20,7 @@ from srcdob.digital import (
 )
 from srcdob.optimise.tables import GainTable
 from srcdob.params import Implementation
-from srcdob.reports.codegen.cprint import ascii_text
+from srcdob.reports.codegen.cprint import WIDTH, ascii_text
 from srcdob.reports.codegen.designs import Design
 from srcdob.reports.codegen.numbers import c_literal
 
@@ -30,8 +31,10 @@ __all__ = [
     "box",
     "c_string",
     "delay_files",
+    "field",
     "plain",
     "program_of",
+    "prototype",
     "real_header",
     "row_numbers",
     "study_header",
@@ -133,9 +136,40 @@ def plain(text: str) -> str:
 
 
 def box(lines: Sequence[str]) -> list[str]:
-    """A block comment of ASCII lines."""
-    body = [ascii_text(line) for line in lines]
+    """A block comment of ASCII lines (a long line wrapped, keeping its indent)."""
+    body: list[str] = []
+    for line in (ascii_text(line) for line in lines):
+        indent = line[: len(line) - len(line.lstrip())]
+        wrapped = textwrap.wrap(line, WIDTH - 3, subsequent_indent=indent, break_on_hyphens=False)
+        body += wrapped or [""]
     return ["/* " + body[0], *[(" * " + line).rstrip() for line in body[1:]], " */"]
+
+
+def prototype(head: str, params: Sequence[str], tail: str = "") -> list[str]:
+    """``head(params)tail`` on one line, or its parameters packed onto continuation lines."""
+    line = f"{head}({', '.join(params)}){tail}"
+    if len(line) <= WIDTH:
+        return [line]
+    lines, current = [], f"{head}("
+    for index, param in enumerate(params):
+        piece = param + (", " if index + 1 < len(params) else f"){tail}")
+        if len(current) + len(piece.rstrip()) > WIDTH and current.strip() not in ("", f"{head}("):
+            lines.append(current.rstrip())
+            current = "    "
+        current += piece
+    lines.append(current.rstrip())
+    return lines
+
+
+def field(declaration: str, doc: str, indent: str = "    ") -> list[str]:
+    """``declaration; /* doc */``, the comment on the line above when too long."""
+    line = f"{indent}{declaration}; /* {doc} */"
+    if len(line) <= WIDTH:
+        return [line]
+    above = f"{indent}/* {ascii_text(doc)} */"
+    if len(above) <= WIDTH:
+        return [above, f"{indent}{declaration};"]
+    return [*[indent + part for part in box([doc])], f"{indent}{declaration};"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -223,9 +257,13 @@ def study_header(n: Names, table: GainTable, provenance: list[str]) -> str:
         (f"{P}_J_L_MAX", n.R(hi), ""),
         (f"{P}_TORQUE_LIMIT", limit, "the study's torque limit [N*m], the default of init()"),
     ]
-    body = [
-        f"#define {name} {value}" + (f" /* {doc} */" if doc else "") for name, value, doc in defs
-    ]
+    body = []
+    for name, value, doc in defs:
+        line = f"#define {name} {value}"
+        if doc and len(f"{line} /* {doc} */") <= WIDTH:
+            body.append(f"{line} /* {doc} */")
+        else:
+            body += [f"/* {doc} */"] * bool(doc) + [line]
     return "\n".join(
         [
             *lines,

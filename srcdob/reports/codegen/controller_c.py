@@ -12,8 +12,8 @@ from collections.abc import Callable
 
 from srcdob.errors import InputError
 from srcdob.optimise.tables import GainTable
-from srcdob.reports.codegen.common import Names, box, program_of
-from srcdob.reports.codegen.cprint import Printer, ascii_text
+from srcdob.reports.codegen.common import Names, box, field, program_of, prototype
+from srcdob.reports.codegen.cprint import Printer, ascii_text, statement
 from srcdob.reports.codegen.designs import Design
 
 __all__ = ["controller_files"]
@@ -108,8 +108,11 @@ def controller_files(
             "/* the signals of one step, in the order step() computes them */",
             "typedef struct {",
             *[
-                f"    {real} {eq.target}; /* [{unit_of[eq.target]}] {ascii_text(eq.source)} */"
+                line
                 for eq in signals
+                for line in field(
+                    f"{real} {eq.target}", f"[{unit_of[eq.target]}] {ascii_text(eq.source)}"
+                )
             ],
             f"}} {SIG};",
             "",
@@ -129,10 +132,14 @@ def controller_files(
             f"    {SIG} signals; /* the signals of the last step */",
             f"}} {S};",
             "",
-            f"void {n.base}_init({S} *state, const {G} *gains);",
-            f"void {n.base}_reset({S} *state, const {IN} *inputs, {real} torque);",
-            f"{real} {n.base}_step({S} *state, const {IN} *inputs);",
-            f"void {n.base}_switch({S} *state, const {G} *gains);",
+            *prototype(f"void {n.base}_init", [f"{S} *state", f"const {G} *gains"], ";"),
+            *prototype(
+                f"void {n.base}_reset",
+                [f"{S} *state", f"const {IN} *inputs", f"{real} torque"],
+                ";",
+            ),
+            *prototype(f"{real} {n.base}_step", [f"{S} *state", f"const {IN} *inputs"], ";"),
+            *prototype(f"void {n.base}_switch", [f"{S} *state", f"const {G} *gains"], ";"),
             "",
             f"#endif /* {M}_H */",
             "",
@@ -142,25 +149,25 @@ def controller_files(
     r_compute = refs("x->", "sig->")
     compute = []
     for eq in signals:
-        compute.append(f"    {pr_compute.comment(eq)}")
+        compute += pr_compute.comment(eq)
         rhs = pr_compute.expression(eq, r_compute)
         if eq.kind == "limit":
             rhs = f"anti_windup ? limited({rhs}, torque_limit) : {rhs}"
-        compute.append(f"    sig->{eq.target} = {rhs};")
+        compute += statement(f"sig->{eq.target}", rhs)
     pr_step = Printer(program, number("g->"))
     r_step = refs("s->x.", "sig->")
     steps = []
     for eq in updates:
-        steps.append(f"    {pr_step.comment(eq)}")
+        steps += pr_step.comment(eq)
         rhs = pr_step.expression(eq, r_step)
         if eq.integrates is not None:
             steps += [
                 f"    if (!held(s, sig->T_M, sig->{eq.integrates})) {{",
-                f"        s->x.{eq.target} = {rhs};",
+                *statement(f"s->x.{eq.target}", rhs, "        "),
                 "    }",
             ]
         else:
-            steps.append(f"    s->x.{eq.target} = {rhs};")
+            steps += statement(f"s->x.{eq.target}", rhs)
     pr_match = Printer(program, number("g->"))
     r_match = refs("s->x.", "now.")
     match = []
@@ -173,14 +180,14 @@ def controller_files(
             match.append(f"        const {real} T_fb = {target};")
             r_inner = dict(r_match, T_fb="T_fb")
             expr = pr_match.solved(program.equation(kept), solved, "T_fb", r_inner)
-            match.append(f"        s->x.{solved} = {expr};")
+            match += statement(f"s->x.{solved}", expr, "        ")
             match.append("    }")
         else:
             eq_kept = program.equation(kept)
             expr = pr_match.solved(eq_kept, solved, kept, r_match)  # the argument of match()
             why = ascii_text(eq_kept.text)
             match.append(f"    /* {kept} keeps its value: {solved} from {why} */")
-            match.append(f"    s->x.{solved} = {expr};")
+            match += statement(f"s->x.{solved}", expr)
     memory = []
     for state, signal in program.memory:
         memory += [
@@ -233,15 +240,27 @@ def controller_files(
             "}",
             "",
             "/* the signals of one sample, from the gains, the memory x[k] and the samples */",
-            f"static void compute(const {G} *g, const {X} *x, const {IN} *in,",
-            f"    {real} torque_limit, int anti_windup, {SIG} *sig)",
+            *prototype(
+                "static void compute",
+                [
+                    f"const {G} *g",
+                    f"const {X} *x",
+                    f"const {IN} *in",
+                    f"{real} torque_limit",
+                    "int anti_windup",
+                    f"{SIG} *sig",
+                ],
+            ),
             "{",
             *compute,
             "}",
             "",
             "/* solve the bumpless states so that, with the gains g, d_hat and the torque at this",
             " * sample take the given values */",
-            f"static void match(const {G} *g, {S} *s, const {IN} *in, {real} torque, {real} d_hat)",
+            *prototype(
+                "static void match",
+                [f"const {G} *g", f"{S} *s", f"const {IN} *in", f"{real} torque", f"{real} d_hat"],
+            ),
             "{",
             f"    {SIG} now;",
             *([] if observer else ["    (void)d_hat; /* no observer */"]),
@@ -262,7 +281,7 @@ def controller_files(
             "    s->switch_pending = 0;",
             "}",
             "",
-            f"void {n.base}_init({S} *s, const {G} *gains)",
+            *prototype(f"void {n.base}_init", [f"{S} *s", f"const {G} *gains"]),
             "{",
             "    s->gains = *gains;",
             "    s->next = *gains;",
@@ -276,7 +295,7 @@ def controller_files(
             "    zero_signals(&s->signals);",
             "}",
             "",
-            f"void {n.base}_reset({S} *s, const {IN} *in, {real} torque)",
+            *prototype(f"void {n.base}_reset", [f"{S} *s", f"const {IN} *in", f"{real} torque"]),
             "{",
             f"    {SIG} a;",
             f"    {X} zero;",
@@ -291,13 +310,13 @@ def controller_files(
             "    match(&s->gains, s, in, torque, torque);",
             "}",
             "",
-            f"void {n.base}_switch({S} *s, const {G} *gains)",
+            *prototype(f"void {n.base}_switch", [f"{S} *s", f"const {G} *gains"]),
             "{",
             "    s->next = *gains;",
             "    s->switch_pending = 1;",
             "}",
             "",
-            f"{real} {n.base}_step({S} *s, const {IN} *in)",
+            *prototype(f"{real} {n.base}_step", [f"{S} *s", f"const {IN} *in"]),
             "{",
             f"    {SIG} *sig = &s->signals;",
             f"    const {G} *g;",

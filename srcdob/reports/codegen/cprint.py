@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from srcdob.digital import ControllerProgram, Equation
 
-__all__ = ["Printer", "ascii_text"]
+__all__ = ["WIDTH", "Printer", "ascii_text", "statement"]
 
 _ASCII = {
     "±": "+/-",
@@ -94,6 +94,31 @@ class Printer:
             return gap
         return f"({gap}) / {self.number(term.coefficient)}"
 
-    def comment(self, eq: Equation) -> str:
-        """``/* text: source [unit] */`` in ASCII."""
-        return f"/* {ascii_text(eq.text)}: {ascii_text(eq.source)} [{ascii_text(eq.unit)}] */"
+    def comment(self, eq: Equation, indent: str = "    ") -> list[str]:
+        """``/* text: source [unit] */`` in ASCII, on two lines when long."""
+        text, rest = ascii_text(eq.text), f"{ascii_text(eq.source)} [{ascii_text(eq.unit)}]"
+        one = f"{indent}/* {text}: {rest} */"
+        if len(one) <= WIDTH:
+            return [one]
+        return [f"{indent}/* {text}:", f"{indent} * {rest} */"]
+
+
+WIDTH = 100  # the generated lines' width where a break is possible
+
+
+def statement(target: str, rhs: str, indent: str = "    ") -> list[str]:
+    """``target = rhs;`` broken before a top-level ``+`` or ``-`` when longer than WIDTH."""
+    line = f"{indent}{target} = {rhs};"
+    if len(line) <= WIDTH:
+        return [line]
+    pieces, depth, start = [], 0, 0
+    for i, ch in enumerate(rhs):
+        depth += (ch == "(") - (ch == ")")
+        if depth == 0 and rhs[i : i + 3] in (" + ", " - ") and i > start:
+            pieces.append(rhs[start:i])
+            start = i + 1
+    pieces.append(rhs[start:])
+    lines = [f"{indent}{target} = {pieces[0]}"]
+    lines += [f"{indent}    {piece}" for piece in pieces[1:]]
+    lines[-1] += ";"
+    return lines

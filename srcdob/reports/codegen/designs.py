@@ -184,7 +184,7 @@ def _baseline(table: GainTable) -> Design | None:
         omega_Q = None if raw_Q is None else _number(f"{where}.omega_Q", raw_Q, positive=True)
         ctrl = make_controller(str(name), table.plant, omega_C, omega_Q, b_mn_zero=b_mn_zero)
         lo, hi = table.uncertainty.get("J_L", (table.plant.J_L, table.plant.J_L))
-        row = DesignRow(f"{label} (robust, whole range)", (lo, hi), ctrl)
+        row = DesignRow(f"{label}: robust design for the whole range", (lo, hi), ctrl)
         return Design(
             str(name), (row,), 1, None, b_mn_zero, f"gains.json meta.comparison: {label!r}"
         )

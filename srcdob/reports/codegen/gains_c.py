@@ -17,7 +17,14 @@ from sympy.printing.c import C99CodePrinter
 
 from srcdob.optimise.tables import GainTable
 from srcdob.params import Implementation
-from srcdob.reports.codegen.common import GAIN_FIELDS, Names, box, c_string, row_numbers
+from srcdob.reports.codegen.common import (
+    GAIN_FIELDS,
+    Names,
+    box,
+    c_string,
+    field,
+    row_numbers,
+)
 from srcdob.reports.codegen.designs import Design
 
 __all__ = ["gains_header", "gains_source"]
@@ -70,9 +77,7 @@ def _design_formulas(design: Design, n: Names) -> list[str]:
     else:
         J_Mn, J_Ln, nn = sp.symbols("J_Mn J_Ln n", positive=True)
         rigid = J_Mn + J_Ln / nn**2  # TwoInertiaParams.rigid_inertia
-        out.append(
-            f"    J = {printer.doprint(rigid)}; /* J_t, the rigid body seen from the motor */"
-        )
+        out.append(f"    J = {printer.doprint(rigid)}; /* J_t: the rigid body */")
         out.append("    g->J = J;")
     out.append(
         "    /* section IV: C_FB = k_p + k_i/s + k_d s, three roots at -omega_C for 1/(J s^2) */"
@@ -106,7 +111,7 @@ def gains_header(design: Design, table: GainTable, n: Names, provenance: list[st
     for name in _fields(design, impl):
         doc, *units = GAIN_FIELDS[name]
         unit = units[unit_index - 1]
-        struct.append(f"    {real} {name}; /* {doc}" + (f" [{unit}]" if unit else "") + " */")
+        struct += field(f"{real} {name}", doc + (f" [{unit}]" if unit else ""))
     rows = len(design.rows)
     bins = rows - design.first_bin
     schedule = design.schedule
@@ -252,12 +257,23 @@ def gains_source(design: Design, table: GainTable, n: Names, provenance: list[st
     if schedule is not None:
         (lo_C, hi_C), (lo_Q, hi_Q) = schedule.bounds
 
-        def poly(coefficients: Sequence[float]) -> str:
+        def poly(coefficients: Sequence[float]) -> list[str]:
+            """``sum_i c[i] x^i`` left to right, as Python's ``sum(c * x**i ...)``."""
             parts = []
             for i, c in enumerate(coefficients):
                 power = "" if i == 0 else (" * x" if i == 1 else f" * {P}_POW(x, {i})")
-                parts.append(f"{n.R(c)}{power}")
-            return " + ".join(parts).replace("+ -", "- ")
+                term = f"{n.R(abs(c))}{power}"
+                parts.append(term if i == 0 and c >= 0 else f"{'-' if c < 0 else '+'} {term}")
+            if coefficients[0] < 0:
+                parts[0] = f"-{parts[0][2:]}"
+            return parts
+
+        def assign(name: str, coefficients: Sequence[float]) -> list[str]:
+            parts = poly(coefficients)
+            lines = [f"    const {real} ln_{name} = {parts[0]}"]
+            lines += [f"        {part}" for part in parts[1:]]
+            lines[-1] += ";"
+            return lines
 
         out += [
             "",
@@ -266,9 +282,12 @@ def gains_source(design: Design, table: GainTable, n: Names, provenance: list[st
             f"    const {real} center = {n.R(schedule.center)}; /* sqrt(J_lo*J_hi) [kg*m^2] */",
             f"    const {real} half_span = {n.R(schedule.half_span)}; /* ln(J_hi/J_lo)/2 */",
             f"    const {real} x = half_span > 0 ? {P}_LOG(J_L / center) / half_span : {n.R(0.0)};",
-            f"    {real} omega_C = {P}_EXP({poly(schedule.omega_C_coefficients)});",
-            f"    {real} omega_Q = {P}_EXP({poly(schedule.omega_Q_coefficients)});",
-            f"    omega_C = omega_C < {n.R(lo_C)} ? {n.R(lo_C)} : omega_C; /* the search bounds */",
+            *assign("omega_C", schedule.omega_C_coefficients),
+            *assign("omega_Q", schedule.omega_Q_coefficients),
+            f"    {real} omega_C = {P}_EXP(ln_omega_C);",
+            f"    {real} omega_Q = {P}_EXP(ln_omega_Q);",
+            "    /* clipped to the search bounds [rad/s] */",
+            f"    omega_C = omega_C < {n.R(lo_C)} ? {n.R(lo_C)} : omega_C;",
             f"    omega_C = omega_C > {n.R(hi_C)} ? {n.R(hi_C)} : omega_C;",
             f"    omega_Q = omega_Q < {n.R(lo_Q)} ? {n.R(lo_Q)} : omega_Q;",
             f"    omega_Q = omega_Q > {n.R(hi_Q)} ? {n.R(hi_Q)} : omega_Q;",
