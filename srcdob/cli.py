@@ -35,6 +35,7 @@ COMMANDS: dict[str, str] = {
     "fit": "identify J_M, B_M, J_L, B_L, K from a measured frequency response or time log",
     "sweep": "tune over a grid of study settings (design sweeps) on local processes or Dask",
     "synth": "synthetic identification data (frequency response or chirp log) from a study",
+    "codegen": "C99 controller code for the drive from a gains.json, with its proof harness",
 }
 
 
