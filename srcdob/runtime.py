@@ -38,7 +38,7 @@ beyond the linear model that margins, tables and the linear simulations analyse:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -338,7 +338,7 @@ class DriveController:
         return self._limited(command)
 
     def run(
-        self, r: Sequence[float], theta_M: Sequence[float], theta_L: Sequence[float]
+        self, r: Iterable[float], theta_M: Iterable[float], theta_L: Iterable[float]
     ) -> list[Any]:
         """:meth:`step` over sequences of samples (from the present state)."""
         return [self.step(a, b, c) for a, b, c in zip(r, theta_M, theta_L, strict=True)]
