@@ -890,12 +890,12 @@ def test_the_tuned_default_knee_end_to_end(
         run.r[: k + 1], run.theta_M[: k + 1], run.theta_L[: k + 1]
     )
     assert abs(got[k] - old[k]) < 1e-12 * np.max(np.abs(got))  # the torque continues
-    design = own.schedule
-    assert design is not None
+    schedule = own.schedule
+    assert schedule is not None
     study = study_of(table)
     for J in np.geomspace(0.03, 0.5, 15):
         got_gains = _gains(harnesses[own.tag], f"sched {hexes(float(J))}")
-        assert got_gains == _python_gains(design.controller_at(study, float(J)))
+        assert got_gains == _python_gains(schedule.controller_at(study, float(J)))
     data = json.loads(files["codegen.json"])
     rows = data["single_precision_margins"]
     assert len(rows) == 3 * sum(len(d.rows) for d in designs)
