@@ -82,7 +82,7 @@ static void print_gains(const F(gains) *g)
 #ifdef SRC_FAMILY
     printf("alpha %a\nbeta %a\ngamma %a\ndelta %a\n", (double)g->alpha, (double)g->beta,
         (double)g->gamma, (double)g->delta);
-#else
+#elif defined(OBSERVER)
     printf("J %a\n", (double)g->J);
 #endif
     printf("kp %a\nki %a\nkd %a\n", (double)g->kp, (double)g->ki, (double)g->kd);

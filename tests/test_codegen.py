@@ -774,6 +774,21 @@ VARIANTS: dict[str, dict[str, Any]] = {
         "scheduled": None,
         "baseline": ("src+srcdob", ROBUST),
     },
+    "src-table": {
+        "controller": "src",
+        "rows": (
+            ((0.05, 0.3), 0.1, (60.0, 0.0)),
+            ((0.05, EDGE), 0.07, (80.0, 0.0)),
+            ((EDGE, 0.3), 0.2, (40.0, 0.0)),
+        ),
+        "scheduled": None,
+    },
+    "pid-table": {
+        "controller": "pid",
+        "rows": (((0.05, 0.3), 0.1, (30.0, 0.0)), ((0.05, EDGE), 0.07, (40.0, 0.0))),
+        "scheduled": None,
+        "baseline": None,
+    },
     "hip-5kHz": {
         "plant": HIP,
         "impl": Implementation(sample_time=2e-4, delay_samples=1),
@@ -809,10 +824,13 @@ def test_other_studies(variant: str, tmp_path: Path) -> None:
     th_M = table.plant.n * th_L + 1e-3 * np.cos(2 * math.pi * 55 * t)
     for design in library.designs:
         src = design.controller in ("src", "src+srcdob")
+        observer = design.rows[0].controller.omega_Q is not None
         harness = Harness(library.files, design.tag, tmp_path / design.tag,
-                          scheduled=design.schedule is not None, src=src)  # fmt: skip
+                          scheduled=design.schedule is not None, src=src,
+                          observer=observer)  # fmt: skip
         single = Harness(library.files, design.tag, tmp_path / f"{design.tag}-f", single=True,
-                         scheduled=design.schedule is not None, src=src)  # fmt: skip
+                         scheduled=design.schedule is not None, src=src,
+                         observer=observer)  # fmt: skip
         for index, row in enumerate(design.rows):
             ctrl = row.controller
             got = harness.torques([f"row {index}", *steps(r, th_M, th_L)])
@@ -901,3 +919,41 @@ def test_the_tuned_default_knee_end_to_end(
     assert len(rows) == 3 * sum(len(d.rows) for d in designs)
     assert all(r["stable"] and r["stable_single"] for r in rows)
     assert max(abs(r["Ms_single"] / r["Ms"] - 1) for r in rows) < 1e-5
+
+
+@pytest.mark.parametrize(
+    ("meta", "field"),
+    [
+        ({"scheduled": {**SCHEDULED, "omega_C_coefficients": ["x"]}}, "omega_C_coefficients"),
+        ({"scheduled": {**SCHEDULED, "center": -1.0}}, "meta.scheduled.center"),
+        ({"scheduled": {**SCHEDULED, "omega_Q_coefficients": [1.0]}}, "omega_Q_coefficients"),
+        ({"scheduled": {**SCHEDULED, "b_mn_zero": "yes"}}, "meta.scheduled.b_mn_zero"),
+        (
+            {
+                "comparison": [
+                    {
+                        "label": "tuned pid+dob",
+                        "controller": "pid+dob",
+                        "omega_C": -3.0,
+                        "omega_Q": 9.0,
+                    }
+                ]
+            },
+            "meta.comparison[0].omega_C",
+        ),
+    ],
+)
+def test_malformed_meta_is_an_error_naming_the_field(meta: dict[str, Any], field: str) -> None:
+    table = knee_table()
+    broken = replace(table, meta={**table.meta, **meta})
+    with pytest.raises(InputError, match=re.escape(field)):
+        designs_of(broken)
+
+
+def test_an_infeasible_schedule_or_baseline_is_left_out() -> None:
+    table = knee_table()
+    meta = {**table.meta, "scheduled": {"infeasible": "no interpolating schedule: ..."},
+            "comparison": [{"label": "tuned pid+dob", "controller": "pid+dob",
+                            "infeasible": "best attempt ..."}]}  # fmt: skip
+    (own,) = designs_of(replace(table, meta=meta))
+    assert own.schedule is None

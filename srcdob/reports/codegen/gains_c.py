@@ -45,7 +45,7 @@ class _CPrinter(C99CodePrinter):  # type: ignore[misc]
         return self._names.get(expr.name, expr.name)
 
 
-def _design_formulas(design: Design, n: Names) -> list[str]:
+def _design_formulas(design: Design, n: Names, fields: Sequence[str]) -> list[str]:
     """The statements of ``design()``: eq. (11) (solved symbolically from P_SRCn = 1/s²), the
     rigid body J_t, the multiple-root PID gains (section IV), Q's pole and the observer gain."""
     from srcdob.symbolic.placement import pid_multiple_root_gains
@@ -78,7 +78,8 @@ def _design_formulas(design: Design, n: Names) -> list[str]:
         J_Mn, J_Ln, nn = sp.symbols("J_Mn J_Ln n", positive=True)
         rigid = J_Mn + J_Ln / nn**2  # TwoInertiaParams.rigid_inertia
         out.append(f"    J = {printer.doprint(rigid)}; /* J_t: the rigid body */")
-        out.append("    g->J = J;")
+        if "J" in fields:  # the DOB's momentum J_t*omega_M (PID without observer: unused)
+            out.append("    g->J = J;")
     out.append(
         "    /* section IV: C_FB = k_p + k_i/s + k_d s, three roots at -omega_C for 1/(J s^2) */"
     )
@@ -250,7 +251,7 @@ def gains_source(design: Design, table: GainTable, n: Names, provenance: list[st
         "{",
         f"    {real} J;",
         *(["    (void)omega_Q; /* no observer */"] * (design.rows[0].controller.omega_Q is None)),
-        *_design_formulas(design, n),
+        *_design_formulas(design, n, list(row_numbers(design, impl, 0))),
         "}",
     ]
     schedule = design.schedule
