@@ -515,13 +515,13 @@ def controller_program(par: ControllerParameters) -> ControllerProgram:
         signal("d_hat", _sum("z", ("-p", "w")), "d̂ = z − w·p",
                "disturbance estimate, eq. (16) in velocity form", "N·m")  # fmt: skip
         signal("T_M", _sum("T_fb", "d_hat"), "T_M = T' + d̂", "torque command, Fig. 7", "N·m")
-        signal("T_M_applied", _sum("T_M"), "T_M,applied = T_M (limited to ±torque_limit)",
+        signal("T_M_applied", _sum("T_M"), "T_M,applied = T_M limited to ±torque_limit (linear model: T_M)",
                "the torque the drive applies", "N·m", kind="limit")  # fmt: skip
-        signal("v", _sum("T_M_applied", ("p", "w")), "v = T_M + w·p",
+        signal("v", _sum("T_M_applied", ("p", "w")), "v = T_M,applied + w·p",
                "input of Q, eq. (16)", "N·m")  # fmt: skip
     else:
         signal("T_M", _sum("T_fb"), "T_M = T'", "torque command", "N·m")
-        signal("T_M_applied", _sum("T_M"), "T_M,applied = T_M (limited to ±torque_limit)",
+        signal("T_M_applied", _sum("T_M"), "T_M,applied = T_M limited to ±torque_limit (linear model: T_M)",
                "the torque the drive applies", "N·m", kind="limit")  # fmt: skip
     # state updates: each reads only signals, inputs and its own state
     if observer:
