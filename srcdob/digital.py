@@ -307,6 +307,7 @@ def _sum(*terms: Term | tuple[str, str | None] | str) -> tuple[Term, ...]:
     return tuple(out)
 
 
+_APPLIED = "T_M,applied = T_M limited to ±torque_limit (the linear model: T_M)"
 # numbers the program reads beside the ControllerParameters fields
 _DERIVED_NUMBERS = {"q_gain": "1 − a, the input gain of the Q filter"}
 # numbers that are the same for every gain set of a study (the rest are a gain set's)
@@ -515,14 +516,14 @@ def controller_program(par: ControllerParameters) -> ControllerProgram:
         signal("d_hat", _sum("z", ("-p", "w")), "d̂ = z − w·p",
                "disturbance estimate, eq. (16) in velocity form", "N·m")  # fmt: skip
         signal("T_M", _sum("T_fb", "d_hat"), "T_M = T' + d̂", "torque command, Fig. 7", "N·m")
-        signal("T_M_applied", _sum("T_M"), "T_M,applied = T_M limited to ±torque_limit (linear model: T_M)",
-               "the torque the drive applies", "N·m", kind="limit")  # fmt: skip
+        signal("T_M_applied", _sum("T_M"), _APPLIED, "the torque the drive applies", "N·m",
+               kind="limit")  # fmt: skip
         signal("v", _sum("T_M_applied", ("p", "w")), "v = T_M,applied + w·p",
                "input of Q, eq. (16)", "N·m")  # fmt: skip
     else:
         signal("T_M", _sum("T_fb"), "T_M = T'", "torque command", "N·m")
-        signal("T_M_applied", _sum("T_M"), "T_M,applied = T_M limited to ±torque_limit (linear model: T_M)",
-               "the torque the drive applies", "N·m", kind="limit")  # fmt: skip
+        signal("T_M_applied", _sum("T_M"), _APPLIED, "the torque the drive applies", "N·m",
+               kind="limit")  # fmt: skip
     # state updates: each reads only signals, inputs and its own state
     if observer:
         if digital:
