@@ -957,3 +957,24 @@ def test_an_infeasible_schedule_or_baseline_is_left_out() -> None:
                             "infeasible": "best attempt ..."}]}  # fmt: skip
     (own,) = designs_of(replace(table, meta=meta))
     assert own.schedule is None
+
+
+def test_stage_codegen_writes_a_folder_of_a_staged_output(tmp_path: Path) -> None:
+    """As ``srcdob run`` would call it: DIR/codegen/, the gains file named by its digest."""
+    import hashlib
+
+    from srcdob.io import staged_output
+    from srcdob.reports.codegen import stage_codegen
+
+    table = knee_table()
+    with staged_output(tmp_path / "run") as stage:
+        stage.folder("tuning").write_text("gains.json", to_json(table))
+        library = stage_codegen(stage.folder("codegen"), table, source="tuning/gains.json",
+                                check=False)  # fmt: skip
+    folder = tmp_path / "run" / "codegen"
+    assert sorted(p.name for p in folder.iterdir() if p.name != ".srcdob-output") == sorted(
+        library.about
+    )
+    digest = hashlib.sha256((tmp_path / "run" / "tuning" / "gains.json").read_bytes()).hexdigest()
+    assert digest in (folder / "srcdob_study.h").read_text()
+    assert "tuning/gains.json" in (folder / "README.md").read_text()
