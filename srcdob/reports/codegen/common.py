@@ -135,13 +135,42 @@ def plain(text: str) -> str:
     return "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in text).replace("*/", "* /")
 
 
+def _paragraphs(lines: Sequence[str]) -> list[tuple[str, bool]]:
+    """Lines as paragraphs ``(text, hanging)``: an empty line ends one; a line indented by
+    two spaces continues the one before as a hanging item; an unindented line continues an
+    unindented paragraph and starts a new one after a hanging item."""
+    out: list[tuple[str, bool]] = []
+    open_ = False
+    for line in lines:
+        if not line.strip():
+            out.append(("", False))
+            open_ = False
+        elif line.startswith("  ") and open_:
+            text, _ = out[-1]
+            out[-1] = (f"{text} {line.strip()}", True)
+        elif open_ and not out[-1][1]:
+            out[-1] = (f"{out[-1][0]} {line}", False)
+        else:
+            out.append((line, False))
+            open_ = True
+    return out
+
+
 def box(lines: Sequence[str]) -> list[str]:
-    """A block comment of ASCII lines (a long line wrapped, keeping its indent)."""
+    """A block comment of ASCII text: the lines reflowed as paragraphs (:func:`_paragraphs`)
+    to the width, hanging items indented by two spaces."""
     body: list[str] = []
-    for line in (ascii_text(line) for line in lines):
-        indent = line[: len(line) - len(line.lstrip())]
-        wrapped = textwrap.wrap(line, WIDTH - 3, subsequent_indent=indent, break_on_hyphens=False)
-        body += wrapped or [""]
+    for text, hanging in _paragraphs([ascii_text(line) for line in lines]):
+        if not text:
+            body.append("")
+            continue
+        body += textwrap.wrap(
+            text,
+            WIDTH - 3,
+            subsequent_indent="  " if hanging else "",
+            break_on_hyphens=False,
+            break_long_words=False,
+        )
     return ["/* " + body[0], *[(" * " + line).rstrip() for line in body[1:]], " */"]
 
 

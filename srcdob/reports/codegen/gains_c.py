@@ -122,6 +122,7 @@ def gains_header(design: Design, table: GainTable, n: Names, provenance: list[st
             "the schedules.",
             "",
             *provenance,
+            "",
             f"Designs: {design.source}.",
             "",
             f"{n.type('gains')} is one design (one gain set) for {n.base}_step(). The tuned rows",
@@ -129,10 +130,12 @@ def gains_header(design: Design, table: GainTable, n: Names, provenance: list[st
             f"whole J_L range; rows {M}_FIRST_BIN .. {M}_ROWS - 1 are the binned schedule",
             f"({bins} bins), chosen for a J_L by {n.base}_select_bin(). Between rows, switch",
             f"with {n.base}_switch(): bumpless (see {n.base}.h).",
+            "",
             f"{n.base}_design() computes a gain set from omega_C, omega_Q and the design load",
             "inertia J_Ln, as srcdob does (eq. (11), section IV, eq. (21)).",
             *(
                 [
+                    "",
                     f"{n.base}_schedule() is the interpolating schedule of gains.json",
                     "meta.scheduled: ln omega = sum_i c[i] x^i, x = ln(J_L/center)/half_span,",
                     "omega clipped to its search bounds, the gains designed with J_Ln = J_L. "
