@@ -20,7 +20,7 @@ from typing import NoReturn
 from srcdob._version import __version__
 from srcdob.errors import CheckFailed, InputError
 
-__all__ = ["COMMANDS", "main"]
+__all__ = ["COMMANDS", "FLAGS", "main"]
 
 # name -> one-line help; the module is srcdob.commands.<name>
 COMMANDS: dict[str, str] = {
@@ -36,6 +36,18 @@ COMMANDS: dict[str, str] = {
     "sweep": "tune over a grid of study settings (design sweeps) on local processes or Dask",
     "synth": "synthetic identification data (frequency response or chirp log) from a study",
     "codegen": "C99 controller code for the drive from a gains.json, with its proof harness",
+}
+
+
+# the library's parameter names -> the flags that give them (a command module may add its own
+# as FLAGS): library errors name the parameter, the command line the flag
+FLAGS: dict[str, str] = {
+    "workers": "--workers",
+    "scheduler": "--scheduler",
+    "grid": "--grid",
+    "out": "--out",
+    "formats": "--formats",
+    "run_dir": "--from",
 }
 
 
@@ -98,7 +110,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         with _numerics(args.command):
             return int(module.run(args))
     except InputError as err:
-        print(f"srcdob {args.command}: error: {err}", file=sys.stderr)
+        flags = {**FLAGS, **getattr(module, "FLAGS", {})}
+        print(f"srcdob {args.command}: error: {err.renamed(flags)}", file=sys.stderr)
         return 2
     except CheckFailed as err:
         print(f"srcdob {args.command}: {err}", file=sys.stderr)

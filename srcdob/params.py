@@ -158,7 +158,7 @@ def knee_params() -> TwoInertiaParams:
 
 @dataclass(frozen=True)
 class Implementation:
-    """How the controller runs on the drive (DESIGN.md, "Default digital implementation").
+    """How the controller runs on the drive (docs/design.md, "The digital implementation").
 
     ``sample_time`` T_s in s; ``delay_samples``: samples between measuring and applying the
     torque; ``torque_limit``: motor torque saturation in N·m (``None``: none);
@@ -166,7 +166,7 @@ class Implementation:
     quantisation in simulations (``None``: ideal).
 
     ``observer``: the digital observer's velocity form. ``"velocity"`` (the default of
-    DESIGN.md) is d̂ = Q(T_M + ω_Q p) − ω_Q p with Q exact for a held input; its nominalised
+    docs/design.md) is d̂ = Q(T_M + ω_Q p) − ω_Q p with Q exact for a held input; its nominalised
     plant is (1 − e^(−ω_Q T_s))/(ω_Q T_s)·(1/s²) at low frequency (0.83 at ω_Q = 600·2π rad/s
     and 10 kHz). ``"matched"`` uses the gain w = (1 − e^(−ω_Q T_s))/T_s in place of ω_Q, so that
     d̂ = Q(T_M − Δp/T_s) compares the torque with the momentum change over the sample (exact
@@ -388,22 +388,23 @@ def parse_study(data: Mapping[str, Any]) -> Study:
     )
 
 
-def load_study(path: str | Path | None = None) -> Study:
-    """Load a TOML study file; ``None`` gives the built-in knee study (Table I)."""
+def load_study(path: str | Path | None = None, *, field: str = "path") -> Study:
+    """Load a TOML study file; ``None`` gives the built-in knee study (Table I). Errors about
+    the file name ``field`` (the command line passes ``--config``)."""
     if path is None:
         text = resources.files("srcdob").joinpath("data/knee.toml").read_text(encoding="utf-8")
         source = "built-in knee study"
     else:
         from srcdob.io import STUDY_FILE_LIMIT, read_text_file
 
-        text = read_text_file(path, "--config", STUDY_FILE_LIMIT, "study")
+        text = read_text_file(path, field, STUDY_FILE_LIMIT, "study")
         source = str(path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise InputError("--config", source, f"not valid TOML ({err})") from None
+        raise InputError(field, source, f"not valid TOML ({err})") from None
     except RecursionError:
-        raise InputError("--config", source, "not valid TOML (nested too deeply)") from None
+        raise InputError(field, source, "not valid TOML (nested too deeply)") from None
     return parse_study(data)
 
 

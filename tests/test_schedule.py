@@ -14,9 +14,9 @@ import pytest
 from srcdob.optimise.schedule import ScheduledDesign, neighbour_jumps, tune_schedule
 from srcdob.optimise.tables import GainTable
 from srcdob.optimise.tune import evaluate, tune_range, with_spec
-from srcdob.optimise.writers import schedule_csv, to_c_header
 from srcdob.params import default_study
 from srcdob.pipeline import tuning_spec
+from srcdob.reports.gain_tables import schedule_csv, to_c_header
 
 STUDY = default_study()
 SPEC = tuning_spec(STUDY)
@@ -74,7 +74,7 @@ def test_omega_follows_the_coefficients(design: ScheduledDesign) -> None:
 
 
 def _table_with(design: ScheduledDesign) -> GainTable:
-    from srcdob.pipeline import _gain_row
+    from srcdob.pipeline import gain_row
 
     robust = tune_range(STUDY, with_spec(SPEC, multistart=1))
     return GainTable(
@@ -82,7 +82,7 @@ def _table_with(design: ScheduledDesign) -> GainTable:
         STUDY.uncertainty,
         STUDY.implementation,
         SPEC.controller,
-        (_gain_row(robust, STUDY),),
+        (gain_row(robust, STUDY),),
         {"scheduled": design.as_dict()},
     )
 
