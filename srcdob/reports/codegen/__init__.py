@@ -31,7 +31,8 @@ def stage_codegen(
     """Stage the C library of ``table`` (:func:`generate` with these arguments) into
     ``stage``, every file at the top of that folder, and return it.
 
-    As a stage of ``srcdob run``, after the tuning stage and from its result::
+    As a stage of ``srcdob run``, after the tuning stage and from its result
+    (:class:`srcdob.pipeline.Tuning`), beside :func:`srcdob.reports.outputs.write_tuning`::
 
         library = stage_codegen(stage.folder("codegen"), tuning.table,
                                 source="tuning/gains.json")
@@ -39,16 +40,20 @@ def stage_codegen(
     writes ``DIR/codegen/`` (about 1 s on the default study, most of it the single-precision
     margins; ``check=False`` skips them). ``digest=None`` is the SHA-256 of
     :func:`srcdob.optimise.tables.to_json` of the table, which is the byte content of the
-    ``tuning/gains.json`` that :func:`srcdob.reports.outputs.write_tuning` stages beside it,
-    so every generated file names that file exactly. For a robot, one library per joint into
-    ``DIR/<joint>/codegen/`` with ``prefix=f"srcdob_{name}"`` (``-`` as ``_``) keeps the
-    joints' symbols apart, so that they link into one firmware.
+    ``tuning/gains.json`` that ``write_tuning`` stages, so every generated file names that
+    file exactly. For a robot, one library per joint into ``DIR/<joint>/codegen/`` with
+    ``prefix=f"srcdob_{name}"`` (``-`` as ``_``) keeps the joints' symbols apart, so that
+    they link into one firmware. Nothing here reads or writes outside ``stage``; the same
+    table gives the same bytes.
 
-    The report's gains section lists ``library.about`` (file name → what it holds, in name
-    order; the same list is ``codegen.json`` ``files``) as a table of ``codegen/<name>`` and
-    its line, and may quote ``library.check`` (:class:`srcdob.reports.codegen.check.
-    PrecisionRow`: the margins with the numbers in single precision) from
-    ``codegen.json`` ``single_precision_margins``.
+    The report's gains section (:mod:`srcdob.reports.report.gains`) lists the files from the
+    returned library, which the run's results should carry (the report computes nothing):
+    ``library.about`` maps each file name, in name order, to one line on what it holds (the
+    same list is ``codegen.json`` ``files``) — a table of ``codegen/<name>`` and that line —
+    and ``library.check`` (:class:`srcdob.reports.codegen.check.PrecisionRow`, ``as_dict()``;
+    also ``codegen.json`` ``single_precision_margins``) gives the margins with the numbers
+    rounded to single precision, whose largest relative change (``largest_change()``) is the
+    one number worth quoting.
     """
     library = generate(table, prefix=prefix, source=source, digest=digest, check=check)
     for name, text in library.files.items():
