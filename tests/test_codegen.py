@@ -161,23 +161,21 @@ def knee_table() -> GainTable:
 @functools.cache
 def _sanitizers() -> tuple[str, ...]:
     """``-fsanitize=address,undefined`` where this compiler and system run it."""
+    import tempfile
+
     flags = ("-fsanitize=address,undefined",)
-    root = Path(__file__).resolve().parent
-    probe = root / ".codegen_probe"
-    try:
-        src = probe.with_suffix(".c")
+    with tempfile.TemporaryDirectory() as folder:
+        src, exe = Path(folder) / "probe.c", Path(folder) / "probe"
         src.write_text("int main(void) { return 0; }\n")
-        command = [CC or "cc", *flags, str(src), "-o", str(probe)]
-        built = subprocess.run(command, capture_output=True, check=False)
-        ok = (
-            built.returncode == 0
-            and subprocess.run([str(probe)], capture_output=True, check=False).returncode == 0
-        )
-    except OSError:
-        ok = False
-    finally:
-        for path in (probe, probe.with_suffix(".c")):
-            path.unlink(missing_ok=True)
+        try:
+            command = [CC or "cc", *flags, str(src), "-o", str(exe)]
+            built = subprocess.run(command, capture_output=True, check=False)
+            ok = (
+                built.returncode == 0
+                and subprocess.run([str(exe)], capture_output=True, check=False).returncode == 0
+            )
+        except OSError:
+            ok = False
     return flags if ok else ()
 
 
