@@ -12,6 +12,7 @@ if TYPE_CHECKING:
     from srcdob.io import StagedOutput
     from srcdob.params import Study
     from srcdob.pipeline import StudyResults
+    from srcdob.reports.codegen.library import Library
 
 __all__ = [
     "add_quiet",
@@ -81,6 +82,7 @@ def stage_study_report(
     progress: StageDisplay | None = None,
     *,
     sweep: list[dict[str, Any]] | None = None,
+    codegen: Library | None = None,
 ) -> list[str]:
     """Build the report of ``results`` and add its files to ``stage`` (the step ``srcdob run``
     ends with); their names, none when no stage produced a result. ``sweep``: the sections of
@@ -92,7 +94,13 @@ def stage_study_report(
     text, source = study_source(results.study, getattr(args, "config", None))
     if progress is not None:
         progress.started("report")
-    data = report_data(results, study_text=text, source=source, command=command_line(command, args))
+    data = report_data(
+        results,
+        study_text=text,
+        source=source,
+        command=command_line(command, args),
+        codegen=codegen,
+    )
     data = with_sweep(data, sweep)
     before = set(stage.names)
     stage_report(stage, roundtrip(data))

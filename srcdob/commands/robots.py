@@ -26,6 +26,7 @@ from srcdob.robot import Robot
 
 if TYPE_CHECKING:
     from srcdob.pipeline import StudyResults
+    from srcdob.reports.codegen.library import Library
 
 __all__ = ["add_workers", "check_robot", "report_robot", "run_robot", "tune_robot"]
 
@@ -87,8 +88,17 @@ def _warnings(robot: Robot) -> None:
             print(f"warning: joint[{name}]: {note}", file=sys.stderr)
 
 
+def _prefix(joint: str) -> str:
+    """The C prefix of a joint's library (its symbols apart from the other joints')."""
+    return f"srcdob_{joint.replace('-', '_')}"
+
+
 def _joint_report(
-    results: StudyResults, name: str, args: argparse.Namespace, command: str
+    results: StudyResults,
+    name: str,
+    args: argparse.Namespace,
+    command: str,
+    codegen: Library | None = None,
 ) -> dict[str, Any] | None:
     from srcdob.commands.reporting import command_line
     from srcdob.reports.report import has_content, report_data, roundtrip
@@ -99,6 +109,7 @@ def _joint_report(
         results,
         source=f"joint {name} of the robot file {args.config} (its merged tables below)",
         command=command_line(command, args),
+        codegen=codegen,
     )
     return roundtrip(data)
 
@@ -182,16 +193,27 @@ def run_robot(args: argparse.Namespace, robot: Robot) -> int:
                     if stage != "compare":
                         show.echo(f"== srcdob {stage}")
 
+                made: list[Any] = []
+
                 def finished(
-                    stage: str, result: Any, show: StageDisplay = show, view: Any = folder
+                    stage: str,
+                    result: Any,
+                    *,
+                    show: StageDisplay = show,
+                    view: Any = folder,
+                    made: list[Any] = made,
+                    prefix: str = _prefix(name),
                 ) -> None:
-                    write_stage(view, stage, result, show)
+                    library = write_stage(view, stage, result, show, prefix=prefix)
+                    if library is not None:
+                        made.append(library)
                     show.finished(stage, result)
 
                 res = run_study(
                     study, skip=args.skip, started=started, finished=finished, progress=show.step
                 )
-            _joint_done(res, name, folder, args, results=results, reports=reports)
+            codegen = made[0] if made else None
+            _joint_done(res, name, folder, args, results=results, reports=reports, codegen=codegen)
         summary = _robot_run_files(files, robot, results, reports, args)
     return _done(args, files, int(summary["exit_code"]))
 
@@ -204,12 +226,13 @@ def _joint_done(
     *,
     results: list[StudyResults],
     reports: list[tuple[str, dict[str, Any]]],
+    codegen: Library | None = None,
 ) -> None:
     """A joint's run is over: keep its results, stage its own report."""
     from srcdob.reports.report import stage_report
 
     results.append(res)
-    data = _joint_report(res, name, args, "run")
+    data = _joint_report(res, name, args, "run", codegen)
     if data is not None:
         stage_report(folder, data)
         reports.append((name, data))
@@ -247,8 +270,8 @@ def _run_robot_parallel(args: argparse.Namespace, robot: Robot, workers: int) ->
                 print(f"srcdob run: {outcome}", file=sys.stderr)
                 res = StudyResults(study=study, failures={"run": str(outcome)})
             folder = files.folder(name)
-            replay(res, folder)
-            _joint_done(res, name, folder, args, results=results, reports=reports)
+            codegen = replay(res, folder, prefix=_prefix(name))
+            _joint_done(res, name, folder, args, results=results, reports=reports, codegen=codegen)
         summary = _robot_run_files(files, robot, results, reports, args)
     return _done(args, files, int(summary["exit_code"]))
 

@@ -68,14 +68,19 @@ def run(args: argparse.Namespace) -> int:
             if stage != "compare":
                 show.echo(f"== srcdob {stage}")
 
+        made: list[Any] = []
+
         def finished(stage: str, result: Any) -> None:
-            write_stage(files, stage, result, show)
+            library = write_stage(files, stage, result, show)
+            if library is not None:
+                made.append(library)
             show.finished(stage, result)
 
         results = run_study(
             study, skip=args.skip, started=started, finished=finished, progress=show.step
         )
-        stage_study_report(results, files, args, "run", show)  # report.html, .pdf
+        codegen = made[0] if made else None
+        stage_study_report(results, files, args, "run", show, codegen=codegen)  # report files
     for name in sorted({n.split("/")[0] for n in files.names}):
         print(f"wrote {Path(args.out, name).as_posix()}", file=sys.stderr)
     code = results.exit_code

@@ -13,6 +13,7 @@ if TYPE_CHECKING:
     from srcdob.commands.progress import Display
     from srcdob.io import StagedOutput
     from srcdob.pipeline import StudyResults
+    from srcdob.reports.codegen.library import Library
 
 __all__ = ["FOLDERS", "replay", "write_stage"]
 
@@ -36,21 +37,25 @@ _FIELDS = {
 }
 
 
-def write_stage(files: StagedOutput, stage: str, result: Any, show: Display) -> None:
-    """Stage the files of a finished stage and print what its own command prints."""
+def write_stage(
+    files: StagedOutput, stage: str, result: Any, show: Display, *, prefix: str = "srcdob"
+) -> Library | None:
+    """Stage the files of a finished stage and print what its own command prints; after the
+    tuning, also the C library of its designs into ``codegen/`` (``prefix`` in front of every
+    C name; :func:`srcdob.reports.codegen.stage_codegen`), which is returned for the report."""
     from srcdob.reports import outputs
 
     if isinstance(result, CheckFailed):  # e.g. an infeasible tuning spec: report, go on
         show.echo(f"srcdob {stage}: {result}", sys.stderr)
-        return
+        return None
     if stage == "compare":  # the report's: nothing to write or print
-        return
+        return None
     if result is None:
         show.echo(f"== srcdob {stage}: skipped (it needs the output of a failed stage)")
-        return
+        return None
     if stage == "verify":
         show.echo(outputs.verification_text(result))
-        return
+        return None
     folder = files.folder(FOLDERS[stage])
     if stage == "derive":
         outputs.write_derivation(folder, result)
@@ -67,23 +72,36 @@ def write_stage(files: StagedOutput, stage: str, result: Any, show: Display) -> 
             names = ", ".join(result.unstable)
             show.echo(f"srcdob simulate: unstable on the true plant: {names}", sys.stderr)
     elif stage == "tune":
+        from srcdob.reports.codegen import stage_codegen
+
         outputs.write_tuning(folder, result)
         show.echo(outputs.tuning_text(result))
+        library = stage_codegen(
+            files.folder("codegen"), result.table, prefix=prefix, source="tuning/gains.json"
+        )
+        show.echo(
+            f"codegen: the C99 controller library of the tuned designs, {len(library.files)} files"
+        )
+        return library
     else:
         outputs.write_certificates(folder, result)
         show.echo(outputs.certificates_text(result))
+    return None
 
 
-def replay(results: StudyResults, view: StagedOutput) -> None:
+def replay(results: StudyResults, view: StagedOutput, *, prefix: str = "srcdob") -> Library | None:
     """The files and texts of a joint's finished stages, as ``srcdob run`` writes them while
-    they finish (in the order they ran)."""
+    they finish (in the order they ran); the C library of its tuning, if any."""
     from srcdob.commands.progress import Display
 
     show = Display(quiet=True)
+    library = None
     for stage in results.stages:
         if stage != "compare":
             show.echo(f"== srcdob {stage}")
         if stage in results.failures:
-            write_stage(view, stage, CheckFailed(results.failures[stage]), show)
+            write_stage(view, stage, CheckFailed(results.failures[stage]), show, prefix=prefix)
         else:
-            write_stage(view, stage, getattr(results, _FIELDS[stage]), show)
+            made = write_stage(view, stage, getattr(results, _FIELDS[stage]), show, prefix=prefix)
+            library = made if made is not None else library
+    return library

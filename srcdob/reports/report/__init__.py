@@ -72,6 +72,7 @@ from srcdob.reports.report.text import User, fmt, report_time, rich
 
 if TYPE_CHECKING:
     from srcdob.pipeline import StudyResults
+    from srcdob.reports.codegen.library import Library
 
 __all__ = [
     "FORMAT",
@@ -112,17 +113,19 @@ def report_data(
     source: str | None = None,
     command: str = "srcdob run",
     date: _dt.datetime | None = None,
+    codegen: Library | None = None,
 ) -> dict[str, Any]:
     """The report's data (see :mod:`srcdob.reports.document`) from the pipeline's results.
 
     ``study_text``: the study file as read (default: the study as TOML); ``source``: where it
     came from (a path, or the built-in study); ``command``: the command line that made the run;
-    ``date``: the report's date (default :func:`report_time`)."""
+    ``date``: the report's date (default :func:`report_time`); ``codegen``: the C library
+    ``srcdob run`` wrote into ``codegen/`` (the gains section lists its files)."""
     date = date if date is not None else report_time()
     study = results.study
     text = study_text if study_text is not None else reproducibility.canonical_toml(study)
     where = source if source is not None else "the study object given to the library"
-    b = Context(results)
+    b = Context(results, codegen)
     summary.build_summary(b)
     plant.build_plant(b, where)
     derivation.build_derivation(b)

@@ -10,6 +10,7 @@ from srcdob.io import dumps_json
 
 if TYPE_CHECKING:
     from srcdob.pipeline import StudyResults
+    from srcdob.reports.codegen.library import Library
     from srcdob.reports.document import Block
 
 __all__ = ["Context"]
@@ -18,8 +19,9 @@ __all__ = ["Context"]
 class Context:
     """The results being reported and the sections built so far."""
 
-    def __init__(self, results: StudyResults) -> None:
+    def __init__(self, results: StudyResults, codegen: Library | None = None) -> None:
         self.r = results
+        self.codegen = codegen
         self.study = results.study
         self.sections: list[dict[str, Any]] = []
         self.gains: dict[str, Any] | None = None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 from srcdob.reports.document import Block
@@ -102,6 +103,7 @@ def build_gains(ctx: Context) -> None:
         ),
     ]
     blocks += schedule_blocks(r.tuning)
+    blocks += codegen_blocks(ctx)
     ctx.section("gains", "Gain tables", blocks)
 
 
@@ -169,6 +171,49 @@ def schedule_blocks(tuning: Tuning) -> list[Block]:
             ],
             rows,
             "rrrrrrrr",
+            size="small",
+        ),
+    ]
+
+
+def codegen_blocks(ctx: Context) -> list[Block]:
+    """The C library of the tuned designs that ``srcdob run`` wrote into ``codegen/``: its
+    files and what each holds, and what a single-precision build changes."""
+    library = ctx.codegen
+    if library is None:
+        return [
+            t.p(
+                "Controller code for the drive: srcdob run writes the C99 library of these "
+                "designs into codegen/; srcdob codegen --gains tuning/gains.json --out DIR "
+                "writes it from the gain table alone."
+            )
+        ]
+    rows = [[f"codegen/{name}", about] for name, about in library.about.items()]
+    changes = [row.largest_change() for row in library.check]
+    finite = [c for c in changes if not math.isnan(c)]
+    precision = (
+        f" With every number rounded to single precision (the float build), the margins of "
+        f"the {len(library.check)} checked design points change by at most "
+        f"{fmt(max(finite), 2)} relative (codegen/codegen.json)."
+        if finite
+        else ""
+    )
+    return [
+        t.p(
+            {"b": "Controller code for the drive. "},
+            "The C99 library that runs these designs on the drive: a step function per "
+            "controller that implements the digital controller exactly as it is analysed "
+            "here (same blocks, same arithmetic; double and float builds from one source), "
+            "the binned schedule with bumpless switching and the interpolating schedule, the "
+            "torque limit with anti-windup (codegen/README.md shows how to call it from a "
+            f"control interrupt).{precision}",
+        ),
+        t.table(
+            "codegen-files",
+            ["The generated files (regenerate rather than edit)."],
+            ["file", "what it holds"],
+            rows,
+            "ll",
             size="small",
         ),
     ]
