@@ -233,7 +233,8 @@ class Study:
     ``tuning`` holds the raw ``[tuning]`` table, validated by :mod:`srcdob.optimise`;
     ``warnings`` lists non-fatal remarks found while loading (e.g. a range that excludes the
     nominal value); ``source``: where the plant values come from (the ``[source]`` table that
-    ``srcdob fit`` writes, checked by :func:`parse_source`; empty: not stated).
+    ``srcdob fit`` writes, checked by :func:`parse_source`; empty: not stated); ``text``: the
+    file as it was read (``None`` for a study made in code).
     """
 
     name: str
@@ -243,6 +244,9 @@ class Study:
     tuning: Mapping[str, Any] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     source: Mapping[str, Any] = field(default_factory=dict)
+    # the study file as it was read, once, at the start (None: built in code); the report
+    # shows this text and its SHA-256, whatever happens to the file later
+    text: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -399,13 +403,26 @@ def load_study(path: str | Path | None = None, *, field: str = "path") -> Study:
 
         text = read_text_file(path, field, STUDY_FILE_LIMIT, "study")
         source = str(path)
+    return replace(parse_study(loads_toml(text, field, source)), text=text)
+
+
+MAX_TOML_KEYS = 10_000  # a study needs a few dozen, a robot of 64 joints a few thousand
+
+
+def loads_toml(text: str, field: str, source: str) -> dict[str, Any]:
+    """A study or robot file's TOML, or an :class:`InputError` naming ``field``: not valid,
+    nested too deeply, or with more than :data:`MAX_TOML_KEYS` keys (counted before parsing,
+    so that no document can keep the parser or the checks busy for long)."""
+    if text.count("=") > MAX_TOML_KEYS:
+        raise InputError(
+            field, source, f"more than {MAX_TOML_KEYS} keys: not a study or robot file"
+        )
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise InputError(field, source, f"not valid TOML ({err})") from None
     except RecursionError:
         raise InputError(field, source, "not valid TOML (nested too deeply)") from None
-    return parse_study(data)
 
 
 def default_study() -> Study:
