@@ -304,7 +304,13 @@ def fit_figure(result: FitResult) -> Figure:
     ratio = at_data / H
     res_mag = -20 * np.log10(np.abs(ratio))
     res_ph = -np.rad2deg(np.angle(ratio))
-    label = "data" if not result.friction else "data (friction taken out)"
+    label = "data"
+    if result.friction is not None:
+        label = (
+            "data (friction and distortion taken out)"
+            if result.cubic is not None
+            else ("data (friction taken out)")
+        )
     style: dict[str, Any] = {"s": 6, "color": "tab:blue", "label": label, "zorder": 2}
     out: dict[str, Any] = {
         "s": 10,
