@@ -22,7 +22,7 @@ Each test gives a :class:`CheckOutcome`; the fit passes when every one does (:cl
 * **held out** — a quarter of the points (every fourth, across the band) left out, the model
   refitted on the rest and asked to reproduce them within :data:`RATIO_LIMIT` of the noise.
 * **determined** — J_M, J_L and K with relative standard errors at most
-  :data:`srcdob.optimise.fit.POORLY_DETERMINED` (B_M and B_L may be poorly determined: a
+  :data:`srcdob.optimise.fit_summary.POORLY_DETERMINED` (B_M and B_L may be poorly determined: a
   warning).
 * **linear torque** (a log) — the cubic distortion term of :mod:`srcdob.spectral` within 3
   standard errors of zero or below 0.01: a saturating drive or a clipped torque scales the

@@ -1,0 +1,120 @@
+"""The weights of an identification fit, and the state of one fit while it runs.
+
+Weights: ``γ²/(1 − γ²)`` from the (equivalent) coherence when the data have it
+(:func:`coherence_weight`), else one weight for the magnitude and one for the phase from the
+residuals' spread (:func:`spread_weights`); :func:`find_outliers` marks the points the second
+pass leaves out. :class:`FitState` holds what :func:`srcdob.optimise.fit.fit_frequency_response`
+shares between its stages (not part of the result).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from srcdob.identify import FrequencyData
+from srcdob.optimise.fit_problem import FitProblem
+from srcdob.optimise.fit_result import Weights
+
+__all__ = ["OUTLIER", "FitState", "coherence_weight", "find_outliers", "spread_weights"]
+
+FloatArray = NDArray[np.float64]
+
+_MAX_WEIGHT = 100.0  # γ²/(1 − γ²) at most (γ² = 0.99): an estimated coherence near one says little
+_SIGMA_FLOOR = 1e-7  # ln-magnitude / radian spread below which data count as noise-free
+OUTLIER = 6.0  # robust standard deviations beyond which a point is left out of the second pass
+_OUTLIER_FLOOR = 0.05  # ... and its own error exceeds this (ln or rad: 0.43 dB, 2.9°)
+
+
+# ---------------------------------------------------------------------------------------------
+# weights
+
+
+def coherence_weight(data: FrequencyData) -> FloatArray | None:
+    """``γ²/(1 − γ²)`` per point (at most :data:`_MAX_WEIGHT`), normalised to a mean of one;
+    ``None`` when the data have no coherence."""
+    if data.coherence is None:
+        return None
+    g = np.clip(data.coherence, 0.0, 1.0)
+    w = np.minimum(g / np.maximum(1.0 - g, 1e-300), _MAX_WEIGHT)
+    return np.asarray(w / max(float(np.mean(w)), 1e-300), dtype=float)
+
+
+def _pair(base: FloatArray, sm: float, sp: float) -> Weights:
+    """Weights ``base/σ²`` for each part, normalised so that the larger is about one (the
+    objective is then on the scale of the residuals: noise-free data give a tiny one)."""
+    sm, sp = max(sm, _SIGMA_FLOOR), max(sp, _SIGMA_FLOOR)
+    top = max(1 / sm**2, 1 / sp**2)
+    return base / (sm**2 * top), base / (sp**2 * top)
+
+
+def spread_weights(problem: FitProblem, x: FloatArray, base: FloatArray) -> Weights:
+    """One weight for the magnitude and one for the phase: the inverse residual variances."""
+    ones = (np.ones(base.size), np.ones(base.size))
+    r = problem.residuals(x, ones)
+    m = base.size
+    used = base > 0
+    sm = float(np.sqrt(np.mean(r[:m][used] ** 2)))
+    sp = float(np.sqrt(np.mean(r[m:][used] ** 2)))
+    return _pair(base, sm, sp)
+
+
+def find_outliers(problem: FitProblem, x: FloatArray, weights: Weights) -> NDArray[np.bool_]:
+    """Points whose weighted residual (magnitude or phase) exceeds :data:`OUTLIER` robust
+    standard deviations and whose own error exceeds :data:`_OUTLIER_FLOOR`; none when more
+    than a fifth of the points would be."""
+    r = problem.residuals(x, weights)
+    m = r.size // 2
+    flagged = np.zeros(m, dtype=bool)
+    for part, w in zip((r[:m], r[m:]), weights, strict=True):
+        used = w > 0
+        sigma = 1.4826 * float(np.median(np.abs(part[used]))) if used.any() else 0.0
+        raw = np.abs(part) / np.sqrt(np.maximum(w, 1e-300))
+        flagged |= used & (np.abs(part) > OUTLIER * sigma) & (raw > _OUTLIER_FLOOR)
+    if flagged.sum() > m / 5:
+        return np.zeros(m, dtype=bool)
+    return flagged
+
+
+# ---------------------------------------------------------------------------------------------
+# the state of one fit
+
+
+@dataclass
+class FitState:
+    """The state of one fit while it runs (not part of the result): the problem on all points
+    and on the subset ``idx`` of at most ``_SEARCH_POINTS`` (:mod:`srcdob.optimise.fit`),
+    spread in log-frequency, that the delay search and the profile use."""
+
+    data: FrequencyData
+    problem: FitProblem
+    sub: FitProblem
+    idx: NDArray[np.intp]
+    base: FloatArray
+    coherence: FloatArray | None
+    noise: tuple[float, float]
+    step: int
+    delay: float | None
+    bound: float
+    reference: FloatArray | None = None  # the start of the winning refinement (the bounds)
+
+    def delay_range(self) -> tuple[float, float]:
+        if self.delay is not None:
+            return self.delay, self.delay
+        return -self.bound, self.bound
+
+    def bounds(
+        self, x0: FloatArray, delay: tuple[float, float] | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        ref = x0 if self.reference is None else self.reference
+        return self.problem.bounds(ref, delay=delay or self.delay_range(), fixed_friction=None)
+
+    def search_weights(self) -> Weights:
+        if self.coherence is not None:
+            return self.base, self.base
+        return _pair(self.base, *self.noise)
+
+    def on_sub(self, weights: Weights) -> Weights:
+        return weights[0][self.idx], weights[1][self.idx]
