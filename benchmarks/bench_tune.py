@@ -13,7 +13,13 @@ grid-frequency Ms or disk margin already breaks the limits is skipped without th
 
 Run: ``.venv/bin/python benchmarks/bench_tune.py``.
 
-``--compare``: one :func:`optimise.tune.tune_range` (default study, whole range) in-process,
+``--compare-cli``: ``srcdob tune`` on the default study as a user runs it (a fresh process,
+imports included), previous version against this one, interleaved ``--rounds`` rounds; this
+version also without the Pareto front (``pareto_points = 0`` in a study file that is otherwise
+the default study), so that the front's cost is reported separately; medians and ratios.
+
+``--compare``: one :func:`optimise.tune.tune_range` (default study, whole range, the classical
+objective ``"disturbance"`` in both versions) in-process,
 previous version against this one (:mod:`_compare`; ``BASE_PYTHON`` names the previous
 version's interpreter): fresh interpreters, interleaved ``--rounds`` rounds, each a warm-up and
 ``--calls`` timed calls; medians, extremes and the ratio; the tuned gains and runs of old and
@@ -31,15 +37,17 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from srcdob.controllers import make_controller
 from srcdob.optimise.config import TuningSpec, geometric_bins
 from srcdob.optimise.objective import LoopModel, exact_disturbance
+from srcdob.optimise.problem import Problem
 from srcdob.optimise.robustness import Box, samples_of
-from srcdob.optimise.tune import _Problem, evaluate, objective_value, tune_range
-from srcdob.params import default_study
+from srcdob.optimise.tune import evaluate, objective_value, tune_range
+from srcdob.params import Study, default_study
 
 
 def _tune_once() -> float:
@@ -58,13 +66,18 @@ def _tune_once() -> float:
     return elapsed
 
 
+def _classical(study: Study) -> TuningSpec:
+    """The study's spec with the classical objective, whose exact value the grids score."""
+    return replace(TuningSpec.from_study(study), objective="disturbance")
+
+
 def _brute_force(
     points: int, J_L_range: tuple[float, float] | None = None, nominal_J_L: float | None = None
 ) -> tuple[float, tuple[float, float], float, int]:
     """Best feasible exact objective on a points x points log grid, where it is, wall time and
     the number of full constraint checks (range and nominal as :func:`tune_range` takes)."""
     study = default_study()
-    spec = TuningSpec.from_study(study)
+    spec = _classical(study)
     impl = study.implementation
     nominal = study.plant if nominal_J_L is None else study.plant.with_values(J_L=nominal_J_L)
     start = time.perf_counter()
@@ -79,7 +92,7 @@ def _brute_force(
         motor_weight=weight,
         b_mn_zero=spec.b_mn_zero,
     )
-    problem = _Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
+    problem = Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
     scored: list[tuple[float, tuple[float, float]]] = []
     for s in itertools.product(np.linspace(0, 1, points), repeat=2):
         violation, _, _ = problem.scan_point(s)
@@ -108,7 +121,8 @@ def main_bench() -> None:
         f"{[round(t, 2) for t in times]} (load average before: {load[0]:.2f})"
     )
     study = default_study()
-    spec = TuningSpec.from_study(study)
+    spec = _classical(study)  # the grids score the classical objective exactly
+    print("optimality of the classical objective (objective = 'disturbance'):")
     tune_range(study, spec)  # warm: imports, compiled placement gains, cached ZOH plants
     start = time.perf_counter()
     result = tune_range(study, spec)
@@ -160,7 +174,8 @@ def worker_tune_range(calls: int) -> None:
     import json
 
     study = default_study()
-    spec = TuningSpec.from_study(study)
+    # the classical objective in both versions (the previous one's default): like for like
+    spec = replace(TuningSpec.from_study(study), objective="disturbance")
     tune_range(study, spec)  # warm: imports, compiled placement gains, cached ZOH plants
     times, cpu = [], []
     for _ in range(calls):
@@ -172,6 +187,78 @@ def worker_tune_range(calls: int) -> None:
     gains = repr((c.omega_C, c.omega_Q, result.runs))
     answer = {"seconds": statistics.median(times), "cpu": statistics.median(cpu)}
     print(json.dumps({**answer, "times": times, "result": gains}))
+
+
+# the built-in default study as a file, with one [tuning] key
+_STUDY = """name = "knee"
+[plant]
+J_M = 4e-5
+B_M = 1e-5
+J_L = 0.1
+B_L = 10.0
+K = 1.05
+n = 120
+[uncertainty]
+J_L = [0.05, 0.3]
+[implementation]
+sample_time = 1e-4
+delay_samples = 1
+[tuning]
+"""
+
+
+def worker_cli(variant: str) -> None:
+    """``--worker-cli VARIANT``: one ``srcdob tune`` in a fresh process of this interpreter;
+    ``default``: the built-in study, ``no-front``: the same study with ``pareto_points = 0``."""
+    import json
+
+    with tempfile.TemporaryDirectory() as folder:
+        command = [sys.executable, "-m", "srcdob.cli", "tune", "--out", f"{folder}/out"]
+        if variant == "no-front":
+            config = f"{folder}/knee.toml"
+            with open(config, "w", encoding="utf-8") as f:
+                f.write(_STUDY + "pareto_points = 0\n")
+            command += ["--config", config]
+        start = time.perf_counter()
+        done = subprocess.run(command, capture_output=True, text=True, check=False)
+        elapsed = time.perf_counter() - start
+    if done.returncode != 0:
+        raise SystemExit(f"srcdob tune failed ({done.returncode}): {done.stderr}")
+    print(json.dumps({"seconds": elapsed}))
+
+
+def compare_cli(rounds: int) -> int:
+    """``srcdob tune`` old against new, and new without the front (module docstring)."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from _compare import interpreters, run_worker
+
+    load = os.getloadavg()[0]
+    pythons = interpreters()
+    runs: list[tuple[str, str, str]] = [(label, py, "default") for label, py in pythons.items()]
+    runs.append(("new, no front", pythons["new"], "no-front"))
+    times: dict[str, list[float]] = {label: [] for label, _, _ in runs}
+    for r in range(rounds):
+        for label, python, variant in runs if r % 2 == 0 else runs[::-1]:
+            result = run_worker(python, __file__, "cli", variant)
+            times[label].append(float(result["seconds"]))
+    print(
+        f"srcdob tune on the default study, wall s (fresh process, imports included); {rounds} "
+        f"rounds, interleaved (load average before {load:.2f})"
+    )
+    medians = {label: statistics.median(v) for label, v in times.items()}
+    for label, values in times.items():
+        print(
+            f"  {label:14s} median {medians[label]:7.2f}  min {min(values):7.2f}  "
+            f"max {max(values):7.2f}"
+        )
+    if "old" in medians:
+        print(
+            f"  ratio new/old {medians['new'] / medians['old']:.2f}, "
+            f"new without the front/old {medians['new, no front'] / medians['old']:.2f}"
+        )
+    front = medians["new"] - medians["new, no front"]
+    print(f"  the Pareto front: {front:.2f} s of the new median ({front / medians['new']:.0%})")
+    return 0
 
 
 def compare(rounds: int, calls: int) -> int:
@@ -198,13 +285,22 @@ def compare(rounds: int, calls: int) -> int:
 
 if __name__ == "__main__":
     if "--worker" in sys.argv:
-        worker_tune_range(int(sys.argv[sys.argv.index("--worker") + 1]))
+        argument = sys.argv[sys.argv.index("--worker") + 1]
+        if argument == "cli":
+            worker_cli(sys.argv[sys.argv.index("--worker") + 2])
+        else:
+            worker_tune_range(int(argument))
         raise SystemExit(0)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--compare", action="store_true", help="old vs new, one tune_range")
+    parser.add_argument(
+        "--compare-cli", action="store_true", help="old vs new, srcdob tune on the default study"
+    )
     parser.add_argument("--rounds", type=int, default=5, help="rounds per version (default 5)")
     parser.add_argument("--calls", type=int, default=3, help="timed calls per round")
     options = parser.parse_args()
+    if options.compare_cli:
+        raise SystemExit(compare_cli(options.rounds))
     if options.compare:
         raise SystemExit(compare(options.rounds, options.calls))
     main_bench()

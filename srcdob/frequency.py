@@ -38,6 +38,7 @@ __all__ = [
     "controller_blocks",
     "controller_response",
     "frequency_variable",
+    "reference_response",
 ]
 
 
@@ -176,3 +177,16 @@ def controller_response(par: ControllerParameters, x: Any) -> tuple[Any, Any]:
     if par.sample_time is None:
         return b.torque_M, b.torque_L
     return b.torque_M * b.delay, b.torque_L * b.delay
+
+
+def reference_response(par: ControllerParameters, x: Any) -> Any:
+    """The torque applied to the plant per reference ``r`` (the load angle's; the motor's is
+    ``n r``), the computation delay included: ``r`` enters the errors only, ``e_M = n r − θ_M``
+    and ``e_L = r − θ_L``, so through ``C_FB`` (and the observer's ``1/(1 − Q)``) but never the
+    momentum. Digital loops only (the ideal one also needs ``ṙ``)."""
+    b = controller_blocks(par, x)
+    per_r = -(par.n * b.error_M + b.error_L)
+    torque = b.feedback * per_r
+    if b.Q is not None:
+        torque = torque / (1 - b.Q)
+    return torque * b.delay

@@ -86,7 +86,13 @@ def _rows(n: int, offset: int, size: int) -> NDArray[np.float64]:
 
 
 def interconnect(
-    plant: StateSpace, ctrl: StateSpace, p: TwoInertiaParams, delay: int, closed: bool
+    plant: StateSpace,
+    ctrl: StateSpace,
+    p: TwoInertiaParams,
+    delay: int,
+    closed: bool,
+    *,
+    noise: bool = False,
 ) -> StateSpace:
     """Plant, controller and a ``delay``-sample shift register, loop closed or broken at the
     plant input (then the external input ``u`` replaces the applied torque, output ``L``).
@@ -96,19 +102,26 @@ def interconnect(
     :func:`srcdob.digital.controller_ss` without the delay (``extra_outputs=True`` for the
     closed loop's ``e_SRC`` and ``d_hat``).  :func:`closed_loop` and :func:`loop_transfer` are
     this with the plant and controller built for you; the tuner calls it directly to reuse a
-    controller over many plant samples.
+    controller over many plant samples. ``noise`` (closed loop) adds the inputs ``n_M``,
+    ``n_L``: measurement noise added to the angles the controller samples (the encoders'
+    quantisation), not to the plant's.
     """
     nxp, nxc = plant.A.shape[0], ctrl.A.shape[0]
     nX = nxp + nxc + delay
     externals = (["r", "d_M", "d_L"] + ["r_dot"] * ("r_dot" in ctrl.inputs)) if closed else ["u"]
+    if closed and noise:
+        externals += ["n_M", "n_L"]
     N = nX + len(externals)
     Xp, Xc, W = _rows(nxp, 0, N), _rows(nxc, nxp, N), _rows(delay, nxp + nxc, N)
     V = {name: _rows(len(externals), nX, N)[i] for i, name in enumerate(externals)}
     zero = np.zeros(N)
     Yp = plant.C @ Xp  # the plant has no feedthrough
+    sensed = {"theta_M": V.get("n_M", zero), "theta_L": V.get("n_L", zero)}
     Uc = np.array(
         [
-            Yp[plant.outputs.index(name)] if name in plant.outputs else V.get(name, zero)
+            Yp[plant.outputs.index(name)] + sensed.get(name, zero)
+            if name in plant.outputs
+            else V.get(name, zero)
             for name in ctrl.inputs
         ]
     )

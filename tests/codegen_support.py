@@ -33,8 +33,9 @@ FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 HARNESS = Path(__file__).with_name("codegen_harness.c")
 KNEE = knee_params()
 IMPL = Implementation()
-# the tuned knee of `srcdob tune` (README "What the default study gives"): the robust design,
-# two schedule bins far apart (a switch between them is a hard case) and the PID+DOB baseline
+# designs of the knee fixed here (those of `srcdob tune` under the classical objective
+# "disturbance"): a robust design, two schedule bins far apart (a switch between them is a hard
+# case) and a PID+DOB baseline
 ROBUST = (65.4524880896181, 483.25947306194143)
 BIN_1 = (712.7338, 781.2416)
 BIN_2 = (57.45385, 3399.379)

@@ -52,7 +52,11 @@ def test_summary_table_on_stdout(tuned: tuple[int, Path, str]) -> None:
     # first the search bounds the study did not give, derived from its 10 kHz sampling
     assert lines[0].startswith("omega_C_bounds = [31.4159, 1256.64] rad/s (not in [tuning]")
     assert lines[1].startswith("omega_Q_bounds = [62.8319, 9424.78] rad/s (not in [tuning]")
-    lines = lines[2:]
+    derived = [line.split(" = ")[0] for line in lines if "(not in [tuning]" in line]
+    # then the goals' settings the study did not give, each with its reason
+    for name in ("encoder_counts", "max_torque_noise", "goal_targets"):
+        assert name in derived
+    lines = lines[len(derived) :]
     for head in (
         "ω_C rad/s",
         "(Hz)",
@@ -75,11 +79,16 @@ def test_writes_every_table(tuned: tuple[int, Path, str]) -> None:
     names = sorted(p.name for p in out.iterdir() if p.name != ".srcdob-output")
     assert names == [
         "comparison.md",
+        "fig_pareto.pdf",
+        "fig_pareto.png",
+        "fig_pareto.svg",
         "gains.csv",
         "gains.h",
         "gains.json",
         "gains.md",
         "gains.tex",
+        "goals.md",
+        "pareto.csv",
         "schedule.csv",
     ]
     data = json.loads((out / "gains.json").read_text(encoding="utf-8"))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,7 @@ def test_empty_table_gives_the_defaults() -> None:
     assert spec == TuningSpec()
     assert (spec.controller, spec.objective, spec.bins, spec.b_mn_zero) == (
         "src+srcdob",
-        "disturbance",
+        "goals",
         4,
         True,
     )
@@ -40,7 +41,12 @@ def test_empty_table_gives_the_defaults() -> None:
 
 def test_default_study_is_accepted_with_its_timing() -> None:
     study = default_study()
-    assert TuningSpec.from_study(study) == TuningSpec()
+    spec = TuningSpec.from_study(study)
+    # the one setting the knee's scale changes: the torque-noise limit, 5 % of the 1 N·m step
+    assert spec.max_torque_noise == pytest.approx(0.05, rel=1e-12)
+    assert "max_torque_noise" in spec.derived
+    assert dict(spec.derived_notes)["max_torque_noise"].startswith("5% of")
+    assert replace(spec, max_torque_noise=math.inf) == TuningSpec()
 
 
 def test_study_file_section_is_parsed() -> None:

@@ -59,20 +59,20 @@ def test_check_raises_once_a_signal_was_recorded() -> None:
 def test_a_solve_that_swallows_ctrl_c_is_not_a_result(monkeypatch: pytest.MonkeyPatch) -> None:
     """IPOPT returns from an interrupted solve as if it had finished; the tuner does not go on
     with that point."""
-    from srcdob.optimise import tune
+    from srcdob.optimise import problem, tune
     from srcdob.params import default_study
     from srcdob.pipeline import tuning_spec
 
     study = default_study()
     calls = []
-    real = tune._Problem.solve
+    real = problem.Problem.solve
 
-    def interrupted_solve(self: tune._Problem, s: object, calibrate: bool = True) -> object:
+    def interrupted_solve(self: problem.Problem, s: object, calibrate: bool = True) -> object:
         calls.append(s)
         interrupt._pending.append(signal.SIGINT)  # what the handler records; IPOPT "returns"
         return real(self, s, calibrate)
 
-    monkeypatch.setattr(tune._Problem, "solve", interrupted_solve)
+    monkeypatch.setattr(problem.Problem, "solve", interrupted_solve)
     try:
         with pytest.raises(interrupt.Interrupted):
             tune.tune_range(study, tuning_spec(study))

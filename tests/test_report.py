@@ -169,9 +169,9 @@ def test_summary_comes_first_and_says_what_matters(built: Built) -> None:
     assert "Certificates" in text
     for label in ("paper, section IV", "tuned pid+dob", "paper (ωC = 30·2π"):
         assert label in text, label
-    # the default schedule jumps from ω_C ≈ 717 to ≈ 57 rad/s between bins 3 and 4
-    assert "differ strongly" in text
-    assert "factor 12.5" in text
+    # neighbouring bins far apart are said in words (the default goals keep them together)
+    jumps = built.results.tuning.table.meta.get("schedule_jumps", [])  # type: ignore[union-attr]
+    assert ("differ strongly" in text) == bool(jumps)
     assert "not moved by the feedback" in text  # the resonance SRC leaves undamped
 
 

@@ -19,7 +19,9 @@ from srcdob.pipeline import tuning_spec
 from srcdob.reports.gain_tables import schedule_csv, to_c_header
 
 STUDY = default_study()
-SPEC = tuning_spec(STUDY)
+# the classical objective, whose narrow-bin optima the schedule interpolates (issue 11); the
+# design goals' schedule, anchored at the robust design, is tested in tests/test_goals.py
+SPEC = with_spec(tuning_spec(STUDY), objective="disturbance")
 
 
 @pytest.fixture(scope="module")

@@ -15,11 +15,11 @@ from srcdob.controllers import PIDDOB, SRCDOB, make_controller, paper_controller
 from srcdob.errors import CheckFailed
 from srcdob.optimise.config import TuningSpec
 from srcdob.optimise.objective import LoopModel, exact_disturbance
+from srcdob.optimise.problem import Problem
 from srcdob.optimise.robustness import Box, modes_meet, samples_of
 from srcdob.optimise.tune import (
     TuningResult,
     _modes_pass,
-    _Problem,
     evaluate,
     tune_range,
     with_spec,
@@ -45,7 +45,9 @@ def test_surrogate_matches_exact_objective(label: str) -> None:
 
 @pytest.fixture(scope="module")
 def small() -> tuple[TuningSpec, TuningResult]:
-    spec = TuningSpec.from_mapping({"grid_points": 3, "multistart": 3}, IMPL)
+    spec = TuningSpec.from_mapping(
+        {"objective": "disturbance", "grid_points": 3, "multistart": 3}, IMPL
+    )
     return spec, tune_range(STUDY, spec)
 
 
@@ -60,7 +62,7 @@ def test_optimum_against_brute_force_grid(small: tuple[TuningSpec, TuningResult]
         horizon=spec.horizon,
         motor_weight=spec.effective_motor_weight(STUDY.plant.n),
     )
-    problem = _Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
+    problem = Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
     best = math.inf
     grid = np.linspace(0, 1, 13)
     for s in itertools.product(grid, grid):
@@ -95,7 +97,9 @@ def test_infeasible_spec_raises_check_failed() -> None:
 
 
 def test_pid_dob_steady_state_error_reported() -> None:
-    spec = TuningSpec.from_mapping({"controller": "pid+dob", "grid_points": 2}, IMPL)
+    spec = TuningSpec.from_mapping(
+        {"objective": "disturbance", "controller": "pid+dob", "grid_points": 2}, IMPL
+    )
     ev = evaluate(paper_controllers(STUDY.plant)["pid+dob"], STUDY, spec, refine=False)
     n, K = STUDY.plant.n, STUDY.plant.K
     assert_allclose(ev.steady_state_error, 1 / (n**2 * K), rtol=1e-6)
@@ -158,7 +162,9 @@ def test_batched_mode_check_decides_as_modes_meet(label: str, digital: bool) -> 
 def test_lazy_screening_keeps_the_starts() -> None:
     """Only as many scan points are screened as starts are needed: the starts are still the
     best-ranked scan points that pass the eigenvalue check (checked against all 49)."""
-    spec = TuningSpec.from_mapping({"grid_points": 3, "multistart": 3}, IMPL)
+    spec = TuningSpec.from_mapping(
+        {"objective": "disturbance", "grid_points": 3, "multistart": 3}, IMPL
+    )
     rng = (0.05, 0.0783)
     nominal = STUDY.plant.with_values(J_L=math.sqrt(rng[0] * rng[1]))
     plants = samples_of(Box.from_study(STUDY, rng), spec.grid_points)
@@ -170,7 +176,7 @@ def test_lazy_screening_keeps_the_starts() -> None:
         horizon=spec.horizon,
         motor_weight=spec.effective_motor_weight(STUDY.plant.n),
     )
-    problem = _Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
+    problem = Problem(model, spec, spec.max_Ms, spec.min_disk_margin)
     grid = [(i + 0.5) / 7 for i in range(7)]
     points = list(itertools.product(grid, grid))
     scores = [problem.scan_point(s) for s in points]

@@ -39,6 +39,7 @@ __all__ = [
     "TuningSpec",
     "geometric_bins",
     "geometric_points",
+    "goal_defaults",
     "max_decay_rate",
     "plant_defaults",
     "sampling_defaults",
@@ -46,7 +47,11 @@ __all__ = [
 ]
 
 TUNABLE_CONTROLLERS = ("src+srcdob", "pid+dob")
-OBJECTIVES = ("disturbance", "bandwidth", "mix")
+OBJECTIVES = ("goals", "disturbance", "bandwidth", "mix")
+# the soft goals of objective "goals" (srcdob.optimise.goals)
+SOFT_GOALS = ("load_step", "motor_step", "tracking", "torque_noise")
+DEFAULT_ENCODER_COUNTS = 65536  # a 16-bit motor encoder, when the study gives none
+NOISE_FRACTION = 0.05  # the default torque-noise limit: 5 % of the torque scale
 
 # constraint key -> (the gain-table field holding its worst case over a range, sense); the
 # names are also what a gain row's ``binding`` says, besides "omega_C_bounds.hi" etc. and "none"
@@ -218,7 +223,51 @@ def study_defaults(study: Study) -> tuple[dict[str, Any], dict[str, str]]:
     :func:`plant_defaults`, and why, for those a plant rule changed from the fixed value (the
     sampling rule is the same for every study and is not repeated)."""
     plant_values, why = plant_defaults(study)
-    return sampling_defaults(study.implementation.sample_time) | plant_values, why
+    goal_values, goal_why = goal_defaults(study)
+    values = sampling_defaults(study.implementation.sample_time) | plant_values | goal_values
+    return values, why | goal_why
+
+
+def goal_defaults(study: Study) -> tuple[dict[str, Any], dict[str, str]]:
+    """The defaults of the design goals that follow the study, when ``[tuning]`` does not
+    give them, and why (every one is listed in ``tune``'s output):
+
+    * ``encoder_counts``: the study's ``implementation.motor_encoder_counts``, else 65,536
+      (a 16-bit encoder);
+    * ``max_torque_noise``: 5 % of the torque scale, the study's ``torque_limit`` or else the
+      motor torque of the load step (``load_step_torque/n``, 1 N·m by default): quantisation
+      ripple above that is felt and heard;
+    * ``max_peak_torque``: the study's ``torque_limit`` (none without one).
+
+    >>> from srcdob.params import default_study
+    >>> goal_defaults(default_study())[0]
+    {'encoder_counts': 65536, 'max_torque_noise': 0.05}
+    """
+    impl, given = study.implementation, study.tuning
+    values: dict[str, Any] = {}
+    why: dict[str, str] = {}
+    if "encoder_counts" not in given:
+        counts = impl.motor_encoder_counts
+        values["encoder_counts"] = counts or DEFAULT_ENCODER_COUNTS
+        why["encoder_counts"] = (
+            "the study's implementation.motor_encoder_counts"
+            if counts
+            else "a 16-bit motor encoder (the study gives no implementation.motor_encoder_counts)"
+        )
+    step = given.get("load_step_torque", study.plant.n)
+    usable = isinstance(step, int | float) and not isinstance(step, bool) and step > 0
+    if "max_torque_noise" not in given and usable:
+        if impl.torque_limit is not None:
+            scale, what = impl.torque_limit, "the torque limit"
+        else:
+            scale = float(step) / study.plant.n
+            what = f"the motor torque of the load step ({scale:.4g} N·m)"
+        values["max_torque_noise"] = NOISE_FRACTION * scale
+        why["max_torque_noise"] = f"{NOISE_FRACTION:.0%} of {what}: ripple above that is felt"
+    if "max_peak_torque" not in given and impl.torque_limit is not None:
+        values["max_peak_torque"] = impl.torque_limit
+        why["max_peak_torque"] = "the study's implementation.torque_limit"
+    return values, why
 
 
 def max_decay_rate(sample_time: float, delay_samples: int) -> float:
@@ -349,7 +398,7 @@ class TuningSpec:
     """
 
     controller: str = "src+srcdob"
-    objective: str = "disturbance"
+    objective: str = "goals"
     motor_weight: float | None = None
     mix_weight: float = 0.5
     horizon: float = 1.0
@@ -365,6 +414,22 @@ class TuningSpec:
     grid_points: int = 9
     multistart: int = 6
     b_mn_zero: bool = True
+    # design goals (objective "goals"; srcdob.optimise.goals): the soft goals traded off, their
+    # weights and targets (in the goal's unit; absent: the reference design's value), the
+    # scenarios' step heights (N·m; load None: n N·m), the motor encoder's counts per turn
+    # for the torque noise, and the hard limits on the torque noise (N·m RMS) and peak torque
+    goals: tuple[str, ...] = SOFT_GOALS
+    goal_weights: tuple[tuple[str, float], ...] = ()
+    goal_targets: tuple[tuple[str, float], ...] = ()
+    load_step_torque: float | None = None
+    motor_step_torque: float = 1.0
+    encoder_counts: int = DEFAULT_ENCODER_COUNTS
+    max_torque_noise: float = math.inf
+    max_peak_torque: float = math.inf
+    pareto_points: int = 7
+    # schedule bins and anchors: the fraction of the largest normalised goal a bin may give
+    # up to stay nearest the robust design (0: each bin at its own optimum)
+    schedule_slack: float = 0.02
     # the settings the user did not give that were derived from the study (not a [tuning] key)
     derived: tuple[str, ...] = field(default=(), compare=False)
     # (key, why) for the derived settings whose rule changed the fixed default
@@ -386,6 +451,64 @@ class TuningSpec:
             )
             object.__setattr__(self, name, value)
         validate.boolean("b_mn_zero", self.b_mn_zero)
+        self._check_goals()
+
+    def _check_goals(self) -> None:
+        raw: object = self.goals
+        if isinstance(raw, str) or not isinstance(raw, Sequence) or not raw:
+            raise InputError("goals", raw, f"must be a non-empty list of {', '.join(SOFT_GOALS)}")
+        for name in raw:
+            validate.choice("goals", name, SOFT_GOALS)
+        if len(set(raw)) != len(raw):
+            raise InputError("goals", list(raw), "a goal is listed twice")
+        object.__setattr__(self, "goals", tuple(raw))
+        for table in ("goal_weights", "goal_targets"):
+            raw_table = getattr(self, table)
+            pairs = raw_table.items() if isinstance(raw_table, Mapping) else raw_table
+            try:
+                items = [(str(k), v) for k, v in pairs]
+            except (TypeError, ValueError):
+                raise InputError(table, raw_table, "must be a table of goal = number") from None
+            checked = []
+            for key, value in items:
+                validate.choice(f"{table}.{key}", key, SOFT_GOALS)
+                number = validate.positive(
+                    f"{table}.{key}", value, reason="must be a finite number > 0"
+                )
+                checked.append((key, number))
+            object.__setattr__(self, table, tuple(sorted(checked)))
+        if self.load_step_torque is not None:
+            value = validate.positive("load_step_torque", self.load_step_torque)
+            object.__setattr__(self, "load_step_torque", value)
+        object.__setattr__(
+            self,
+            "motor_step_torque",
+            validate.positive("motor_step_torque", self.motor_step_torque),
+        )
+        counts = validate.integer("encoder_counts", self.encoder_counts, minimum=2)
+        validate.integer("encoder_counts", counts, maximum=1 << 40, reason="must be at most 2^40")
+        object.__setattr__(self, "encoder_counts", counts)
+        for name in ("max_torque_noise", "max_peak_torque"):
+            value = getattr(self, name)
+            if isinstance(value, int | float) and not isinstance(value, bool) and value == math.inf:
+                continue
+            object.__setattr__(self, name, validate.positive(name, value))
+        points = validate.integer("pareto_points", self.pareto_points, minimum=0)
+        validate.integer("pareto_points", points, maximum=25, reason="must be at most 25")
+        object.__setattr__(self, "pareto_points", points)
+
+    def weight(self, goal: str) -> float:
+        """The weight of a soft goal in the design rule (1 unless ``goal_weights`` says)."""
+        return dict(self.goal_weights).get(goal, 1.0)
+
+    def target(self, goal: str) -> float | None:
+        """The target of a soft goal in its unit, ``None`` when not set (the reference
+        design's value is then used)."""
+        return dict(self.goal_targets).get(goal)
+
+    def load_step_height(self, n: float) -> float:
+        """The load-side step of the goals, N·m (default ``n``: 1 N·m at the motor)."""
+        return float(n) if self.load_step_torque is None else self.load_step_torque
 
     def _check_names(self) -> None:
         for name, allowed in (("controller", TUNABLE_CONTROLLERS), ("objective", OBJECTIVES)):
@@ -405,6 +528,7 @@ class TuningSpec:
             # zero would admit marginally stable modes, which the tool must never certify
             ("min_decay_rate", 0.0, False, math.inf, False, "> 0 1/s"),
             ("min_damping", 0.0, True, 1.0, False, "a damping ratio in [0, 1)"),
+            ("schedule_slack", 0.0, True, 0.5, True, "a fraction in [0, 0.5]"),
         )
         for name, lo, lo_ok, hi, hi_ok, why in limits:
             raw = getattr(self, name)
@@ -526,6 +650,9 @@ class TuningSpec:
         out: dict[str, Any] = {}
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name in ("goal_weights", "goal_targets"):
+                out[f.name] = dict(value)
+                continue
             if f.name == "derived_notes":
                 if value:  # only where a plant rule applied
                     out[f.name] = dict(value)

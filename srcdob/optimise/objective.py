@@ -33,13 +33,19 @@ from numpy.typing import NDArray
 from srcdob.arrays import FloatArray
 from srcdob.controllers import Controller, make_controller
 from srcdob.digital import ControllerParameters, controller_ss
-from srcdob.frequency import CasadiComplex, controller_response, frequency_variable
+from srcdob.frequency import (
+    CasadiComplex,
+    controller_response,
+    frequency_variable,
+    reference_response,
+)
 from srcdob.loops import interconnect
 from srcdob.params import Implementation, TwoInertiaParams
 from srcdob.plant import StateSpace, frequency_grid
 from srcdob.plant import sampled_plant as _sampled
 
 __all__ = [
+    "GoalInputs",
     "LoopModel",
     "exact_disturbance",
     "sampled_plant",
@@ -97,6 +103,8 @@ class LoopModel:
     motor_weight: float
     b_mn_zero: bool
     function: ca.Function
+    # with ``goals``: per sample the surrogates of the soft goals (SI; see GoalSurrogates)
+    goals: ca.Function | None = None
 
     @classmethod
     def build(
@@ -110,6 +118,7 @@ class LoopModel:
         motor_weight: float,
         b_mn_zero: bool = True,
         points: int = 160,
+        goals: GoalInputs | None = None,
     ) -> LoopModel:
         Ts = impl.sample_time
         grids, segments = [], [0]
@@ -144,9 +153,11 @@ class LoopModel:
         one_plus, one_minus = 1 + L, 1 - L
         N = round(horizon / Ts)
         costs = []
+        responses = []
         for QM, QL in ((dm(P_dL[0]), dm(P_dL[1])), (-PM, -PL)):  # d_L step, then d_M step
             T_app = (K_M * QM + K_L * QL) / one_plus
             H = PL * T_app + QL  # θ_L per step height of the disturbance
+            responses.append(H)
             per_plant = []
             for v in range(len(plants)):
                 a, b = segments[v], segments[v + 1]
@@ -168,6 +179,42 @@ class LoopModel:
             ["u"],
             ["one_plus_L2", "one_minus_L2", "J"],
         )
+        goal_function = None
+        if goals is not None:
+            noise = []
+            for v in range(len(plants)):
+                a, b = segments[v], segments[v + 1]
+                weights = ca.DM(_trapezoid_weights(grids[v]) * Ts / math.pi)
+                S2 = 1 / one_plus.abs2()[a:b]
+                KM2 = (K_M.re[a:b] ** 2 + K_M.im[a:b] ** 2) * S2
+                KL2 = (K_L.re[a:b] ** 2 + K_L.im[a:b] ** 2) * S2
+                noise.append(
+                    goals.noise_variance[0] * ca.dot(weights, KM2)
+                    + goals.noise_variance[1] * ca.dot(weights, KL2)
+                )
+            x_grid = frequency_variable(omega, Ts, casadi=True)
+            K_r = reference_response(par, x_grid)
+            G_r = (1 - PL * K_r / one_plus) / (1 - x_grid)  # error per reference increment
+            H_d = responses[0]  # θ_L per unit d_L
+            track = []
+            for v in range(len(plants)):
+                a, b = segments[v], segments[v + 1]
+                W_rr, W_rd, W_dd = goals.weights(grids[v])
+                Gr = CasadiComplex(G_r.re[a:b], G_r.im[a:b])
+                Hd = CasadiComplex(H_d.re[a:b], H_d.im[a:b])
+                cross = Gr * CasadiComplex(Hd.re, -Hd.im)  # G_r conj(H_d)
+                track.append(
+                    ca.dot(ca.DM(W_rr), Gr.abs2())
+                    + ca.dot(ca.DM(W_dd), Hd.abs2())
+                    - 2 * (ca.dot(ca.DM(W_rd.real), cross.re) - ca.dot(ca.DM(W_rd.imag), cross.im))
+                )
+            goal_function = ca.Function(
+                "goals",
+                [u],
+                [costs[0], costs[1], ca.vertcat(*track), ca.vertcat(*noise)],
+                ["u"],
+                ["ise_load", "ise_motor", "track_energy", "noise_variance"],
+            )
         return cls(
             name,
             nominal,
@@ -179,7 +226,80 @@ class LoopModel:
             motor_weight,
             b_mn_zero,
             function,
+            goal_function,
         )
+
+
+# the share of the cycle's spectral energy the tracking surrogate may leave out (relative
+# error of the goal about 1e-5 on the knee: the loops attenuate what is left out)
+TRACKING_TAIL = 1e-7
+
+
+@dataclass(frozen=True, eq=False)
+class GoalInputs:
+    """What the soft goals' surrogates need besides the loop: the cycle of the tracking goal,
+    as the spectra of the reference's increments ``Δr`` and of the load torque ``d_L`` at the
+    bins ``omega`` (rad/s) of an FFT of length ``M`` (those that carry all but
+    :data:`TRACKING_TAIL` of both
+    signals' energy; the zero bin evaluated at ``omega[0]``, a hair above 0), and the
+    variances of the measurement noise on ``θ_M`` and ``θ_L`` (rad²)."""
+
+    omega: FloatArray
+    dr: NDArray[np.complex128]
+    d_L: NDArray[np.complex128]
+    M: int
+    noise_variance: tuple[float, float]
+
+    def weights(self, grid: FloatArray) -> tuple[FloatArray, NDArray[np.complex128], FloatArray]:
+        """The cycle's spectra on a loop grid: each FFT bin's ``|ΔR|²``, ``ΔR conj(D)`` and
+        ``|D|²`` (Parseval's factors included) shared between the two grid frequencies around
+        it, linearly in ``ln ω`` (below the grid: all to its first point). Summed against a
+        smooth response on the grid, that is the response interpolated to every bin:
+        ``Σ_b |E_b|²`` with ``E = G_r ΔR − H_d D``."""
+        factor = np.where(self.omega <= self.omega[0], 1.0, 2.0) / self.M
+        rr = factor * np.abs(self.dr) ** 2
+        rd = factor * self.dr * np.conj(self.d_L)
+        dd = factor * np.abs(self.d_L) ** 2
+        log_grid = np.log(grid)
+        position = np.interp(np.log(self.omega), log_grid, np.arange(grid.size))
+        low = np.minimum(np.floor(position).astype(int), grid.size - 2)
+        share = position - low
+        out_rr, out_dd = np.zeros(grid.size), np.zeros(grid.size)
+        out_rd = np.zeros(grid.size, dtype=complex)
+        for out, value in ((out_rr, rr), (out_rd, rd), (out_dd, dd)):
+            np.add.at(out, low, (1 - share) * value)
+            np.add.at(out, low + 1, share * value)
+        return out_rr, out_rd, out_dd
+
+    @classmethod
+    def of(
+        cls,
+        r: FloatArray,
+        d_L: FloatArray,
+        sample_time: float,
+        settle: float,
+        noise_variance: tuple[float, float],
+    ) -> GoalInputs:
+        """From the cycle's samples (``settle`` s of zeros appended before the FFT, so that
+        the loop settles inside the window: Parseval on the padded window is then the sum of
+        the squared error of the cycle and of its settling)."""
+        r = np.asarray(r, dtype=float)
+        d = np.asarray(d_L, dtype=float)
+        dr = np.diff(np.concatenate([[0.0], r]))
+        M = 1 << math.ceil(math.log2(r.size + max(settle / sample_time, 1.0)))
+        DR, DL = np.fft.rfft(dr, M), np.fft.rfft(d, M)
+        keep = np.zeros(DR.size, dtype=bool)
+        for spectrum in (DR, DL):
+            energy = np.abs(spectrum) ** 2
+            total = float(energy.sum())
+            if total > 0:
+                cumulative = np.cumsum(energy) / total
+                last = int(np.searchsorted(cumulative, 1 - TRACKING_TAIL)) + 1
+                keep[: min(last + 1, keep.size)] = True
+        index = np.flatnonzero(keep)
+        omega = np.asarray(2 * math.pi * index / (M * sample_time), dtype=float)
+        omega[index == 0] = 1e-3 * 2 * math.pi / (M * sample_time)  # the limit at 0
+        return cls(omega, DR[index], DL[index], M, noise_variance)
 
 
 def _closed(

@@ -160,7 +160,8 @@ def _check(
         ctrl = design.controller_at(study, J)
         ev = evaluate(ctrl, study, frozen, (J, J), refine=False)  # one plant: nothing between
         reference = _reference(design.anchors, J)
-        ratio = ev.objective / reference if spec.objective == "disturbance" else math.nan
+        positive = spec.objective in ("disturbance", "goals")  # a ratio of positive numbers
+        ratio = ev.objective / reference if positive else math.nan
         worst = ev.report.worst_fields()
         rows.append(
             {
@@ -170,6 +171,7 @@ def _check(
                 "objective_ratio": ratio,
                 "stable": ev.report.stable,
                 **{k: worst[k] for k in worst if k.startswith("worst_")},
+                **(ev.goals.columns() if ev.goals is not None else {}),
                 "violated": list(ev.violated),
             }
         )
@@ -185,10 +187,14 @@ def tune_schedule(
     anchors: int | None = None,
     check_points: int = 64,
     progress: Callable[[str], None] | None = None,
+    anchor: tuple[float, float] | None = None,
 ) -> ScheduledDesign:
     """The interpolating schedule of ``spec.controller`` over the study's J_L range (see the
     module docstring). Raises :class:`srcdob.errors.CheckFailed` when an anchor's narrow bin
-    is itself infeasible (then no schedule through it can meet the constraints)."""
+    is itself infeasible (then no schedule through it can meet the constraints). ``anchor``
+    (objective ``"goals"``: the robust design's ``(ω_C, ω_Q)``): each anchor is moved towards
+    it within ``spec.schedule_slack`` (see :func:`optimise.tune.tune_range`), so that flat
+    goals do not scatter the anchors across the box."""
     lo, hi = study.range_of("J_L")
     count = anchors if anchors is not None else max(5, spec.bins + 1)
     Js = geometric_points(lo, hi, count) if hi > lo else [lo]
@@ -199,7 +205,7 @@ def tune_schedule(
     for J in Js:
         bin_ = (max(lo, J / _NARROW), min(hi, J * _NARROW))
         try:
-            result = tune_range(study, narrow, bin_, J, progress)
+            result = tune_range(study, narrow, bin_, J, progress, anchor=anchor)
         except CheckFailed as err:
             first = str(err).splitlines()[0]
             raise CheckFailed(f"no interpolating schedule: at J_L = {J:.6g}, {first}") from None
@@ -281,7 +287,6 @@ def neighbour_jumps(
                 out.append(
                     f"schedule bins {k + 1} and {k + 2}: {name} {va:.4g} and {vb:.4g} rad/s "
                     f"(a factor {max(va, vb) / min(va, vb):.3g} > {factor:g} at J_L = "
-                    f"{a[0][1]:.4g}); switching between them needs bumpless transfer, or use "
-                    "the interpolating schedule"
+                    f"{a[0][1]:.4g}); switching between them needs bumpless transfer"
                 )
     return out

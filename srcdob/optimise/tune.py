@@ -36,11 +36,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
-import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from srcdob import interrupt
 from srcdob._threads import single_blas_thread
 from srcdob.arrays import FloatArray
 from srcdob.controllers import Controller, make_controller
@@ -48,16 +46,24 @@ from srcdob.digital import controller_ss
 from srcdob.errors import CheckFailed
 from srcdob.loops import Mode, interconnect
 from srcdob.optimise.config import TuningSpec
+from srcdob.optimise.goals import GoalValues
 from srcdob.optimise.objective import LoopModel, exact_disturbance
+from srcdob.optimise.problem import GoalTerms, Problem, caps_terms
 from srcdob.optimise.robustness import _MARGINAL, Box, RobustnessReport, robustness, samples_of
 from srcdob.params import Implementation, Study, TwoInertiaParams
 from srcdob.plant import plant_ss, sampled_plant
 
-__all__ = ["Evaluation", "TuningResult", "evaluate", "objective_value", "tune_range"]
+__all__ = [
+    "Evaluation",
+    "GoalTerms",
+    "TuningResult",
+    "evaluate",
+    "normalised_goals",
+    "objective_value",
+    "tune_range",
+]
 
 _SCAN = 7  # scan points per axis for the multi-start
-_RHO = 100.0  # sharpness of the soft minimum over frequency (in ln|·|² units)
-_ACTIVE = 1e-4  # a soft constraint with less slack (ln units) counts as active
 
 
 @dataclass(frozen=True)
@@ -75,10 +81,17 @@ class Evaluation:
     steady_state_error: float
     report: RobustnessReport
     violated: tuple[str, ...]
+    # the design goals' exact values (objective "goals", and every evaluation that asks) and
+    # each soft goal's normalised value, w·value/target (1: the target just met)
+    goals: GoalValues | None = None
+    normalised: tuple[tuple[str, float], ...] = ()
 
     @property
     def feasible(self) -> bool:
         return self.report.stable and not self.violated
+
+    def normalised_value(self, goal: str) -> float:
+        return dict(self.normalised).get(goal, math.nan)
 
 
 @dataclass(frozen=True)
@@ -95,7 +108,10 @@ class TuningResult:
 
 
 def objective_value(spec: TuningSpec, disturbance: float, omega_C: float, omega_Q: float) -> float:
-    """The objective of :class:`TuningSpec` (smaller is better) for given values."""
+    """The classical objective of :class:`TuningSpec` (smaller is better) for given values
+    (objective ``"goals"`` is the largest normalised goal: :func:`evaluate`)."""
+    if spec.objective == "goals":
+        raise ValueError("objective 'goals' has no closed form: evaluate the design")
     band = 0.5 * (math.log(omega_C) + math.log(omega_Q))
     if spec.objective == "disturbance":
         return disturbance
@@ -112,135 +128,68 @@ def evaluate(
     spec: TuningSpec,
     J_L_range: tuple[float, float] | None = None,
     refine: bool = True,
+    *,
+    goals: bool | None = None,
+    tracking: bool = True,
+    caps: Sequence[tuple[str, float]] = (),
 ) -> Evaluation:
-    """Exact objective and robustness of ``ctrl`` over the range (default: the study's)."""
+    """Exact objective and robustness of ``ctrl`` over the range (default: the study's);
+    ``goals`` (default: with objective ``"goals"``) adds the design goals' exact values, their
+    normalised values (against ``spec``'s targets, which must then be complete) and the hard
+    goals on torque noise and peak torque among the violations."""
+    from srcdob.optimise.goals import goal_values
+
+    if spec.objective == "goals" and any(spec.target(g) is None for g in spec.goals):
+        from srcdob.optimise.rule import targets_and_reference
+
+        spec = targets_and_reference(study, spec)[0]  # the reference design's values
     box = Box.from_study(study, J_L_range)
     impl = study.implementation
     weight = spec.effective_motor_weight(study.plant.n)
     report = robustness(ctrl, box, impl, points=spec.grid_points, refine=refine)
+    plants = samples_of(box, spec.grid_points)
     worst, where, steady = -math.inf, math.nan, 0.0
-    for p in samples_of(box, spec.grid_points):
+    for p in plants:
         J, _, ss = exact_disturbance(ctrl, p, impl, spec.horizon, weight)
         if worst < J:
             worst, where = J, p.J_L
         steady = max(steady, abs(ss)) if math.isfinite(ss) else math.nan
-    value = objective_value(spec, worst, ctrl.omega_C, float(ctrl.omega_Q or 1.0))
-    violated = tuple(spec.violated(report.worst_fields())) if report.stable else ("stability",)
-    return Evaluation(ctrl, value, worst, where, steady, report, violated)
+    value = (
+        math.nan
+        if spec.objective == "goals"
+        else objective_value(spec, worst, ctrl.omega_C, float(ctrl.omega_Q or 1.0))
+    )
+    violated = list(spec.violated(report.worst_fields())) if report.stable else ["stability"]
+    values = None
+    normalised: tuple[tuple[str, float], ...] = ()
+    if goals or (goals is None and spec.objective == "goals"):
+        values = goal_values(ctrl, study, spec, plants, tracking=tracking)
+        for goal, cap in caps:
+            if values.shown(goal) > cap * (1 + 1e-6):
+                violated.append(f"cap on {goal}")
+        if values.torque_noise > spec.max_torque_noise * (1 + 1e-9):
+            violated.append("max_torque_noise")
+        if values.peak_torque > spec.max_peak_torque * (1 + 1e-9):
+            violated.append("max_peak_torque")
+        if all(spec.target(g) is not None for g in spec.goals):
+            normalised = normalised_goals(values, spec)
+            if spec.objective == "goals":
+                value = max(v for _, v in normalised)
+    return Evaluation(
+        ctrl, value, worst, where, steady, report, tuple(violated), values, normalised
+    )
 
 
-class _Problem:
-    """The NLP of one range, built once and re-solved from several starts."""
+def normalised_goals(values: GoalValues, spec: TuningSpec) -> tuple[tuple[str, float], ...]:
+    """``weight · value / target`` of each soft goal of ``spec`` (targets in the goal's unit)."""
 
-    def __init__(self, model: LoopModel, spec: TuningSpec, Ms: float, disk: float) -> None:
-        self.model, self.spec = model, spec
-        lo = np.log([spec.omega_C_bounds[0], spec.omega_Q_bounds[0]])
-        hi = np.log([spec.omega_C_bounds[1], spec.omega_Q_bounds[1]])
-        self.lo, self.hi = lo, hi
-        x = ca.MX.sym("x", 3)  # scaled u in [0, 1]², then t
-        u = ca.DM(lo) + ca.DM(hi - lo) * x[:2]
-        one_plus, one_minus, J = model.function(u)
-        band = 0.5 * (u[0] + u[1])
-        t = x[2]
-        w = spec.mix_weight
-        f = {"disturbance": t, "bandwidth": -band, "mix": (1 - w) * t - w * band}[spec.objective]
-        # per plant sample, a soft minimum over frequency of each constraint (log-sum-exp;
-        # never above the true minimum, so conservative by at most ln(n_f)/ρ); ``shift``
-        # calibrates it against the true minimum at a previous solution
-        ms_c = ca.log(one_plus) + 2 * math.log(Ms)
-        disk_c = ca.log(4 * one_plus) - ca.log(one_minus) - 2 * math.log(max(disk, 1e-12))
-        soft = []
-        for c in (ms_c, disk_c):
-            for a, b in itertools.pairwise(model.segments):
-                part = c[a:b]
-                soft.append(-ca.logsumexp(-_RHO * part) / _RHO)
-        self.shift = ca.MX.sym("shift", len(soft))
-        g = [ca.vertcat(*soft) + self.shift, t - ca.log(J)]
-        self.nsoft = len(soft)
-        self.soft = ca.Function("soft", [x], [ca.vertcat(*soft)])
-        self.hard = ca.Function(
-            "hard",
-            [x],
-            [
-                ca.vertcat(
-                    *[
-                        ca.mmin(c[a:b])
-                        for c in (ms_c, disk_c)
-                        for a, b in itertools.pairwise(model.segments)
-                    ]
-                )
-            ],
-        )
-        opts: dict[str, Any] = {
-            "ipopt.print_level": 0,
-            "print_time": 0,
-            "ipopt.sb": "yes",
-            "ipopt.max_iter": 200,
-            "ipopt.tol": 1e-9,
-            "ipopt.acceptable_tol": 1e-7,
-            # PID+DOB's objective is nearly flat (its steady-state error dominates): 5
-            # acceptable iterations instead of 15 change its optimum by 1e-11 relative
-            "ipopt.acceptable_iter": 5,
-            "ipopt.hessian_approximation": "limited-memory",
-        }
-        nlp: dict[str, Any] = {"x": x, "f": f, "g": ca.vertcat(*g), "p": self.shift}
-        self.solver = ca.nlpsol("tune", "ipopt", nlp, opts)
-        self.values = ca.Function("values", [x], [one_plus, one_minus, J])
-
-    def scan_point(self, s: Any) -> tuple[float, float, float]:
-        """(violation, objective surrogate, ln worst J) at scaled ``s``."""
-        one_plus, one_minus, J = (np.array(v).ravel() for v in self.values([*s, 0.0]))
-        return self._score(s, one_plus, one_minus, J)
-
-    def scan_points(self, points: Sequence[Any]) -> list[tuple[float, float, float]]:
-        """:meth:`scan_point` of many points, the loop model evaluated for all in one call
-        (``map``: the same function on each column, so the same numbers)."""
-        if not points:
-            return []
-        X = np.array([[*s, 0.0] for s in points], dtype=float).T
-        one_plus, one_minus, J = (np.array(v) for v in self.values.map(len(points))(X))
-        return [
-            self._score(s, one_plus[:, k], one_minus[:, k], J[:, k]) for k, s in enumerate(points)
-        ]
-
-    def _score(
-        self, s: Any, one_plus: FloatArray, one_minus: FloatArray, J: FloatArray
-    ) -> tuple[float, float, float]:
-        Ms = 1 / math.sqrt(one_plus.min())
-        disk = float(np.min(2 * np.sqrt(one_plus / one_minus)))
-        violation = max(Ms / self.spec.max_Ms - 1, self.spec.min_disk_margin / disk - 1, 0.0)
-        t = math.log(J.max())
-        u = self.lo + (self.hi - self.lo) * np.asarray(s)
-        band = 0.5 * (u[0] + u[1])
-        w = self.spec.mix_weight
-        f = {"disturbance": t, "bandwidth": -band, "mix": (1 - w) * t - w * band}[
-            self.spec.objective
-        ]
-        return violation, f, t
-
-    def solve(self, s: Any, calibrate: bool = True) -> tuple[FloatArray, str]:
-        """IPOPT from scaled ``s``; with ``calibrate``, once more with the soft minima shifted
-        to the true minima at the first solution (removes the log-sum-exp conservatism).  The
-        second solve is skipped when no soft constraint is active at the first solution: a
-        shift only relaxes inactive constraints, so the point stays a KKT point."""
-        shift = np.zeros(self.nsoft)
-        x: FloatArray = np.array([*s, self.scan_point(s)[2]], dtype=float)
-        for attempt in range(2 if calibrate else 1):
-            res = self.solver(
-                x0=x, p=shift, lbx=[0, 0, -ca.inf], ubx=[1, 1, ca.inf], lbg=0, ubg=ca.inf
-            )
-            interrupt.check()  # IPOPT stops on Ctrl-C and returns as if done: not a result
-            x = np.array(res["x"], dtype=float).ravel()
-            soft = np.array(self.soft(x), dtype=float).ravel()
-            if attempt == 0 and soft.min() > _ACTIVE:
-                break
-            shift = np.array(self.hard(x), dtype=float).ravel() - soft
-        status = str(self.solver.stats()["return_status"])
-        return x[:2], status
-
-    def omega(self, s: Any) -> tuple[float, float]:
-        u = self.lo + (self.hi - self.lo) * np.asarray(s)
-        return float(math.exp(u[0])), float(math.exp(u[1]))
+    out = []
+    for goal in spec.goals:
+        target = spec.target(goal)
+        if target is None:
+            raise ValueError(f"no target for the goal {goal}")
+        out.append((goal, spec.weight(goal) * values.shown(goal) / target))
+    return tuple(out)
 
 
 def _modes_pass(
@@ -309,13 +258,43 @@ def tune_range(
     J_L_range: tuple[float, float] | None = None,
     nominal_J_L: float | None = None,
     progress: Callable[[str], None] | None = None,
+    *,
+    caps: Sequence[tuple[str, float]] = (),
+    tracking: bool = True,
+    starts: Sequence[tuple[float, float]] = (),
+    anchor: tuple[float, float] | None = None,
 ) -> TuningResult:
     """Tune ``spec.controller`` over ``J_L_range`` (default: the study's) designed with the
-    nominal ``nominal_J_L`` (default: the study's nominal); see the module docstring."""
+    nominal ``nominal_J_L`` (default: the study's nominal); see the module docstring.
+
+    Objective ``"goals"`` only: ``caps`` are upper bounds on soft goals (goal, value in its
+    unit) as further hard goals (the ε-constraints of a Pareto front); ``tracking=False``
+    leaves the cycle out of the exact evaluation (when it is not among ``spec.goals``);
+    ``starts``: ``(ω_C, ω_Q)`` points the NLP starts from first (e.g. a neighbour's optimum);
+    ``anchor``: an ``(ω_C, ω_Q)`` (the robust design, for a schedule bin) the result is moved
+    towards, as far as ``spec.schedule_slack`` of the largest normalised goal allows (see
+    :func:`_anchored`)."""
+    if caps and spec.objective != "goals":
+        raise ValueError("caps on goals need objective 'goals'")
     rng = J_L_range if J_L_range is not None else study.range_of("J_L")
     nominal = study.plant if nominal_J_L is None else study.plant.with_values(J_L=nominal_J_L)
     plants = samples_of(Box.from_study(study, rng), spec.grid_points)
     weight = spec.effective_motor_weight(study.plant.n)
+    goal: GoalTerms | None = None
+    cap: GoalTerms | None = None
+    inputs = None
+    first: list[tuple[float, float]] = list(starts)
+    if spec.objective == "goals":
+        from srcdob.optimise.rule import goal_inputs, targets_and_reference
+
+        spec, reference = targets_and_reference(study, spec)
+        inputs, cycle = goal_inputs(study, spec)
+        goal = GoalTerms.of(spec, study, len(plants), cycle)
+        if caps:
+            cap = caps_terms(spec, study, dict(caps), len(plants), cycle)
+        if reference is not None:  # a start at which every normalised goal is 1
+            ref = reference.controller
+            first.append((ref.omega_C, float(ref.omega_Q or spec.omega_Q_bounds[0])))
     model = LoopModel.build(
         spec.controller,
         nominal,
@@ -324,9 +303,10 @@ def tune_range(
         horizon=spec.horizon,
         motor_weight=weight,
         b_mn_zero=spec.b_mn_zero,
+        goals=inputs,
     )
 
-    def design(s: Any, problem: _Problem) -> Controller:
+    def design(s: Any, problem: Problem) -> Controller:
         wC, wQ = problem.omega(s)
         return make_controller(spec.controller, nominal, wC, wQ, b_mn_zero=spec.b_mn_zero)
 
@@ -334,7 +314,8 @@ def tune_range(
     Ms, disk = spec.max_Ms * (1 - 1e-4), spec.min_disk_margin * (1 + 1e-4)
     evaluations: list[Evaluation] = []
     runs: list[tuple[tuple[float, float], tuple[float, float], str]] = []
-    problem = _Problem(model, spec, Ms, disk)
+    noise_limit = spec.max_torque_noise * (1 - 1e-4) if goal is not None else math.inf
+    problem = Problem(model, spec, Ms, disk, goal=goal, noise_limit=noise_limit, cap=cap)
     checked: dict[tuple[float, ...], bool] = {}
 
     def modes_ok(s: Any) -> bool:
@@ -360,7 +341,7 @@ def tune_range(
         (passing if modes_ok(s) else failing).append(s)
         if len(passing) >= spec.multistart:
             break
-    starts = passing + failing
+    starts = [problem.scaled(*omega) for omega in first] + passing + failing
     for _round in range(3):
         candidates = []
         for s in starts[: spec.multistart]:
@@ -382,11 +363,28 @@ def tune_range(
             candidates.append((not end_ok, violation > 1e-3, f, tuple(end)))
             if progress is not None:
                 progress(status)
+            if goal is not None and _agree(candidates):
+                break  # two starts ended at the best point: the runs record them
         candidates.sort()
         pick = candidates[0]
-        evaluation = evaluate(design(pick[-1], problem), study, spec, rng)
+        evaluation = evaluate(
+            design(pick[-1], problem), study, spec, rng, tracking=tracking, caps=caps
+        )
         evaluations.append(evaluation)
         if evaluation.feasible:
+            if anchor is not None and goal is not None and spec.schedule_slack > 0:
+                moved = _anchored(
+                    problem, np.asarray(pick[-1]), anchor, modes_ok=modes_ok, runs=runs
+                )
+                if moved is not None:
+                    design_s = moved
+                    evaluation = evaluate(
+                        design(design_s, problem), study, spec, rng, tracking=tracking, caps=caps
+                    )
+                    if evaluation.feasible and evaluation.objective <= evaluations[-1].objective * (
+                        1 + spec.schedule_slack
+                    ):
+                        evaluations.append(evaluation)
             break
         # a posteriori violation (between grid points, or a classical margin): tighten
         worst = evaluation.report.worst_fields()
@@ -396,9 +394,20 @@ def tune_range(
             evaluation.violated
         ):
             Ms, disk = 1 + (Ms - 1) * 0.9, disk * 1.05
-        problem = _Problem(model, spec, Ms, disk)
-    # the feasible one if any (only the last round can be), else the best objective
-    best = max(evaluations, key=lambda ev: (ev.feasible, -ev.objective))
+        if evaluation.goals is not None and "max_torque_noise" in evaluation.violated:
+            noise_limit *= spec.max_torque_noise / evaluation.goals.torque_noise
+        if evaluation.goals is not None and caps:  # a hair tighter where the surrogate missed
+            tight = dict(caps) if cap is None else dict(zip(cap.terms, cap.limits, strict=True))
+            for g, limit in caps:
+                if f"cap on {g}" in evaluation.violated:
+                    tight[g] *= limit / evaluation.goals.shown(g)
+            cap = caps_terms(spec, study, tight, len(plants), cycle)
+        problem = Problem(model, spec, Ms, disk, goal=goal, noise_limit=noise_limit, cap=cap)
+    # the feasible one if any (only the last round can be, and an anchored design after it
+    # replaces the optimum), else the best objective
+    best = evaluations[-1]
+    if not best.feasible:
+        best = max(evaluations, key=lambda ev: (ev.feasible, -ev.objective))
     if not best.feasible:
         raise CheckFailed(
             _infeasible_message(
@@ -409,6 +418,56 @@ def tune_range(
     return TuningResult(
         best, (float(rng[0]), float(rng[1])), binding, binding_J_L, tuple(active), tuple(runs)
     )
+
+
+def _anchored(
+    problem: Problem,
+    best_s: FloatArray,
+    anchor: tuple[float, float],
+    *,
+    modes_ok: Callable[[Any], bool],
+    runs: list[tuple[tuple[float, float], tuple[float, float], str]],
+) -> FloatArray | None:
+    """The scaled design nearest ``anchor`` whose largest normalised goal (surrogate) is at
+    most ``1 + schedule_slack / 2`` times the optimum's, under the same hard goals (the NLP of
+    ``problem`` with :class:`Problem`'s ``anchor``), from the anchor and from the optimum;
+    ``None`` when it is the optimum itself or fails the eigenvalue check. The caller keeps it
+    only if the exact check passes and its largest normalised goal is within
+    ``schedule_slack`` of the optimum's."""
+    target = problem.scaled(*anchor)
+    _, _, worst = problem.scan_point(best_s)
+    ceiling = worst + math.log1p(problem.spec.schedule_slack / 2)
+    near = Problem(
+        problem.model,
+        problem.spec,
+        problem.Ms,
+        problem.disk,
+        goal=problem.goal,
+        noise_limit=problem.noise_limit,
+        cap=problem.cap,
+        anchor=(target, ceiling),
+    )
+    found: list[tuple[float, tuple[float, ...]]] = []
+    for s in (np.asarray(target), best_s):
+        end, status = near.solve(s)
+        runs.append((problem.omega(s), problem.omega(end), status + " (towards the anchor)"))
+        violation, _, end_worst = problem.scan_point(end)
+        if violation > 1e-3 or end_worst > ceiling + 1e-6 or not modes_ok(end):
+            continue
+        found.append((math.dist(end, target), tuple(end)))
+    if not found:
+        return None
+    end = np.asarray(min(found)[1])
+    return None if math.dist(end, best_s) < 1e-6 else end
+
+
+def _agree(candidates: Sequence[tuple[bool, bool, float, tuple[float, ...]]]) -> bool:
+    """Whether the best candidate so far was reached from two starts (ends within 1e-5 of
+    the scaled box): the multistart's optimality evidence, enough to stop."""
+    if len(candidates) < 2:
+        return False
+    best = min(candidates)
+    return sum(math.dist(best[-1], c[-1]) < 1e-5 for c in candidates) >= 2
 
 
 def _binding(
@@ -443,7 +502,7 @@ def _stable(ctrl: Controller, plants: Sequence[TwoInertiaParams], study: Study) 
 
 
 def _infeasible_message(
-    problem: _Problem,
+    problem: Problem,
     spec: TuningSpec,
     best: Evaluation,
     rng: tuple[float, float],
@@ -457,7 +516,9 @@ def _infeasible_message(
     for s in itertools.product(grid, grid):
         if not stable_at(s):
             continue
-        one_plus, one_minus, _ = (np.array(v).ravel() for v in problem.values([*s, 0.0]))
+        one_plus, one_minus, _ = (
+            np.array(v).ravel() for v in problem.values([*s, *[0.0] * (problem.nx - 2)])
+        )
         Ms = 1 / math.sqrt(one_plus.min())
         disk = float(np.min(2 * np.sqrt(one_plus / one_minus)))
         if Ms < best_Ms[0]:

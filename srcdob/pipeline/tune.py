@@ -5,7 +5,7 @@ constraints."""
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -17,6 +17,8 @@ from srcdob.pipeline._common import check_study
 
 if TYPE_CHECKING:
     from srcdob.optimise.config import TuningSpec
+    from srcdob.optimise.pareto import ParetoFront
+    from srcdob.optimise.rule import Reference
     from srcdob.optimise.schedule import ScheduledDesign
     from srcdob.optimise.tables import GainRow, GainTable
     from srcdob.optimise.tune import Evaluation, TuningResult
@@ -73,6 +75,10 @@ class ComparedDesign:
             **ev.report.worst_fields(),
             "warnings": list(ev.report.warnings),
         }
+        if ev.goals is not None:
+            out["goals"] = ev.goals.as_dict()
+        if ev.normalised:
+            out["normalised"] = dict(ev.normalised)
         if self.result is not None:
             out |= {"binding": self.result.binding, "binding_J_L": self.result.binding_J_L}
         return out
@@ -146,6 +152,9 @@ class Tuning:
     comparison: Comparison
     scheduled: ScheduledDesign | None = None
     schedule_failure: str | None = None
+    # objective "goals": the reference design of the targets and the Pareto front
+    reference: Reference | None = None
+    pareto: ParetoFront | None = None
 
     @property
     def robust(self) -> TuningResult:
@@ -167,8 +176,11 @@ def _paper_designs(study: Study, spec: TuningSpec, controller: str) -> list[Comp
         ctrl = make_controller(
             controller, study.plant, setting.omega_C, setting.omega_Q, b_mn_zero=spec.b_mn_zero
         )
+        goals = spec.objective == "goals"
         designs.append(
-            ComparedDesign(setting.label, controller, "paper", evaluate(ctrl, study, spec))
+            ComparedDesign(
+                setting.label, controller, "paper", evaluate(ctrl, study, spec, goals=goals)
+            )
         )
     return designs
 
@@ -197,13 +209,82 @@ def gain_row(result: TuningResult, study: Study) -> GainRow:
 
 def _objective_text(spec: TuningSpec, study: Study) -> str:
     weight = spec.effective_motor_weight(study.plant.n)
-    if spec.objective == "disturbance":
-        return (
-            f"{spec.objective}: worst case over the J_L samples of T_s·Σ_(k<N) θ_L[k]² after a "
-            f"unit step of d_L plus {weight:.6g} × the same for d_M (N = horizon/T_s, horizon = "
-            f"{spec.horizon:g} s; digital loop, exact closed-loop simulation)"
+    if spec.objective == "goals":
+        terms = ", ".join(
+            f"{g} (target {spec.target(g):.4g}, weight {spec.weight(g):g})" for g in spec.goals
         )
-    return f"{spec.objective} (optimise/config.py TuningSpec); row objective values in those units"
+        return (
+            "goals: the largest of weight × value / target over the soft goals, each the worst "
+            f"case over the J_L samples: {terms}; under the hard goals (margins, modes, "
+            f"max_torque_noise = {spec.max_torque_noise:g} N·m, max_peak_torque = "
+            f"{spec.max_peak_torque:g} N·m; digital loop)"
+        )
+    classical = (
+        "; the classical rule, blind to the motor-side step, tracking and noise: objective = "
+        '"goals" (the default) trades those off, README "Design goals"'
+    )
+    J = (
+        f"T_s·Σ_(k<N) θ_L[k]² after a unit step of d_L plus {weight:.6g} × the same for d_M "
+        f"(N = horizon/T_s, horizon = {spec.horizon:g} s; digital loop, exact closed-loop "
+        "simulation)"
+    )
+    if spec.objective == "disturbance":
+        return f"disturbance: worst case over the J_L samples of J = {J}{classical}"
+    if spec.objective == "bandwidth":
+        return (
+            "bandwidth: the largest ½(ln ω_C + ln ω_Q) under the constraints; the objective "
+            f"column is −½ ln(ω_C·ω_Q / (rad/s)²){classical}"
+        )
+    return (
+        f"mix: (1 − w) ln J − w ½ ln(ω_C·ω_Q / (rad/s)²), w = mix_weight = {spec.mix_weight:g}, "
+        f"J the worst case over the J_L samples of {J}{classical}"
+    )
+
+
+# a schedule bin's torque noise is held to this many times the robust design's (objective
+# "goals"): a bin gains on its goals by raising the gains, and the ripple they make is felt
+BIN_NOISE_FACTOR = 2.0
+
+
+def _omegas(result: TuningResult) -> tuple[float, float]:
+    ctrl = result.evaluation.controller
+    return ctrl.omega_C, float(ctrl.omega_Q or 0.0)
+
+
+def _tune_bin(
+    study: Study,
+    spec: TuningSpec,
+    robust: TuningResult,
+    J_L_range: tuple[float, float],
+    step: Callable[[str], None] | None,
+) -> tuple[TuningResult, str]:
+    """One schedule bin, designed at its geometric centre. Objective ``"goals"``: kept near
+    the robust design (``anchor``, within ``schedule_slack``) and with at most
+    :data:`BIN_NOISE_FACTOR` times its torque noise; when that cap makes the bin infeasible,
+    tuned without it and the note says so."""
+    from srcdob.optimise.tune import tune_range
+
+    lo, hi = J_L_range
+    centre = math.sqrt(lo * hi)
+    goals = robust.evaluation.goals
+    if spec.objective != "goals" or goals is None:
+        return tune_range(study, spec, J_L_range, centre, step), ""
+    cap = BIN_NOISE_FACTOR * goals.torque_noise
+    caps = [("torque_noise", cap)] if cap < spec.max_torque_noise else []
+    try:
+        return tune_range(
+            study, spec, J_L_range, centre, step, caps=caps, anchor=_omegas(robust)
+        ), ""
+    except CheckFailed:
+        if not caps:
+            raise
+    result = tune_range(study, spec, J_L_range, centre, step, anchor=_omegas(robust))
+    noise = result.evaluation.goals.torque_noise if result.evaluation.goals else math.nan
+    return result, (
+        f"no design of J_L in [{lo:.4g}, {hi:.4g}] meets the hard goals with at most "
+        f"{BIN_NOISE_FACTOR:g}× the robust design's torque noise ({cap:.3g} N·m RMS); "
+        f"this bin's needs {noise:.3g} N·m RMS"
+    )
 
 
 def tune_study(
@@ -228,18 +309,42 @@ def tune_study(
     spec = spec if spec is not None else checked
     if "J_L" not in study.uncertainty:
         raise InputError("uncertainty.J_L", None, "a J_L range is required for tuning")
+    reference: Reference | None = None
+    if spec.objective == "goals":
+        from srcdob.optimise.rule import targets_and_reference
+
+        spec, reference = targets_and_reference(study, spec)
     rng = study.range_of("J_L")
     bins = geometric_bins(*rng, spec.bins) if schedule and rng[0] < rng[1] else []
     baseline = "pid+dob" if spec.controller == "src+srcdob" else "src+srcdob"
     anchors = max(5, spec.bins + 1) if bins else 0  # the interpolating schedule's anchors
-    step = counted(progress, spec.multistart * (2 + len(bins) + anchors), "tune")
+    front = spec.pareto_points if spec.objective == "goals" else 0
+    step = counted(progress, spec.multistart * (2 + len(bins) + anchors) + 2 * front, "tune")
     results = [tune_range(study, spec, progress=step)]
-    for lo, hi in bins:
-        results.append(tune_range(study, spec, (lo, hi), math.sqrt(lo * hi), step))
     robust = results[0]
+    bin_notes: list[str] = []
+    for k, (lo, hi) in enumerate(bins):
+        result, note = _tune_bin(study, spec, robust, (lo, hi), step)
+        results.append(result)
+        if note:
+            bin_notes.append(f"schedule bin {k + 1}: {note}")
     designs = [_tuned(f"tuned {spec.controller} (robust, whole range)", spec.controller, robust)]
     designs += _paper_designs(study, spec, spec.controller)
     base_spec = TuningSpec.from_study(study, baseline)
+    if spec.objective == "goals":  # the same targets: normalised goals that compare directly
+        from dataclasses import replace
+
+        notes = dict(base_spec.derived_notes) | {
+            "goal_targets": f"those of the tuned {spec.controller}, so that both compare"
+        }
+        base_spec = replace(
+            base_spec,
+            goals=spec.goals,
+            goal_targets=spec.goal_targets,
+            goal_weights=spec.goal_weights,
+            derived=tuple(dict.fromkeys((*base_spec.derived, "goal_targets"))),
+            derived_notes=tuple(sorted(notes.items())),
+        )
     try:
         base = tune_range(study, base_spec, progress=step)
         designs.append(_tuned(f"tuned {baseline} (same constraints)", baseline, base))
@@ -258,7 +363,12 @@ def tune_study(
         from srcdob.optimise.schedule import neighbour_jumps, tune_schedule
 
         try:
-            scheduled = tune_schedule(study, spec, progress=step)
+            scheduled = tune_schedule(
+                study,
+                spec,
+                progress=step,
+                anchor=_omegas(robust) if spec.objective == "goals" else None,
+            )
             extra["scheduled"] = scheduled.as_dict()
         except CheckFailed as err:
             schedule_failure = str(err).splitlines()[0]
@@ -270,6 +380,23 @@ def tune_study(
                 for r in results[1:]
             ]
         )  # fmt: skip
+    pareto: ParetoFront | None = None
+    if spec.objective == "goals" and spec.pareto_points >= 2:
+        from srcdob.optimise.pareto import pareto_front
+
+        pareto = pareto_front(study, spec, progress=step)
+        extra["pareto"] = {
+            "x_goal": pareto.x_goal,
+            "y_goal": pareto.y_goal,
+            "points": [p.as_dict() for p in pareto.points],
+        }
+    if reference is not None:
+        extra["reference"] = {
+            "how": reference.how,
+            "omega_C": reference.controller.omega_C,
+            "omega_Q": reference.controller.omega_Q,
+            "goals": reference.values.as_dict(),
+        }
     meta = {
         "study": study.name,
         "tuning": spec.as_dict(),
@@ -281,6 +408,8 @@ def tune_study(
         "warnings": list(study.warnings) + list(robust.evaluation.report.warnings),
         **extra,
     }
+    if bin_notes:
+        meta["bin_notes"] = bin_notes
     table = GainTable(
         study.plant,
         study.uncertainty,
@@ -289,4 +418,14 @@ def tune_study(
         tuple(gain_row(r, study) for r in results),
         meta,
     )
-    return Tuning(study, spec, table, tuple(results), comparison, scheduled, schedule_failure)
+    return Tuning(
+        study,
+        spec,
+        table,
+        tuple(results),
+        comparison,
+        scheduled,
+        schedule_failure,
+        reference,
+        pareto,
+    )

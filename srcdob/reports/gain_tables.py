@@ -16,6 +16,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from srcdob.errors import InputError
+from srcdob.optimise.goals import GOAL_COLUMNS
 from srcdob.optimise.metrics import WORST_KEYS
 from srcdob.optimise.tables import SRC_TYPES, GainRow, GainTable
 
@@ -412,7 +413,7 @@ def to_c_header(table: GainTable, prefix: str = "srcdob_gains") -> str:
 # the columns of the interpolating schedule's dense table in the header and schedule.csv
 SCHEDULE_COLUMNS = (
     "J_L", "omega_C", "omega_Q", "alpha", "beta", "gamma", "delta", "kp", "ki", "kd",
-    *WORST_KEYS, "objective", "objective_ratio",
+    *WORST_KEYS, *GOAL_COLUMNS, "objective", "objective_ratio",
 )  # fmt: skip
 
 
@@ -423,7 +424,12 @@ def schedule_rows(scheduled: object) -> list[dict[str, Any]]:
         return []
     rows = [r for r in scheduled["table"] if isinstance(r, Mapping)]
     used = [c for c in SCHEDULE_COLUMNS if rows and all(r.get(c) is not None for r in rows)]
-    return [{c: r[c] for c in used} for r in rows]
+    # gains.json writes NaN and ±∞ as the strings "nan", "inf", "-inf"
+    return [{c: _special(r[c]) for c in used} for r in rows]
+
+
+def _special(value: Any) -> Any:
+    return float(value) if isinstance(value, str) and value in ("nan", "inf", "-inf") else value
 
 
 def schedule_csv(scheduled: object) -> str:

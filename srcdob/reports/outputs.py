@@ -361,6 +361,8 @@ def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
     )
 
 
+# every file write_tuning may write (schedule.csv only with an interpolating schedule,
+# pareto.csv and its figure only when a Pareto front was computed)
 TUNING_FILES = (
     "gains.json",
     "gains.csv",
@@ -368,25 +370,54 @@ TUNING_FILES = (
     "gains.tex",
     "gains.h",
     "comparison.md",
+    "goals.md",
     "schedule.csv",
+    "pareto.csv",
+    *(f"fig_pareto.{ext}" for ext in FIGURE_FORMATS),
 )
 
 
-def write_tuning(stage: StagedOutput, tuning: Tuning) -> None:
-    """The gain table as JSON, CSV, Markdown, LaTeX and a C header, and ``comparison.md``."""
+def write_tuning(stage: StagedOutput, tuning: Tuning) -> tuple[str, ...]:
+    """The gain table as JSON, CSV, Markdown, LaTeX and a C header, ``comparison.md``, the
+    design goals ``goals.md``, with an interpolating schedule ``schedule.csv`` and with a
+    Pareto front ``pareto.csv`` and its figure; returns the names of the files staged (in
+    the order of :data:`TUNING_FILES`)."""
     from srcdob.optimise.tables import to_json
     from srcdob.reports.gain_tables import schedule_csv, to_c_header, to_csv, to_latex, to_markdown
 
     table = tuning.table
+    before = set(stage.names)
     stage.write_text("gains.json", to_json(table))
     stage.write_text("gains.csv", to_csv(table))
     stage.write_text("gains.md", to_markdown(table))
     stage.write_text("gains.tex", to_latex(table))
     stage.write_text("gains.h", to_c_header(table))
     stage.write_text("comparison.md", comparison_markdown(tuning.comparison.as_dicts()))
+    stage.write_text("goals.md", goals_markdown(tuning))
     dense = schedule_csv(table.meta.get("scheduled"))
     if dense:
         stage.write_text("schedule.csv", dense)
+    if tuning.pareto is not None:
+        from srcdob.reports.goal_figures import stage_pareto
+
+        stage_pareto(stage, tuning, FIGURE_FORMATS)
+    written = set(stage.names) - before
+    return tuple(name for name in TUNING_FILES if name in written)
+
+
+def goals_markdown(tuning: Tuning) -> str:
+    """``goals.md``: the design goals, hard and soft, of the recommended design, the paper's
+    gains and the tuned baseline, in physical units, with ratios (the report's goal table)."""
+    from srcdob.reports.goal_table import goal_rows, goal_sentences
+
+    head, rows = goal_rows(tuning)
+    lines = ["# Design goals", ""]
+    for sentence in goal_sentences(tuning):
+        lines += [sentence, ""]
+    lines.append("| " + " | ".join(head) + " |")
+    lines.append("|" + "---|" * len(head))
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
 
 
 def _binding_text(binding: str, J_L: Any) -> str:
@@ -461,17 +492,23 @@ def tuning_text(tuning: Tuning) -> str:
     lines = []
     for name in spec.derived:
         value = getattr(spec, name)
-        shown = (
-            f"[{value[0]:.6g}, {value[1]:.6g}] rad/s"
-            if isinstance(value, tuple)
-            else f"{value:.6g}"
-        )
+        if name.endswith("_bounds"):
+            shown = f"[{value[0]:.6g}, {value[1]:.6g}] rad/s"
+        elif name in ("goal_targets", "goal_weights"):
+            shown = ", ".join(f"{k} = {v:.4g}" for k, v in value)
+        else:
+            shown = f"{value:.6g}"
         why = notes.get(
             name, f"derived from the {fs:g} Hz sampling, see optimise.config.sampling_defaults"
         )
         lines.append(f"{name} = {shown} (not in [tuning]: {why})")
     lines.append(_table_text(tuning.table, tuning.comparison.as_dicts()))
+    lines.append(f"objective = {tuning.table.meta['objective']}")
     lines += _schedule_text(tuning.table.meta)
+    if spec.objective == "goals":
+        from srcdob.reports.goal_table import recommendation
+
+        lines.append(f"recommended: {recommendation(tuning).why} (goals.md: every goal)")
     return "\n".join(lines)
 
 
@@ -511,12 +548,19 @@ def certificates_markdown(certificates: CertificateSet) -> str:
     lines = [
         "# Robust-stability certificates",
         "",
-        "| design | loop | J_L range | proven | decay rate ≥ 1/s | verdict |",
+        "What a certificate proves: the loop is asymptotically stable for every constant J_L "
+        "in its range (a Lyapunov function per piece). A decay rate is proven only where the "
+        "column gives one above 0; otherwise the certificate says nothing of how fast.",
+        "",
+        "| design | loop | J_L range | proven | certified decay rate (1/s) | verdict |",
         "|---|---|---|---|---|---|",
     ]
     for r in results:
         lo, hi = r["J_L_range"]
-        rate = "" if r["decay_rate"] is None else f"{r['decay_rate']:.3g}"
+        rate = r["decay_rate"]
+        rate = (
+            "not quantified (stability only)" if rate is None or not rate > 0 else f"≥ {rate:.3g}"
+        )
         lines.append(
             f"| {r['design']} | {r['method']} | [{lo:.4g}, {hi:.4g}] | "
             f"{'yes' if r['proven'] else 'no'} | {rate} | {r['verdict']} |"

@@ -110,7 +110,7 @@ def build_summary(ctx: Context) -> None:
         )
         blocks.append(
             t.p(
-                {"b": "Guaranteed margins. "},
+                {"b": "Margins, worst case over samples, refined. "},
                 f"Over J_L ∈ {t.interval(lo, hi)} kg·m² (worst case over "
                 f"{r.tuning.spec.grid_points} samples, refined between them, digital loop "
                 f"at T_s = {fmt(ctx.study.implementation.sample_time)} s): Ms ≤ "
@@ -130,6 +130,9 @@ def build_summary(ctx: Context) -> None:
             )
         )
     if r.tuning is not None:
+        from srcdob.reports.report.goals import goal_blocks
+
+        blocks += goal_blocks(ctx)
         blocks.append(recommended_table(ctx))
     if r.certificates is not None:
         certs = r.certificates.certificates

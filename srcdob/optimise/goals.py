@@ -1,0 +1,278 @@
+"""Design goals, as a servo engineer sets them: what each one measures, and its exact value.
+
+A design is judged on the digital loop over the study's J_L range, worst case over the tuner's
+plant samples, by four **soft goals** (physical quantities the design rule trades off) and
+checked against **hard goals** (limits that must hold):
+
+* ``load_step`` — RMS of the load angle ``θ_L`` over the horizon after a load-side step
+  ``d_L`` of ``load_step_torque`` N·m (default ``n`` N·m: the paper's 120 N·m on the knee,
+  1 N·m at the motor through the gear), in mrad;
+* ``motor_step`` — the same after a motor-side step ``d_M`` of ``motor_step_torque`` N·m
+  (default 1 N·m, Fig. 11), in mrad;
+* ``tracking`` — RMS tracking error ``θ_L^ref − θ_L`` on the built-in knee cycle with the hip's
+  reaction torque (Figs. 13, 14; :func:`srcdob.simulate.builtin_scenario`), in mrad;
+* ``torque_noise`` — RMS torque the motor encoder's quantisation makes through the digital
+  controller in closed loop: white noise of variance ``q²/12``, ``q = 2π/counts`` rad, on the
+  sampled ``θ_M`` (and, when the study gives ``load_encoder_counts``, on ``θ_L``), in N·m.
+
+Hard goals beside the margins and mode limits of :class:`srcdob.optimise.config.TuningSpec`:
+``max_torque_noise`` (N·m RMS) and ``max_peak_torque`` (N·m, the largest ``|T_M|`` in the two
+steps and the cycle, against the study's torque limit).
+
+The values here are exact: the steps and the noise from the closed loop's state space
+(simulated in blocks, :func:`srcdob.optimise.objective._step_energy`'s method), the cycle by
+:func:`srcdob.simulate.simulate`; the tuner's NLP uses smooth surrogates of the same
+quantities (:class:`srcdob.optimise.objective.LoopModel`) and reports these.
+
+>>> GOALS["load_step"].unit, GOALS["torque_noise"].unit
+('mrad', 'N·m')
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from srcdob._threads import single_blas_thread
+from srcdob.arrays import FloatArray
+from srcdob.controllers import Controller
+from srcdob.params import Implementation, Study, TwoInertiaParams
+
+if TYPE_CHECKING:
+    from srcdob.optimise.config import TuningSpec
+    from srcdob.simulate import Scenario
+
+__all__ = [
+    "GOALS",
+    "GOAL_COLUMNS",
+    "HARD_GOALS",
+    "SOFT_GOALS",
+    "Goal",
+    "GoalValues",
+    "goal_values",
+    "tracking_scenario",
+]
+
+
+@dataclass(frozen=True)
+class Goal:
+    """One goal: its key, a title a reader understands, the unit it is shown in and the factor
+    from its SI value to that unit, and what it measures."""
+
+    key: str
+    title: str
+    unit: str
+    scale: float
+    meaning: str
+
+    @property
+    def column(self) -> str:
+        """The goal's column in CSV files: its key and its unit in ASCII (``load_step_mrad``)."""
+        return f"{self.key}_{self.unit.replace('·', '')}"
+
+
+SOFT_GOALS = ("load_step", "motor_step", "tracking", "torque_noise")
+HARD_GOALS = ("max_torque_noise", "max_peak_torque")
+GOALS: dict[str, Goal] = {
+    "load_step": Goal(
+        "load_step",
+        "load-side step: RMS load error",
+        "mrad",
+        1e3,
+        "RMS load-angle error over the horizon after a load-side torque step",
+    ),
+    "motor_step": Goal(
+        "motor_step",
+        "motor-side step: RMS load error",
+        "mrad",
+        1e3,
+        "RMS load-angle error over the horizon after a motor-side torque step",
+    ),
+    "tracking": Goal(
+        "tracking",
+        "tracking: RMS error",
+        "mrad",
+        1e3,
+        "RMS tracking error on the knee cycle with the hip's reaction torque",
+    ),
+    "torque_noise": Goal(
+        "torque_noise",
+        "torque noise: RMS torque",
+        "N·m",
+        1.0,
+        "RMS torque from the encoders' quantisation through the controller",
+    ),
+    "peak_torque": Goal(
+        "peak_torque",
+        "peak torque",
+        "N·m",
+        1.0,
+        "largest motor torque in the two steps and the cycle (no torque limit)",
+    ),
+}
+
+
+# the goals' columns of the schedule's dense table (schedule.csv), in their shown units
+GOAL_COLUMNS = tuple(GOALS[k].column for k in (*SOFT_GOALS, "peak_torque"))
+
+
+@dataclass(frozen=True)
+class GoalValues:
+    """The goals' worst case over the plant samples, in SI units (rad, N·m), and the ``J_L``
+    where each worst case occurs (``where``)."""
+
+    load_step: float
+    motor_step: float
+    tracking: float
+    torque_noise: float
+    peak_torque: float
+    where: Mapping[str, float] = field(default_factory=dict)
+
+    def value(self, key: str) -> float:
+        """The SI value of goal ``key``."""
+        return float(getattr(self, key))
+
+    def shown(self, key: str) -> float:
+        """The value in the goal's unit (mrad, N·m)."""
+        return self.value(key) * GOALS[key].scale
+
+    def columns(self) -> dict[str, float]:
+        """The values in their shown units keyed by :data:`GOAL_COLUMNS`."""
+        return {GOALS[k].column: self.shown(k) for k in (*SOFT_GOALS, "peak_torque")}
+
+    def as_dict(self) -> dict[str, Any]:
+        """Values in their shown units, keyed ``<goal>`` and ``<goal>_J_L``."""
+        out: dict[str, Any] = {}
+        for key in (*SOFT_GOALS, "peak_torque"):
+            out[key] = self.shown(key)
+            out[f"{key}_J_L"] = self.where.get(key, math.nan)
+        return out
+
+
+def tracking_scenario(sample_time: float) -> Scenario:
+    """The cycle of the tracking goal (:func:`srcdob.simulate.builtin_scenario`)."""
+    from srcdob.simulate import builtin_scenario
+
+    return builtin_scenario("tracking", sample_time)
+
+
+def _block_outputs(
+    A: FloatArray, B: FloatArray, C: FloatArray, N: int, block: int = 200
+) -> FloatArray:
+    """The outputs ``y[k] = C x[k]`` for ``k < N`` of ``x[k+1] = A x[k] + B``, ``x[0] = 0``
+    (a unit step on each column of ``B``: shape ``(N, outputs, columns)``), simulated in blocks
+    (``y[k0+m] = C A^m x[k0] + Σ_{i<m} C A^i B``) for speed and accuracy on stiff loops."""
+    n = A.shape[0]
+    CA = np.empty((block, C.shape[0], n))
+    row = np.array(C, dtype=float)
+    for i in range(block):
+        CA[i] = row
+        row = row @ A
+    partial = np.concatenate(
+        [np.zeros((1, C.shape[0], B.shape[1])), np.cumsum(CA @ B, axis=0)[:-1]]
+    )
+    AM = np.linalg.matrix_power(A, block)
+    SB = np.zeros((n, B.shape[1]))
+    power = np.eye(n)
+    for _ in range(block):
+        SB += power @ B
+        power = power @ A
+    x = np.zeros((n, B.shape[1]))
+    out = np.empty((N, C.shape[0], B.shape[1]))
+    done = 0
+    while done < N:
+        take = min(block, N - done)
+        out[done : done + take] = CA[:take] @ x + partial[:take]
+        x = AM @ x + SB
+        done += take
+    return out
+
+
+def _impulse_energy(A: FloatArray, B: FloatArray, C: FloatArray, D: FloatArray, N: int) -> float:
+    """``Σ_k h[k]²`` of the impulse response ``h[0] = D``, ``h[k] = C A^(k−1) B`` (``k < N``):
+    the squared H2 norm of a stable SISO discrete system, from its step response's increments
+    (the impulse response of the step simulation of :func:`_block_outputs`)."""
+    step = _block_outputs(A, B, C, N)[:, 0, 0]
+    h = np.diff(np.concatenate([[0.0], step]))  # C A^(k-1) B for k >= 1 shifted to h[k-1]
+    return float(D[0, 0] ** 2 + np.sum(h[1:] ** 2))
+
+
+def _linear(impl: Implementation) -> Implementation:
+    """The implementation without the nonlinearities of a simulation (torque limit and
+    encoder quantisation): the goals are those of the linear design."""
+    return replace(impl, torque_limit=None, motor_encoder_counts=None, load_encoder_counts=None)
+
+
+@single_blas_thread
+def goal_values(
+    ctrl: Controller,
+    study: Study,
+    spec: TuningSpec,
+    plants: Sequence[TwoInertiaParams],
+    *,
+    tracking: bool = True,
+) -> GoalValues:
+    """The goals of ``ctrl`` on the study's digital loop, worst case over ``plants`` (an
+    unstable loop gives ``inf``). ``tracking=False`` skips the cycle's simulation (its value
+    is then nan; the tuner's inner checks do not need it)."""
+    from srcdob.digital import controller_ss
+    from srcdob.loops import interconnect
+    from srcdob.optimise.objective import sampled_plant
+
+    impl = study.implementation
+    Ts = impl.sample_time
+    N = max(round(spec.horizon / Ts), 2)
+    counts_M = spec.encoder_counts
+    counts_L = impl.load_encoder_counts
+    q_M = 2 * math.pi / counts_M
+    q_L = 2 * math.pi / counts_L if counts_L else 0.0
+    linear = _linear(impl)
+    scenario = tracking_scenario(Ts) if tracking else None
+    ctrl_ss = controller_ss(ctrl, impl, extra_outputs=True)
+    worst: dict[str, float] = dict.fromkeys((*SOFT_GOALS, "peak_torque"), -math.inf)
+    where: dict[str, float] = {}
+
+    def keep(key: str, value: float, J_L: float) -> None:
+        if value > worst[key] or (math.isnan(value) and not math.isnan(worst[key])):
+            worst[key], where[key] = value, J_L
+
+    for p in plants:
+        sys = interconnect(sampled_plant(p, impl), ctrl_ss, p, impl.delay_samples, True, noise=True)
+        if not sys.is_stable():
+            for key in worst:
+                keep(key, math.inf, p.J_L)
+            continue
+        rows = [sys.outputs.index("theta_L"), sys.outputs.index("T_M")]
+        cols = [sys.inputs.index("d_L"), sys.inputs.index("d_M")]
+        y = _block_outputs(sys.A, sys.B[:, cols], sys.C[rows], N)
+        heights = (spec.load_step_height(study.plant.n), spec.motor_step_torque)
+        rms = [
+            height * math.sqrt(float(np.mean(y[:, 0, j] ** 2))) for j, height in enumerate(heights)
+        ]
+        peak = max(height * float(np.max(np.abs(y[:, 1, j]))) for j, height in enumerate(heights))
+        keep("load_step", rms[0], p.J_L)
+        keep("motor_step", rms[1], p.J_L)
+        noise = 0.0
+        T = sys.outputs.index("T_M")
+        for name, q in (("n_M", q_M), ("n_L", q_L)):
+            if q > 0:
+                col = sys.inputs.index(name)
+                energy = _impulse_energy(
+                    sys.A, sys.B[:, [col]], sys.C[[T]], sys.D[[T]][:, [col]], N
+                )
+                noise += q**2 / 12 * energy
+        keep("torque_noise", math.sqrt(noise), p.J_L)
+        if scenario is not None:
+            from srcdob.simulate import simulate
+
+            run = simulate(ctrl, p, linear, scenario)
+            keep("tracking", run.rms_error, p.J_L)
+            peak = max(peak, float(np.max(np.abs(run.T_M))))
+        else:
+            keep("tracking", math.nan, p.J_L)
+        keep("peak_torque", peak, p.J_L)
+    return GoalValues(**{k: float(v) for k, v in worst.items()}, where=where)

@@ -1,0 +1,61 @@
+"""The summary's design goals: which gains to use and why, every goal for the recommendation,
+the paper's gains and the baseline with ratios and the losses in words (the same table and
+sentences as ``tuning/goals.md``), and the load/motor trade-off front with the designs marked.
+"""
+
+from __future__ import annotations
+
+from srcdob.reports.document import Block
+from srcdob.reports.report import text as t
+from srcdob.reports.report.context import Context
+
+__all__ = ["goal_blocks"]
+
+
+def goal_blocks(ctx: Context) -> list[Block]:
+    """The blocks of the design goals (nothing without a tuning under objective "goals")."""
+    from srcdob.reports.goal_table import goal_rows, goal_sentences
+
+    tuning = ctx.r.tuning
+    if tuning is None or tuning.spec.objective != "goals":
+        return []
+    recommendation, *rest = goal_sentences(tuning)
+    blocks: list[Block] = [
+        t.p({"b": "Which gains to use. "}, recommendation.removeprefix("Recommended: "))
+    ]
+    head, rows = goal_rows(tuning)
+    blocks.append(
+        t.table(
+            "goals",
+            [
+                "Design goals: soft goals (traded off, each normalised by its target) and hard "
+                "goals (limits), in physical units, for the recommendation, the paper's gains "
+                "and the tuned baseline; ratios of the recommendation to each (tuning/goals.md)."
+            ],
+            head,
+            rows,
+            "l" * 3 + "r" * (len(head) - 3),
+            size="small",
+        )
+    )
+    blocks.append(t.ul([[sentence] for sentence in rest]))
+    if tuning.pareto is not None:
+        from srcdob.reports.goal_figures import design_marks, pareto_figure
+
+        front = tuning.pareto
+        shown = len(front.front())
+        blocks.append(
+            t.fig(
+                "pareto",
+                pareto_figure(front, design_marks(tuning)),
+                [
+                    f"The trade-off between {front.x_goal.replace('_', '-')} and "
+                    f"{front.y_goal.replace('_', '-')} rejection: {shown} designs of one gain "
+                    "set for the whole J_L range, each the best on the first goal with the "
+                    "second capped, every one meeting the hard goals (tuning/pareto.csv). A "
+                    "design to the lower left of the line would be better on both; none under "
+                    "the hard goals exists among the designs tried."
+                ],
+            )
+        )
+    return blocks
