@@ -44,7 +44,6 @@ import numpy as np
 from srcdob.controllers import make_controller
 from srcdob.optimise.config import TuningSpec, geometric_bins
 from srcdob.optimise.objective import LoopModel, exact_disturbance
-from srcdob.optimise.problem import Problem
 from srcdob.optimise.robustness import Box, samples_of
 from srcdob.optimise.tune import evaluate, objective_value, tune_range
 from srcdob.params import Study, default_study
@@ -76,6 +75,8 @@ def _brute_force(
 ) -> tuple[float, tuple[float, float], float, int]:
     """Best feasible exact objective on a points x points log grid, where it is, wall time and
     the number of full constraint checks (range and nominal as :func:`tune_range` takes)."""
+    from srcdob.optimise.problem import Problem  # this version's module (the worker's is older)
+
     study = default_study()
     spec = _classical(study)
     impl = study.implementation

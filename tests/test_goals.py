@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from goal_check import loop_goals, loop_margins
+from goal_check import loop_goals, loop_margins, simulate_loop
 
 from srcdob import paper_controllers
 from srcdob.controllers import make_controller
@@ -23,6 +23,7 @@ from srcdob.optimise.rule import with_targets
 from srcdob.optimise.tune import evaluate, normalised_goals, tune_range, with_spec
 from srcdob.params import default_study
 from srcdob.pipeline import tuning_spec
+from srcdob.simulate import builtin_scenario, simulate
 
 STUDY = default_study()
 IMPL = STUDY.implementation
@@ -59,6 +60,20 @@ def test_goal_values_equal_an_independent_loop(J_L: float) -> None:
     )
     for key in ("load_step", "motor_step", "torque_noise", "peak_torque"):
         assert ours.value(key) == pytest.approx(getattr(theirs, key), rel=1e-9), key
+
+
+@pytest.mark.parametrize("J_L", [0.05, 0.3])
+def test_tracking_goal_equals_a_simulation_of_the_cycle(J_L: float) -> None:
+    """The cycle's RMS error by convolution equals srcdob.simulate stepping the loop, and the
+    independent loop of tests/goal_check.py."""
+    p = STUDY.plant.with_values(J_L=J_L)
+    ours = goal_values(PAPER, STUDY, SPEC, [p])
+    scenario = builtin_scenario("tracking", IMPL.sample_time)
+    run = simulate(PAPER, p, IMPL, scenario)
+    assert ours.tracking == pytest.approx(run.rms_error, rel=1e-9)
+    theta_L, _ = simulate_loop(PAPER, p, IMPL, r=scenario.r, d_M=scenario.d_M, d_L=scenario.d_L)
+    independent = math.sqrt(float(np.mean((scenario.r - theta_L) ** 2)))
+    assert ours.tracking == pytest.approx(independent, rel=1e-9)
 
 
 def test_normalised_goal_is_weight_times_value_over_target() -> None:

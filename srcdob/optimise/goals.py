@@ -20,9 +20,11 @@ Hard goals beside the margins and mode limits of :class:`srcdob.optimise.config.
 steps and the cycle, against the study's torque limit).
 
 The values here are exact: the steps and the noise from the closed loop's state space
-(simulated in blocks, :func:`srcdob.optimise.objective._step_energy`'s method), the cycle by
-:func:`srcdob.simulate.simulate`; the tuner's NLP uses smooth surrogates of the same
-quantities (:class:`srcdob.optimise.objective.LoopModel`) and reports these.
+(simulated in blocks, :func:`srcdob.optimise.objective._step_energy`'s method), the cycle from
+the same loop's impulse responses convolved with its reference and load torque (the numbers of
+:func:`srcdob.simulate.simulate` on the linear loop, to rounding; tested); the tuner's NLP
+uses smooth surrogates of the same quantities (:class:`srcdob.optimise.objective.LoopModel`)
+and reports these.
 
 >>> GOALS["load_step"].unit, GOALS["torque_noise"].unit
 ('mrad', 'N·m')
@@ -30,17 +32,19 @@ quantities (:class:`srcdob.optimise.objective.LoopModel`) and reports these.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from srcdob._threads import single_blas_thread
 from srcdob.arrays import FloatArray
 from srcdob.controllers import Controller
-from srcdob.params import Implementation, Study, TwoInertiaParams
+from srcdob.params import Study, TwoInertiaParams
 
 if TYPE_CHECKING:
     from srcdob.optimise.config import TuningSpec
@@ -153,6 +157,7 @@ class GoalValues:
         return out
 
 
+@functools.lru_cache(maxsize=8)
 def tracking_scenario(sample_time: float) -> Scenario:
     """The cycle of the tracking goal (:func:`srcdob.simulate.builtin_scenario`)."""
     from srcdob.simulate import builtin_scenario
@@ -201,10 +206,52 @@ def _impulse_energy(A: FloatArray, B: FloatArray, C: FloatArray, D: FloatArray, 
     return float(D[0, 0] ** 2 + np.sum(h[1:] ** 2))
 
 
-def _linear(impl: Implementation) -> Implementation:
-    """The implementation without the nonlinearities of a simulation (torque limit and
-    encoder quantisation): the goals are those of the linear design."""
-    return replace(impl, torque_limit=None, motor_encoder_counts=None, load_encoder_counts=None)
+@dataclass(frozen=True, eq=False)
+class _Inputs:
+    """Input sequences (rows: samples) with the real FFT of their nonzero columns, for
+    :func:`_forced_outputs` (computed once per cycle)."""
+
+    U: FloatArray
+    used: tuple[int, ...]
+    n: int
+    spectrum: NDArray[np.complex128]
+
+    @classmethod
+    def of(cls, U: FloatArray) -> _Inputs:
+        from scipy import fft
+
+        used = tuple(j for j in range(U.shape[1]) if np.any(U[:, j]))
+        n = fft.next_fast_len(2 * U.shape[0] - 1, real=True)
+        return cls(U, used, n, fft.rfft(U[:, list(used)], n, axis=0))
+
+
+@functools.lru_cache(maxsize=8)
+def _cycle_inputs(sample_time: float) -> _Inputs:
+    """The tracking cycle's ``r``, ``d_M``, ``d_L`` and their spectra."""
+    scenario = tracking_scenario(sample_time)
+    return _Inputs.of(np.column_stack([scenario.r, scenario.d_M, scenario.d_L]))
+
+
+def _forced_outputs(
+    A: FloatArray, B: FloatArray, C: FloatArray, D: FloatArray, inputs: _Inputs
+) -> FloatArray:
+    """The outputs ``y[k] = C x[k] + D u[k]`` (``k < N``, rows of ``inputs.U``) of
+    ``x[k+1] = A x[k] + B u[k]`` from ``x[0] = 0``: the impulse responses ``C A^(k−1) B`` (the
+    increments of :func:`_block_outputs`' step responses) convolved with the inputs (real FFTs),
+    plus the feedthrough; the same numbers as stepping the loop sample by sample, to rounding,
+    at a fraction of the cost on a long cycle."""
+    from scipy import fft
+
+    U = inputs.U
+    N = U.shape[0]
+    y = U @ D.T
+    if inputs.used:
+        steps = _block_outputs(A, B[:, list(inputs.used)], C, N)
+        g = np.diff(steps, axis=0, prepend=0.0)  # g[0] = 0, g[k] = C A^(k-1) B
+        G = fft.rfft(g, inputs.n, axis=0)  # (frequencies, outputs, inputs)
+        product = np.einsum("fok,fk->fo", G, inputs.spectrum)
+        y = y + fft.irfft(product, inputs.n, axis=0)[:N]
+    return np.asarray(y, dtype=float)
 
 
 @single_blas_thread
@@ -230,8 +277,6 @@ def goal_values(
     counts_L = impl.load_encoder_counts
     q_M = 2 * math.pi / counts_M
     q_L = 2 * math.pi / counts_L if counts_L else 0.0
-    linear = _linear(impl)
-    scenario = tracking_scenario(Ts) if tracking else None
     ctrl_ss = controller_ss(ctrl, impl, extra_outputs=True)
     worst: dict[str, float] = dict.fromkeys((*SOFT_GOALS, "peak_torque"), -math.inf)
     where: dict[str, float] = {}
@@ -266,12 +311,13 @@ def goal_values(
                 )
                 noise += q**2 / 12 * energy
         keep("torque_noise", math.sqrt(noise), p.J_L)
-        if scenario is not None:
-            from srcdob.simulate import simulate
-
-            run = simulate(ctrl, p, linear, scenario)
-            keep("tracking", run.rms_error, p.J_L)
-            peak = max(peak, float(np.max(np.abs(run.T_M))))
+        if tracking:  # the cycle: r and d_L (d_M is zero) into e_L and T_M
+            order = [sys.inputs.index(name) for name in ("r", "d_M", "d_L")]
+            picked = [sys.outputs.index("e_L"), T]
+            B, D = sys.B[:, order], sys.D[picked][:, order]
+            y = _forced_outputs(sys.A, B, sys.C[picked], D, _cycle_inputs(Ts))
+            keep("tracking", math.sqrt(float(np.mean(y[:, 0] ** 2))), p.J_L)
+            peak = max(peak, float(np.max(np.abs(y[:, 1]))))
         else:
             keep("tracking", math.nan, p.J_L)
         keep("peak_torque", peak, p.J_L)

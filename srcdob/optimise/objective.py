@@ -103,8 +103,10 @@ class LoopModel:
     motor_weight: float
     b_mn_zero: bool
     function: ca.Function
-    # with ``goals``: per sample the surrogates of the soft goals (SI; see GoalSurrogates)
+    # with ``goals``: per sample the surrogates of the soft goals (SI; see GoalSurrogates),
+    # and ``combined``: ``function``'s outputs and then those, from one controller response
     goals: ca.Function | None = None
+    combined: ca.Function | None = None
 
     @classmethod
     def build(
@@ -179,7 +181,7 @@ class LoopModel:
             ["u"],
             ["one_plus_L2", "one_minus_L2", "J"],
         )
-        goal_function = None
+        goal_function = combined = None
         if goals is not None:
             noise = []
             for v in range(len(plants)):
@@ -208,12 +210,15 @@ class LoopModel:
                     + ca.dot(ca.DM(W_dd), Hd.abs2())
                     - 2 * (ca.dot(ca.DM(W_rd.real), cross.re) - ca.dot(ca.DM(W_rd.imag), cross.im))
                 )
-            goal_function = ca.Function(
-                "goals",
+            surrogates = [costs[0], costs[1], ca.vertcat(*track), ca.vertcat(*noise)]
+            names = ["ise_load", "ise_motor", "track_energy", "noise_variance"]
+            goal_function = ca.Function("goals", [u], surrogates, ["u"], names)
+            combined = ca.Function(
+                "loop_goals",
                 [u],
-                [costs[0], costs[1], ca.vertcat(*track), ca.vertcat(*noise)],
+                [one_plus.abs2(), one_minus.abs2(), J_total, *surrogates],
                 ["u"],
-                ["ise_load", "ise_motor", "track_energy", "noise_variance"],
+                ["one_plus_L2", "one_minus_L2", "J", *names],
             )
         return cls(
             name,
@@ -227,6 +232,7 @@ class LoopModel:
             b_mn_zero,
             function,
             goal_function,
+            combined,
         )
 
 

@@ -69,10 +69,10 @@ class GoalTerms:
         limits = tuple(float(spec.target(g) or math.nan) for g in spec.goals)
         return cls(tuple(spec.goals), tuple(offsets), samples, limits)
 
-    def logs(self, model: LoopModel, u: Any) -> list[Any]:
-        """Per soft goal, the vector over the samples of ``ln(w g_v / target)``."""
-        assert model.goals is not None
-        ise_load, ise_motor, track, noise = model.goals(u)
+    def logs(self, surrogates: Sequence[Any]) -> list[Any]:
+        """Per soft goal, the vector over the samples of ``ln(w g_v / target)``, from the loop
+        model's surrogates ``(ise_load, ise_motor, track_energy, noise_variance)``."""
+        ise_load, ise_motor, track, noise = surrogates
         source = {
             "load_step": ise_load,
             "motor_step": ise_motor,
@@ -84,9 +84,9 @@ class GoalTerms:
             for goal, offset in zip(self.terms, self.offset, strict=True)
         ]
 
-    def log_noise_variance(self, model: LoopModel, u: Any) -> Any:
-        assert model.goals is not None
-        return ca.log(ca.fmax(model.goals(u)[3], 1e-300))
+    @staticmethod
+    def log_noise_variance(surrogates: Sequence[Any]) -> Any:
+        return ca.log(ca.fmax(surrogates[3], 1e-300))
 
     def per_goal(self, logs: Any) -> list[float]:
         """The largest term over the samples, per goal, from :meth:`logs` stacked."""
@@ -134,7 +134,12 @@ class Problem:
         self.nx = 3 + k
         x = ca.MX.sym("x", self.nx)  # scaled u in [0, 1]², then t (or τ, τ_i)
         u = ca.DM(lo) + ca.DM(hi - lo) * x[:2]
-        one_plus, one_minus, J = model.function(u)
+        surrogates: list[Any] = []
+        if goal is not None:  # one call: the loop and the goals share the controller response
+            assert model.combined is not None
+            one_plus, one_minus, J, *surrogates = model.combined(u)
+        else:
+            one_plus, one_minus, J = model.function(u)
         band = 0.5 * (u[0] + u[1])
         t = x[2]
         w = spec.mix_weight
@@ -155,7 +160,7 @@ class Problem:
             ]
             g = [ca.vertcat(*soft) + self.shift, t - ca.log(J)]
         else:
-            logs = goal.logs(model, u)
+            logs = goal.logs(surrogates)
             tau = x[3:]
             f = t + _TIE * ca.sum1(tau)
             g = [ca.vertcat(*soft) + self.shift]
@@ -166,9 +171,9 @@ class Problem:
             for i, log_i in enumerate(logs):
                 g += [tau[i] - log_i, t - tau[i]]
             if math.isfinite(noise_limit):
-                g.append(2 * math.log(noise_limit) - goal.log_noise_variance(model, u))
+                g.append(2 * math.log(noise_limit) - goal.log_noise_variance(surrogates))
             if cap is not None:  # ε-constraints: ln(g_v / cap) ≤ 0 on every sample
-                g += [-log_i for log_i in cap.logs(model, u)]
+                g += [-log_i for log_i in cap.logs(surrogates)]
         self.nsoft = len(soft)
         self.soft = ca.Function("soft", [x], [ca.vertcat(*soft)])
         self.hard = ca.Function(
@@ -200,15 +205,19 @@ class Problem:
         self.solver = ca.nlpsol("tune", "ipopt", nlp, opts)
         self.values = ca.Function("values", [x], [one_plus, one_minus, J])
         self.goal_values = (
-            ca.Function("goal_values", [x], [ca.vertcat(*goal.logs(model, u))])
+            ca.Function("goal_values", [x], [ca.vertcat(*goal.logs(surrogates))])
             if goal is not None
             else None
         )
         self.cap_values = (
-            ca.Function("cap_values", [x], [ca.vertcat(*cap.logs(model, u))])
+            ca.Function("cap_values", [x], [ca.vertcat(*cap.logs(surrogates))])
             if cap is not None
             else None
         )
+        # the scan's values in one function (one controller response per point)
+        extra = [ca.vertcat(*goal.logs(surrogates))] if goal is not None else []
+        extra += [ca.vertcat(*cap.logs(surrogates))] if cap is not None else []
+        self.scan_values = ca.Function("scan_values", [x], [one_plus, one_minus, J, *extra])
         self.noise_limit = noise_limit
 
     def scan_point(self, s: Any) -> tuple[float, float, float]:
@@ -221,13 +230,9 @@ class Problem:
         if not points:
             return []
         X = np.array([[*s, *[0.0] * (self.nx - 2)] for s in points], dtype=float).T
-        one_plus, one_minus, J = (np.array(v) for v in self.values.map(len(points))(X))
-        logs = (
-            np.array(self.goal_values.map(len(points))(X)) if self.goal_values is not None else None
-        )
-        caps = (
-            np.array(self.cap_values.map(len(points))(X)) if self.cap_values is not None else None
-        )
+        one_plus, one_minus, J, *extra = (np.array(v) for v in self.scan_values.map(len(points))(X))
+        logs = extra.pop(0) if self.goal_values is not None else None
+        caps = extra.pop(0) if self.cap_values is not None else None
         scores = []
         for k, s in enumerate(points):
             violation, f, t = self._score(

@@ -205,7 +205,9 @@ def tune_schedule(
     for J in Js:
         bin_ = (max(lo, J / _NARROW), min(hi, J * _NARROW))
         try:
-            result = tune_range(study, narrow, bin_, J, progress, anchor=anchor)
+            result = tune_range(
+                study, narrow, bin_, J, progress, anchor=anchor, starts=[anchor] if anchor else []
+            )
         except CheckFailed as err:
             first = str(err).splitlines()[0]
             raise CheckFailed(f"no interpolating schedule: at J_L = {J:.6g}, {first}") from None

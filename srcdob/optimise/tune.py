@@ -283,6 +283,7 @@ def tune_range(
     goal: GoalTerms | None = None
     cap: GoalTerms | None = None
     inputs = None
+    cycle = 0  # samples of the tracking cycle (objective "goals")
     first: list[tuple[float, float]] = list(starts)
     if spec.objective == "goals":
         from srcdob.optimise.rule import goal_inputs, targets_and_reference
@@ -367,42 +368,51 @@ def tune_range(
                 break  # two starts ended at the best point: the runs record them
         candidates.sort()
         pick = candidates[0]
+        chosen = np.asarray(pick[-1])
+        near = anchor is not None and goal is not None and spec.schedule_slack > 0
+        if near:  # the design nearest the anchor within the slack, checked instead of the pick
+            assert anchor is not None
+            moved = _anchored(problem, chosen, anchor, modes_ok=modes_ok, runs=runs)
+            if moved is not None:
+                # the slack against the optimum's surrogate (within ~0.3 % of the exact value)
+                limit = math.exp(problem.scan_point(chosen)[2]) * (1 + spec.schedule_slack)
+                evaluation = evaluate(
+                    design(moved, problem), study, spec, rng, tracking=tracking, caps=caps
+                )
+                evaluations.append(evaluation)
+                if evaluation.feasible and evaluation.objective <= limit:
+                    break
+                if not evaluation.feasible:  # tighten from the design that failed
+                    problem, Ms, disk, noise_limit, cap = _tightened(
+                        evaluation,
+                        problem,
+                        study,
+                        (Ms, disk, noise_limit),
+                        cap=cap,
+                        caps=caps,
+                        samples=len(plants),
+                        cycle=cycle,
+                    )
+                    starts = _warm(candidates, starts)
+                    continue
         evaluation = evaluate(
-            design(pick[-1], problem), study, spec, rng, tracking=tracking, caps=caps
+            design(chosen, problem), study, spec, rng, tracking=tracking, caps=caps
         )
         evaluations.append(evaluation)
         if evaluation.feasible:
-            if anchor is not None and goal is not None and spec.schedule_slack > 0:
-                moved = _anchored(
-                    problem, np.asarray(pick[-1]), anchor, modes_ok=modes_ok, runs=runs
-                )
-                if moved is not None:
-                    design_s = moved
-                    evaluation = evaluate(
-                        design(design_s, problem), study, spec, rng, tracking=tracking, caps=caps
-                    )
-                    if evaluation.feasible and evaluation.objective <= evaluations[-1].objective * (
-                        1 + spec.schedule_slack
-                    ):
-                        evaluations.append(evaluation)
             break
-        # a posteriori violation (between grid points, or a classical margin): tighten
-        worst = evaluation.report.worst_fields()
-        Ms = Ms * min(1.0, spec.max_Ms / max(worst["worst_Ms"], 1e-9)) ** 1.5
-        disk = disk * max(1.0, spec.min_disk_margin / max(worst["worst_disk_margin"], 1e-9)) ** 1.5
-        if "min_gain_margin_dB" in evaluation.violated or "min_phase_margin_deg" in (
-            evaluation.violated
-        ):
-            Ms, disk = 1 + (Ms - 1) * 0.9, disk * 1.05
-        if evaluation.goals is not None and "max_torque_noise" in evaluation.violated:
-            noise_limit *= spec.max_torque_noise / evaluation.goals.torque_noise
-        if evaluation.goals is not None and caps:  # a hair tighter where the surrogate missed
-            tight = dict(caps) if cap is None else dict(zip(cap.terms, cap.limits, strict=True))
-            for g, limit in caps:
-                if f"cap on {g}" in evaluation.violated:
-                    tight[g] *= limit / evaluation.goals.shown(g)
-            cap = caps_terms(spec, study, tight, len(plants), cycle)
-        problem = Problem(model, spec, Ms, disk, goal=goal, noise_limit=noise_limit, cap=cap)
+        problem, Ms, disk, noise_limit, cap = _tightened(
+            evaluation,
+            problem,
+            study,
+            (Ms, disk, noise_limit),
+            cap=cap,
+            caps=caps,
+            samples=len(plants),
+            cycle=cycle,
+        )
+        if goal is not None:
+            starts = _warm(candidates, starts)
     # the feasible one if any (only the last round can be, and an anchored design after it
     # replaces the optimum), else the best objective
     best = evaluations[-1]
@@ -420,6 +430,48 @@ def tune_range(
     )
 
 
+def _warm(candidates: Sequence[tuple[Any, ...]], starts: Sequence[Any]) -> list[Any]:
+    """The next round's starts: this round's two best ends first, then the others."""
+    ends = list(dict.fromkeys(tuple(c[-1]) for c in sorted(candidates)))
+    return [np.asarray(e) for e in ends[:2]] + list(starts)
+
+
+def _tightened(
+    evaluation: Evaluation,
+    problem: Problem,
+    study: Study,
+    limits: tuple[float, float, float],
+    *,
+    cap: GoalTerms | None,
+    caps: Sequence[tuple[str, float]],
+    samples: int,
+    cycle: int,
+) -> tuple[Problem, float, float, float, GoalTerms | None]:
+    """The next round's NLP after an a posteriori violation (between grid points, a classical
+    margin, the noise limit or a cap the surrogate missed): the limits tightened by the missing
+    ratio; returns it with the new ``(Ms, disk, noise limit, cap)``."""
+    Ms, disk, noise_limit = limits
+    spec = problem.spec
+    worst = evaluation.report.worst_fields()
+    Ms = Ms * min(1.0, spec.max_Ms / max(worst["worst_Ms"], 1e-9)) ** 1.5
+    disk = disk * max(1.0, spec.min_disk_margin / max(worst["worst_disk_margin"], 1e-9)) ** 1.5
+    if "min_gain_margin_dB" in evaluation.violated or "min_phase_margin_deg" in (
+        evaluation.violated
+    ):
+        Ms, disk = 1 + (Ms - 1) * 0.9, disk * 1.05
+    if evaluation.goals is not None and "max_torque_noise" in evaluation.violated:
+        noise_limit *= spec.max_torque_noise / evaluation.goals.torque_noise
+    if evaluation.goals is not None and caps:  # a hair tighter where the surrogate missed
+        tight = dict(caps) if cap is None else dict(zip(cap.terms, cap.limits, strict=True))
+        for g, limit in caps:
+            if f"cap on {g}" in evaluation.violated:
+                tight[g] *= limit / evaluation.goals.shown(g)
+        cap = caps_terms(spec, study, tight, samples, cycle)
+    goal = problem.goal
+    new = Problem(problem.model, spec, Ms, disk, goal=goal, noise_limit=noise_limit, cap=cap)
+    return new, Ms, disk, noise_limit, cap
+
+
 def _anchored(
     problem: Problem,
     best_s: FloatArray,
@@ -430,7 +482,7 @@ def _anchored(
 ) -> FloatArray | None:
     """The scaled design nearest ``anchor`` whose largest normalised goal (surrogate) is at
     most ``1 + schedule_slack / 2`` times the optimum's, under the same hard goals (the NLP of
-    ``problem`` with :class:`Problem`'s ``anchor``), from the anchor and from the optimum;
+    ``problem`` with :class:`Problem`'s ``anchor``), solved from the anchor;
     ``None`` when it is the optimum itself or fails the eigenvalue check. The caller keeps it
     only if the exact check passes and its largest normalised goal is within
     ``schedule_slack`` of the optimum's."""
@@ -448,7 +500,7 @@ def _anchored(
         anchor=(target, ceiling),
     )
     found: list[tuple[float, tuple[float, ...]]] = []
-    for s in (np.asarray(target), best_s):
+    for s in (np.asarray(target),):  # from the anchor: the nearest point is found from there
         end, status = near.solve(s)
         runs.append((problem.omega(s), problem.omega(end), status + " (towards the anchor)"))
         violation, _, end_worst = problem.scan_point(end)

@@ -271,14 +271,15 @@ def _tune_bin(
         return tune_range(study, spec, J_L_range, centre, step), ""
     cap = BIN_NOISE_FACTOR * goals.torque_noise
     caps = [("torque_noise", cap)] if cap < spec.max_torque_noise else []
+    anchor = _omegas(robust)
     try:
         return tune_range(
-            study, spec, J_L_range, centre, step, caps=caps, anchor=_omegas(robust)
+            study, spec, J_L_range, centre, step, caps=caps, anchor=anchor, starts=[anchor]
         ), ""
     except CheckFailed:
         if not caps:
             raise
-    result = tune_range(study, spec, J_L_range, centre, step, anchor=_omegas(robust))
+    result = tune_range(study, spec, J_L_range, centre, step, anchor=anchor, starts=[anchor])
     noise = result.evaluation.goals.torque_noise if result.evaluation.goals else math.nan
     return result, (
         f"no design of J_L in [{lo:.4g}, {hi:.4g}] meets the hard goals with at most "
