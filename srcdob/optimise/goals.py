@@ -84,28 +84,28 @@ HARD_GOALS = ("max_torque_noise", "max_peak_torque")
 GOALS: dict[str, Goal] = {
     "load_step": Goal(
         "load_step",
-        "load-side step: RMS load error",
+        "load-side step, RMS θ_L",
         "mrad",
         1e3,
         "RMS load-angle error over the horizon after a load-side torque step",
     ),
     "motor_step": Goal(
         "motor_step",
-        "motor-side step: RMS load error",
+        "motor-side step, RMS θ_L",
         "mrad",
         1e3,
         "RMS load-angle error over the horizon after a motor-side torque step",
     ),
     "tracking": Goal(
         "tracking",
-        "tracking: RMS error",
+        "tracking, RMS error",
         "mrad",
         1e3,
         "RMS tracking error on the knee cycle with the hip's reaction torque",
     ),
     "torque_noise": Goal(
         "torque_noise",
-        "torque noise: RMS torque",
+        "torque noise, RMS",
         "N·m",
         1.0,
         "RMS torque from the encoders' quantisation through the controller",

@@ -31,9 +31,14 @@ _STYLES: tuple[dict[str, Any], ...] = (
 )
 
 
+def _mathtext(text: str) -> str:
+    """Symbols with subscripts in matplotlib's mathtext (θ_L, J_L)."""
+    return text.replace("θ_L", r"$\theta_L$").replace("J_L", "$J_L$")
+
+
 def _axis_label(goal: str) -> str:
     g = GOALS[goal]
-    return f"{g.title} [{g.unit}]"
+    return _mathtext(f"{g.title} [{g.unit}]")
 
 
 def design_marks(tuning: Tuning) -> list[Mark]:
@@ -74,9 +79,9 @@ def design_marks(tuning: Tuning) -> list[Mark]:
 def pareto_figure(front: ParetoFront, marks: Sequence[Mark] = ()) -> Figure:
     """The front (line and points; x minimised with y capped), the points a cap left without
     a design (crosses, at their cap on the left edge), and the designs ``marks``."""
-    fig = Figure(figsize=(7.0, 5.4))
+    fig = Figure(figsize=(7.0, 5.0))
     FigureCanvasAgg(fig)
-    fig.subplots_adjust(left=0.12, right=0.97, top=0.9, bottom=0.33)
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.89, bottom=0.32)
     ax = fig.add_subplot(1, 1, 1)
     points = front.front()
     if points:
@@ -125,7 +130,7 @@ def pareto_figure(front: ParetoFront, marks: Sequence[Mark] = ()) -> Figure:
     ax.set_xlabel(_axis_label(front.x_goal))
     ax.set_ylabel(_axis_label(front.y_goal))
     ax.set_title(
-        "Trade-off, one design for the whole J_L range (worst case over J_L):\n"
+        "Trade-off, one design for the whole $J_L$ range (worst case over $J_L$):\n"
         "the best of one goal with the other capped",
         fontsize=10,
     )

@@ -28,6 +28,7 @@ __all__ = [
     "goal_columns",
     "goal_rows",
     "goal_sentences",
+    "goal_summary",
     "recommendation",
 ]
 
@@ -223,18 +224,27 @@ def goal_rows(tuning: Tuning) -> tuple[list[str], list[list[str]]]:
     """The goal table: heading and rows of text (values in their units; ratios of the
     recommended design's value to each other design's)."""
     columns = goal_columns(tuning)
-    head = ["goal", "kind", "limit or target", *[c.label for c in columns]]
-    head += [f"recommended ÷ {c.label}" for c in columns[1:]]
+    compared = _compared(columns)
+    head = ["goal", "soft or hard: target or limit", *[c.label for c in columns]]
+    head += [f"recommended ÷ {c.label}" for c in compared]
     rows = []
     for line in _rows(tuning):
         values = [c.values.get(line.key, math.nan) for c in columns]
         unit_text = f" ({line.unit})" if line.unit else ""
-        row = [f"{line.title}{unit_text}", line.kind, line.limit, *[_fmt(v) for v in values]]
-        for other in values[1:]:
-            ok = math.isfinite(values[0]) and math.isfinite(other) and other != 0
-            row.append(f"{values[0] / other:.3g}×" if ok else "–")
+        limit = f"{line.kind}: {line.limit}" if line.limit else line.kind
+        row = [f"{line.title}{unit_text}", limit, *[_fmt(v) for v in values]]
+        for other in compared:
+            theirs = other.values.get(line.key, math.nan)
+            ok = math.isfinite(values[0]) and math.isfinite(theirs) and theirs != 0
+            row.append(f"{values[0] / theirs:.3g}×" if ok else "–")
         rows.append(row)
     return head, rows
+
+
+def _compared(columns: Sequence[GoalColumn]) -> list[GoalColumn]:
+    """The designs the recommendation's ratios are against: the paper's gains and the
+    baseline (not the robust row beside a recommended schedule: it is the same design rule)."""
+    return [c for c in columns[1:] if "(robust row)" not in c.label or c is columns[0]]
 
 
 def _losses(tuning: Tuning, mine: GoalColumn, other: GoalColumn) -> str:
@@ -261,6 +271,7 @@ def goal_sentences(tuning: Tuning) -> list[str]:
     robust = tuning.robust.evaluation
     spec = tuning.spec
     lines = [f"Recommended: {rec.why}."]
+    columns = goal_columns(tuning)
     if spec.objective == "goals":
         normalised = ", ".join(
             f"{GOALS[g].key.replace('_', ' ')} {v:.3g}" for g, v in robust.normalised
@@ -273,14 +284,28 @@ def goal_sentences(tuning: Tuning) -> list[str]:
             lines.append(f"Targets: {tuning.reference.how}.")
     else:
         lines.append(f"Rule: objective {spec.objective!r} (the classical rule of [tuning]).")
-    columns = goal_columns(tuning)
-    lines.append(
-        "Values: " + "; ".join(f"{c.label}: {c.over}" for c in columns[:1]) + " (the others "
-        f"likewise over the {spec.grid_points} plant samples), for the digital loop."
+    lo, hi = tuning.study.range_of("J_L")
+    samples = (
+        f"over {spec.grid_points} plant samples of J_L ∈ [{lo:.4g}, {hi:.4g}] kg·m², the "
+        "margins refined between them"
     )
+    if rec.kind == "schedule" and tuning.scheduled is not None:
+        lines.append(
+            "Each value is a worst case: the schedule's over its "
+            f"{len(tuning.scheduled.checks)} frozen J_L values, each other design's {samples}; "
+            "all for the digital loop."
+        )
+    else:
+        lines.append(f"Each value is the worst case {samples}, for the digital loop.")
     lines += _bin_sentences(tuning)
     lines += [_losses(tuning, columns[0], other) for other in columns[1:]]
     return lines
+
+
+def goal_summary(tuning: Tuning) -> str:
+    """The recommendation in one sentence that starts with a capital."""
+    why = recommendation(tuning).why
+    return why[:1].upper() + why[1:] + "."
 
 
 def _bin_sentences(tuning: Tuning) -> list[str]:

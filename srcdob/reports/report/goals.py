@@ -9,7 +9,17 @@ from srcdob.reports.document import Block
 from srcdob.reports.report import text as t
 from srcdob.reports.report.context import Context
 
-__all__ = ["goal_blocks"]
+__all__ = ["goal_blocks", "which_gains"]
+
+
+def which_gains(ctx: Context) -> list[Block]:
+    """The first paragraph of the summary: the one design to put on the drive, and why."""
+    from srcdob.reports.goal_table import goal_summary
+
+    tuning = ctx.r.tuning
+    if tuning is None or tuning.spec.objective != "goals":
+        return []
+    return [t.p({"b": "Which gains to use. "}, goal_summary(tuning))]
 
 
 def goal_blocks(ctx: Context) -> list[Block]:
@@ -19,10 +29,8 @@ def goal_blocks(ctx: Context) -> list[Block]:
     tuning = ctx.r.tuning
     if tuning is None or tuning.spec.objective != "goals":
         return []
-    recommendation, *rest = goal_sentences(tuning)
-    blocks: list[Block] = [
-        t.p({"b": "Which gains to use. "}, recommendation.removeprefix("Recommended: "))
-    ]
+    _, *rest = goal_sentences(tuning)
+    blocks: list[Block] = []
     head, rows = goal_rows(tuning)
     blocks.append(
         t.table(
@@ -34,7 +42,7 @@ def goal_blocks(ctx: Context) -> list[Block]:
             ],
             head,
             rows,
-            "l" * 3 + "r" * (len(head) - 3),
+            "ll" + "r" * (len(head) - 2),
             size="small",
         )
     )

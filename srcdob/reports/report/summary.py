@@ -92,10 +92,13 @@ def build_summary(ctx: Context) -> None:
         )
         blocks.append(t.ul([[t.tuner_text(line)] for line in rest]))
     if r.tuning is not None and ctx.gains is not None:
+        from srcdob.reports.report.goals import which_gains
+
+        blocks += which_gains(ctx)
         row = r.tuning.table.rows[0]
         blocks.append(
             t.p(
-                {"b": "Recommended gains. "},
+                {"b": "The robust design. "},
                 "The robust SRC+SRCDOB design for the whole range J_L ∈ ",
                 f"{t.interval(lo, hi)} kg·m² is ",
                 t.sym("omega_C"),
@@ -197,7 +200,7 @@ def recommended_table(ctx: Context) -> Block:
     return t.table(
         "recommended",
         [
-            "Recommended gains: the robust row for the whole range, then the schedule (C_FB "
+            "Gain sets: the robust row for the whole range, then the schedule bins (C_FB "
             "gains k_p in 1/s², k_i in 1/s³, k_d in 1/s; worst case over each row's range)."
         ],
         [
