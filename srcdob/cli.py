@@ -92,6 +92,18 @@ def _numerics(command: str) -> Iterator[None]:
         yield
 
 
+def _check_environment() -> None:
+    """The environment variables srcdob reads, checked before numpy or scipy is loaded (numpy
+    reads ``SOURCE_DATE_EPOCH`` too, with a traceback where it is not an integer)."""
+    import os
+
+    from srcdob.validate import epoch_seconds
+
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if epoch is not None:
+        epoch_seconds("SOURCE_DATE_EPOCH", epoch)
+
+
 def _chosen(argv: Sequence[str]) -> str | None:
     return next((a for a in argv if a in COMMANDS), None)
 
@@ -106,6 +118,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(stop.code or 0)
     module = modules[args.command]
     try:
+        _check_environment()
         with _numerics(args.command):
             return int(module.run(args))
     except InputError as err:

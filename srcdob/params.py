@@ -14,10 +14,12 @@ All values are SI: inertia kg·m², damping N·m·s/rad, stiffness N·m/rad.
 
 from __future__ import annotations
 
+import datetime as _dt
 import difflib
 import itertools
 import math
 import tomllib
+import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
@@ -40,12 +42,15 @@ __all__ = [
     "Loop",
     "Study",
     "TwoInertiaParams",
+    "check_name",
     "default_study",
     "knee_params",
     "load_study",
     "number",
     "parse_source",
     "parse_study",
+    "plant_for",
+    "plant_quantities",
     "unknown_key",
 ]
 
@@ -60,6 +65,16 @@ MIN_RAD_PER_SAMPLE, MAX_RAD_PER_SAMPLE = 1e-5, 1e4
 OBSERVER_FORMS = ("velocity", "matched")
 _POSITIVE = ("J_M", "J_L", "K", "n")
 _NONNEGATIVE = ("B_M", "B_L")
+# the scales srcdob's numerics keep their digits over (checked by a study, before any work):
+# the inertias (their inverses are the plant's input gains), the gear ratio (the ratio of the
+# motor's and the load's state scales) and the damping rates B/J. The knee's dynamics scaled
+# to inertias of 1e-40 … 1e20 kg·m² or to gear ratios of 1e-4 … 1e20 tune to the same design;
+# beyond, the tuner's tolerances and the balancing of its matrices lose their digits.
+INERTIA_RANGE = (1e-20, 1e20)  # kg·m²
+GEAR_RATIO_RANGE = (1e-4, 1e6)
+MAX_DAMPING_RATE = 1e20  # 1/s
+# a study or robot name: printed in every report, table and header (srcdob.reports.escape)
+MAX_NAME_LENGTH = 100
 
 
 def _suggest(key: str, allowed: tuple[str, ...]) -> str | None:
@@ -87,8 +102,52 @@ def unknown_key(
     close = [c for c in (_suggest(key, allowed),) if c]
     hint = f"; did you mean {close[0]!r}?" if close else f"; allowed: {', '.join(allowed)}"
     name = f"{section}.{key}" if section else key
-    shown = "{…}" if isinstance(value, Mapping) else value  # a whole table is not worth printing
-    return InputError(name, shown, f"unknown key{hint}")
+    return InputError(name, _shown(value), f"unknown key{hint}")
+
+
+def _shown(value: object) -> object:
+    """A value as an error message shows it: a table, or anything long, abridged.
+
+    >>> _shown({"a": 1}), _shown([{"name": "knee"}] * 9), _shown(0.1)
+    ('{…}', '[…] (9 entries)', 0.1)
+    """
+    if isinstance(value, Mapping):
+        return "{…}"  # a whole table is not worth printing
+    if isinstance(value, list) and len(repr(value)) > 80:
+        return f"[…] ({len(value)} entries)"
+    if isinstance(value, str) and len(value) > 80:
+        return value[:77] + "…"
+    return value
+
+
+def check_name(field: str, value: object) -> str:
+    """A study's or robot's ``name``: a non-empty string of at most :data:`MAX_NAME_LENGTH`
+    characters with no control or format character (a line break, tab, DEL, the C0 and C1
+    controls, bidirectional overrides …) and no backslash. Every writer escapes names for its
+    format anyway (:mod:`srcdob.reports.escape`); these are the characters no format can show
+    as they are.
+
+    >>> check_name("name", "knee <left> \\"θ\\" */ | $x$")
+    'knee <left> "θ" */ | $x$'
+    >>> check_name("name", "knee\\n#error")
+    Traceback (most recent call last):
+    ...
+    srcdob.errors.InputError: name = 'knee\\n#error': must not contain control characters (U+000A)
+    """
+    if not isinstance(value, str) or not value.strip():
+        raise InputError(field, value, "must be a non-empty string")
+    if len(value) > MAX_NAME_LENGTH:
+        raise InputError(
+            field, _shown(value), f"must be at most {MAX_NAME_LENGTH} characters ({len(value)})"
+        )
+    for char in value:
+        if unicodedata.category(char) in ("Cc", "Cf", "Cs", "Zl", "Zp"):
+            raise InputError(
+                field, value, f"must not contain control characters (U+{ord(char):04X})"
+            )
+    if "\\" in value:
+        raise InputError(field, value, "must not contain a backslash")
+    return value
 
 
 @dataclass(frozen=True)
@@ -149,6 +208,77 @@ class TwoInertiaParams:
     def rigid_damping(self) -> float:
         """Damping of the rigid body seen from the motor, B_M + B_L/n² (N·m·s/rad)."""
         return self.B_M + self.B_L / self.n**2
+
+
+# the quantities the plant's matrices are made of (srcdob.plant.plant_matrices: A holds the
+# first six, B holds 1/J_M and 1/J_L), each with the parameters it is computed from
+_QUANTITIES: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("K/J_M", ("K", "J_M")),
+    ("n*K/J_M", ("n", "K", "J_M")),
+    ("n*K/J_L", ("n", "K", "J_L")),
+    ("n^2*K/J_L", ("n", "K", "J_L")),
+    ("B_M/J_M", ("B_M", "J_M")),
+    ("B_L/J_L", ("B_L", "J_L")),
+    ("J_L/(n^2*J_M)", ("J_L", "n", "J_M")),
+)
+
+
+def plant_quantities(p: TwoInertiaParams) -> dict[str, float]:
+    """The derived quantities the plant's model is built from, computed as the model computes
+    them (a product may overflow to ``inf`` or underflow to 0 where the parameters are finite).
+
+    >>> q = plant_quantities(knee_params())
+    >>> round(q["K/J_M"]), round(q["n^2*K/J_L"]), q["B_L/J_L"]
+    (26250, 151200, 100.0)
+    """
+    n2 = p.n * p.n  # a product, not n**2, which raises OverflowError instead of giving inf
+    return {
+        "K/J_M": p.K / p.J_M,
+        "n*K/J_M": p.n * p.K / p.J_M,
+        "n*K/J_L": p.n * p.K / p.J_L,
+        "n^2*K/J_L": n2 * p.K / p.J_L,
+        "B_M/J_M": p.B_M / p.J_M,
+        "B_L/J_L": p.B_L / p.J_L,
+        "J_L/(n^2*J_M)": p.J_L / (n2 * p.J_M),
+    }
+
+
+def _check_computable(p: TwoInertiaParams) -> None:
+    """The plant's scales (:data:`INERTIA_RANGE`, :data:`GEAR_RATIO_RANGE`) and every derived
+    quantity of :func:`plant_quantities` a finite number (non-zero where the parameters are,
+    damping rates at most :data:`MAX_DAMPING_RATE`); errors name the parameter furthest from 1
+    among those a quantity is made of, and the others."""
+    for name, (lo, hi), unit in (
+        ("J_M", INERTIA_RANGE, " kg·m²"),
+        ("J_L", INERTIA_RANGE, " kg·m²"),
+        ("n", GEAR_RATIO_RANGE, ""),
+    ):
+        validate.within(
+            name, getattr(p, name), lo, hi,
+            reason=f"must be in [{lo:g}, {hi:g}]{unit}, the scales srcdob's numerics keep "
+            "their digits over (srcdob.params." + ("GEAR_RATIO_RANGE)" if name == "n" else
+                                                   "INERTIA_RANGE)"),
+        )  # fmt: skip
+    values = p.as_dict()
+    quantities = plant_quantities(p)
+    for quantity, keys in _QUANTITIES:
+        value = quantities[quantity]
+        damping = quantity.startswith("B_")
+        if not math.isfinite(value) or (value == 0 and not damping):
+            problem = (
+                f"gives {quantity} = {value:.3g}: the model is not computable in floating point"
+            )
+        elif damping and value > MAX_DAMPING_RATE:
+            problem = (
+                f"gives {quantity} = {value:.3g} 1/s, above {MAX_DAMPING_RATE:g} 1/s (srcdob."
+                "params.MAX_DAMPING_RATE)"
+            )
+        else:
+            continue
+        nonzero = [k for k in keys if values[k] != 0]
+        worst = max(nonzero, key=lambda k: abs(math.log10(values[k])))
+        others = " and ".join(f"{k} = {values[k]:g}" for k in keys if k != worst)
+        raise InputError(worst, values[worst], f"with {others} {problem}" if others else problem)
 
 
 def knee_params() -> TwoInertiaParams:
@@ -264,18 +394,59 @@ class Study:
                     f"uncertainty.{key} = [{lo:g}, {hi:g}] excludes the nominal value {nominal:g}"
                 )
         object.__setattr__(self, "warnings", tuple(dict.fromkeys(notes)))
-        self._check_sampling()
+        self._check_plants()
 
-    def _check_sampling(self) -> None:
+    def _corners(self) -> list[tuple[dict[str, float], TwoInertiaParams]]:
+        """The plants at the corners of the uncertainty box (the nominal one if it has none)."""
+        ends = [sorted({lo, hi}) for lo, hi in self.uncertainty.values()]
+        out = []
+        for values in itertools.product(*ends):
+            corner = dict(zip(self.uncertainty, values, strict=True))
+            try:
+                out.append((corner, self.plant.with_values(**corner)))
+            except InputError as err:  # each end alone was a plant; a corner is one too
+                raise self._corner_error(err, corner) from None
+        return out
+
+    def _corner_error(self, err: InputError, corner: Mapping[str, float]) -> InputError:
+        if not corner:
+            return InputError(f"plant.{err.field}", err.value, err.problem)
+        where = ", ".join(f"{k} = {v:g}" for k, v in corner.items())
+        if err.field in corner:
+            return InputError(
+                f"uncertainty.{err.field}",
+                list(self.uncertainty[err.field]),
+                f"at the corner {where} of the box: {err.problem}",
+            )
+        return InputError(
+            f"plant.{err.field}",
+            err.value,
+            f"at the corner {where} of the uncertainty box: {err.problem}",
+        )
+
+    def _check_plants(self) -> None:
+        """Every plant of the uncertainty box computable (:func:`plant_quantities`: the
+        nominal one and every corner, before any work), then resolved by the sampling."""
+        corners = self._corners()
+        try:
+            _check_computable(self.plant)
+        except InputError as err:
+            raise InputError(f"plant.{err.field}", err.value, err.problem) from None
+        for corner, plant in corners:
+            try:
+                _check_computable(plant)
+            except InputError as err:
+                raise self._corner_error(err, corner) from None
+        self._check_sampling([plant for _, plant in corners])
+
+    def _check_sampling(self, plants: list[TwoInertiaParams]) -> None:
         """The sample time against the plant's frequencies: the anti-resonance and resonance
         of the undamped plant at every corner of the uncertainty box must lie within
         ``[MIN_RAD_PER_SAMPLE, MAX_RAD_PER_SAMPLE]`` radians per sample."""
         ts = self.implementation.sample_time
-        corners = itertools.product(*[sorted({lo, hi}) for lo, hi in self.uncertainty.values()])
         low: tuple[float, str] = (math.inf, "")
         high: tuple[float, str] = (0.0, "")
-        for values in corners:
-            p = self.plant.with_values(**dict(zip(self.uncertainty, values, strict=True)))
+        for p in plants:
             w_a = p.n * math.sqrt(p.K / p.J_L)  # n·√(K/J_L): no n² to overflow
             w_r = w_a * math.sqrt(1.0 + p.J_L / p.J_M / p.n / p.n)
             low = min(low, (w_a, "anti-resonance"))
@@ -362,8 +533,33 @@ def parse_source(values: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+# what a single-study command says of a robot file
+ROBOT_FILE = (
+    "a robot file ([[joint]] entries): verify, derive, analyse, simulate, certify, synth and "
+    "sweep take a single study; run, tune and report take robot files"
+)
+
+
+def _tuning_values(values: Mapping[str, Any]) -> None:
+    """The ``[tuning]`` table holds settings (numbers, strings, booleans, lists of them),
+    never a TOML date or time (srcdob.optimise.config.TuningSpec checks each key's own type)."""
+    for key, value in values.items():
+        for item in value if isinstance(value, list) else [value]:
+            if isinstance(item, _dt.date | _dt.time):  # datetime is a date
+                raise InputError(
+                    f"tuning.{key}",
+                    item.isoformat(),
+                    "is a TOML date or time; a [tuning] setting is a number, a string, a "
+                    "boolean or a list of numbers",
+                )
+
+
 def parse_study(data: Mapping[str, Any]) -> Study:
     """Validate a study given as a mapping (the parsed TOML)."""
+    if "joint" in data:  # the robot loader parses each joint's merged tables, never this
+        entries = data["joint"]
+        count = f"{len(entries)} entries" if isinstance(entries, list) else "{…}"
+        raise InputError("joint", count, ROBOT_FILE)
     for key in data:
         if key not in _TOP_KEYS:
             raise unknown_key("", key, _TOP_KEYS, data[key])
@@ -378,14 +574,37 @@ def parse_study(data: Mapping[str, Any]) -> Study:
         if key not in PLANT_KEYS:
             raise unknown_key("uncertainty", key, PLANT_KEYS, value)
         uncertainty[key] = validate.pair(f"uncertainty.{key}", value)
+    _tuning_values(data.get("tuning", {}))
     return Study(
-        name=data.get("name", "study"),
+        name=check_name("name", data.get("name", "study")),
         plant=plant,
         uncertainty=uncertainty,
         implementation=Implementation.from_mapping(data.get("implementation", {})),
         tuning=dict(data.get("tuning", {})),
         source=parse_source(data.get("source", {})),
     )
+
+
+def plant_for(study: Study, field: str, given: object, **values: float) -> TwoInertiaParams:
+    """The study's nominal plant with ``values`` changed (a true plant to analyse, say),
+    checked as a study checks its own (:func:`plant_quantities`, the sampling); errors name
+    ``field`` and the value ``given`` there (the command line passes its flag).
+
+    >>> plant_for(default_study(), "J_L_factor", 2.0, J_L=0.2).J_L
+    0.2
+    >>> plant_for(default_study(), "J_L_factor", 1e31, J_L=1e30)
+    Traceback (most recent call last):
+    ...
+    srcdob.errors.InputError: J_L_factor = 1e+31: gives J_L = 1e+30: must be in [1e-20, 1e+20] \
+kg·m², the scales srcdob's numerics keep their digits over (srcdob.params.INERTIA_RANGE)
+    """
+    try:
+        plant = study.plant.with_values(**values)
+        Study(study.name, plant, implementation=study.implementation)
+    except InputError as err:
+        what = err.field.removeprefix("plant.")
+        raise InputError(field, given, f"gives {what} = {err.value!r}: {err.problem}") from None
+    return plant
 
 
 def load_study(path: str | Path | None = None, *, field: str = "path") -> Study:

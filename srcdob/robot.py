@@ -54,7 +54,7 @@ from typing import Any
 
 from srcdob import validate
 from srcdob.errors import InputError
-from srcdob.params import Implementation, Study, parse_study, unknown_key
+from srcdob.params import Implementation, Study, check_name, parse_study, unknown_key
 
 __all__ = [
     "JOINT_KEYS",
@@ -228,9 +228,7 @@ def parse_robot(data: Mapping[str, Any]) -> Robot:
     for key in data:
         if key not in ROBOT_KEYS:
             raise unknown_key("", key, ROBOT_KEYS, data[key])
-    name = data.get("name", "robot")
-    if not isinstance(name, str) or not name.strip():
-        raise InputError("name", name, "must be a non-empty string")
+    name = check_name("name", data.get("name", "robot"))
     shared_impl = _table("implementation", data.get("implementation", {}))
     shared_tuning = _table("tuning", data.get("tuning", {}))
     Implementation.from_mapping(shared_impl)  # a bad shared value is named as it is
@@ -291,6 +289,9 @@ def parse_robot(data: Mapping[str, Any]) -> Robot:
         try:
             study = parse_study(merged)
         except InputError as err:
+            parts = err.field.split(".")
+            if parts[0] == "tuning" and len(parts) > 1 and parts[1] not in tables.get("tuning", {}):
+                raise  # a value of the shared [tuning] table, named as it is
             raise InputError(f"{where}.{err.field}", err.value, err.problem) from None
         joints.append((joint, study))
         notes[joint] = tuple(joint_notes)

@@ -37,6 +37,8 @@ from srcdob.plant import StateSpace, plant_ss, zoh
 from srcdob.trajectory import Trajectory, hip_reaction_torque, knee_step_trajectory
 
 __all__ = [
+    "MAX_SIMULATION_SAMPLES",
+    "SCENARIO_DURATIONS",
     "SCENARIO_NAMES",
     "Scenario",
     "SimulationResult",
@@ -48,6 +50,9 @@ __all__ = [
 
 
 SCENARIO_NAMES = ("motor-step", "load-step", "tracking")
+SCENARIO_DURATIONS = {"motor-step": 2.0, "load-step": 2.0, "tracking": 4.5}  # s
+# the samples one run may hold: its signals and files take about 1 GB per million samples
+MAX_SIMULATION_SAMPLES = 1_000_000
 
 # the part of a run averaged for the steady-state error (the last 10 %)
 _STEADY_FRACTION = 0.1
@@ -111,8 +116,18 @@ def builtin_scenario(name: str, sample_time: float, duration: float | None = Non
       :func:`srcdob.trajectory.hip_reaction_torque` as ``d_L``; 4.5 s.
     """
     validate.choice("scenario", name, SCENARIO_NAMES, reason="unknown; choose from {choices}")
+    span = validate.positive("duration", duration) if duration else SCENARIO_DURATIONS[name]
+    samples = span / validate.positive("sample_time", sample_time) + 1
+    if samples > MAX_SIMULATION_SAMPLES:  # refused before any array is made
+        raise InputError(
+            "sample_time",
+            sample_time,
+            f"the {name} scenario lasts {span:g} s, {samples:.4g} samples at this sampling; "
+            f"a simulation holds at most {MAX_SIMULATION_SAMPLES} (srcdob.simulate."
+            "MAX_SIMULATION_SAMPLES)",
+        )
     if name == "tracking":
-        traj = knee_step_trajectory(sample_time, duration or 4.5)
+        traj = knee_step_trajectory(sample_time, span)
         return Scenario(
             name,
             traj.t,
@@ -121,7 +136,6 @@ def builtin_scenario(name: str, sample_time: float, duration: float | None = Non
             hip_reaction_torque(traj.t),
             "synthetic knee step cycle with the hip's reaction torque on the load",
         )
-    span = duration or 2.0
     t = np.arange(round(span / sample_time) + 1, dtype=float) * sample_time
     zero = np.zeros(t.size)
     if name == "motor-step":
@@ -131,6 +145,13 @@ def builtin_scenario(name: str, sample_time: float, duration: float | None = Non
 
 def trajectory_scenario(trajectory: Trajectory, name: str = "tracking") -> Scenario:
     """A tracking scenario from a user's trajectory (no disturbance); time starts at its t[0]."""
+    if trajectory.t.size > MAX_SIMULATION_SAMPLES:
+        raise InputError(
+            "trajectory",
+            f"{trajectory.t.size} samples",
+            f"a simulation holds at most {MAX_SIMULATION_SAMPLES} (srcdob.simulate."
+            "MAX_SIMULATION_SAMPLES)",
+        )
     zero = np.zeros(trajectory.t.size)
     return Scenario(
         name,

@@ -36,6 +36,7 @@ __all__ = [
     "array",
     "boolean",
     "choice",
+    "epoch_seconds",
     "integer",
     "interval",
     "nonnegative",
@@ -344,6 +345,40 @@ def array(
         raise InputError(field, "non-finite entries", NOT_FINITE)
     result.setflags(write=False)
     return result
+
+
+# SOURCE_DATE_EPOCH as the reproducible-builds convention has it: decimal seconds since
+# 1970-01-01 UTC, here up to the last second of the year 9999 (Python's datetime, typst's
+# dates and PDF dates all end there)
+MAX_EPOCH_SECONDS = 253_402_300_799
+
+
+def epoch_seconds(field: str, value: str) -> int:
+    """``value``, the text of an environment variable such as ``SOURCE_DATE_EPOCH``, as whole
+    seconds since 1970-01-01 UTC, from 0 to :data:`MAX_EPOCH_SECONDS` (9999-12-31 23:59:59).
+
+    Surrounding blanks are allowed; signs, fractions, exponents, digit separators and an
+    empty value are not (numpy, which scipy loads, reads the same variable with ``int()`` and
+    fails on an empty or non-integer one).
+
+    >>> epoch_seconds("SOURCE_DATE_EPOCH", " 1700000000\\n")
+    1700000000
+    >>> epoch_seconds("SOURCE_DATE_EPOCH", "abc")
+    Traceback (most recent call last):
+    ...
+    srcdob.errors.InputError: SOURCE_DATE_EPOCH = 'abc': must be whole seconds since \
+1970-01-01 UTC (digits only), from 0 to 253402300799; unset it for the current time
+    """
+    text = value.strip()
+    digits = text.isascii() and text.isdigit() and len(text) <= len(str(MAX_EPOCH_SECONDS))
+    if not digits or int(text) > MAX_EPOCH_SECONDS:
+        raise InputError(
+            field,
+            value if len(value) <= 40 else value[:40] + "…",
+            "must be whole seconds since 1970-01-01 UTC (digits only), from 0 to "
+            f"{MAX_EPOCH_SECONDS}; unset it for the current time",
+        )
+    return int(text)
 
 
 def choice(

@@ -17,9 +17,13 @@ from srcdob.commands import (
     true_JL_factor_from_args,
 )
 from srcdob.io import staged_output
+from srcdob.params import plant_for
 from srcdob.validate import integer
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["MAX_SWEEP_POINTS", "add_arguments", "run"]
+
+# the J_L samples of the margins-against-J_L sweep: about 10 ms each on the knee
+MAX_SWEEP_POINTS = 1001
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=13,
         metavar="N",
-        help="J_L samples of the margins-against-J_L sweep (default: 13)",
+        help=f"J_L samples of the margins-against-J_L sweep, 2 to {MAX_SWEEP_POINTS} (default: 13)",
     )
 
 
@@ -43,8 +47,12 @@ def run(args: argparse.Namespace) -> int:
     study = study_from_args(args)
     ctrls, notes = controllers_from_args(args, study)
     factor = true_JL_factor_from_args(args)
+    plant_for(study, "--true-JL-factor", factor, J_L=factor * study.plant.J_L)
     formats = formats_from_args(args)
-    integer("--sweep-points", args.sweep_points, minimum=2, reason="must be an integer >= 2")
+    integer(
+        "--sweep-points", args.sweep_points, minimum=2, maximum=MAX_SWEEP_POINTS,
+        reason=f"must be an integer from 2 to {MAX_SWEEP_POINTS}",
+    )  # fmt: skip
     analysis = analyse_study(
         study,
         ctrls,

@@ -18,7 +18,7 @@ from srcdob.commands import (
 )
 from srcdob.errors import InputError
 from srcdob.io import staged_output
-from srcdob.params import Implementation, Study
+from srcdob.params import Implementation, Study, plant_for
 from srcdob.simulate import SCENARIO_NAMES, Scenario
 
 __all__ = ["add_arguments", "run"]
@@ -100,9 +100,17 @@ def _scenarios(args: argparse.Namespace, impl: Implementation) -> list[Scenario]
             trajectory = load_trajectory_csv(
                 args.trajectory, impl.sample_time, field="--trajectory"
             )
-            scenarios.append(trajectory_scenario(trajectory))
+            try:
+                scenarios.append(trajectory_scenario(trajectory))
+            except InputError as err:
+                raise InputError(
+                    "--trajectory", args.trajectory, f"{err.value}: {err.problem}"
+                ) from None
         else:
-            scenarios.append(builtin_scenario(name, impl.sample_time))
+            try:
+                scenarios.append(builtin_scenario(name, impl.sample_time))
+            except InputError as err:  # too many samples at the study's sampling
+                raise InputError(f"implementation.{err.field}", err.value, err.problem) from None
     return scenarios
 
 
@@ -114,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
     impl = _implementation(args, study)
     ctrls, notes = controllers_from_args(args, study)
     factor = true_JL_factor_from_args(args)
+    plant_for(study, "--true-JL-factor", factor, J_L=factor * study.plant.J_L)
     scenarios = _scenarios(args, impl)
     formats = formats_from_args(args)
     simulation = simulate_study(

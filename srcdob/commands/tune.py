@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from srcdob.params import Study
     from srcdob.pipeline import tune_study, tuning_spec
-    from srcdob.reports.outputs import TUNING_FILES, tuning_text, write_tuning
+    from srcdob.reports.outputs import tuning_text, write_tuning
 
     study = config_from_args(args)
     if not isinstance(study, Study):  # a robot file: each joint into DIR/<joint>/
@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     spec = tuning_spec(study, args.controller)
     tuning = tune_study(study, spec, schedule=not args.no_schedule)
     with staged_output(args.out) as stage:
-        write_tuning(stage, tuning)
+        written = write_tuning(stage, tuning)
     print(tuning_text(tuning))
-    print(f"wrote {args.out}/{', '.join(TUNING_FILES)}", file=sys.stderr)
+    print(f"wrote {args.out}/{', '.join(written)}", file=sys.stderr)
     return 0

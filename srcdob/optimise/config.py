@@ -1,6 +1,8 @@
 """The ``[tuning]`` table of a study: constraints, objective and search options of ``srcdob tune``.
 
-Every key is optional; unknown keys are an error with a "did you mean" hint.  The defaults are
+Every key is optional; unknown keys are an error with a "did you mean" hint, and so are the
+keys ``derived`` and ``derived_notes``, which ``gains.json`` holds as a record of the derived
+settings (they are outputs, never read).  The defaults are
 the industry-typical values argued in the docstring of :class:`TuningSpec` (the README quotes
 them).  Example of a study file section::
 
@@ -433,9 +435,15 @@ class TuningSpec:
         (``derived_notes``).  Errors name ``tuning.<key>`` and the value.
         """
         allowed = tuple(f.name for f in fields(cls) if f.name not in _RECORDS)
-        # "derived", "derived_notes" (as_dict's record of what was derived) are recomputed
-        values = {k: v for k, v in mapping.items() if k not in _RECORDS}
+        values = dict(mapping)
         for key, value in values.items():
+            if key in _RECORDS:  # as_dict's record of what was derived: an output, not a setting
+                raise InputError(
+                    f"{_SECTION}.{key}",
+                    value,
+                    "is what srcdob tune records in gains.json (meta.tuning), not a setting; "
+                    "remove it (the settings a study does not give are derived again)",
+                )
             if key not in allowed:
                 raise unknown_key(_SECTION, key, allowed, value)
         if defaults is None and implementation is not None:

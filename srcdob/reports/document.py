@@ -28,12 +28,13 @@ printed, not obeyed.
 
 from __future__ import annotations
 
-import html
 import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from srcdob.reports.escape import html_text, typst_string
 from srcdob.reports.maths import to_mathml, to_typst
+from srcdob.reports.sanitise import sanitise_svg
 
 __all__ = ["Block", "Inline", "to_html", "to_typst_source", "typst_string"]
 
@@ -118,12 +119,10 @@ footer { margin-top: 3rem; color: var(--muted); font-size: .85rem;
 }
 """
 
-_SVG_PROLOGUE = re.compile(r"^\s*<\?xml[^>]*\?>\s*(<!DOCTYPE[^>]*>\s*)?", re.S)
-_SVG_NOISE = re.compile(r"<metadata>.*?</metadata>\s*|<style[^>]*>.*?</style>\s*", re.S)
+_SVG_STYLE = re.compile(r"<style>[^<]*</style>\s*")
 
 
-def _e(text: str) -> str:
-    return html.escape(text, quote=True)
+_e = html_text
 
 
 def _inline_html(content: Inline) -> str:
@@ -176,9 +175,9 @@ def _table_html(block: Block, number: int) -> str:
 
 
 def _svg_inline(svg: str) -> str:
-    svg = _SVG_PROLOGUE.sub("", svg)
-    svg = _SVG_NOISE.sub("", svg)
-    return svg.strip()
+    """A figure inline: sanitised (:func:`srcdob.reports.sanitise.sanitise_svg`), without the
+    style sheet (the page's CSS gives the same line joins)."""
+    return _SVG_STYLE.sub("", sanitise_svg(svg)).strip()
 
 
 def _block_html(block: Block, counters: dict[str, int]) -> str:
@@ -288,25 +287,6 @@ _TYPST_PREAMBLE = """#set page(paper: "a4", margin: (x: 2cm, top: 2.2cm, bottom:
 """
 
 
-def typst_string(text: str) -> str:
-    """A typst string literal: ``\\`` and ``"`` escaped, control characters as escapes."""
-    out = []
-    for char in text:
-        if char == "\\":
-            out.append("\\\\")
-        elif char == '"':
-            out.append('\\"')
-        elif char == "\n":
-            out.append("\\n")
-        elif char == "\t":
-            out.append("\\t")
-        elif ord(char) < 32 or ord(char) == 127:
-            out.append(f"\\u{{{ord(char):x}}}")
-        else:
-            out.append(char)
-    return '"' + "".join(out) + '"'
-
-
 def _t(text: str) -> str:
     """Text in markup: a string literal, shown verbatim (never markup or code)."""
     return f"#{typst_string(text)}" if text else ""
@@ -388,7 +368,7 @@ def _block_typst(block: Block, figures: dict[str, str]) -> str:
         return _table_typst(block)
     if kind == "fig":
         name = f"{block['id']}.svg"
-        figures[name] = block["svg"]
+        figures[name] = sanitise_svg(block["svg"])
         caption = _inline_typst(block["caption"])
         return f'#figure(image("{name}", width: 86%), caption: [{caption}]) <{block["id"]}>'
     raise ValueError(f"unknown block type {kind!r}")

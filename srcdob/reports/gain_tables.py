@@ -18,6 +18,7 @@ from typing import Any
 from srcdob.errors import InputError
 from srcdob.optimise.metrics import WORST_KEYS
 from srcdob.optimise.tables import SRC_TYPES, GainRow, GainTable
+from srcdob.reports.escape import c_comment, c_string, latex_text, md_text
 
 __all__ = ["to_c_header", "to_csv", "to_latex", "to_markdown"]
 
@@ -180,25 +181,7 @@ def _md_cell(value: object) -> str:
         return "yes" if value else "no"
     if isinstance(value, float):
         return "n/a" if math.isnan(value) else f"{value:.6g}"
-    return str(value).replace("|", r"\|")
-
-
-_TEX_SPECIAL = {
-    "\\": r"\textbackslash{}",
-    "&": r"\&",
-    "%": r"\%",
-    "$": r"\$",
-    "#": r"\#",
-    "_": r"\_",
-    "{": r"\{",
-    "}": r"\}",
-    "~": r"\textasciitilde{}",
-    "^": r"\textasciicircum{}",
-}
-
-
-def _tex_escape(text: str) -> str:
-    return "".join(_TEX_SPECIAL.get(ch, ch) for ch in text)
+    return md_text(str(value))
 
 
 def _tex_cell(value: object) -> str:
@@ -216,7 +199,7 @@ def _tex_cell(value: object) -> str:
             return f"${mantissa}$"
         power = f"10^{{{int(exponent)}}}"
         return f"${power}$" if mantissa == "1" else rf"${mantissa}\times {power}$"
-    return _tex_escape(str(value))
+    return latex_text(str(value))
 
 
 def _c_number(value: float | None) -> str:
@@ -225,19 +208,6 @@ def _c_number(value: float | None) -> str:
     if math.isinf(value):
         return "INFINITY" if value > 0 else "-INFINITY"
     return format(value, ".17g")  # 17 significant digits read back to the same double
-
-
-def _c_string(text: str) -> str:
-    out = []
-    for byte in text.encode("utf-8"):
-        char = chr(byte)
-        if char in '"\\':
-            out.append("\\" + char)
-        elif 32 <= byte < 127 and char != "?":  # "?" could start a trigraph
-            out.append(char)
-        else:
-            out.append(f"\\{byte:03o}")
-    return '"' + "".join(out) + '"'
 
 
 def _c_identifier(text: str) -> str:
@@ -355,7 +325,7 @@ def to_c_header(table: GainTable, prefix: str = "srcdob_gains") -> str:
         values = [rec[column.key] for rec in records]
         body.append(f"/* {column.doc} [{unit}] */")
         if column.unit == "text":
-            items = ", ".join(_c_string(str(v)) for v in values)
+            items = ", ".join(c_string(str(v)) for v in values)
             body.append(f"static const char *const {prefix}_{column.key}[{count}] = {{{items}}};")
         elif column.unit == "bool":
             items = ", ".join("1" if v else "0" for v in values)
@@ -369,7 +339,7 @@ def to_c_header(table: GainTable, prefix: str = "srcdob_gains") -> str:
     for name, part, size in _coefficient_heads(table):
         ident = f"{prefix}_{blocks[name]}_{part}"
         length = f"{macro}_{blocks[name].upper()}_N{part.upper()}"
-        body.append(f"/* block {_c_comment(name)}: {part}[0..{size - 1}], powers of z^-1 */")
+        body.append(f"/* block {c_comment(name)}: {part}[0..{size - 1}], powers of z^-1 */")
         body.append(f"#define {length} {size}")
         rows = []
         for row in table.rows:
@@ -383,7 +353,7 @@ def to_c_header(table: GainTable, prefix: str = "srcdob_gains") -> str:
     text = "\n".join(body)
     lo, hi = table.uncertainty.get("J_L", (table.plant.J_L, table.plant.J_L))
     head = [
-        f"/* Gain table of srcdob: controller {_c_comment(table.controller)}.",
+        f"/* Gain table of srcdob: controller {c_comment(table.controller)}.",
         f" * Row k covers {prefix}_J_L_lo[k] <= J_L <= {prefix}_J_L_hi[k] (kg*m^2); "
         f"the table spans [{lo!r}, {hi!r}].",
         " * Nominal plant: "
@@ -484,7 +454,3 @@ def _schedule_c_block(scheduled: object, prefix: str) -> list[str]:
         items = ", ".join(_c_number(r[column]) for r in rows)
         out.append(f"static const double {name}_{column}[{macro}_POINTS] = {{{items}}};")
     return out
-
-
-def _c_comment(text: str) -> str:
-    return text.replace("*/", "* /").encode("ascii", "replace").decode("ascii")

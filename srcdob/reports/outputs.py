@@ -18,6 +18,7 @@ import numpy as np
 from srcdob.errors import InputError
 from srcdob.io import StagedOutput
 from srcdob.optimise.metrics import WORST_KEYS
+from srcdob.reports.escape import md_text
 
 if TYPE_CHECKING:
     from srcdob.analysis import BodeSet
@@ -343,14 +344,15 @@ def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
     lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
     for entry in comparison:
         if "infeasible" in entry:
-            lines.append(f"| {entry['label']} | infeasible: {entry['infeasible']} |")
+            label, why = md_text(str(entry["label"])), md_text(str(entry["infeasible"]))
+            lines.append(f"| {label} | infeasible: {why} |")
             continue
         cells = [
             entry["label"],
             *[_fmt(entry.get(k)) for k in keys],
             ", ".join(entry.get("violated", [])) or "none",
         ]
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append("| " + " | ".join(md_text(str(c)) for c in cells) + " |")
     return (
         "# Tuned designs and the paper's hand-picked values\n\nSame digital implementation, "
         "same plant samples and constraints. PID+DOB feeds back θ_M only and keeps a "
@@ -361,6 +363,7 @@ def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
     )
 
 
+# every file write_tuning may write (schedule.csv only with an interpolating schedule)
 TUNING_FILES = (
     "gains.json",
     "gains.csv",
@@ -372,8 +375,10 @@ TUNING_FILES = (
 )
 
 
-def write_tuning(stage: StagedOutput, tuning: Tuning) -> None:
-    """The gain table as JSON, CSV, Markdown, LaTeX and a C header, and ``comparison.md``."""
+def write_tuning(stage: StagedOutput, tuning: Tuning) -> tuple[str, ...]:
+    """The gain table as JSON, CSV, Markdown, LaTeX and a C header, ``comparison.md`` and,
+    with an interpolating schedule, ``schedule.csv``; returns the names of the files staged
+    (in the order of :data:`TUNING_FILES`)."""
     from srcdob.optimise.tables import to_json
     from srcdob.reports.gain_tables import schedule_csv, to_c_header, to_csv, to_latex, to_markdown
 
@@ -387,6 +392,7 @@ def write_tuning(stage: StagedOutput, tuning: Tuning) -> None:
     dense = schedule_csv(table.meta.get("scheduled"))
     if dense:
         stage.write_text("schedule.csv", dense)
+    return TUNING_FILES if dense else TUNING_FILES[:-1]
 
 
 def _binding_text(binding: str, J_L: Any) -> str:
@@ -517,15 +523,16 @@ def certificates_markdown(certificates: CertificateSet) -> str:
     for r in results:
         lo, hi = r["J_L_range"]
         rate = "" if r["decay_rate"] is None else f"{r['decay_rate']:.3g}"
-        lines.append(
-            f"| {r['design']} | {r['method']} | [{lo:.4g}, {hi:.4g}] | "
-            f"{'yes' if r['proven'] else 'no'} | {rate} | {r['verdict']} |"
-        )
+        cells = [
+            str(r["design"]), str(r["method"]), f"[{lo:.4g}, {hi:.4g}]",
+            "yes" if r["proven"] else "no", rate, str(r["verdict"]),
+        ]  # fmt: skip
+        lines.append("| " + " | ".join(md_text(c) for c in cells) + " |")
     lines += ["", "## Assumptions", ""]
     for method in ("continuous", "digital"):
         text = next((r["assumptions"] for r in results if r["method"] == method), None)
         if text:
-            lines += [f"**{method}**: {text}", ""]
+            lines += [f"**{method}**: {md_text(str(text))}", ""]
     return "\n".join(lines) + "\n"
 
 

@@ -18,6 +18,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from srcdob.errors import InputError
+from srcdob.reports.escape import c_comment, c_string, md_text
 from srcdob.robot import Robot, c_identifier
 
 if TYPE_CHECKING:
@@ -139,9 +140,10 @@ def _rows(summary: Mapping[str, Any]) -> list[list[str]]:
 
 
 def robot_markdown(summary: Mapping[str, Any]) -> str:
-    """``robot.md``: the summary as a Markdown table, then each joint's notes and failures."""
+    """``robot.md``: the summary as a Markdown table, then each joint's notes and failures
+    (every string of the summary as Markdown text, :func:`srcdob.reports.escape.md_text`)."""
     lines = [
-        f"# Robot {summary['robot']}: summary across joints",
+        f"# Robot {md_text(str(summary['robot']))}: summary across joints",
         "",
         "Tuned robust design (whole J_L range) of each joint; its files are in the joint's "
         "folder, the C structs of every joint in `gains.h`.",
@@ -149,15 +151,16 @@ def robot_markdown(summary: Mapping[str, Any]) -> str:
         "| " + " | ".join(_HEAD) + " |",
         "|" + "|".join("---" for _ in _HEAD) + "|",
     ]
-    lines += ["| " + " | ".join(r) + " |" for r in _rows(summary)]
+    lines += ["| " + " | ".join(md_text(c) for c in r) + " |" for r in _rows(summary)]
     lines.append("")
     for j in summary["joints"]:
         remarks = [*j["notes"], *j["warnings"]]
         remarks += [
-            f"{stage} failed: {msg.splitlines()[0]}" for stage, msg in j["failures"].items()
+            f"{stage} failed: {(msg.splitlines() or [''])[0]}"
+            for stage, msg in j["failures"].items()
         ]
         if remarks:
-            lines.append(f"- {j['name']}: " + "; ".join(remarks))
+            lines.append(f"- {md_text(str(j['name']))}: " + md_text("; ".join(remarks)))
     lines.append("")
     lines.append(f"Exit code: {summary['exit_code']} (the worst of the joints').")
     return "\n".join(lines) + "\n"
@@ -181,7 +184,7 @@ _CONSTANTS = (
 def _struct(joint: str, header: str) -> str:
     prefix = joint_prefix(joint)
     macro = prefix.upper()
-    fields = [("const char *", "joint", _c_string(joint))]
+    fields = [("const char *", "joint", c_string(joint))]
     fields += [(ctype, name, f"{macro}_{define}") for define, ctype, name in _CONSTANTS]
     for ctype, ident, _, length in _ARRAY.findall(header):
         member = ident.removeprefix(f"{prefix}_")
@@ -204,12 +207,12 @@ def _struct(joint: str, header: str) -> str:
     decl.append("};")
     init.append("};")
     return "\n".join(
-        [f"/* joint {joint}: the arrays and constants of {prefix}_* above */", *decl, *init]
+        [
+            f"/* joint {c_comment(joint)}: the arrays and constants of {prefix}_* above */",
+            *decl,
+            *init,
+        ]
     )
-
-
-def _c_string(text: str) -> str:
-    return '"' + text + '"'  # joint names are letters, digits, '_' and '-' (srcdob.robot)
 
 
 def combined_header(robot: Robot, tables: Sequence[tuple[str, Any]]) -> str:
@@ -221,9 +224,9 @@ def combined_header(robot: Robot, tables: Sequence[tuple[str, Any]]) -> str:
     tuned = [name for name, _ in tables]
     missing = [name for name, _ in robot.joints if name not in tuned]
     parts = [
-        f"/* Gain tables of srcdob for the robot {_comment(robot.name)}: one struct per joint.",
-        f" * Joints: {', '.join(tuned) if tuned else 'none'}"
-        + (f"; not tuned (see robot.md): {', '.join(missing)}" if missing else "")
+        f"/* Gain tables of srcdob for the robot {c_comment(robot.name)}: one struct per joint.",
+        f" * Joints: {c_comment(', '.join(tuned)) if tuned else 'none'}"
+        + (f"; not tuned (see robot.md): {c_comment(', '.join(missing))}" if missing else "")
         + ".",
         " * Generated file: regenerate with `srcdob tune` or `srcdob run` rather than editing. */",
         "#ifndef SRCDOB_ROBOT_H",
@@ -244,10 +247,6 @@ def combined_header(robot: Robot, tables: Sequence[tuple[str, Any]]) -> str:
     if dupes:
         raise InputError("joint", tuned, f"joint names collide as C identifiers ({dupes[0]})")
     return text
-
-
-def _comment(text: str) -> str:
-    return text.replace("*/", "* /").encode("ascii", "replace").decode("ascii")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -316,7 +315,8 @@ def robot_report_data(
     for j in summary["joints"]:
         remarks = [*j["notes"], *j["warnings"]]
         remarks += [
-            f"{stage} failed: {msg.splitlines()[0]}" for stage, msg in j["failures"].items()
+            f"{stage} failed: {(msg.splitlines() or [''])[0]}"
+            for stage, msg in j["failures"].items()
         ]
         if remarks:
             notes.append([{"b": j["name"]}, ": " + "; ".join(remarks)])

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from srcdob.optimise.metrics import WORST_KEYS
+from srcdob.reports.escape import md_text
 from srcdob.reports.figures import FORMATS, figure_bytes
 
 if TYPE_CHECKING:
@@ -274,12 +275,14 @@ def sweep_sections(
 
 
 def sweep_markdown(sweep: Sweep, figures: Sequence[tuple[str, str]] = ()) -> str:
-    """``sweep.md``: counts, the table of the tasks, links to the figures."""
+    """``sweep.md``: counts, the table of the tasks, links to the figures (every string as
+    Markdown text, :func:`srcdob.reports.escape.md_text`: a study name or an error message
+    cannot add a column or markup)."""
     head, rows = _table(sweep_summary(sweep))
-    out = ["# Design sweep", "", *_lines(sweep_summary(sweep)), ""]
-    out.append("| " + " | ".join(head) + " |")
+    out = ["# Design sweep", "", *map(md_text, _lines(sweep_summary(sweep))), ""]
+    out.append("| " + " | ".join(map(md_text, head)) + " |")
     out.append("|" + "|".join("---" for _ in head) + "|")
-    out += ["| " + " | ".join(r) + " |" for r in rows]
+    out += ["| " + " | ".join(map(md_text, r)) + " |" for r in rows]
     out.append("")
     for stem, caption in figures:
         out += [f"![{caption}]({stem}.png)", ""]

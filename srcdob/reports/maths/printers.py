@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from srcdob.reports.escape import html_text, typst_string
 from srcdob.reports.maths.nodes import MINUS, Node, row, width
 
 # ---------------------------------------------------------------------------------------------
@@ -61,8 +62,7 @@ def _next_term(parts: Sequence[Node], start: int) -> float:
 # printers
 
 
-def _esc(text: str) -> str:
-    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+_esc = html_text
 
 
 def _mathml(node: Node) -> str:
@@ -130,8 +130,7 @@ def to_mathml(node: Node, *, display: bool = False, lines: Sequence[Node] | None
     return f"<math{attrs}>{_mathml(node)}</math>"
 
 
-def _typst_string(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+_typst_string = typst_string
 
 
 _TYPST_OPERATORS = {

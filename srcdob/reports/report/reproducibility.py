@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import hashlib
-import json
 import sys
 from collections.abc import Mapping
 from importlib import metadata
 from typing import Any
 
 from srcdob.reports.document import Block
+from srcdob.reports.escape import toml_string
 from srcdob.reports.report import text as t
 from srcdob.reports.report.context import Context
 
@@ -64,7 +64,7 @@ def canonical_toml(study: Any) -> str:
         if isinstance(v, bool):
             return "true" if v else "false"
         if isinstance(v, str):
-            return json.dumps(v, ensure_ascii=False)
+            return toml_string(v)
         if isinstance(v, list | tuple):
             return "[" + ", ".join(value(x) for x in v) + "]"
         return repr(v)

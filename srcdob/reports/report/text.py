@@ -11,9 +11,9 @@ import re
 from collections.abc import Sequence
 from typing import Any
 
-from srcdob.errors import InputError
 from srcdob.reports.document import Block, Inline
 from srcdob.reports.maths import Node, break_lines, identifier, subscript
+from srcdob.validate import epoch_seconds
 
 TWO_PI = 2 * math.pi
 LINE = 40.0  # width of a display line, in em (see maths.width)
@@ -247,12 +247,9 @@ def binding_text(binding: str, where: Any) -> str:
 def report_time() -> _dt.datetime:
     """The report's date: ``SOURCE_DATE_EPOCH`` when set (reproducible builds), else now."""
     epoch = os.environ.get("SOURCE_DATE_EPOCH")
-    if epoch is not None and epoch.strip():
-        try:
-            seconds = int(epoch)
-        except ValueError:
-            raise InputError("SOURCE_DATE_EPOCH", epoch, "must be an integer (seconds)") from None
-        return _dt.datetime.fromtimestamp(seconds, tz=_dt.UTC)
+    if epoch is not None:
+        seconds = epoch_seconds("SOURCE_DATE_EPOCH", epoch)
+        return _dt.datetime(1970, 1, 1, tzinfo=_dt.UTC) + _dt.timedelta(seconds=seconds)
     return _dt.datetime.now(tz=_dt.UTC).replace(microsecond=0)
 
 
