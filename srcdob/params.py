@@ -18,6 +18,7 @@ import datetime as _dt
 import difflib
 import itertools
 import math
+import sys
 import tomllib
 import unicodedata
 from collections.abc import Mapping
@@ -245,9 +246,10 @@ def plant_quantities(p: TwoInertiaParams) -> dict[str, float]:
 
 def _check_computable(p: TwoInertiaParams) -> None:
     """The plant's scales (:data:`INERTIA_RANGE`, :data:`GEAR_RATIO_RANGE`) and every derived
-    quantity of :func:`plant_quantities` a finite number (non-zero where the parameters are,
-    damping rates at most :data:`MAX_DAMPING_RATE`); errors name the parameter furthest from 1
-    among those a quantity is made of, and the others."""
+    quantity of :func:`plant_quantities` a finite number (a normal one, neither zero nor
+    subnormal, where the parameters are positive; damping rates at most
+    :data:`MAX_DAMPING_RATE`); errors name the parameter furthest from 1 among those a quantity
+    is made of, and the others."""
     for name, (lo, hi), unit in (
         ("J_M", INERTIA_RANGE, " kg·m²"),
         ("J_L", INERTIA_RANGE, " kg·m²"),
@@ -264,7 +266,7 @@ def _check_computable(p: TwoInertiaParams) -> None:
     for quantity, keys in _QUANTITIES:
         value = quantities[quantity]
         damping = quantity.startswith("B_")
-        if not math.isfinite(value) or (value == 0 and not damping):
+        if not math.isfinite(value) or (value < sys.float_info.min and not damping):
             problem = (
                 f"gives {quantity} = {value:.3g}: the model is not computable in floating point"
             )
@@ -543,14 +545,16 @@ ROBOT_FILE = (
 def _tuning_values(values: Mapping[str, Any]) -> None:
     """The ``[tuning]`` table holds settings (numbers, strings, booleans, lists of them),
     never a TOML date or time (srcdob.optimise.config.TuningSpec checks each key's own type)."""
+    kinds = "a [tuning] setting is a number, a string, a boolean or a list of numbers"
     for key, value in values.items():
         for item in value if isinstance(value, list) else [value]:
             if isinstance(item, _dt.date | _dt.time):  # datetime is a date
                 raise InputError(
-                    f"tuning.{key}",
-                    item.isoformat(),
-                    "is a TOML date or time; a [tuning] setting is a number, a string, a "
-                    "boolean or a list of numbers",
+                    f"tuning.{key}", item.isoformat(), f"is a TOML date or time; {kinds}"
+                )
+            if isinstance(item, Mapping | list):
+                raise InputError(
+                    f"tuning.{key}", _shown(value), f"is a table or nested list; {kinds}"
                 )
 
 
@@ -558,7 +562,9 @@ def parse_study(data: Mapping[str, Any]) -> Study:
     """Validate a study given as a mapping (the parsed TOML)."""
     if "joint" in data:  # the robot loader parses each joint's merged tables, never this
         entries = data["joint"]
-        count = f"{len(entries)} entries" if isinstance(entries, list) else "{…}"
+        count = "{…}"
+        if isinstance(entries, list):
+            count = f"{len(entries)} {'entry' if len(entries) == 1 else 'entries'}"
         raise InputError("joint", count, ROBOT_FILE)
     for key in data:
         if key not in _TOP_KEYS:
@@ -595,15 +601,22 @@ def plant_for(study: Study, field: str, given: object, **values: float) -> TwoIn
     >>> plant_for(default_study(), "J_L_factor", 1e31, J_L=1e30)
     Traceback (most recent call last):
     ...
-    srcdob.errors.InputError: J_L_factor = 1e+31: gives J_L = 1e+30: must be in [1e-20, 1e+20] \
-kg·m², the scales srcdob's numerics keep their digits over (srcdob.params.INERTIA_RANGE)
+    srcdob.errors.InputError: J_L_factor = 1e+31: gives J_L = 1e+30, which must be in [1e-20, \
+1e+20] kg·m², the scales srcdob's numerics keep their digits over (srcdob.params.INERTIA_RANGE)
     """
     try:
         plant = study.plant.with_values(**values)
         Study(study.name, plant, implementation=study.implementation)
     except InputError as err:
+        shown = ", ".join(f"{k} = {v:g}" for k, v in values.items())
         what = err.field.removeprefix("plant.")
-        raise InputError(field, given, f"gives {what} = {err.value!r}: {err.problem}") from None
+        if not err.field.startswith("plant."):  # the sampling: the plant's frequencies
+            problem = f"gives {shown}, where {err.problem}"
+        elif what in values:
+            problem = f"gives {shown}, which {err.problem}"
+        else:
+            problem = f"gives {shown}: {what} = {err.value!r} {err.problem}"
+        raise InputError(field, given, problem) from None
     return plant
 
 

@@ -95,7 +95,7 @@ for _key in ("J_M", "J_L", "K", "n"):  # zero is not physical here (B_M = B_L = 
 CASES += [
     _run_study("plant-unknown-key", study_text({"J_m": "1.0"}), "J_m"),
     _run_study("plant-n-1e308", study_text({"n": "1e308"}), "plant"),
-    _run_study("plant-J_M-1e-300", study_text({"J_M": "1e-300"}), "sample_time"),
+    _run_study("plant-J_M-1e-300", study_text({"J_M": "1e-300"}), "plant.J_M"),
     _run_study("plant-K-1e300", study_text({"K": "1e300"}), "plant"),
     _run_study(
         "plant-stiffness-too-soft-for-sampling",

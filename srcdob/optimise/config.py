@@ -1,8 +1,9 @@
 """The ``[tuning]`` table of a study: constraints, objective and search options of ``srcdob tune``.
 
-Every key is optional; unknown keys are an error with a "did you mean" hint, and so are the
-keys ``derived`` and ``derived_notes``, which ``gains.json`` holds as a record of the derived
-settings (they are outputs, never read).  The defaults are
+Every key is optional; unknown keys are an error with a "did you mean" hint, and so are, in a
+study, the keys ``derived`` and ``derived_notes``, which ``gains.json`` holds as a record of
+the derived settings (outputs: :meth:`TuningSpec.from_mapping` reads :meth:`TuningSpec.as_dict`
+back by deriving them again).  The defaults are
 the industry-typical values argued in the docstring of :class:`TuningSpec` (the README quotes
 them).  Example of a study file section::
 
@@ -435,15 +436,9 @@ class TuningSpec:
         (``derived_notes``).  Errors name ``tuning.<key>`` and the value.
         """
         allowed = tuple(f.name for f in fields(cls) if f.name not in _RECORDS)
-        values = dict(mapping)
+        # "derived", "derived_notes" (as_dict's record of what was derived) are recomputed
+        values = {k: v for k, v in mapping.items() if k not in _RECORDS}
         for key, value in values.items():
-            if key in _RECORDS:  # as_dict's record of what was derived: an output, not a setting
-                raise InputError(
-                    f"{_SECTION}.{key}",
-                    value,
-                    "is what srcdob tune records in gains.json (meta.tuning), not a setting; "
-                    "remove it (the settings a study does not give are derived again)",
-                )
             if key not in allowed:
                 raise unknown_key(_SECTION, key, allowed, value)
         if defaults is None and implementation is not None:
@@ -467,6 +462,14 @@ class TuningSpec:
         """The study's ``[tuning]`` table (``controller`` overriding its own), with the defaults
         derived from the study (:func:`study_defaults`), checked against its implementation."""
         tuning = dict(study.tuning)
+        for key in _RECORDS:  # as_dict's record of what was derived: an output, not a setting
+            if key in tuning:
+                raise InputError(
+                    f"{_SECTION}.{key}",
+                    tuning[key],
+                    "is what srcdob tune records in gains.json (meta.tuning), not a [tuning] "
+                    "setting; remove it (the settings a study does not give are derived again)",
+                )
         if controller is not None:
             tuning["controller"] = controller
         cls.from_mapping(tuning, study.implementation)  # the user's values first, on their own

@@ -81,8 +81,9 @@ def c_string(text: str) -> str:
 
 
 # what starts or ends inline markup, a table cell, a link, raw HTML, an entity, a heading,
-# maths (GitHub's $…$) or strikethrough, and the backslash itself
-_MD_SPECIAL = re.compile(r"([\\`*_{}\[\]<>#|!&$~])")
+# maths (GitHub's $…$) or strikethrough, and the backslash itself; "_" only where it could
+# emphasise (an underscore between two letters or digits never does, so J_L stays J_L)
+_MD_SPECIAL = re.compile(r"[\\`*{}\[\]<>#|!&$~]|(?<![^\W_])_|_(?![^\W_])")
 
 
 def md_text(text: str) -> str:
@@ -90,10 +91,12 @@ def md_text(text: str) -> str:
 
     >>> print(md_text("<script>|# [x](y)\\nz"))
     \\<script\\>\\|\\# \\[x\\](y) z
+    >>> print(md_text("max_Ms at J_L, _not emphasis_"))
+    max_Ms at J_L, \\_not emphasis\\_
     """
     one_line = _LINE_BREAKS.sub(" ", text)
     one_line = "".join(c if c.isprintable() or c == " " else " " for c in one_line)
-    return _MD_SPECIAL.sub(r"\\\1", one_line)
+    return _MD_SPECIAL.sub(lambda match: "\\" + match[0], one_line)
 
 
 _TOML_ESCAPES = {"\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}

@@ -60,6 +60,7 @@ from srcdob.reports.report.context import Context
 from srcdob.reports.report.files import (
     FORMAT,
     REPORT_DATA,
+    check_report,
     load_report_data,
     render_html,
     render_pdf,
@@ -77,6 +78,7 @@ __all__ = [
     "FORMAT",
     "REPORT_DATA",
     "User",
+    "check_report",
     "fmt",
     "has_content",
     "load_report_data",

@@ -238,7 +238,7 @@ class _Checker:
         head = self.items(f"{where}.head", block["head"], nonempty=True)
         align = self.text(f"{where}.align", block["align"])
         if len(align) != len(head) or not set(align) <= set("lrc"):
-            raise _Invalid(f"{where}.align", f"must be {len(head)} letters of l, r, c")
+            raise _Invalid(f"{where}.align", f"must be one of l, r, c per column ({len(head)})")
         if block["size"] not in ("", "small"):
             raise _Invalid(f"{where}.size", "must be '' or 'small'")
         rows = []
@@ -266,7 +266,7 @@ class _Checker:
             raise _Invalid("timestamp", "must be [year, month, day, hour, minute, second]")
         try:
             _dt.datetime(*stamp)
-        except ValueError as err:
+        except (ValueError, OverflowError) as err:
             raise _Invalid("timestamp", f"not a date ({err})") from None
         out["timestamp"] = stamp
         lines = self.items("subtitle", top["subtitle"])
