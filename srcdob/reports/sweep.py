@@ -317,11 +317,19 @@ def load_sweep_sections(folder: str | Path, field: str = "folder") -> list[dict[
         if svg.is_file():
             figures.append((stem, caption, read_text_file(svg, field, GAINS_FILE_LIMIT, "figure")))
     try:
-        return sweep_sections(summary, figures, prefix="sweep-")
+        sections = sweep_sections(summary, figures, prefix="sweep-")
     except (KeyError, TypeError, AttributeError, ValueError) as err:
         raise InputError(
             field, path.as_posix(), f"not a sweep.json of srcdob sweep ({err})"
         ) from None
+    # what a report prints, checked and its figures sanitised as the report's own
+    from srcdob.reports.report.files import FORMAT, check_report
+
+    shell = {
+        "format": FORMAT, "title": "", "subtitle": [], "date": "", "generator": "",
+        "footer": "", "timestamp": [2000, 1, 1, 0, 0, 0], "sections": sections,
+    }  # fmt: skip
+    return list(check_report(shell, field, path.as_posix())["sections"])
 
 
 def sweep_html(sweep: Sweep, figures: Sequence[tuple[str, str, str]] = ()) -> str:

@@ -50,13 +50,19 @@ def _pdf(data: Mapping[str, Any]) -> bytes:
         for name, svg in figures.items():
             (root / name).write_text(svg, encoding="utf-8")
         (root / "report.typ").write_text(source, encoding="utf-8")
-        pdf = typst.compile(
-            str(root / "report.typ"),
-            root=str(root),
-            format="pdf",
-            ignore_system_fonts=True,
-            timestamp=when,
-        )
+        try:
+            pdf = typst.compile(
+                str(root / "report.typ"),
+                root=str(root),
+                format="pdf",
+                ignore_system_fonts=True,
+                timestamp=when,
+            )
+        except typst.TypstError as err:  # data the schema passes but typst cannot typeset
+            first = str(err).strip().splitlines()[0] if str(err).strip() else "no reason given"
+            raise InputError(
+                "report", data["title"], f"typst cannot typeset it ({first})"
+            ) from None
     if not isinstance(pdf, bytes):
         raise TypeError("typst returned no PDF")
     return pdf
@@ -152,7 +158,7 @@ class _Checker:
             return node
         if kind == "sp" and len(args) == 1 and _finite(args[0]) and 0 <= args[0] <= 10:
             return node
-        if kind == "row" and len(args) == 1 and isinstance(args[0], list):
+        if kind == "row" and len(args) == 1 and isinstance(args[0], list) and args[0]:
             return ["row", [self.math(f"{where}[1]", n, depth + 1) for n in args[0]]]
         if kind in _ARITY and len(args) == _ARITY[kind]:
             return [
