@@ -45,16 +45,22 @@ are run (the tuner's own checks, with the same names).
 from __future__ import annotations
 
 import re
-import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from srcdob import validate
 from srcdob.errors import InputError
-from srcdob.params import Implementation, Study, check_name, parse_study, unknown_key
+from srcdob.params import (
+    Implementation,
+    Study,
+    check_name,
+    loads_toml,
+    parse_study,
+    unknown_key,
+)
 
 __all__ = [
     "JOINT_KEYS",
@@ -147,6 +153,8 @@ class Robot:
     notes: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     # each joint's own [tuning] keys (to name a bad tuning value: joint[...] or the shared one)
     own_tuning: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    # the robot file as it was read, once (None: made in code)
+    text: str | None = field(default=None, compare=False, repr=False)
 
     def study(self, name: str) -> Study:
         """The study of joint ``name``."""
@@ -303,20 +311,15 @@ def _read(path: str | Path, field_name: str) -> tuple[dict[str, Any], str]:
     from srcdob.io import STUDY_FILE_LIMIT, read_text_file
 
     text = read_text_file(path, field_name, STUDY_FILE_LIMIT, "study")
-    try:
-        return tomllib.loads(text), text
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(field_name, str(path), f"not valid TOML ({err})") from None
-    except RecursionError:
-        raise InputError(field_name, str(path), "not valid TOML (nested too deeply)") from None
+    return loads_toml(text, field_name, str(path)), text
 
 
 def load_robot(path: str | Path, *, field: str = "path") -> Robot:
     """Load a robot file (:func:`example_path` for the shipped leg); errors name ``field``."""
-    data, _ = _read(path, field)
+    data, text = _read(path, field)
     if not is_robot_file(data):
         raise InputError(field, str(path), "not a robot file (it has no [[joint]] entries)")
-    return parse_robot(data)
+    return replace(parse_robot(data), text=text)
 
 
 def load_config(path: str | Path | None, *, field: str = "path") -> Study | Robot:
@@ -326,5 +329,7 @@ def load_config(path: str | Path | None, *, field: str = "path") -> Study | Robo
 
     if path is None:
         return load_study(None)
-    data, _ = _read(path, field)
-    return parse_robot(data) if is_robot_file(data) else parse_study(data)
+    data, text = _read(path, field)
+    if is_robot_file(data):
+        return replace(parse_robot(data), text=text)
+    return replace(parse_study(data), text=text)

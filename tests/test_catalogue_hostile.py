@@ -21,7 +21,7 @@ from typing import Any
 import pytest
 
 from srcdob.cli import main
-from srcdob.io import MANIFEST
+from srcdob.io import staged_output
 
 PLANT = {"J_M": "4e-5", "B_M": "1e-5", "J_L": "0.1", "B_L": "10.0", "K": "1.05", "n": "120"}
 
@@ -320,14 +320,20 @@ _BAD_REPORTS: dict[str, tuple[str | bytes | dict[str, Any] | list[Any], str]] = 
 }
 
 
-def _report_files(content: str | bytes | dict[str, Any] | list[Any]) -> dict[str, str | bytes]:
+def _report_run(content: str | bytes | dict[str, Any] | list[Any]) -> Callable[[Path], None]:
+    """A finished run's folder, as srcdob writes it, whose report.json holds ``content``."""
     if isinstance(content, dict | list):
         content = json.dumps(content, ensure_ascii=True)
-    return {"run/report/report.json": content, f"run/{MANIFEST}": "report/\n"}
+    payload = content.encode("utf-8", "surrogatepass") if isinstance(content, str) else content
+
+    def setup(d: Path) -> None:
+        with staged_output(d / "run") as stage:
+            stage.write_bytes("report/report.json", payload)
+
+    return setup
 
 
 for _kind, (_content, _needle) in _BAD_REPORTS.items():
-    _files = _report_files(_content)
     CASES.append(
         Case(
             f"report-from-{_kind}",
@@ -335,18 +341,18 @@ for _kind, (_content, _needle) in _BAD_REPORTS.items():
             ("report", "--from", "{d}/run", *_OUT),
             2,
             _needle,
-            _files,
+            setup=_report_run(_content),
         )
     )
     if _kind in ("binary", "section-id-typst", "svg-entities", "fig-id-path"):
         # --from without --out rewrites report.html in place: nothing may be touched
         CASES.append(
             Case(f"report-from-{_kind}-in-place", "report data", ("report", "--from", "{d}/run"),
-                 2, _needle, _files)
+                 2, _needle, setup=_report_run(_content))
         )  # fmt: skip
 CASES.append(
     Case("report-from-json-is-folder", "report data", ("report", "--from", "{d}/run", *_OUT),
-         2, "not a file", {"run/report/report.json/x": "x"})
+         2, "report.json", {"run/report/report.json/x": "x"})
 )  # fmt: skip
 
 
@@ -520,10 +526,8 @@ def _snapshot(root: Path) -> dict[str, bytes]:
 
 def _previous_results(d: Path) -> None:
     """An output folder of an earlier run (a file and the manifest srcdob leaves)."""
-    out = d / "out"
-    out.mkdir()
-    (out / "summary.json").write_text('{"earlier": true}\n', encoding="utf-8")
-    (out / MANIFEST).write_text("summary.json\n", encoding="utf-8")
+    with staged_output(d / "out") as stage:
+        stage.write_text("summary.json", '{"earlier": true}\n')
 
 
 def _argv(case: Case, d: Path) -> list[str]:
@@ -577,11 +581,10 @@ def test_catalogue(
 
 
 def test_the_valid_report_data_prints(tmp_path: Path) -> None:
-    """The base of the report-data cases is valid: ``report --from`` prints it (so each
-    case fails for its own change)."""
-    for name, content in _report_files(report_data()).items():
-        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / name).write_text(str(content), encoding="utf-8")
+    """The base of the report-data cases is valid: ``report --from`` prints it, in place
+    and into a new folder (so each case fails for its own change)."""
+    _report_run(report_data())(tmp_path)
+    assert main(["report", "--from", str(tmp_path / "run")]) == 0
     assert main(["report", "--from", str(tmp_path / "run"), "--out", str(tmp_path / "re")]) == 0
     assert (tmp_path / "re" / "report.pdf").read_bytes().startswith(b"%PDF")
 

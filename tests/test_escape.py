@@ -340,7 +340,6 @@ def test_report_from_sanitises_and_rebuilds_byte_for_byte(tmp_path: Path) -> Non
     )
     data["sections"][0]["title"] = "#set page(width: 1pt) <b>"
     write_report(tmp_path / "run", data)
-    (tmp_path / "run" / ".srcdob-output").write_text("report/\n", encoding="utf-8")
     html = (tmp_path / "run" / "report.html").read_text("utf-8")
     doc = _parse_html(html)
     _no_active_content(doc)

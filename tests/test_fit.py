@@ -90,7 +90,7 @@ def test_noisy_knee_within_the_issue_bounds_and_b_m_flagged() -> None:
     assert result.relative_error("B_M") > 0.3
     assert any(w.startswith("B_M is not determined") for w in result.warnings)
     assert not any(w.startswith(("J_M", "J_L", "K ", "B_L")) for w in result.warnings)
-    assert result.residuals["rms_phase_deg"] == pytest.approx(2.0, rel=0.15)
+    assert result.residuals.rms_phase_deg == pytest.approx(2.0, rel=0.15)
 
 
 def test_time_log_chirp_with_quantisation_and_one_sample_delay() -> None:
@@ -310,10 +310,16 @@ def test_bad_options_are_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[st
     path.write_text(_frf_text(_good_rows()), "utf-8")
     out = ["--out", str(tmp_path / "o")]
     for extra, needle in (
-        (["--gear-ratio", "0"], "--gear-ratio = 0.0: must be a finite number > 0"),
+        (["--gear-ratio", "0"], "--gear-ratio = 0.0: must be a finite number in [0.001, 1e+06]"),
         (["--gear-ratio", "-3"], "--gear-ratio = -3.0"),
-        (["--gear-ratio", "120", "--band", "2000", "3000"], "0 frequency points left by --band"),
-        (["--gear-ratio", "120", "--exclude", "0", "5000"], "0 frequency points left by --exclude"),
+        (
+            ["--gear-ratio", "120", "--band", "2000", "3000"],
+            "--band = [2000.0, 3000.0]: 0 frequency points left",
+        ),
+        (
+            ["--gear-ratio", "120", "--exclude", "0", "5000"],
+            "--exclude = [0.0, 5000.0]: 0 frequency points left",
+        ),
     ):
         code, _, err = _run(["fit", str(path), *extra, *out], capsys)
         assert code == 2, err
