@@ -75,7 +75,7 @@ INERTIA_RANGE = (1e-20, 1e20)  # kg·m²
 GEAR_RATIO_RANGE = (1e-4, 1e6)
 MAX_DAMPING_RATE = 1e20  # 1/s
 # a study or robot name: printed in every report, table and header (srcdob.reports.escape)
-MAX_NAME_LENGTH = 100
+MAX_NAME_LENGTH = 200  # as srcdob fit --name
 
 
 def _suggest(key: str, allowed: tuple[str, ...]) -> str | None:

@@ -103,7 +103,7 @@ _BAD_NAMES = {
     "zero-width": '"kn\\u200bee"',
     "line-separator": '"knee\\u2028x"',
     "backslash": '"knee\\\\input{x}"',
-    "too-long": '"' + "k" * 101 + '"',
+    "too-long": '"' + "k" * 201 + '"',
     "empty": '""',
     "blank": '"   "',
     "number": "5",

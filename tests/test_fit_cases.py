@@ -267,7 +267,9 @@ def test_hostile_values_are_exit_2_naming_the_field(
     assert not out.exists()
 
 
-_GOOD_NAMES = ["knee fit", "Knie – links", 'a "quoted" name', "back\\slash"]
+# a backslash is refused in a study's name (srcdob.params.check_name), so --name cannot
+# give one a study.toml would keep
+_GOOD_NAMES = ["knee fit", "Knie – links", 'a "quoted" name']
 _BAD_NAMES = [
     "",
     "   ",
