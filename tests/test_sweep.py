@@ -236,7 +236,9 @@ def test_report_takes_a_finished_sweep(
     assert ids == ["summary", "sweep-sweep", "sweep-trade-offs", "reproducibility"]
     figure = data["sections"][2]["blocks"][0]
     assert figure["id"] == "sweep-fig_pareto_Ms"
-    assert figure["svg"] == (folder / "fig_pareto_Ms.svg").read_text(encoding="utf-8")
+    from srcdob.reports.sanitise import sanitise_svg  # a report's figures are sanitised
+
+    assert figure["svg"] == sanitise_svg((folder / "fig_pareto_Ms.svg").read_text("utf-8"))
     table = data["sections"][1]["blocks"][1]
     assert len(table["rows"]) == len(serial.rows)
     html5lib = pytest.importorskip("html5lib")
