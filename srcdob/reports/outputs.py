@@ -18,6 +18,7 @@ import numpy as np
 from srcdob.errors import InputError
 from srcdob.io import StagedOutput
 from srcdob.optimise.metrics import WORST_KEYS
+from srcdob.reports.escape import md_text
 
 if TYPE_CHECKING:
     from srcdob.analysis import BodeSet
@@ -343,14 +344,15 @@ def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
     lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
     for entry in comparison:
         if "infeasible" in entry:
-            lines.append(f"| {entry['label']} | infeasible: {entry['infeasible']} |")
+            label, why = md_text(str(entry["label"])), md_text(str(entry["infeasible"]))
+            lines.append(f"| {label} | infeasible: {why} |")
             continue
         cells = [
             entry["label"],
             *[_fmt(entry.get(k)) for k in keys],
             ", ".join(entry.get("violated", [])) or "none",
         ]
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append("| " + " | ".join(md_text(str(c)) for c in cells) + " |")
     return (
         "# Tuned designs and the paper's hand-picked values\n\nSame digital implementation, "
         "same plant samples and constraints. PID+DOB feeds back θ_M only and keeps a "
@@ -413,10 +415,10 @@ def goals_markdown(tuning: Tuning) -> str:
     head, rows = goal_rows(tuning)
     lines = ["# Design goals", ""]
     for sentence in goal_sentences(tuning):
-        lines += [sentence, ""]
-    lines.append("| " + " | ".join(head) + " |")
+        lines += [md_text(sentence), ""]
+    lines.append("| " + " | ".join(md_text(h) for h in head) + " |")
     lines.append("|" + "---|" * len(head))
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    lines += ["| " + " | ".join(md_text(c) for c in row) + " |" for row in rows]
     return "\n".join(lines) + "\n"
 
 
@@ -561,15 +563,16 @@ def certificates_markdown(certificates: CertificateSet) -> str:
         rate = (
             "not quantified (stability only)" if rate is None or not rate > 0 else f"≥ {rate:.3g}"
         )
-        lines.append(
-            f"| {r['design']} | {r['method']} | [{lo:.4g}, {hi:.4g}] | "
-            f"{'yes' if r['proven'] else 'no'} | {rate} | {r['verdict']} |"
-        )
+        cells = [
+            str(r["design"]), str(r["method"]), f"[{lo:.4g}, {hi:.4g}]",
+            "yes" if r["proven"] else "no", rate, str(r["verdict"]),
+        ]  # fmt: skip
+        lines.append("| " + " | ".join(md_text(c) for c in cells) + " |")
     lines += ["", "## Assumptions", ""]
     for method in ("continuous", "digital"):
         text = next((r["assumptions"] for r in results if r["method"] == method), None)
         if text:
-            lines += [f"**{method}**: {text}", ""]
+            lines += [f"**{method}**: {md_text(str(text))}", ""]
     return "\n".join(lines) + "\n"
 
 

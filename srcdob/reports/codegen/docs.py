@@ -16,8 +16,9 @@ from srcdob._version import __version__
 from srcdob.io import dumps_json
 from srcdob.optimise.tables import GainTable
 from srcdob.reports.codegen.check import PrecisionRow
-from srcdob.reports.codegen.common import Names, box, plain
+from srcdob.reports.codegen.common import Names, box
 from srcdob.reports.codegen.designs import Design
+from srcdob.reports.escape import md_text
 
 __all__ = ["codegen_json", "example_isr", "file_descriptions", "readme"]
 
@@ -154,7 +155,7 @@ def readme(
             c = row.controller
             design_rows.append(
                 f"| `{prefix}_{design.tag}_rows[{index}]` | {design.controller} "
-                f"| {plain(row.label)} "
+                f"| {md_text(row.label)} "
                 f"| [{row.J_L_range[0]:.4g}, {row.J_L_range[1]:.4g}] | {c.omega_C:.5g} "
                 f"| {'—' if c.omega_Q is None else f'{c.omega_Q:.5g}'} |"
             )
@@ -162,9 +163,9 @@ def readme(
     meets = all(d.schedule.meets_constraints for d in scheduled if d.schedule is not None)
     example = example_isr(prefix, first)
     lines = [
-        f"# Controller code: {plain(str(table.meta.get('study', 'study')))}",
+        f"# Controller code: {md_text(str(table.meta.get('study', 'study')))}",
         "",
-        " ".join(provenance),
+        md_text(" ".join(provenance)),
         "",
         "C99 source of the tuned controllers, printed from srcdob's block description of the "
         "digital controller — the one its margins, gain tables and simulations analyse. No "
