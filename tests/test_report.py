@@ -440,7 +440,7 @@ def test_pdf_embeds_vector_figures(built: Built) -> None:
             xobjects = xobjects.get_object()
             forms += sum(xobjects[k].get_object().get("/Subtype") == "/Form" for k in xobjects)
     figures = sum(b["type"] == "fig" for s in built.data["sections"] for b in s["blocks"])
-    assert figures == 9
+    assert figures == 10  # the analysis and simulation figures and the goals' trade-off front
     assert forms == figures
 
 
