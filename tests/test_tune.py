@@ -196,4 +196,6 @@ def test_lazy_screening_keeps_the_starts() -> None:
     expected = ([s for s in ranked if ok(s)] + [s for s in ranked if not ok(s)])[:3]
     result = tune_range(STUDY, spec, rng, nominal_J_L=nominal.J_L)
     starts = [start for start, _, _ in result.runs[:3]]
-    assert starts == [problem.omega(s) for s in expected]
+    # the first round's starts, in rank order (it may stop after two that agree)
+    assert len(starts) >= 2
+    assert starts == [problem.omega(s) for s in expected][: len(starts)]

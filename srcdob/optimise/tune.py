@@ -14,7 +14,9 @@ Method (robust rather than clever; two decision variables):
    (within ~0.2 % of the exact value on the knee); ``"bandwidth"`` maximises
    ``½(ln ω_C + ln ω_Q)``; ``"mix"`` minimises ``(1 − w) t − w ½(ln ω_C + ln ω_Q)``.
 5. Multi-start: a coarse scan of the box evaluates the same casadi function; IPOPT starts from
-   the ``multistart`` best scan points (feasible ones by objective, then the least violating).
+   the ``multistart`` best scan points (feasible ones by objective, then the least violating),
+   and stops early once two starts end at the best point found so far (the runs, kept in
+   :class:`TuningResult` ``runs`` and in the report, are that evidence).
 6. Closed-loop decay rate and damping are not smooth in ``u`` (eigenvalues): each NLP result is
    checked by the closed-loop eigenvalues of every sample; a violating result is cut back by
    bisection along the segment to its (checked) start point.  The classical gain and phase
@@ -364,7 +366,7 @@ def tune_range(
             candidates.append((not end_ok, violation > 1e-3, f, tuple(end)))
             if progress is not None:
                 progress(status)
-            if goal is not None and _agree(candidates):
+            if _agree(candidates):
                 break  # two starts ended at the best point: the runs record them
         candidates.sort()
         pick = candidates[0]
