@@ -16,6 +16,14 @@ variants with each other (and with ``--reference DIR``, e.g. the outputs of the 
 one must reproduce) — a difference fails the benchmark — and, for information, old with new.
 
 Run: ``python benchmarks/bench_run.py [--repeats 5] [--reference DIR]``.
+
+``--floor``: the run against its import floor (issue 21): in fresh interpreters, interleaved,
+``srcdob run`` in-process (CPU of the whole process, imports included, and CPU per stage from
+the stage display's start and end) and a fresh ``python`` importing exactly the modules of the
+third-party libraries that run loaded (every module in ``sys.modules`` at its end that belongs
+to neither the standard library nor srcdob, in the order loaded); median CPU, the ratio
+run / floor, and each stage's share.
+``python benchmarks/bench_run.py --floor [--repeats 3]``.
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _compare import interpreters
@@ -63,11 +72,143 @@ def _report(title: str, samples: dict[str, list[float]]) -> None:
         )
 
 
+def worker_run() -> None:
+    """``--worker-run``: ``srcdob run`` in this process, its CPU per stage and in all, and the
+    third-party libraries it loaded (one JSON line)."""
+    import json
+
+    from srcdob.cli import main as cli
+    from srcdob.commands import run as run_command
+
+    marks: list[tuple[str, float]] = []
+    base = getattr(run_command, "StageDisplay")  # noqa: B009 (the class the command uses)
+
+    class Timed(base):  # type: ignore[misc, valid-type]
+        def started(self, stage: str) -> None:
+            marks.append((f"start {stage}", time.process_time()))
+            super().started(stage)
+
+        def finished(self, stage: str, result: object = None) -> None:
+            super().finished(stage, result)
+            marks.append((f"end {stage}", time.process_time()))
+
+    setattr(run_command, "StageDisplay", Timed)  # noqa: B010
+    start = time.process_time()
+    with tempfile.TemporaryDirectory(prefix="bench_run_") as tmp:
+        code = cli(["run", "--out", str(Path(tmp) / "results"), "--quiet"])
+    end = time.process_time()
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    stages: dict[str, float] = {}
+    opened: dict[str, float] = {}
+    for mark, at in marks:
+        kind, stage = mark.split(" ", 1)
+        if kind == "start":
+            opened[stage] = at
+        elif stage in opened:
+            stages[stage] = stages.get(stage, 0.0) + at - opened.pop(stage)
+    last = marks[-1][1] if marks else start
+    stages["report (after the last stage)"] = end - last
+    stages["imports and set-up (before the first stage)"] = (marks[0][1] if marks else end) - 0.0
+    # every module of a third-party library the run loaded, in the order it was loaded
+    modules = [
+        name
+        for name in sys.modules
+        if not name.startswith("_")
+        and name.split(".")[0] not in sys.stdlib_module_names
+        and name.split(".")[0] != "srcdob"
+    ]
+    print(
+        json.dumps(
+            {
+                "code": code,
+                "cpu": usage.ru_utime + usage.ru_stime,
+                "run_cpu": end - start,
+                "stages": stages,
+                "modules": modules,
+            }
+        )
+    )
+
+
+_FLOOR = """
+import importlib, sys
+for name in sys.argv[1:]:
+    try:
+        importlib.import_module(name)
+    except Exception:
+        pass
+"""
+
+
+def _floor_cpu(python: str, modules: list[str]) -> float:
+    """CPU of a fresh interpreter importing ``modules`` (every one, in the order given; a
+    module that cannot be imported on its own is skipped)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    subprocess.run(
+        [python, "-c", _FLOOR, *modules],
+        check=True,
+        cwd="/",
+        env={**os.environ, "MPLBACKEND": "Agg"},
+    )
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+
+
+def _libraries(modules: list[str]) -> int:
+    return len({str(m).split(".")[0] for m in modules})
+
+
+def floor(repeats: int) -> int:
+    """The run against its import floor, old and new (module docstring)."""
+    import json
+
+    pythons = interpreters()
+    runs: dict[str, list[dict[str, Any]]] = {label: [] for label in pythons}
+    floors: dict[str, list[float]] = {label: [] for label in pythons}
+    print(f"srcdob run against its import floor, {repeats} interleaved rounds; before: {_load()}")
+    labels = list(pythons)
+    for k in range(repeats):
+        for label in labels if k % 2 == 0 else labels[::-1]:
+            done = subprocess.run(
+                [pythons[label], str(Path(__file__).resolve()), "--worker-run"],
+                capture_output=True,
+                text=True,
+                check=False,
+                cwd="/",
+                env={**os.environ, "MPLBACKEND": "Agg"},
+            )
+            if done.returncode != 0:
+                raise SystemExit(f"{label}: {done.stderr[-3000:]}")
+            result = json.loads(done.stdout.strip().splitlines()[-1])
+            runs[label].append(result)
+            cpu = _floor_cpu(pythons[label], list(result["modules"]))
+            floors[label].append(cpu)
+    for label in labels:
+        cpu = statistics.median(float(r["cpu"]) for r in runs[label])
+        base = statistics.median(floors[label])
+        print(
+            f"  {label}: run {cpu:6.2f} s CPU, import floor {base:5.2f} s CPU "
+            f"({_libraries(runs[label][0]['modules'])} libraries): {cpu / base:5.2f}x the floor"
+        )
+        names = list(runs[label][0]["stages"])
+        print(f"    stage CPU (median of {repeats}), share of the run:")
+        for name in names:
+            t = statistics.median(float(r["stages"][name]) for r in runs[label])
+            print(f"      {name:<45} {t:6.2f} s  {t / cpu:5.1%}")
+    print(f"after: {_load()}")
+    top = sorted({str(m).split(".")[0] for m in runs[labels[-1]][0]["modules"]})
+    print("libraries (new): " + ", ".join(top))
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds (default 5)")
     parser.add_argument("--reference", default=None, metavar="DIR", help="expected outputs")
+    parser.add_argument("--floor", action="store_true", help="the run against its import floor")
     args = parser.parse_args()
+    if args.floor:
+        return floor(args.repeats)
     pythons = interpreters()
     commands = {
         label: [str(Path(python).with_name("srcdob")), "run"] for label, python in pythons.items()
@@ -130,4 +271,7 @@ def main() -> int:
 
 
 if __name__ == "__main__":
+    if "--worker-run" in sys.argv:
+        worker_run()
+        raise SystemExit(0)
     raise SystemExit(main())
