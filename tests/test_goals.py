@@ -152,6 +152,36 @@ def test_recommended_design_meets_the_noise_limit_it_was_given() -> None:
     assert loose.goals.torque_noise > 0.03  # the limit binds: without it the rule goes above
 
 
+def test_a_bin_anchored_on_the_noise_limit_is_tuned() -> None:
+    """The robust design of a stiff hip sits on the torque-noise limit; a schedule bin started
+    from it (nominal J_L at the bin's centre) lands a hair above the limit in the exact check
+    while the surrogate says it is met. Each round tightens the limit by at least 0.1 %, so the
+    bin is tuned within the limit (it used to fail as infeasible after three rounds that moved
+    the limit by 1e-5 each)."""
+    from srcdob.params import parse_study
+    from srcdob.pipeline.tune import check_study
+
+    hip = parse_study(
+        {
+            "name": "hip",
+            "implementation": {"sample_time": 1e-4, "delay_samples": 1},
+            "tuning": {"multistart": 1, "grid_points": 3},
+            "plant": {"J_M": 1e-4, "B_M": 2e-5, "J_L": 0.4, "B_L": 20.0, "K": 4.0, "n": 100},
+            "uncertainty": {"J_L": [0.25, 0.6]},
+        }
+    )
+    spec = check_study(hip)
+    robust = tune_range(hip, spec).evaluation
+    assert robust.goals is not None
+    assert robust.goals.torque_noise == pytest.approx(spec.max_torque_noise, rel=1e-3)  # binds
+    anchor = (robust.controller.omega_C, float(robust.controller.omega_Q or 0))
+    lo, hi = 0.25, math.sqrt(0.25 * 0.6)
+    ev = tune_range(hip, spec, (lo, hi), math.sqrt(lo * hi), anchor=anchor, starts=[anchor])
+    assert ev.evaluation.feasible
+    assert ev.evaluation.goals is not None
+    assert ev.evaluation.goals.torque_noise <= spec.max_torque_noise * (1 + 1e-9)
+
+
 def test_classical_objective_gives_its_old_gains() -> None:
     """objective = "disturbance" is the rule of the previous versions: the same robust design
     (ω_C = 65.45, ω_Q = 483.3 rad/s on the knee, as before this issue)."""

@@ -438,6 +438,11 @@ def _warm(candidates: Sequence[tuple[Any, ...]], starts: Sequence[Any]) -> list[
     return [np.asarray(e) for e in ends[:2]] + list(starts)
 
 
+# the least a limit is tightened by after an exact check found it broken (a ratio just below
+# 1 would leave the surrogate's optimum where it was, round after round)
+_MIN_TIGHTEN = 0.999
+
+
 def _tightened(
     evaluation: Evaluation,
     problem: Problem,
@@ -462,12 +467,13 @@ def _tightened(
     ):
         Ms, disk = 1 + (Ms - 1) * 0.9, disk * 1.05
     if evaluation.goals is not None and "max_torque_noise" in evaluation.violated:
-        noise_limit *= spec.max_torque_noise / evaluation.goals.torque_noise
+        # at least 0.1 % tighter: the surrogate's noise may sit that far below the exact value
+        noise_limit *= min(spec.max_torque_noise / evaluation.goals.torque_noise, _MIN_TIGHTEN)
     if evaluation.goals is not None and caps:  # a hair tighter where the surrogate missed
         tight = dict(caps) if cap is None else dict(zip(cap.terms, cap.limits, strict=True))
         for g, limit in caps:
             if f"cap on {g}" in evaluation.violated:
-                tight[g] *= limit / evaluation.goals.shown(g)
+                tight[g] *= min(limit / evaluation.goals.shown(g), _MIN_TIGHTEN)
         cap = caps_terms(spec, study, tight, samples, cycle)
     goal = problem.goal
     new = Problem(problem.model, spec, Ms, disk, goal=goal, noise_limit=noise_limit, cap=cap)
