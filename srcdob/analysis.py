@@ -428,3 +428,112 @@ def plant_summary(p: TwoInertiaParams, name: str = "nominal") -> PlantSummary:
         rigid,
         ratio,
     )
+
+
+def _low_slope(c: Curve, decades: float = 1.0) -> float:
+    """The slope of ``|c|`` in dB per decade over its lowest ``decades`` (least squares in log
+    frequency): what a caption states as "∝ s" (20) or "∝ s²" (40)."""
+    w = c.omega
+    inside = w <= w[0] * 10**decades
+    mag = c.magnitude_db[inside]
+    x = np.log10(w[inside])
+    keep = np.isfinite(mag)
+    if keep.sum() < 2:
+        return math.nan
+    slope, _ = np.polyfit(x[keep], mag[keep], 1)
+    return float(slope)
+
+
+def low_frequency_slopes(data: BodeSet, decades: float = 1.0) -> dict[str, float]:
+    """The low-frequency slope (dB per decade, lowest ``decades`` of each curve) of every
+    curve of ``data``, keyed by the curve's label."""
+    return {c.label: _low_slope(c, decades) for c in data.curves}
+
+
+def loop_views(
+    ctrls: dict[str, Controller], plant: TwoInertiaParams, impl: Implementation | None
+) -> tuple[BodeSet, BodeSet, BodeSet]:
+    """What a loop shaper reads besides ``S`` and ``L``, for each controller (keyed by label)
+    on ``plant``, the loop broken at the motor torque (digital with ``impl``, to Nyquist):
+
+    * ``T = L/(1 + L)``, the complementary sensitivity at the plant input (``T_M/d_M``: the
+      torque the loop applies against a motor-side disturbance; robustness to multiplicative
+      plant error, ``|T| < 1/|Δ|``);
+    * ``K_M S`` and ``K_L S``, the torque per radian of noise on the motor and on the load
+      encoder (N·m/rad): with ``T_M = K_M θ_M + K_L θ_L`` (the controller's response,
+      :func:`srcdob.frequency.controller_response`, delay included), a measurement noise
+      ``n`` on an angle reaches the torque as ``K S n``;
+    * the disk margin at each frequency, ``α(ω) = 1/|S(jω) − ½|`` (as a response whose
+      magnitude is α; its minimum over ω is the disk margin of :func:`srcdob.margins.margins`).
+    """
+    from srcdob.digital import ControllerParameters
+    from srcdob.frequency import controller_response
+
+    w_c, w_d = _grids(plant, impl)
+    w = w_d if impl is not None else w_c
+    T_curves, KM_curves, KL_curves = [], [], []
+    alpha_curves = []
+    for label, ctrl in ctrls.items():
+        L = loop_transfer(ctrl, plant, impl).freqresp(w)[0, 0]
+        S = 1.0 / (1.0 + L)
+        par = ControllerParameters.of(ctrl, impl)
+        K_M, K_L = controller_response(par, frequency_variable(w, par.sample_time))
+        discrete = impl is not None
+        T_curves.append(Curve(label, w, L * S, label, discrete))
+        KM_curves.append(Curve(label, w, np.asarray(K_M * S), label, discrete))
+        KL_curves.append(Curve(label, w, np.asarray(K_L * S), label, discrete))
+        alpha_curves.append(Curve(label, w, 1.0 / (S - 0.5), label, discrete))
+    return (
+        BodeSet("complementary_sensitivity", "Complementary sensitivity T", "T", tuple(T_curves)),
+        BodeSet(
+            "noise_to_torque",
+            "Encoder noise to torque K S",
+            "K S [N·m/rad]",
+            tuple(KM_curves)
+            + tuple(
+                Curve(f"{c.label} (load encoder)", c.omega, c.response, c.group, c.discrete)
+                for c in KL_curves
+            ),
+        ),
+        BodeSet("disk_margin", "Disk margin against frequency", "α(ω)", tuple(alpha_curves)),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class PoleSweep:
+    """The closed-loop poles of one controller over a range of ``J_L``: ``J_L`` (n,) in kg·m²
+    and ``poles`` (n, k) as s-plane poles in rad/s (digital poles mapped by ``log(z)/T_s``; the
+    poles of a pure delay, ``z = 0``, are left out as NaN), ``stable`` per sample."""
+
+    label: str
+    J_L: FloatArray
+    poles: ComplexArray
+    stable: tuple[bool, ...]
+
+
+def poles_over_range(
+    ctrl: Controller,
+    plant: TwoInertiaParams,
+    impl: Implementation | None,
+    J_L_values: FloatArray,
+    label: str = "",
+) -> PoleSweep:
+    """The closed-loop poles of ``ctrl`` on ``plant`` with ``J_L`` replaced by each of
+    ``J_L_values`` (:class:`PoleSweep`)."""
+    from srcdob.loops import Mode
+
+    values = np.asarray(J_L_values, dtype=float)
+    if values.ndim != 1 or values.size == 0 or np.any(values <= 0):
+        raise InputError("J_L_values", values.shape, "must be a 1-D array of positive values")
+    rows, stable = [], []
+    for v in values:
+        loop = closed_loop(ctrl, plant.with_values(J_L=float(v)), impl)
+        dt = loop.system.dt
+        s = [Mode.from_pole(p, dt).pole for p in loop.poles]
+        rows.append([complex(x) if math.isfinite(x.real) else complex(math.nan) for x in s])
+        stable.append(bool(loop.is_stable))
+    width = max(len(r) for r in rows)
+    poles = np.full((values.size, width), complex(math.nan))
+    for i, r in enumerate(rows):
+        poles[i, : len(r)] = r
+    return PoleSweep(label or ctrl.name, values, poles, tuple(stable))

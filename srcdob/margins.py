@@ -34,9 +34,12 @@ The loop is broken at the motor torque (:func:`srcdob.loops.loop_transfer`), ``S
   :attr:`Margins.gain_margin_abs_dB` ``= min(upper, −lower) = |gain_margin_dB|`` ``≥ g``.
 * Disk margin ``α = 1/‖S − ½‖∞`` (skew 0), disk gain margin ``((1 − α/2)/(1 + α/2),
   (1 + α/2)/(1 − α/2))`` (``(0, inf)`` for α ≥ 2) and disk phase margin ``2 atan(α/2)``.
-* ``Ms = ‖S‖∞``, peaks refined by bounded scalar minimisation around the grid maxima: suprema
-  over the grid, whose ends are not added (a continuous strictly proper loop has ``|S| → 1`` as
-  ω → ∞; when the grid's peak is below 1, that limit is the true supremum).
+* ``Ms = ‖S‖∞``, peaks refined by bounded scalar minimisation around the grid maxima, over
+  the whole axis: the ends ω = 0 (``L(0)`` finite) and ``ω → ∞`` (``L(∞) = D`` of a continuous
+  loop) are candidates too (a strictly proper continuous loop has ``|S| → 1`` as ω → ∞, so
+  its ``Ms ≥ 1``: when ``|S| < 1`` at every finite frequency, ``Ms = 1`` at ``Ms_freq = inf``);
+  a digital loop's grid ends at the Nyquist frequency, which it includes. The disk margin's
+  peak of ``|S − ½|`` likewise.
 
 Unstable closed loop (by eigenvalues, checked first by :func:`margins`): ``stable=False``, the
 classical margins and their frequencies ``nan``, ``disk_margin = 0`` (gain margins ``(1, 1)``,
@@ -348,6 +351,15 @@ def margins_from_response(
 
     Ms, Ms_freq = _peak(lambda x: 1.0 / np.abs(1.0 + x), w, H, L_func)
     worst, dm_freq = _peak(lambda x: np.abs((1.0 - x) / (2.0 * (1.0 + x))), w, H, L_func)
+    # the ends of the axis are part of it: a strictly proper continuous loop has |S| → 1 as
+    # ω → ∞ (L_inf = 0), which is its peak when |S| < 1 at every finite frequency
+    for end, at in ((low, 0.0), (high, math.inf)):
+        if end is None or end == -1.0:
+            continue
+        if 1.0 / abs(1.0 + end) > Ms:
+            Ms, Ms_freq = 1.0 / abs(1.0 + end), at
+        if abs((1.0 - end) / (2.0 * (1.0 + end))) > worst:
+            worst, dm_freq = abs((1.0 - end) / (2.0 * (1.0 + end))), at
     alpha = 1.0 / worst
     common = {
         "gain_margins": tuple(gain_margins),

@@ -14,7 +14,7 @@ import argparse
 import sys
 from typing import TYPE_CHECKING
 
-from srcdob.paper import PAPER_TRUE_J_L_FACTOR, paper_setting
+from srcdob.paper import paper_setting
 from srcdob.params import Study, load_study
 from srcdob.validate import positive
 
@@ -112,9 +112,10 @@ def add_controller_arguments(parser: argparse.ArgumentParser) -> None:
         "--true-JL-factor",
         dest="true_JL_factor",
         type=float,
-        default=PAPER_TRUE_J_L_FACTOR,
+        default=None,
         metavar="X",
-        help="the true plant has J_L = X·J_Ln (default 2, as in the paper)",
+        help="the true plant has J_L = X·J_Ln (default: 2, as in the paper, when the study's "
+        "J_L range contains 2·J_Ln; else the end of the range farthest from J_Ln)",
     )
 
 
@@ -153,7 +154,9 @@ def _dest(flag: str) -> str:
     return flag.lstrip("-").replace("-", "_")
 
 
-def true_JL_factor_from_args(args: argparse.Namespace) -> float:
+def true_JL_factor_from_args(args: argparse.Namespace) -> float | None:
+    if args.true_JL_factor is None:
+        return None
     return _positive_flag("--true-JL-factor", args.true_JL_factor)
 
 

@@ -40,6 +40,7 @@ from srcdob.pipeline.analyse import (
     simulate_study,
     study_controllers,
     true_plant,
+    true_plant_rule,
 )
 from srcdob.pipeline.certify import (
     CERTIFIED_LOOPS,
@@ -52,11 +53,14 @@ from srcdob.pipeline.certify import (
 from srcdob.pipeline.exact import Verification, derive_study, verify_study
 from srcdob.pipeline.robot import run_robot, tune_robot
 from srcdob.pipeline.run import (
+    BASELINE,
     STAGES,
     TUNED,
+    ComparedLoops,
     StudyResults,
     TunedResponses,
     compare_tuned,
+    compared_loops,
     paper_gains_fit,
     run_study,
     tuned_controllers,
@@ -65,6 +69,7 @@ from srcdob.pipeline.sweep import SWEEP_PRELOAD, Journal, Sweep, SweepRow, sweep
 from srcdob.pipeline.tune import ComparedDesign, Comparison, Tuning, gain_row, tune_study
 
 __all__ = [
+    "BASELINE",
     "CERTIFIED_LOOPS",
     "STAGES",
     "SWEEP_PRELOAD",
@@ -72,6 +77,7 @@ __all__ = [
     "Analysis",
     "CertificateSet",
     "ComparedDesign",
+    "ComparedLoops",
     "Comparison",
     "FrozenMapping",
     "Journal",
@@ -87,6 +93,7 @@ __all__ = [
     "certify_table",
     "check_table",
     "compare_tuned",
+    "compared_loops",
     "comparison_controllers",
     "derive_study",
     "gain_row",
@@ -98,6 +105,7 @@ __all__ = [
     "study_of_table",
     "sweep_study",
     "true_plant",
+    "true_plant_rule",
     "tune_robot",
     "tune_study",
     "tuned_controllers",

@@ -4,6 +4,7 @@ against J_L) and the time responses (Figs. 11–14) of the compared controllers 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -29,6 +30,7 @@ __all__ = [
     "simulate_study",
     "study_controllers",
     "true_plant",
+    "true_plant_rule",
 ]
 
 
@@ -89,10 +91,11 @@ def study_controllers(
                 continue
             wanted = float(getattr(paper[name], key) or 0.0)
             if wanted > cap:
+                symbol = {"omega_C": "ω_C", "omega_Q": "ω_Q"}[key]
                 notes.append(
-                    f"{name}: the paper's {key} = {wanted:.6g} rad/s is above what a "
-                    f"{1 / ts:g} Hz drive permits; used {cap:.6g} rad/s, the upper "
-                    f"{key}_bounds of optimise.config.sampling_defaults"
+                    f"{name}: the paper's {symbol} = {wanted:.4g} rad/s is above what a "
+                    f"{1 / ts:.4g} Hz drive permits; used {cap:.4g} rad/s, the upper end of "
+                    f"the {symbol} search range at this sample rate"
                 )
             values.append(min(wanted, cap))
         chosen[name] = (values[0], values[1])
@@ -102,10 +105,52 @@ def study_controllers(
     return ctrls, tuple(notes)
 
 
-def true_plant(study: Study, J_L_factor: float = PAPER_TRUE_J_L_FACTOR) -> TwoInertiaParams:
-    """The study's nominal plant with ``J_L`` scaled by ``J_L_factor`` (the paper: 2)."""
-    factor = positive("true_JL_factor", J_L_factor, reason="must be a finite number > 0")
-    return study.plant.with_values(J_L=factor * study.plant.J_L)
+# how the true plant's J_L was chosen (:func:`true_plant_rule`)
+TRUE_PLANT_RULES = ("paper", "farthest", "nominal", "given")
+
+
+def _true_J_L(study: Study, J_L_factor: float | None) -> tuple[float, str]:
+    if J_L_factor is not None:
+        factor = positive("true_JL_factor", J_L_factor, reason="must be a finite number > 0")
+        return float(factor) * study.plant.J_L, "given"
+    J_Ln = study.plant.J_L
+    lo, hi = study.range_of("J_L")
+    paper = PAPER_TRUE_J_L_FACTOR * J_Ln
+    if lo * (1 - 1e-12) <= paper <= hi * (1 + 1e-12):
+        return paper, "paper"
+    if lo == hi:
+        return lo, "nominal" if lo == J_Ln else "farthest"
+    # the range's own value (J_L quoted as given), the upper end on a tie
+    return (lo if abs(math.log(lo / J_Ln)) > abs(math.log(hi / J_Ln)) else hi), "farthest"
+
+
+def true_plant_rule(study: Study, J_L_factor: float | None = None) -> tuple[float, str]:
+    """The true plant of analysis and simulation as ``(J_L, rule)``, ``J_L`` in kg·m².
+
+    ``J_L_factor`` given: ``J_L = J_L_factor · J_Ln``, rule ``"given"``. Otherwise the true
+    plant lies inside the study's J_L range:
+
+    * ``"paper"``: ``J_L = 2 J_Ln``, the paper's true plant, when the range contains it (the
+      paper's knee: [0.05, 0.3] ∋ 0.2);
+    * ``"farthest"``: else the end of the range farthest from ``J_Ln`` in ratio, the largest
+      load-inertia error the study admits (as the paper's 2 J_Ln is a large error; the upper
+      end on a tie);
+    * ``"nominal"``: the study gives no J_L range (a single point, the nominal): ``J_L = J_Ln``.
+
+    The other plant parameters keep their nominal values.
+
+    >>> from srcdob.params import default_study
+    >>> true_plant_rule(default_study())
+    (0.2, 'paper')
+    """
+    return _true_J_L(study, J_L_factor)
+
+
+def true_plant(study: Study, J_L_factor: float | None = None) -> TwoInertiaParams:
+    """The study's nominal plant with ``J_L`` scaled by ``J_L_factor``, or, without one, with
+    the ``J_L`` :func:`true_plant_rule` chooses inside the study's range."""
+    J_L, _ = _true_J_L(study, J_L_factor)
+    return study.plant.with_values(J_L=J_L)
 
 
 @dataclass(frozen=True)
@@ -133,6 +178,8 @@ class Analysis:
     # whose gains the controllers have: "paper" (fitted to the study's sampling), "tuned"
     # (srcdob run where the paper's are unstable) or "given" (the command line's)
     label: str = "paper"
+    # how the true plant was chosen (:func:`true_plant_rule`)
+    true_plant_rule: str = "paper"
 
     @property
     def unstable(self) -> tuple[str, ...]:
@@ -160,6 +207,8 @@ class Analysis:
                 "plant": self.nominal_summary.as_dict(),
                 "true_plant": {
                     "parameters": self.true_plant.as_dict(),
+                    "J_L_factor": self.true_JL_factor,
+                    "rule": self.true_plant_rule,
                     **self.true_summary.as_dict(),
                 },
                 "implementation": self.study.implementation.as_dict(),
@@ -180,14 +229,14 @@ def analyse_study(
     study: Study,
     controllers: Mapping[str, Controller] | None = None,
     *,
-    true_JL_factor: float = PAPER_TRUE_J_L_FACTOR,
+    true_JL_factor: float | None = None,
     sweep_points: int = 13,
     notes: Sequence[str] = (),
     label: str = "paper",
 ) -> Analysis:
     """Bode data, margins and robustness against J_L of ``controllers`` (default: the paper's
     SRC+SRCDOB and PID+DOB as :func:`study_controllers` fits them to the study) on the true
-    plant ``J_L = true_JL_factor · J_Ln``. ``controllers`` must hold ``"src+srcdob"``
+    plant ``J_L = true_JL_factor · J_Ln`` (default: :func:`true_plant_rule`). ``controllers`` must hold ``"src+srcdob"``
     (Fig. 8). ``notes`` (with the defaults' own) are kept with the result, and ``label``
     (``"paper"``, ``"tuned"`` or ``"given"``) says whose gains they are."""
     from srcdob.analysis import (
@@ -207,7 +256,9 @@ def analyse_study(
         raise InputError("controllers", sorted(ctrls), "must include src+srcdob (Fig. 8)")
     integer("sweep_points", sweep_points, minimum=2, reason="must be an integer >= 2")
     impl = study.implementation
+    _, rule = true_plant_rule(study, true_JL_factor)
     true = true_plant(study, true_JL_factor)
+    factor = true.J_L / study.plant.J_L
     psrc = psrc_bode(ctrls["src+srcdob"], true, impl)
     bode = (
         plant_bode(study.plant, impl, true),
@@ -232,16 +283,17 @@ def analyse_study(
     return Analysis(
         study=study,
         true_plant=true,
-        true_JL_factor=float(true_JL_factor),
+        true_JL_factor=float(factor),
         controllers=frozen(ctrls),
         nominal_summary=plant_summary(study.plant, "nominal"),
-        true_summary=plant_summary(true, f"true (J_L = {true_JL_factor:g} J_Ln)"),
+        true_summary=plant_summary(true, f"true (J_L = {true.J_L:.6g} kg·m², {factor:.4g} J_Ln)"),
         bode=bode,
         margins=frozen(loop_margins),
         robustness=frozen(reports),
         limits=frozen(limits),
         notes=notes,
         label=choice("label", label, ("paper", "tuned", "given")),
+        true_plant_rule=rule,
     )
 
 
@@ -271,6 +323,8 @@ class Simulation:
     runs: tuple[tuple[Scenario, tuple[SimulationResult, ...]], ...]
     unstable: tuple[str, ...]
     notes: tuple[str, ...] = ()
+    # how the true plant was chosen (:func:`true_plant_rule`)
+    true_plant_rule: str = "paper"
 
     def summary(self) -> dict[str, Any]:
         """The JSON-ready summary (``simulation.json``)."""
@@ -279,6 +333,7 @@ class Simulation:
         return {
             "study": self.study.name,
             "true_plant": self.true_plant.as_dict(),
+            "true_plant_rule": self.true_plant_rule,
             "implementation": self.implementation.as_dict(),
             "controllers": {name: controller_gains(c) for name, c in self.controllers.items()},
             "runs": [
@@ -294,7 +349,7 @@ def simulate_study(
     controllers: Mapping[str, Controller] | None = None,
     *,
     scenarios: Sequence[Scenario] | None = None,
-    true_JL_factor: float = PAPER_TRUE_J_L_FACTOR,
+    true_JL_factor: float | None = None,
     implementation: Implementation | None = None,
     with_continuous: bool = False,
     on_warning: Callable[[str], None] | None = None,
@@ -311,6 +366,7 @@ def simulate_study(
     check_study(study)
     impl = implementation if implementation is not None else study.implementation
     ctrls, notes = _controllers(study, controllers, notes)
+    _, rule = true_plant_rule(study, true_JL_factor)
     true = true_plant(study, true_JL_factor)
     chosen = (
         tuple(scenarios)
@@ -329,4 +385,4 @@ def simulate_study(
             if with_continuous:
                 results.append(simulate_continuous(ctrl, true, scenario))
         runs.append((scenario, tuple(results)))
-    return Simulation(study, impl, true, frozen(ctrls), tuple(runs), unstable, notes)
+    return Simulation(study, impl, true, frozen(ctrls), tuple(runs), unstable, notes, rule)

@@ -24,13 +24,16 @@ from srcdob.pipeline.tune import Tuning, tune_study
 from srcdob.validate import choice
 
 if TYPE_CHECKING:
-    from srcdob.analysis import BodeSet
+    from srcdob.analysis import BodeSet, PoleSweep
+    from srcdob.margins import Margins
     from srcdob.progress import Progress
     from srcdob.symbolic.artifacts import Derivation
 
 __all__ = [
+    "BASELINE",
     "STAGES",
     "TUNED",
+    "ComparedLoops",
     "StudyResults",
     "TunedResponses",
     "compare_tuned",
@@ -43,6 +46,27 @@ STAGES = ("verify", "derive", "analyse", "simulate", "tune", "certify", "compare
 
 # the label of the tuned robust design beside the compared controllers
 TUNED = "tuned src+srcdob"
+# the label of the baseline controller tuned under the same constraints
+BASELINE = "tuned pid+dob"
+
+# J_L samples of the closed-loop poles over the range
+POLE_SAMPLES = 25
+
+
+@dataclass(frozen=True)
+class ComparedLoops:
+    """The loop views of the compared designs on the true plant, digital loop broken at the
+    motor torque: ``designs`` maps each design's key to ``(controller, whose)``, whose gains
+    (``"tuned"``, ``"paper"``, ``"given"``); ``open_loop`` its ``L`` (Bode, Nyquist) and
+    ``margins`` its margins; ``views`` ``T``, ``K S`` and the disk margin against frequency
+    (:func:`srcdob.analysis.loop_views`); ``poles`` its closed-loop poles over the study's
+    J_L range (:data:`POLE_SAMPLES` geometric samples)."""
+
+    designs: Mapping[str, tuple[str, str]]
+    open_loop: BodeSet
+    margins: Mapping[str, Margins]
+    views: tuple[BodeSet, ...]
+    poles: Mapping[str, PoleSweep]
 
 
 @dataclass(frozen=True)
@@ -55,6 +79,7 @@ class TunedResponses:
     controller: Controller | None
     simulation: Simulation | None
     sensitivities: tuple[BodeSet, BodeSet] | None
+    loops: ComparedLoops | None = None
 
 
 @dataclass(frozen=True)
@@ -93,9 +118,9 @@ class StudyResults:
 def compare_tuned(
     study: Study, tuning: Tuning | None, analysis: Analysis | None
 ) -> TunedResponses | None:
-    """Stage ``compare``: the tuned robust design's time responses and the sensitivities of
-    the tuned design beside the analysed controllers (``None`` with neither a tuning nor an
-    analysis)."""
+    """Stage ``compare``: the tuned robust design's time responses, the sensitivities of the
+    tuned design beside the analysed controllers and the loop views of the compared designs
+    (:func:`compared_loops`); ``None`` with neither a tuning nor an analysis."""
     from srcdob.analysis import sensitivities
 
     if tuning is None and analysis is None:
@@ -103,10 +128,56 @@ def compare_tuned(
     tuned = tuning.robust.evaluation.controller if tuning is not None else None
     simulation = simulate_study(study, {TUNED: tuned}) if tuned is not None else None
     sens = None
+    loops = None
     if analysis is not None:
         ctrls = {**({TUNED: tuned} if tuned is not None else {}), **analysis.controllers}
         sens = sensitivities(ctrls, analysis.true_plant, study.implementation)
-    return TunedResponses(tuned, simulation, sens)
+        loops = compared_loops(study, tuning, analysis)
+    return TunedResponses(tuned, simulation, sens, loops)
+
+
+def _same(a: Controller, b: Controller) -> bool:
+    return a.name == b.name and a.omega_C == b.omega_C and a.omega_Q == b.omega_Q
+
+
+def compared_loops(study: Study, tuning: Tuning | None, analysis: Analysis) -> ComparedLoops:
+    """The loop views (:class:`ComparedLoops`) of the recommended design (the tuned robust
+    row), the analysed SRC+SRCDOB and PID+DOB (the paper's gains, or the tuned ones where the
+    paper's are unstable) and the PID+DOB baseline tuned under the same constraints, each
+    design once."""
+    import numpy as np
+
+    from srcdob.analysis import loop_views, open_loop, poles_over_range
+    from srcdob.margins import margins
+
+    ctrls: dict[str, Controller] = {}
+    designs: dict[str, tuple[str, str]] = {}
+
+    def add(key: str, ctrl: Controller | None, whose: str) -> None:
+        if ctrl is None or any(_same(ctrl, c) for c in ctrls.values()):
+            return
+        ctrls[key] = ctrl
+        designs[key] = (ctrl.name, whose)
+
+    if tuning is not None:
+        add(TUNED, tuning.robust.evaluation.controller, "tuned")
+    for name, ctrl in analysis.controllers.items():
+        add(name, ctrl, analysis.label)
+    if tuning is not None:
+        base = tuning.comparison.tuned("pid+dob")
+        add(BASELINE, base.design if base is not None else None, "tuned")
+    impl, true = study.implementation, analysis.true_plant
+    lo, hi = study.range_of("J_L")
+    values = np.geomspace(lo, hi, POLE_SAMPLES) if lo < hi else np.array([lo])
+    return ComparedLoops(
+        designs=frozen(designs),
+        open_loop=open_loop(ctrls, true, impl),
+        margins=frozen({k: margins(c, true, impl) for k, c in ctrls.items()}),
+        views=loop_views(ctrls, true, impl),
+        poles=frozen(
+            {k: poles_over_range(c, study.plant, impl, values, k) for k, c in ctrls.items()}
+        ),
+    )
 
 
 def run_study(
@@ -203,7 +274,7 @@ def run_study(
 
 def paper_gains_fit(study: Study) -> bool:
     """Whether the paper's two controllers (:func:`study_controllers`) are stable in their
-    digital loop on the study's true plant (``J_L = 2 J_Ln``), as they are on the knee."""
+    digital loop on the study's true plant (:func:`true_plant`), as they are on the knee."""
     from srcdob.loops import closed_loop
 
     ctrls, _ = study_controllers(study)
@@ -220,14 +291,17 @@ def tuned_controllers(
     :func:`study_controllers` fits them to the study. With notes saying which is which."""
     paper, paper_notes = study_controllers(study)
     ctrls: dict[str, Controller] = {}
-    notes = ["the paper's gains are unstable on this study's true plant (J_L = 2 J_Ln)"]
+    notes = [
+        "the paper's gains are unstable on this study's true plant "
+        f"(J_L = {true_plant(study).J_L:.4g} kg·m²)"
+    ]
     b_mn_zero = tuning.spec.b_mn_zero if tuning is not None else True
     for name in ("src+srcdob", "pid+dob"):
         entry = tuning.comparison.tuned(name) if tuning is not None else None
         design = entry.design if entry is not None else None
         if entry is None or design is None:
             ctrls[name] = paper[name]
-            notes.append(f"{name}: no tuned design (tune skipped or infeasible); the paper's gains")
+            notes.append(f"{name}: no tuned design (tune skipped or infeasible): the paper's gains")
             notes += [n for n in paper_notes if n.startswith(f"{name}:")]
             continue
         wC, wQ = float(design.omega_C), float(design.omega_Q or 0.0)
@@ -235,7 +309,7 @@ def tuned_controllers(
             name, study.plant, wC, wQ, b_mn_zero=b_mn_zero if name == "src+srcdob" else True
         )
         notes.append(
-            f"{name}: analysed and simulated with {entry.label}: omega_C = {wC:.6g}, "
-            f"omega_Q = {wQ:.6g} rad/s"
+            f"{name}: analysed and simulated with the design tuned by srcdob: ω_C = {wC:.4g}, "
+            f"ω_Q = {wQ:.4g} rad/s"
         )
     return ctrls, tuple(notes)

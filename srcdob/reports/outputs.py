@@ -226,7 +226,7 @@ def unstable_analysis_text(analysis: Analysis) -> str:
     """Why an analysis with an unstable loop fails (the exit-1 line of ``srcdob analyse``)."""
     return (
         f"the digital loop of {', '.join(analysis.unstable)} is unstable on the true plant "
-        f"(J_L = {analysis.true_JL_factor:g} J_Ln): its margins and sensitivity functions "
+        f"(J_L = {analysis.true_plant.J_L:.4g} kg·m²): its margins and sensitivity functions "
         "describe no working loop"
     )
 
