@@ -51,12 +51,13 @@ def test_wrong_entries_give_the_derived_form() -> None:
 def test_erratum_17_names_the_differing_terms() -> None:
     note = FOUND["17"].note
     assert "T_M, d_M, d_L terms differ" in note
-    assert "verified correction: True" in note
+    assert "the corrected form: verified" in note
     # the diagnosis is computed: T_M term = −s × printed, d_M with s, d_L with n s, swaps harmless
-    assert "−s times the printed one (True" in note
-    assert "holds with s for J_M s (True)" in note
-    assert "holds with n s for J_M s (True)" in note
-    assert "P_ML = P_LM (True" in note
+    assert "−s times the printed one (checked" in note
+    assert "holds with s for J_M s (checked)" in note
+    assert "holds with n s for J_M s (checked)" in note
+    assert "P_ML = P_LM (checked" in note
+    assert "True" not in note and "False" not in note
 
 
 def test_resonance_numbers_from_table_one() -> None:

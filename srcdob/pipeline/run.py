@@ -80,6 +80,9 @@ class TunedResponses:
     simulation: Simulation | None
     sensitivities: tuple[BodeSet, BodeSet] | None
     loops: ComparedLoops | None = None
+    # the low-frequency slope (dB/decade over the lowest decade) of every sensitivity curve,
+    # per set key and curve label: what the captions state (∝ s: 20, ∝ s²: 40)
+    slopes: Mapping[str, Mapping[str, float]] | None = None
 
 
 @dataclass(frozen=True)
@@ -121,7 +124,7 @@ def compare_tuned(
     """Stage ``compare``: the tuned robust design's time responses, the sensitivities of the
     tuned design beside the analysed controllers and the loop views of the compared designs
     (:func:`compared_loops`); ``None`` with neither a tuning nor an analysis."""
-    from srcdob.analysis import sensitivities
+    from srcdob.analysis import low_frequency_slopes, sensitivities
 
     if tuning is None and analysis is None:
         return None
@@ -129,11 +132,13 @@ def compare_tuned(
     simulation = simulate_study(study, {TUNED: tuned}) if tuned is not None else None
     sens = None
     loops = None
+    slopes = None
     if analysis is not None:
         ctrls = {**({TUNED: tuned} if tuned is not None else {}), **analysis.controllers}
         sens = sensitivities(ctrls, analysis.true_plant, study.implementation)
         loops = compared_loops(study, tuning, analysis)
-    return TunedResponses(tuned, simulation, sens, loops)
+        slopes = frozen({data.key: frozen(low_frequency_slopes(data)) for data in sens})
+    return TunedResponses(tuned, simulation, sens, loops, slopes)
 
 
 def _same(a: Controller, b: Controller) -> bool:

@@ -35,7 +35,7 @@ from typing import Any
 
 from srcdob.reports.maths import to_mathml, to_typst
 
-__all__ = ["Block", "Inline", "to_html", "to_typst_source", "typst_string"]
+__all__ = ["Block", "Inline", "resolve_links", "to_html", "to_typst_source", "typst_string"]
 
 Block = dict[str, Any]
 Inline = list[Any]
@@ -226,9 +226,49 @@ def _numbers(sections: Sequence[Mapping[str, Any]]) -> list[str]:
     return out
 
 
+def _labels(report: Mapping[str, Any]) -> dict[str, str]:
+    """The number of every section, table and figure by id, as both printers number them."""
+    labels = dict(
+        zip(
+            (section["id"] for section in report["sections"]),
+            _numbers(report["sections"]),
+            strict=True,
+        )
+    )
+    counters = {"table": 0, "fig": 0}
+    for section in report["sections"]:
+        for block in section["blocks"]:
+            if block["type"] in counters:
+                counters[block["type"]] += 1
+                labels[block["id"]] = str(counters[block["type"]])
+    return labels
+
+
+def _resolved(node: Any, labels: Mapping[str, str]) -> Any:
+    if isinstance(node, list):
+        return [_resolved(n, labels) for n in node]
+    if isinstance(node, dict):
+        if "ref" in node and "t" in node and isinstance(node["t"], str):
+            if node["ref"] not in labels:
+                raise ValueError(f"a link to {node['ref']!r}, which the report does not hold")
+            return {**node, "t": node["t"].replace("{}", labels[node["ref"]])}
+        return {k: v if k in ("svg", "m", "dm") else _resolved(v, labels) for k, v in node.items()}
+    return node
+
+
+def resolve_links(report: Mapping[str, Any]) -> dict[str, Any]:
+    """The report with ``{}`` in the text of each link (``{"ref": id, "t": "section {}"}``)
+    replaced by the number of its target, so that links say "section 9" or "Table 3" in the
+    document they are in (a robot report numbers a joint's sections differently from the
+    joint's own report). A link to an id the report does not hold is an error."""
+    labels = _labels(report)
+    return {**report, "sections": _resolved(report["sections"], labels)}
+
+
 def to_html(report: Mapping[str, Any]) -> str:
     """One self-contained HTML5 file: inline CSS, SVG and MathML; no script, no external
     resource of any kind."""
+    report = resolve_links(report)
     title = report["title"]
     numbers = _numbers(report["sections"])
     toc = []
@@ -340,8 +380,42 @@ def _cell_typst(cell: Any) -> str:
 _ALIGN = {"l": "left", "r": "right", "c": "center"}
 
 
+def _text_length(cell: Any) -> int:
+    content = cell["c"] if isinstance(cell, dict) and "c" in cell else cell
+    if isinstance(content, str):
+        return len(content)
+    total = 0
+    for run in content if isinstance(content, list) else []:
+        if isinstance(run, str):
+            total += len(run)
+        elif isinstance(run, dict):
+            total += len(str(run.get("b", run.get("code", run.get("t", ""))))) + (
+                4 if "m" in run else 0
+            )
+    return total
+
+
+# a table whose columns together hold more characters than this in a row is set to the page
+# width, its longest column (prose) wrapping
+_WIDE = 95
+# tables with more rows than this may break across pages (their header repeats); shorter
+# ones stay whole, with their caption
+_LONG_TABLE = 16
+
+
+def _columns_typst(block: Block) -> str:
+    """typst column widths: ``auto`` each, or, for a table too wide for the page, the column
+    with the longest text ``1fr`` (it wraps) and the others ``auto``."""
+    rows = [block["head"], *block["rows"]]
+    widths = [max(_text_length(row[k]) for row in rows) for k in range(len(block["head"]))]
+    if sum(widths) <= _WIDE:
+        return str(len(widths))
+    wide = max(range(len(widths)), key=lambda k: widths[k])
+    return "(" + ", ".join("1fr" if k == wide else "auto" for k in range(len(widths))) + ")"
+
+
 def _table_typst(block: Block) -> str:
-    cols = len(block["head"])
+    cols = _columns_typst(block)
     align = ", ".join(f"{_ALIGN[a]} + horizon" for a in block["align"])
     rows = [
         "table.hline(stroke: 0.9pt)",
@@ -353,11 +427,15 @@ def _table_typst(block: Block) -> str:
     rows.append("table.hline(stroke: 0.9pt)")
     size = "7.5pt" if block.get("size") == "small" else "9pt"
     body = ",\n    ".join(rows)
-    return (
+    table = (
         f"#figure(kind: table, caption: [{_inline_typst(block['caption'])}],\n"
         f"  text(size: {size})[#table(columns: {cols}, align: ({align},),\n    {body})]"
         f") <{block['id']}>"
     )
+    if len(block["rows"]) > _LONG_TABLE:
+        return table
+    # a short table stays whole, its caption with it
+    return f"#block(breakable: false, width: 100%)[{table}]"
 
 
 def _block_typst(block: Block, figures: dict[str, str]) -> str:
@@ -390,13 +468,18 @@ def _block_typst(block: Block, figures: dict[str, str]) -> str:
         name = f"{block['id']}.svg"
         figures[name] = block["svg"]
         caption = _inline_typst(block["caption"])
-        return f'#figure(image("{name}", width: 86%), caption: [{caption}]) <{block["id"]}>'
+        # a float (top or bottom of the page): text goes on where a figure does not fit
+        return (
+            f'#figure(image("{name}", width: 86%), placement: auto, caption: [{caption}]) '
+            f"<{block['id']}>"
+        )
     raise ValueError(f"unknown block type {kind!r}")
 
 
 def to_typst_source(report: Mapping[str, Any], date: Sequence[int]) -> tuple[str, dict[str, str]]:
     """The typst source of the PDF and the figure files it reads (name → SVG text).
     ``date``: year, month, day, hour, minute, second (UTC) of the document."""
+    report = resolve_links(report)
     figures: dict[str, str] = {}
     y, mo, d, h, mi, s = date
     lines = [

@@ -17,13 +17,13 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+from matplotlib.ticker import FuncFormatter, NullFormatter, NullLocator
 
 from srcdob.errors import InputError
 from srcdob.io import StagedOutput
 
 if TYPE_CHECKING:  # annotations only
-    from srcdob.analysis import BodeSet, Curve
+    from srcdob.analysis import BodeSet, Curve, PoleSweep
     from srcdob.arrays import FloatArray
     from srcdob.margins import Margins
     from srcdob.simulate import SimulationResult
@@ -31,9 +31,12 @@ if TYPE_CHECKING:  # annotations only
 __all__ = [
     "FORMATS",
     "bode_figure",
+    "disk_margin_figure",
     "figure_bytes",
     "figure_files",
     "loop_figure",
+    "loop_views_figure",
+    "poles_figure",
     "sweep_figure",
     "time_response_figure",
     "tracking_error_figure",
@@ -46,12 +49,41 @@ _COLOURS = {
     "src+srcdob": "tab:red",
     "src+srcdob (conclusion)": "tab:orange",
     "pid+dob": "tab:blue",
+    "tuned src+srcdob": "tab:purple",
+    "tuned pid+dob": "tab:cyan",
     "src": "tab:purple",
     "pid": "tab:cyan",
     "nominal": "black",
     "plant": "tab:green",
     "true": "tab:green",
 }
+# the compared designs differ in style as well as colour (a grey print, a colour-blind reader):
+# group -> (line style of a time response, marker of a frequency response, drawing order);
+# the tuned design solid and on top
+_DESIGN_STYLES: dict[str, tuple[Any, str, float]] = {
+    "tuned src+srcdob": ("-", "o", 4.0),
+    "src+srcdob": ((0, (5, 2)), "s", 3.0),
+    "src+srcdob (conclusion)": ((0, (3, 1, 1, 1)), "D", 3.0),
+    "pid+dob": ((0, (6, 2, 1, 2)), "^", 2.5),
+    "tuned pid+dob": ((0, (1, 1.2)), "v", 2.5),
+}
+_MARKEVERY = 0.09  # a marker every 9 % of the axes' diagonal, whatever the grid's density
+
+
+def _design_style(group: str, discrete: bool = True) -> dict[str, Any]:
+    """Marker (every few centimetres) and drawing order of a frequency response of a design."""
+    if group not in _DESIGN_STYLES:
+        return {}
+    _, marker, order = _DESIGN_STYLES[group]
+    return {
+        "marker": marker,
+        "markevery": _MARKEVERY,
+        "markersize": 3.6 if discrete else 3.0,
+        "markerfacecolor": "white" if not discrete else None,
+        "zorder": order,
+    }
+
+
 _FALLBACK = ("tab:brown", "tab:pink", "tab:olive", "tab:gray")
 _METADATA: dict[str, dict[str, None]] = {
     "png": {"Software": None},
@@ -80,13 +112,32 @@ def _figure(rows: int, height: float) -> tuple[Figure, list[Axes]]:
     return fig, axes
 
 
-def _phase(c: Curve) -> FloatArray:
-    """Unwrapped phase, shifted by a turn when it starts above 135° so that a double
-    integrator reads −180° (``angle`` returns +180° for a negative real)."""
+def _phase(c: Curve, partner: Curve | None = None) -> FloatArray:
+    """Unwrapped phase, shifted by whole turns so that it starts in (−225°, 135°] (a double
+    integrator reads −180°; ``angle`` returns +180° for a negative real); a digital curve
+    with a continuous ``partner`` (the same loop, ideal) is shifted instead to the turn
+    nearest to the partner's phase at its first frequency, so that the two are read on the
+    same branch and differ only by what sampling changes."""
     phase = c.phase_deg
-    if phase.size and phase[0] > 135.0:
-        phase = phase - 360.0
-    return phase
+    if not phase.size:
+        return phase
+    if partner is not None and partner.omega.size:
+        ref = float(np.interp(c.omega[0], partner.omega, _phase(partner)))
+        turns = round((ref - float(phase[0])) / 360.0)
+        return np.asarray(phase + 360.0 * turns)
+    turns = math.floor((135.0 - float(phase[0])) / 360.0)
+    return np.asarray(phase + 360.0 * turns)
+
+
+def _partners(curves: Sequence[Curve]) -> dict[int, Curve]:
+    """For each digital curve (by index), the continuous curve of the same group."""
+    out: dict[int, Curve] = {}
+    for k, c in enumerate(curves):
+        if c.discrete:
+            match = next((d for d in curves if d.group == c.group and not d.discrete), None)
+            if match is not None:
+                out[k] = match
+    return out
 
 
 def _plain_label(x: float, _pos: int | None = None) -> str:
@@ -94,11 +145,11 @@ def _plain_label(x: float, _pos: int | None = None) -> str:
 
 
 def _log_ticks(ax: Axes) -> None:
-    # plain labels (0.01, 1, 100) and minor ticks at 2 and 5 only: mathtext labels such as
-    # 10^{-2} and the eight minor ticks per decade are most of the cost of a save (a module
-    # function, not a lambda: the figure must pickle to be rendered by the worker)
+    # plain labels (0.01, 1, 100) and no minor ticks: mathtext labels such as 10^{-2} and the
+    # minor ticks (each a Tick object, drawn as paths) are most of the cost of a save; the
+    # major grid marks the decades (a module function, not a lambda: figures pickle)
     ax.xaxis.set_major_formatter(FuncFormatter(_plain_label))
-    ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0)))
+    ax.xaxis.set_minor_locator(NullLocator())
     ax.xaxis.set_minor_formatter(NullFormatter())
 
 
@@ -114,16 +165,18 @@ def bode_figure(data: BodeSet, hz: bool = True, xlim: tuple[float, float] | None
     fig, (ax_mag, ax_ph) = _figure(2, 5.6)
     seen: list[str] = []
     shown: list[FloatArray] = []
-    for c in data.curves:
+    partners = _partners(data.curves)
+    for k, c in enumerate(data.curves):
         x = c.hz if hz else c.omega
         style = {
             "color": _colour(c.group, seen),
             "linestyle": "-" if c.discrete else "--",
             "linewidth": 1.4 if c.discrete else 1.1,
+            **_design_style(c.group, c.discrete),
         }
         mag = c.magnitude_db
         ax_mag.semilogx(x, mag, label=c.label, **style)
-        ax_ph.semilogx(x, _phase(c), label=c.label, **style)
+        ax_ph.semilogx(x, _phase(c, partners.get(k)), label=c.label, **style)
         inside = (
             np.isfinite(mag) if xlim is None else np.isfinite(mag) & (x >= xlim[0]) & (x <= xlim[1])
         )
@@ -184,9 +237,10 @@ def loop_figure(
         x = c.hz if hz else c.omega
         colour = _colour(c.group, seen)
         style: dict[str, Any] = {"color": colour, "linestyle": "-" if c.discrete else "--"}
-        ax_mag.semilogx(x, c.magnitude_db, label=c.label, linewidth=1.3, **style)
+        marks = _design_style(c.group, c.discrete)
+        ax_mag.semilogx(x, c.magnitude_db, label=c.label, linewidth=1.3, **style, **marks)
         phase = _loop_phase(c)
-        ax_ph.semilogx(x, phase, linewidth=1.3, **style)
+        ax_ph.semilogx(x, phase, linewidth=1.3, **style, **marks)
         ax_ny.plot(c.response.real, c.response.imag, linewidth=1.2, label=c.label, **style)
         m = margins.get(c.group)
         if m is None or not m.stable or not c.discrete:
@@ -232,21 +286,59 @@ def loop_figure(
     return fig
 
 
-def _results_style(results: Sequence[SimulationResult]) -> list[dict[str, Any]]:
+def _results_style(
+    results: Sequence[SimulationResult], names: Mapping[str, str] | None = None
+) -> list[dict[str, Any]]:
+    """Colour, line style and label of each run: the ideal continuous loop dashed beside its
+    digital run; otherwise each compared design its own line style (tuned solid, on top)."""
     seen: list[str] = []
     styles: list[dict[str, Any]] = []
+    names = names or {}
+    with_continuous = any(res.controller.endswith("(continuous)") for res in results)
     for res in results:
         continuous = res.controller.endswith("(continuous)")
         group = res.controller.removesuffix(" (continuous)")
+        dash, _, order = _DESIGN_STYLES.get(group, ("-", "", 2.0))
+        if with_continuous:
+            dash = "--" if continuous else "-"
+        label = names.get(group, group) + (" (continuous)" if continuous else "")
         styles.append(
             {
                 "color": _colour(group, seen),
-                "linestyle": "--" if continuous else "-",
-                "linewidth": 1.1 if continuous else 1.4,
-                "label": res.controller,
+                "linestyle": dash,
+                "linewidth": 1.1 if continuous else (1.8 if order >= 4 else 1.3),
+                "label": label,
+                "zorder": order,
             }
         )
     return styles
+
+
+_POINTS = 1200  # buckets of a time signal as drawn (each keeps its minimum and maximum)
+
+
+def _drawn(
+    t: FloatArray, y: FloatArray, window: tuple[float, float] | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """A time signal as drawn: the samples inside ``window``, then at most 2·:data:`_POINTS`
+    of them, each bucket's minimum and maximum in time order, so that every peak a reader
+    could see at the figure's resolution is kept (and the vector file stays small)."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if window is not None:
+        lo, hi = window
+        step = float(t[1] - t[0]) if t.size > 1 else 0.0
+        inside = (t >= lo - step) & (t <= hi + step)
+        t, y = t[inside], y[inside]
+    if t.size <= 2 * _POINTS:
+        return t, y
+    size = -(-t.size // _POINTS)  # samples per bucket
+    count = t.size // size
+    blocks = y[: count * size].reshape(count, size)
+    start = np.arange(count) * size
+    lo, hi = start + np.argmin(blocks, axis=1), start + np.argmax(blocks, axis=1)
+    index = np.unique(np.concatenate([lo, hi, np.arange(count * size, t.size), [0]]))
+    return t[index], y[index]
 
 
 def _check(results: Sequence[SimulationResult]) -> None:
@@ -254,51 +346,254 @@ def _check(results: Sequence[SimulationResult]) -> None:
         raise InputError("results", len(results), "nothing to plot")
 
 
-def time_response_figure(results: Sequence[SimulationResult], title: str) -> Figure:
-    """Figs. 11, 12: load angle θ_L (mrad) and applied motor torque T_M against time."""
+def _zoomed(
+    ax: Axes, results: Sequence[SimulationResult], signal: Any, window: tuple[float, float]
+) -> None:
+    """Limit ``ax`` to the time ``window`` and to the range the signals take inside it."""
+    lo, hi = window
+    values = []
+    for res in results:
+        inside = (res.t >= lo) & (res.t <= hi)
+        values.append(np.asarray(signal(res))[inside])
+    data = np.concatenate(values) if values else np.array([])
+    data = data[np.isfinite(data)]
+    ax.set_xlim(lo, hi)
+    if data.size:
+        top, bottom = float(data.max()), float(data.min())
+        pad = 0.06 * (top - bottom) if top > bottom else max(abs(top), 1e-12) * 0.1
+        ax.set_ylim(bottom - pad, top + pad)
+
+
+def time_response_figure(
+    results: Sequence[SimulationResult],
+    title: str,
+    *,
+    zoom: tuple[float, float] | None = None,
+    names: Mapping[str, str] | None = None,
+) -> Figure:
+    """Figs. 11, 12: load angle θ_L (mrad) and applied motor torque T_M against time; with
+    ``zoom`` (a time window in s) a second column shows that window at full scale.
+    ``names`` maps a controller label to the name shown in the legend."""
     _check(results)
-    fig, (ax_th, ax_T) = _figure(2, 5.2)
-    for res, style in zip(results, _results_style(results), strict=True):
-        ax_th.plot(res.t, 1e3 * res.theta_L, **style)
-        ax_T.plot(res.t, res.T_M, **style)
-    ax_th.set_title(title)
-    ax_th.set_ylabel("load angle θ_L [mrad]")
-    ax_T.set_ylabel("motor torque T_M [N·m]")
-    ax_T.set_xlabel("time [s]")
-    for ax in (ax_th, ax_T):
-        ax.grid(True, alpha=0.3)
-    ax_th.legend(fontsize=8, loc="best")
+    if zoom is None:
+        fig, axes = _figure(2, 5.2)
+        columns = [(axes[0], axes[1])]
+    else:
+        fig = Figure(figsize=(7.0, 5.4))
+        FigureCanvasAgg(fig)
+        fig.subplots_adjust(left=0.1, right=0.98, top=0.9, bottom=0.1, hspace=0.28, wspace=0.26)
+        grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.25))
+        columns = [
+            (fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[1, 0])),
+            (fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])),
+        ]
+    styles = _results_style(results, names)
+    for k, (ax_th, ax_T) in enumerate(columns):
+        window = zoom if k else None
+        for res, style in zip(results, styles, strict=True):
+            ax_th.plot(*_drawn(res.t, 1e3 * res.theta_L, window), **style)
+            ax_T.plot(*_drawn(res.t, res.T_M, window), **style)
+        ax_T.set_xlabel("time [s]")
+        for ax in (ax_th, ax_T):
+            ax.grid(True, alpha=0.3)
+    (ax_th, ax_T) = columns[0]
+    ax_th.set_ylabel(r"load angle $\theta_L$ [mrad]")
+    ax_T.set_ylabel(r"motor torque $T_M$ [N·m]")
+    if zoom is None:
+        ax_th.set_title(title)
+        ax_th.legend(fontsize=8, loc="best")
+    else:
+        fig.suptitle(title, fontsize=11)
+        z_th, z_T = columns[1]
+        _zoomed(z_th, results, lambda res: 1e3 * res.theta_L, zoom)
+        _zoomed(z_T, results, lambda res: res.T_M, zoom)
+        z_th.set_title(f"zoom: {zoom[0]:g}–{zoom[1]:g} s", fontsize=9)
+        ax_th.set_title("whole run", fontsize=9)
+        z_th.legend(fontsize=7, loc="best")
     return fig
 
 
-def tracking_figure(results: Sequence[SimulationResult], title: str) -> Figure:
-    """Fig. 13: the reference θ_L^ref and each controller's load angle θ_L (rad)."""
+def tracking_figure(
+    results: Sequence[SimulationResult],
+    title: str,
+    *,
+    zoom: tuple[float, float] | None = None,
+    torque_limit: float | None = None,
+    torque: bool = False,
+    names: Mapping[str, str] | None = None,
+) -> Figure:
+    """Fig. 13: the reference θ_L^ref and each controller's load angle θ_L (rad); with
+    ``zoom`` (a time window) a second panel shows it at full scale; with ``torque`` (or a
+    ``torque_limit``, N·m, drawn as ±limit) a panel of the applied motor torque T_M."""
     _check(results)
-    fig, (ax,) = _figure(1, 3.8)
+    panels = 1 + (zoom is not None) + (torque or torque_limit is not None)
+    fig, axes = _figure(panels, 3.4 + 2.4 * (panels - 1))
     first = results[0]
-    ax.plot(first.t, first.r, color="black", linewidth=2.4, alpha=0.35, label="reference θ_L^ref")
-    for res, style in zip(results, _results_style(results), strict=True):
-        ax.plot(res.t, res.theta_L, **style)
-    ax.set_title(title)
-    ax.set_ylabel("load angle [rad]")
-    ax.set_xlabel("time [s]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
+    styles = _results_style(results, names)
+    angle_axes = axes[: 1 + (zoom is not None)]
+    for k, ax in enumerate(angle_axes):
+        window = zoom if k else None
+        ax.plot(*_drawn(first.t, first.r, window), color="black", linewidth=2.4, alpha=0.35,
+                label=r"reference $\theta_L^{\mathrm{ref}}$")  # fmt: skip
+        for res, style in zip(results, styles, strict=True):
+            ax.plot(*_drawn(res.t, res.theta_L, window), **style)
+        ax.set_ylabel("load angle [rad]")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_title(title)
+    axes[0].legend(fontsize=8, loc="best")
+    if zoom is not None:
+        _zoomed(
+            axes[1], [first, *results], lambda res: res.theta_L if res is not first else res.r, zoom
+        )
+        axes[1].set_title(f"zoom: {zoom[0]:g}–{zoom[1]:g} s", fontsize=9)
+    if torque or torque_limit is not None:
+        ax_T = axes[-1]
+        for res, style in zip(results, styles, strict=True):
+            ax_T.plot(*_drawn(res.t, res.T_M), **style)
+        if torque_limit is not None:
+            for sign in (1, -1):
+                ax_T.axhline(sign * torque_limit, color="black", linestyle=":", linewidth=1.0,
+                             label="torque limit" if sign > 0 else None)  # fmt: skip
+            ax_T.legend(fontsize=7, loc="best")
+        ax_T.set_ylabel(r"motor torque $T_M$ [N·m]")
+        ax_T.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
     return fig
 
 
-def tracking_error_figure(results: Sequence[SimulationResult], title: str) -> Figure:
+def tracking_error_figure(
+    results: Sequence[SimulationResult], title: str, *, names: Mapping[str, str] | None = None
+) -> Figure:
     """Fig. 14: the load-angle error ``θ_L^ref − θ_L`` (mrad), RMS in the legend."""
     _check(results)
     fig, (ax,) = _figure(1, 3.8)
-    for res, style in zip(results, _results_style(results), strict=True):
-        label = f"{res.controller} (RMS {1e3 * res.rms_error:.3g} mrad)"
-        ax.plot(res.t, 1e3 * res.e_L, **{**style, "label": label})
+    for res, style in zip(results, _results_style(results, names), strict=True):
+        label = f"{style['label']} (RMS {1e3 * res.rms_error:.3g} mrad)"
+        ax.plot(*_drawn(res.t, 1e3 * res.e_L), **{**style, "label": label})
     ax.set_title(title)
-    ax.set_ylabel("error θ_L^ref − θ_L [mrad]")
+    ax.set_ylabel(r"error $\theta_L^{\mathrm{ref}} - \theta_L$ [mrad]")
     ax.set_xlabel("time [s]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best")
+    return fig
+
+
+def loop_views_figure(
+    views: Sequence[BodeSet], ylim_db: tuple[float, float] | None = None, hz: bool = True
+) -> Figure:
+    """Magnitudes only, one panel per set of ``views`` (e.g. ``T`` and ``K S`` of
+    :func:`srcdob.analysis.loop_views`), each curve styled by its group; ``ylim_db`` limits
+    the first panel (dB)."""
+    if not views or not all(v.curves for v in views):
+        raise InputError("views", len(views), "nothing to plot")
+    fig, axes = _figure(len(views), 2.3 + 2.2 * len(views))
+    seen: list[str] = []
+    for k, (ax, data) in enumerate(zip(axes, views, strict=True)):
+        for c in data.curves:
+            if not np.any(np.isfinite(c.magnitude_db)):
+                continue  # e.g. the load encoder of a loop that reads only the motor angle
+            x = c.hz if hz else c.omega
+            dashed = "(load encoder)" in c.label or not c.discrete
+            ax.semilogx(x, c.magnitude_db, label=c.label, color=_colour(c.group, seen),
+                        linestyle="--" if dashed else "-", linewidth=1.3,
+                        **_design_style(c.group, not dashed))  # fmt: skip
+        ax.set_ylabel(f"|{data.quantity}| [dB]")
+        ax.set_title(data.title, fontsize=10)
+        if k == 0 and ylim_db is not None:
+            ax.set_ylim(*ylim_db)
+        _log_ticks(ax)
+        ax.grid(True, which="major", alpha=0.35)
+        ax.legend(fontsize=7, loc="best")
+    axes[-1].set_xlabel("frequency [Hz]" if hz else "frequency [rad/s]")
+    return fig
+
+
+def disk_margin_figure(data: BodeSet, limit: float | None = None, hz: bool = True) -> Figure:
+    """The disk margin against frequency, ``α(ω) = 1/|S − ½|`` (the magnitude of each curve
+    of ``data``, :func:`srcdob.analysis.loop_views`), linear axis from 0 to 2.5 (α ≥ 2 is
+    every gain from 0 to ∞), its minimum — the disk margin — marked; ``limit`` dotted."""
+    if not data.curves:
+        raise InputError("curves", data.key, "nothing to plot")
+    fig, (ax,) = _figure(1, 3.9)
+    seen: list[str] = []
+    for c in data.curves:
+        x = c.hz if hz else c.omega
+        alpha = np.abs(c.response)
+        colour = _colour(c.group, seen)
+        ax.semilogx(x, alpha, label=c.label, color=colour, linewidth=1.3,
+                    **_design_style(c.group, c.discrete))  # fmt: skip
+        k = int(np.argmin(alpha))
+        ax.plot([x[k]], [alpha[k]], marker="o", color=colour, markersize=6, zorder=5)
+        ax.annotate(f"{alpha[k]:.2f}", (x[k], alpha[k]), textcoords="offset points",
+                    xytext=(4, -11), fontsize=7, color=colour)  # fmt: skip
+    if limit is not None:
+        ax.axhline(limit, color="black", linestyle=":", linewidth=1.0, label="limit")
+    ax.set_ylim(0.0, 2.5)
+    ax.set_title(data.title)
+    ax.set_ylabel(r"disk margin $\alpha(\omega) = 1/|S - 1/2|$")
+    ax.set_xlabel("frequency [Hz]" if hz else "frequency [rad/s]")
+    _log_ticks(ax)
+    ax.grid(True, which="major", alpha=0.35)
+    ax.legend(fontsize=7, loc="best")
+    return fig
+
+
+def poles_figure(
+    sweeps: Sequence[PoleSweep],
+    titles: Sequence[str],
+    radius: float,
+    *,
+    decay: float | None = None,
+    damping: float | None = None,
+) -> Figure:
+    """The closed-loop poles of each :class:`srcdob.analysis.PoleSweep` over its J_L samples
+    in the upper half s-plane (rad/s; digital poles mapped by ``log(z)/T_s``), one panel per
+    design, coloured by J_L; zoomed to ``|s| ≤ radius``. ``decay`` draws the decay-rate limit
+    (Re s = −σ), ``damping`` the damping-ratio limit (a ray from 0)."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import LogNorm
+
+    if not sweeps or len(titles) != len(sweeps):
+        raise InputError("sweeps", len(sweeps), "one title per design, at least one design")
+    rows = (len(sweeps) + 1) // 2
+    fig = Figure(figsize=(7.0, 0.9 + 2.9 * rows))
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(left=0.1, right=0.86, top=1 - 0.35 / (0.9 + 2.9 * rows),
+                        bottom=0.5 / (0.9 + 2.9 * rows), hspace=0.42, wspace=0.3)  # fmt: skip
+    lo = min(float(np.min(sw.J_L)) for sw in sweeps)
+    hi = max(float(np.max(sw.J_L)) for sw in sweeps)
+    norm = LogNorm(vmin=lo, vmax=hi if hi > lo else lo * 1.0001)
+    cmap = mpl.colormaps["viridis"]
+    for k, (sw, title) in enumerate(zip(sweeps, titles, strict=True)):
+        ax = fig.add_subplot(rows, 2, k + 1)
+        J = np.repeat(sw.J_L[:, None], sw.poles.shape[1], axis=1).ravel()
+        p = sw.poles.ravel()
+        keep = np.isfinite(p) & (p.imag >= -1e-9) & (np.abs(p) <= radius)
+        ax.scatter(p.real[keep], p.imag[keep], c=J[keep], cmap=cmap, norm=norm, s=7,
+                   marker=_DESIGN_STYLES.get(sw.label, ("-", "o", 0))[1], linewidths=0)  # fmt: skip
+        beyond = np.isfinite(sw.poles) & (sw.poles.imag >= -1e-9) & (np.abs(sw.poles) > radius)
+        outside = int(np.max(np.sum(beyond, axis=1))) if beyond.size else 0
+        ax.axvline(0.0, color="black", linewidth=0.8)
+        if decay is not None and decay > 0:
+            ax.axvline(-decay, color="black", linestyle=":", linewidth=0.9)
+        if damping is not None and 0 < damping < 1:
+            angle = math.acos(damping)
+            ax.plot([0, -radius * math.cos(angle)], [0, radius * math.sin(angle)],
+                    color="black", linestyle=":", linewidth=0.9)  # fmt: skip
+        ax.set_xlim(-radius, 0.15 * radius)
+        ax.set_ylim(0.0, radius)
+        note = f" ({outside} beyond)" if outside else ""
+        ax.set_title(title + note, fontsize=8.5)
+        ax.set_xlabel("Re s [1/s]", fontsize=8)
+        ax.set_ylabel("Im s [rad/s]", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, alpha=0.3)
+    cax = fig.add_axes((0.89, 0.15, 0.025, 0.7))
+    bar = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), cax=cax)
+    bar.set_label(r"$J_L$ [kg·m²]", fontsize=8)
+    bar.ax.yaxis.set_major_formatter(FuncFormatter(_plain_label))
+    bar.ax.yaxis.set_minor_formatter(FuncFormatter(_plain_label))
+    bar.ax.tick_params(labelsize=7)
     return fig
 
 
@@ -319,6 +614,8 @@ def sweep_figure(
     metrics: dict[str, dict[str, FloatArray]],
     limits: dict[str, float] | None = None,
     title: str = "",
+    *,
+    names: Mapping[str, str] | None = None,
 ) -> Figure:
     """Robustness metrics of several controllers against one plant parameter (log axis).
 
@@ -338,7 +635,10 @@ def sweep_figure(
     for i, (key, (label, log)) in enumerate(SWEEP_METRICS.items()):
         ax = fig.add_subplot(3, 2, i + 1)
         for name, x in values.items():
-            ax.plot(x, metrics[name][key], color=_colour(name, seen), label=name, marker=".")
+            dash, marker, order = _DESIGN_STYLES.get(name, ("-", ".", 2.0))
+            ax.plot(x, metrics[name][key], color=_colour(name, seen),
+                    label=(names or {}).get(name, name), marker=marker, markersize=3.5,
+                    linestyle=dash, zorder=order)  # fmt: skip
         if limits and key in limits:
             ax.axhline(limits[key], color="black", linestyle=":", linewidth=1.0, label="limit")
         ax.set_xscale("log")

@@ -254,15 +254,37 @@ def _comment(text: str) -> str:
 # the robot report
 
 
-def _prefixed(node: Any, prefix: str) -> Any:
-    """A copy of report data with every ``id`` and ``ref`` given ``prefix``, the element ids of
+# the sections of a joint's report that do not depend on the joint (the derivation is
+# symbolic; its checks and the errata are of the paper): printed once in a robot report
+SHARED_SECTIONS = ("derivation", "transfer-functions", "src-plant", "srcdob", "verification",
+                   "errata")  # fmt: skip
+
+
+def _shared_sections(joint_reports: Sequence[tuple[str, Mapping[str, Any]]]) -> list[Any]:
+    """The derivation sections, once, when every joint's are the same (else none: each joint
+    keeps its own)."""
+
+    def pick(data: Mapping[str, Any]) -> list[Any]:
+        return [sec for sec in data["sections"] if sec["id"] in SHARED_SECTIONS]
+
+    first = pick(joint_reports[0][1])
+    if not first or any(pick(data) != first for _, data in joint_reports[1:]):
+        return []
+    return [dict(sec) for sec in first]
+
+
+def _prefixed(node: Any, prefix: str, keep: set[str] | frozenset[str] = frozenset()) -> Any:
+    """A copy of report data with every ``id`` and ``ref`` given ``prefix`` (a ``ref`` to one
+    of ``keep`` is left as it is: a section printed once for every joint), the element ids of
     figures' SVG text included (mathematics is left alone)."""
     if isinstance(node, list):
-        return [_prefixed(n, prefix) for n in node]
+        return [_prefixed(n, prefix, keep) for n in node]
     if isinstance(node, dict):
         out = {}
         for key, value in node.items():
-            if key in ("id", "ref") and isinstance(value, str):
+            if key == "ref" and value in keep:
+                out[key] = value
+            elif key in ("id", "ref") and isinstance(value, str):
                 out[key] = prefix + value
             elif key == "svg" and isinstance(value, str):  # its element ids too, consistently
                 svg = re.sub(r'\bid="', f'id="{prefix}', value)
@@ -271,7 +293,7 @@ def _prefixed(node: Any, prefix: str) -> Any:
             elif key in ("m", "dm"):
                 out[key] = value
             else:
-                out[key] = _prefixed(value, prefix)
+                out[key] = _prefixed(value, prefix, keep)
         return out
     return node
 
@@ -333,14 +355,26 @@ def robot_report_data(
     ]
     if notes:
         blocks.append({"type": "ul", "items": notes})
+    shared = _shared_sections(joint_reports)
+    once: list[Any] = (
+        [
+            "); the derivation, its verification and the errata of the paper do not depend on "
+            "the joint and are printed once, in ",
+            {"ref": shared[0]["id"], "t": "section {}"},
+            ". ",
+        ]
+        if shared
+        else ["). "]
+    )
     blocks += [
         {
             "type": "p",
             "content": [
-                "Each joint's own report follows, section by section (its section numbers "
-                "in the text refer to the joint's own report, also written as ",
+                "Each joint's own report follows, section by section (also written alone as ",
                 {"code": "<joint>/report.html"},
-                "). The C structs of every joint are in ",
+                *once,
+                "Links in the joints' text point into this document. The C structs of every "
+                "joint are in ",
                 {"code": "gains.h"},
                 "; the summary as data in ",
                 {"code": "robot.json"},
@@ -350,10 +384,13 @@ def robot_report_data(
         {"type": "ul", "items": links},
     ]
     sections: list[dict[str, Any]] = [
-        {"id": "robot-summary", "title": "Summary across joints", "level": 1, "blocks": blocks}
+        {"id": "robot-summary", "title": "Summary across joints", "level": 1, "blocks": blocks},
+        *shared,
     ]
+    shared_ids = {section["id"] for section in shared}
     for name, data in joint_reports:
-        for section in _prefixed(data["sections"], f"{name}--"):
+        own = [sec for sec in data["sections"] if sec["id"] not in shared_ids]
+        for section in _prefixed(own, f"{name}--", keep=shared_ids):
             sections.append({**section, "title": f"{name}: {section['title']}"})
     sections.append(
         {

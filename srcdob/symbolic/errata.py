@@ -46,10 +46,15 @@ class Erratum:
     note: str
     printed: str  # LaTeX, as printed
     derived: str  # LaTeX, as derived
+    # what ``derived`` is: "corrected" (the form that holds) or "finding" (a statement that
+    # is inconsistent, with what differs: there is nothing to correct it to)
+    derived_kind: str = "corrected"
 
     def __post_init__(self) -> None:
         if self.status not in {"holds", "convention", "wrong"}:
             raise ValueError(f"status = {self.status!r}: must be holds, convention or wrong")
+        if self.derived_kind not in {"corrected", "finding"}:
+            raise ValueError(f"derived_kind = {self.derived_kind!r}: must be corrected or finding")
 
     def as_dict(self) -> dict[str, str]:
         return {
@@ -63,6 +68,22 @@ class Erratum:
 
 def _tex(value: Ratio) -> str:
     return str(sp.latex(value.cancelled()))
+
+
+def _checked(flag: bool) -> str:
+    """A computed yes/no of a note in words: "checked" or "NOT confirmed"."""
+    return "checked" if flag else "NOT confirmed"
+
+
+# (5) and (6) as the paper prints them (LaTeX)
+PRINTED_5 = (
+    r"D_M = J_M J_L s^4 + (J_M B_L + J_L B_M) s^3 + (n^2 J_M K + J_L K + B_M B_L) s^2"
+    r" + (n^2 B_M K + B_L K) s"
+)
+PRINTED_6 = (
+    r"D_L = J_M J_L s^4 + (J_M B_L + J_L B_M) s^3 + (J_M K + \frac{J_L K}{n^2} + B_M B_L) s^2"
+    r" + (B_M K + \frac{B_L K}{n^2}) s"
+)
 
 
 def _status(same: bool, other_convention: bool = False) -> str:
@@ -143,8 +164,8 @@ def _plant_errata() -> list[Erratum]:
             "5",
             _status(D_M.equals(derived_D)),
             "holds: D_M = det of the equations of motion",
-            sp.latex(D_M.cancelled()),
-            sp.latex(p.D_M.as_expr()),
+            PRINTED_5,
+            "D_M = " + sp.latex(p.D_M.as_expr()),
         )
     )
     load_side = D_L.equals(load_det)
@@ -156,8 +177,8 @@ def _plant_errata() -> list[Erratum]:
             "replaced by K/n²: the characteristic polynomial of the other convention, a spring of "
             "stiffness K on the load side of the gear — which with Table I's K would put the "
             "resonance near 0.6 Hz, not 60 Hz",
-            sp.latex(D_L.cancelled()),
-            sp.latex(p.D_M.as_expr()),
+            PRINTED_6,
+            "D_M = " + sp.latex(p.D_M.as_expr()),
         )
     )
     return out
@@ -290,13 +311,14 @@ def _srcdob_errata() -> list[Erratum]:
         Erratum(
             "17",
             _status(not differing),
-            f"the {', '.join(differing)} terms differ (verified correction: {verified}). "
-            f"The T_M term is −s times the printed one ({sign_and_s}: wrong sign, and without the "
-            "s it is not a torque); the d_M term holds with s for J_M s "
-            f"({d_M_fixed}); the d_L term holds with n s for J_M s ({d_L_fixed}). The printed "
-            "ΔP_ML in the T_M and d_M terms and ΔP_LM in the d_L term are swapped "
-            f"subscripts, harmless here because P_ML = P_LM ({swaps_harmless}; they would "
-            "matter under the printed (3))",
+            f"the {', '.join(differing)} terms differ (the corrected form: "
+            f"{'verified' if verified else 'NOT verified'}). "
+            f"The T_M term is −s times the printed one ({_checked(sign_and_s)}: wrong sign, and "
+            "without the s it is not a torque); the d_M term holds with s for J_M s "
+            f"({_checked(d_M_fixed)}); the d_L term holds with n s for J_M s "
+            f"({_checked(d_L_fixed)}). The printed ΔP_ML in the T_M and d_M terms and ΔP_LM in "
+            "the d_L term are swapped subscripts, harmless here because P_ML = P_LM "
+            f"({_checked(swaps_harmless)}; they would matter under the printed (3))",
             r"\hat d_{SRC} = Q T_M\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{ML}(s\gamma+\delta)\}"
             r" + Q d_M[1+J_M s\{\Delta P_{MM}(s\alpha+\beta)+\Delta P_{ML}(s\gamma+\delta)\}]"
             r" + Q\frac{d_L}{n}[1+J_M s\{\Delta P_{LM}(s\alpha+\beta)+\Delta P_{LL}(s\gamma+\delta)\}]",
@@ -371,7 +393,8 @@ def _text_errata() -> list[Erratum]:
             "section IV places the SRC poles at 50π rad/s (25 Hz), the conclusion at "
             "50·2π rad/s (50 Hz); srcdob evaluates both readings",
             r"\omega_C = -50\pi\ \text{(IV)},\quad \omega_C = -50\times2\pi\ \text{(VI)}",
-            r"50\pi \ne 100\pi",
+            r"\text{two values: } 50\pi\ \text{rad/s (25 Hz) and } 100\pi\ \text{rad/s (50 Hz)}",
+            "finding",
         ),
         Erratum(
             "IV",

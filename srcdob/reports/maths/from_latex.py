@@ -216,12 +216,15 @@ def _collect_run(nodes: list[Node], names: Mapping[str, sp.Expr], whole: bool) -
     return [tree]
 
 
-def from_latex(text: str, *, names: Mapping[str, sp.Expr] | None = None) -> Node:
+def from_latex(
+    text: str, *, names: Mapping[str, sp.Expr] | None = None, collect: bool = True
+) -> Node:
     """The errata's LaTeX as a tree: ``\\frac``, sub- and superscripts, ``\\dot``,
     ``\\hat``, ``\\text``, ``\\mathrm``, Greek letters and a few symbols; anything else raises
     :class:`ValueError`.  Expanded polynomials in ``s`` are collected in descending powers, and
     one equal to a polynomial of ``names`` is printed by its name (not when it is the whole
-    side of an equation).
+    side of an equation); ``collect=False`` prints the text as it is written (the paper's
+    printed forms).
 
     >>> from_latex(r"\\hat d_{SRC} = Q")
     ['row', [['sub', ['acc', 'hat', ['i', 'd']], ['i', 'SRC']], ['o', '='], ['i', 'Q']]]
@@ -231,4 +234,4 @@ def from_latex(text: str, *, names: Mapping[str, sp.Expr] | None = None) -> Node
     if reader.peek() is not None:
         raise ValueError(f"unbalanced {reader.peek()!r} in {text!r}")
     tree = row(nodes) if nodes else ["row", []]
-    return _collect(tree, names or {}, True)
+    return _collect(tree, names or {}, True) if collect else tree

@@ -93,8 +93,11 @@ def _mathml(node: Node) -> str:
     if kind == "paren":
         return f"<mrow><mo>{_esc(node[1])}</mo>{_mathml(node[3])}<mo>{_esc(node[2])}</mo></mrow>"
     if kind == "acc":
-        mark = {"dot": "˙", "ddot": "¨", "hat": "^"}[node[1]]
-        return f'<mover accent="true">{_mathml(node[2])}<mo>{mark}</mo></mover>'
+        # spacing marks (U+02D9, U+00A8, U+02C6) as an over-script, not accent="true":
+        # Chromium sets an accent flush on its base's box, where the dots touch a θ and a
+        # caret floats detached; an over-script sits a gap above the base's ink, centred
+        mark = {"dot": "\u02d9", "ddot": "\u00a8", "hat": "\u02c6"}[node[1]]
+        return f'<mover>{_mathml(node[2])}<mo stretchy="false">{mark}</mo></mover>'
     raise ValueError(f"unknown node {kind!r}")
 
 

@@ -4,6 +4,7 @@ files whose numbers the report quotes (so that each quoted number is that file's
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
 
 from srcdob.io import dumps_json
@@ -46,6 +47,41 @@ class Context:
         return {"paper": "paper's", "tuned": "tuned", "given": "given"}.get(
             self.analysed, self.analysed
         )
+
+    def name(self, key: str) -> str:
+        """The name a reader sees for a design of the results, by its key (the analysed
+        ``"src+srcdob"``, ``"pid+dob"``, the tuned robust design, the tuned baseline, an ideal
+        loop's ``"… (continuous)"``): the controller and whose gains."""
+        from srcdob.pipeline import BASELINE, TUNED
+        from srcdob.reports.report.text import design_name
+
+        base = key.removesuffix(" (continuous)")
+        suffix = ", continuous" if base != key else ""
+        if base == TUNED:
+            return design_name("src+srcdob", "tuned") + suffix
+        if base == BASELINE:
+            return design_name("pid+dob", "tuned") + suffix
+        return design_name(base, self.analysed) + suffix
+
+    def names(self, keys: Iterable[str]) -> dict[str, str]:
+        return {key: self.name(key) for key in keys}
+
+    @property
+    def true_J_L(self) -> float | None:
+        """J_L of the true plant of analysis and simulation (``None``: neither ran)."""
+        if self.r.analysis is not None:
+            return float(self.r.analysis.true_plant.J_L)
+        if self.r.simulation is not None:
+            return float(self.r.simulation.true_plant.J_L)
+        return None
+
+    @property
+    def true_rule(self) -> str:
+        if self.r.analysis is not None:
+            return self.r.analysis.true_plant_rule
+        if self.r.simulation is not None:
+            return self.r.simulation.true_plant_rule
+        return "paper"
 
     def section(self, ident: str, title: str, blocks: list[Block], level: int = 1) -> None:
         self.sections.append({"id": ident, "title": title, "level": level, "blocks": blocks})

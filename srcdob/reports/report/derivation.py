@@ -7,6 +7,10 @@ from srcdob.reports.maths import Node, break_lines, factored, from_latex, from_s
 from srcdob.reports.report import text as t
 from srcdob.reports.report.context import Context
 
+# the width of a displayed equation in the errata table (em): the table's other columns take
+# the rest of the page
+ERRATA_LINE = 24.0
+
 
 def build_derivation(ctx: Context) -> None:
     import sympy as sp
@@ -199,7 +203,10 @@ def build_derivation(ctx: Context) -> None:
             "lc",
         ),
     ]
-    checks = [[c.id, ", ".join(c.equations), "yes" if c.holds else "NO", c.claim] for c in d.checks]
+    checks = [
+        [str(k), ", ".join(c.equations), "yes" if c.holds else "NO", c.claim]
+        for k, c in enumerate(d.checks, start=1)
+    ]
     verification = [
         t.p(
             "Each identity is proven by polynomial arithmetic on cleared denominators (no "
@@ -211,9 +218,9 @@ def build_derivation(ctx: Context) -> None:
                 f"The verification table: {sum(c.holds for c in d.checks)} of {len(d.checks)} "
                 "checks hold."
             ],
-            ["check", "eq.", "holds", "claim"],
+            ["", "eq.", "holds", "claim"],
             checks,
-            "llcl",
+            "rlcl",
             size="small",
         ),
     ]
@@ -236,16 +243,20 @@ def build_derivation(ctx: Context) -> None:
     for e in d.errata:
         if e.status == "holds":
             continue
-        printed = break_lines(from_latex(e.printed, names=names), t.LINE - 8)
-        derived = break_lines(from_latex(e.derived, names=names), t.LINE - 8)
+        printed = break_lines(from_latex(e.printed, collect=False), ERRATA_LINE)
+        # D_M itself is printed out, not by its name
+        own = {} if e.derived.startswith("D_M") else names
+        derived = break_lines(from_latex(e.derived, names=own), ERRATA_LINE)
+        kind = "corrected" if e.derived_kind == "corrected" else "what differs"
         forms.append([f"({e.equation})", e.status, "printed", [{"dm": printed}]])
-        forms.append(["", "", "corrected", [{"dm": derived}]])
+        forms.append(["", "", kind, [{"dm": derived}]])
     errata.append(
         t.table(
             "errata-forms",
             [
-                "Printed and corrected (derived) forms of the equations that do not hold as "
-                "printed; D_M is the denominator (5)."
+                "The equations and statements that do not hold as printed: as the paper "
+                "prints them, and the corrected (derived) form — or, where there is nothing to "
+                "correct, what differs; D_M is the denominator (5)."
             ],
             ["where", "status", "form", ""],
             forms,

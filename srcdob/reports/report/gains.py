@@ -27,11 +27,11 @@ def build_gains(ctx: Context) -> None:
         gains_rows.append(
             [
                 name,
-                t.interval(*row.J_L_range),
-                t.cell(row.nominal_J_L, f"{src}/nominal_J_L"),
+                t.interval6(*row.J_L_range),
+                t.cell(row.nominal_J_L, f"{src}/nominal_J_L", 6),
                 t.cell(row.omega_C, f"{src}/omega_C", 6),
                 t.cell(row.omega_Q, f"{src}/omega_Q", 6),
-                t.cell(row.gamma, f"{src}/gamma"),
+                t.cell(row.gamma, f"{src}/gamma", 6),
                 t.cell(row.kp, f"{src}/kp", 6),
                 t.cell(row.ki, f"{src}/ki", 6),
                 t.cell(row.kd, f"{src}/kd", 6),
@@ -42,22 +42,23 @@ def build_gains(ctx: Context) -> None:
             [
                 name,
                 "yes" if row.stable else "NO",
-                t.cell(row.worst_disk_margin, f"{src}/worst_disk_margin"),
-                t.cell(row.worst_Ms, f"{src}/worst_Ms"),
-                t.cell(row.worst_gain_margin_dB, f"{src}/worst_gain_margin_dB"),
-                t.cell(row.worst_phase_margin_deg, f"{src}/worst_phase_margin_deg"),
-                t.cell(row.worst_decay_rate, f"{src}/worst_decay_rate"),
-                t.cell(row.worst_damping, f"{src}/worst_damping"),
+                t.cell(row.worst_disk_margin, f"{src}/worst_disk_margin", 3),
+                t.cell(row.worst_Ms, f"{src}/worst_Ms", 3),
+                t.cell(row.worst_gain_margin_dB, f"{src}/worst_gain_margin_dB", 3),
+                t.cell(row.worst_phase_margin_deg, f"{src}/worst_phase_margin_deg", 3),
+                t.cell(row.worst_decay_rate, f"{src}/worst_decay_rate", 3),
+                t.cell(row.worst_damping, f"{src}/worst_damping", 3),
                 t.binding_text(row.binding, row.binding_J_L).replace(" (interior optimum)", ""),
             ]
         )
     first = table.rows[0]
     blocks: list[Block] = [
         t.p(
-            f"Controller {table.controller}, sample time "
-            f"{fmt(ctx.study.implementation.sample_time)} s; "
-            f"the same for every row: α = {fmt(first.alpha)} kg·m², β = {fmt(first.beta)} "
-            f"N·m·s/rad (B_Mn = 0 design), δ = {fmt(first.delta)} N·m·s/rad. As in "
+            f"Controller {t.CONTROLLER_NAMES.get(table.controller, table.controller)}, sample "
+            f"time {fmt(ctx.study.implementation.sample_time)} s; "
+            f"the same for every row: α = {fmt(first.alpha, 6)} kg·m², β = "
+            f"{fmt(first.beta, 6)} N·m·s/rad (B_Mn = 0 design), δ = {fmt(first.delta, 6)} "
+            "N·m·s/rad. Gains at 6 significant digits (the files hold every digit). As in "
             "tuning/gains.md; the C header tuning/gains.h holds the same rows with the "
             "difference equations."
         ),
@@ -85,7 +86,7 @@ def build_gains(ctx: Context) -> None:
         ),
         t.table(
             "robustness-table",
-            ["Worst-case robustness of each row over its J_L range."],
+            ["Worst-case robustness of each row over its J_L range (GM in either direction)."],
             [
                 "row",
                 "stable",
@@ -124,7 +125,7 @@ def schedule_blocks(tuning: Tuning) -> list[Block]:
         src = f"gains:meta/scheduled/table/{k}"
         rows.append(
             [
-                t.cell(row["J_L"], f"{src}/J_L"),
+                t.cell(row["J_L"], f"{src}/J_L", 6),
                 t.cell(row["omega_C"], f"{src}/omega_C", 6),
                 t.cell(row["omega_Q"], f"{src}/omega_Q", 6),
                 t.cell(row["kp"], f"{src}/kp", 6),
@@ -135,21 +136,23 @@ def schedule_blocks(tuning: Tuning) -> list[Block]:
             ]
         )
     coefficients = "; ".join(
-        f"{key}: " + ", ".join(fmt(c, 6) for c in scheduled[f"{key}_coefficients"])
-        for key in ("omega_C", "omega_Q")
+        f"{symbol}: " + ", ".join(fmt(c, 6) for c in scheduled[f"{key}_coefficients"])
+        for key, symbol in (("omega_C", "ω_C"), ("omega_Q", "ω_Q"))
     )
     verdict = (
         f"It meets every constraint at each of the {len(table)} frozen J_L values checked."
         if scheduled["meets_constraints"]
-        else f"It does NOT meet every constraint: {'; '.join(scheduled['violations'][:3])}."
+        else "It does NOT meet every constraint: "
+        + t.tuner_text("; ".join(scheduled["violations"][:3]))
+        + "."
     )
     return [
         t.p(
-            "Interpolating schedule (tuning/schedule.csv, gains.h, gains.json "
-            f"meta.scheduled): ln ω = Σ c_i xⁱ with x = ln(J_L/{fmt(scheduled['center'])})"
+            "Interpolating schedule (tuning/schedule.csv, tuning/gains.h, tuning/gains.json): "
+            f"ln ω = Σ c_i xⁱ with x = ln(J_L/{fmt(scheduled['center'])})"
             f"/{fmt(scheduled['half_span'])}, degree {scheduled['degree']}, the controller "
             "at each J_L designed with J_Ln = J_L; fitted to the best fixed designs of "
-            f"narrow bins at {len(scheduled['anchors'])} anchors. Coefficients "
+            f"narrow bins at {len(scheduled['anchors'])} anchors. Coefficients c_0, c_1, … of "
             f"{coefficients}. {verdict}"
         ),
         t.table(
@@ -188,7 +191,7 @@ def codegen_blocks(ctx: Context) -> list[Block]:
                 "writes it from the gain table alone."
             )
         ]
-    rows = [[f"codegen/{name}", about] for name, about in library.about.items()]
+    rows = [[[{"code": f"codegen/{name}"}], about] for name, about in library.about.items()]
     changes = [row.largest_change() for row in library.check]
     finite = [c for c in changes if not math.isnan(c)]
     precision = (

@@ -30,16 +30,26 @@ def build_plant(ctx: Context, source: str) -> None:
                 meaning,
                 t.cell(getattr(p, key), None, 6),
                 unit,
-                t.interval(*rng) if rng is not None else "nominal",
+                t.interval6(*rng) if rng is not None else "nominal only",
             ]
         )
+    lo, hi = ctx.study.range_of("J_L")
+    single = (
+        [
+            " The margins, sensitivities and time responses on a single plant use ",
+            t.true_plant_text(ctx.true_J_L, p.J_L, ctx.true_rule, lo, hi),
+            "; the robustness figures and tables cover the whole range.",
+        ]
+        if ctx.true_J_L is not None
+        else []
+    )
     blocks: list[Block] = [
         t.p(
             "Source of the values: ",
             source,
             ". The nominal model is the design model; the true plant ranges over the "
-            "uncertainty column. The paper's simulations use the true plant J_L = 2 J_Ln; "
-            "the margins and simulations on a single plant below do the same.",
+            "uncertainty column.",
+            *single,
         ),
         t.table(
             "plant-parameters",
@@ -52,7 +62,8 @@ def build_plant(ctx: Context, source: str) -> None:
     blocks += fit_source(ctx)
     if ctx.summary is not None:
         rows = []
-        for which, key in (("nominal", "plant"), ("true (J_L = 2 J_Ln)", "true_plant")):
+        true_name = f"true (J_L = {fmt(ctx.true_J_L, 6)} kg·m²)"
+        for which, key in (("nominal", "plant"), (true_name, "true_plant")):
             for mode in ("resonance", "antiresonance"):
                 d = ctx.summary[key][mode]
                 src = f"summary:{key}/{mode}"
@@ -71,8 +82,7 @@ def build_plant(ctx: Context, source: str) -> None:
                 "plant-modes",
                 [
                     "Resonance (poles) and anti-resonance (zeros of P_MM) of the plant. "
-                    "Undamped: B_M = B_L = 0; damped: |Im λ|. The paper's “resonance at "
-                    "60 Hz” is the anti-resonance (erratum II-B)."
+                    "Undamped: B_M = B_L = 0; damped: |Im λ|; ζ the modal damping ratio."
                 ],
                 ["plant", "mode", "undamped (Hz)", "(rad/s)", "damped (Hz)", "ζ"],
                 rows,
@@ -90,6 +100,12 @@ def build_plant(ctx: Context, source: str) -> None:
             )
         )
     impl = ctx.study.implementation
+    delay = impl.delay_samples
+    counts = (
+        "ideal (no quantisation)"
+        if impl.motor_encoder_counts is None and impl.load_encoder_counts is None
+        else f"{fmt(impl.motor_encoder_counts, 6)} / {fmt(impl.load_encoder_counts, 6)}"
+    )
     blocks.append(
         t.table(
             "implementation",
@@ -100,20 +116,32 @@ def build_plant(ctx: Context, source: str) -> None:
                     "sample time T_s",
                     f"{fmt(impl.sample_time)} s ({fmt(1 / impl.sample_time)} Hz)",
                 ],
-                ["delay between measurement and torque", f"{impl.delay_samples} sample(s)"],
-                ["observer form", impl.observer],
+                [
+                    "delay between measurement and torque",
+                    f"{delay} sample{'s' if delay != 1 else ''} "
+                    f"({fmt(delay * impl.sample_time * 1e3)} ms)",
+                ],
+                [
+                    "observer form",
+                    "velocity form" if impl.observer == "velocity" else "matched (discretised)",
+                ],
                 [
                     "torque limit (simulations)",
-                    fmt(impl.torque_limit) + (" N·m" if impl.torque_limit else ""),
+                    f"{fmt(impl.torque_limit)} N·m" if impl.torque_limit else "none",
                 ],
-                [
-                    "motor / load encoder counts per rev",
-                    f"{fmt(impl.motor_encoder_counts)} / {fmt(impl.load_encoder_counts)}",
-                ],
+                ["motor / load encoder counts per rev", counts],
             ],
             "ll",
         )
     )
+    modes = ""
+    if ctx.summary is not None:
+        f_r = ctx.summary["plant"]["resonance"]["f_undamped_Hz"]
+        f_a = ctx.summary["plant"]["antiresonance"]["f_undamped_Hz"]
+        modes = (
+            f" With this study's nominal values the undamped resonance is at {fmt(f_r, 4)} Hz "
+            f"and the anti-resonance at {fmt(f_a, 4)} Hz"
+        )
     blocks.append(t.p({"b": "Conventions."}))
     blocks.append(
         t.ul(
@@ -121,9 +149,9 @@ def build_plant(ctx: Context, source: str) -> None:
                 [
                     "The spring sits on the motor side of the gear (the timing belt between "
                     "motor and harmonic gear); K is the belt stiffness seen at the motor and "
-                    "the spring torque is K(θ_M − n θ_L). With Table I this puts the resonance "
-                    "at 67.0 Hz and the anti-resonance at 61.9 Hz; equations (1), (2), (5) "
-                    "are exactly this model's transfer functions."
+                    "the spring torque is K(θ_M − n θ_L)."
+                    + (modes + "." if modes else "")
+                    + " Equations (1), (2), (5) are exactly this model's transfer functions."
                 ],
                 [
                     "Disturbances oppose the drive (the disturbance-observer convention of "
@@ -140,8 +168,15 @@ def build_plant(ctx: Context, source: str) -> None:
                     "sampled every T_s, velocities by backward difference, integrators by "
                     "forward Euler, Q discretised exactly for a held input, the torque "
                     "applied through a zero-order hold after the delay; the plant "
-                    "discretised exactly. Margins are taken with the loop broken at the "
-                    "motor torque."
+                    "discretised exactly."
+                ],
+                [
+                    "Margins are taken with the loop broken at the motor torque (the plant "
+                    "input), L = −(torque fed back)/(torque applied), S = 1/(1 + L); a gain "
+                    "margin is the factor by which the loop gain may grow (a gain-increase "
+                    "margin, > 0 dB) or shrink (a gain-reduction margin, printed negative in "
+                    "dB: a loop with integrators goes unstable when its gain falls by that "
+                    "much) before the closed loop is unstable."
                 ],
             ]
         )

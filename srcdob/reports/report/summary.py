@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from srcdob.pipeline import TUNED
 from srcdob.reports.document import Block, Inline
 from srcdob.reports.report import text as t
 from srcdob.reports.report.context import Context
@@ -24,8 +25,8 @@ def warnings(ctx: Context) -> list[Inline]:
         for note in r.tuning.results[0].evaluation.report.warnings:
             out.append(
                 [
-                    "Tuned design: ",
-                    note.split(": ", 1)[-1],
+                    f"{ctx.name(TUNED)}: ",
+                    t.tuner_text(note.split(": ", 1)[-1]),
                     " — SRC cancels this resonance from its apparent plant, it does not damp it.",
                 ]
             )
@@ -35,7 +36,7 @@ def warnings(ctx: Context) -> list[Inline]:
                 [
                     {"b": "Interpolating schedule: "},
                     "does not meet every constraint (",
-                    User("; ".join(scheduled.violations[:3])),
+                    t.tuner_text("; ".join(scheduled.violations[:3])),
                     ").",
                 ]
             )
@@ -55,23 +56,25 @@ def warnings(ctx: Context) -> list[Inline]:
                     ]
                 )
     if r.analysis is not None:
-        whose = ctx.analysed_whose
         for name, report in r.analysis.robustness.items():
             for note in report.warnings:
-                out.append(
-                    [f"{whose[0].upper()}{whose[1:]} {name}: ", note.split(": ", 1)[-1], "."]
-                )
+                out.append([f"{ctx.name(name)}: ", t.tuner_text(note.split(": ", 1)[-1]), "."])
         for note in r.analysis.notes:
-            out.append(["Analysis and simulation: ", User(note)])
+            out.append(["Analysis and simulation: ", t.tuner_text(note), "."])
         if r.analysis.unstable:
-            names = ", ".join(r.analysis.unstable)
+            names = ", ".join(ctx.name(name) for name in r.analysis.unstable)
             out.append([{"b": "Unstable: "}, f"the digital loop of {names} on the true plant."])
     if r.verification is not None and not r.verification.holds:
-        out.append([{"b": "A check of the derivation does not hold "}, "(Table 6)."])
+        out.append([{"b": "A check of the derivation does not hold "}, "(", t.tab("checks"), ")."])
     if r.certificates is not None:
         for label, cert in r.certificates.certificates:
             if not cert.proven:
-                out.append([f"{label}, {cert.method} loop: not proven — {cert.verdict}"])
+                out.append(
+                    [
+                        f"{t.tuner_text(label)}, {cert.method} loop: not proven — ",
+                        t.tuner_text(cert.verdict),
+                    ]  # fmt: skip
+                )
     return out
 
 
@@ -96,14 +99,15 @@ def build_summary(ctx: Context) -> None:
         blocks.append(
             t.p(
                 {"b": "Recommended gains. "},
-                "The robust SRC+SRCDOB design for the whole range J_L ∈ ",
-                f"{t.interval(lo, hi)} kg·m² is ",
+                f"The robust {t.CONTROLLER_NAMES.get(r.tuning.spec.controller, '')} design for "
+                "the whole range J_L ∈ ",
+                f"{t.interval6(lo, hi)} kg·m² is ",
                 t.sym("omega_C"),
                 f" = {fmt(row.omega_C)} rad/s ({t.hz(row.omega_C)} Hz) and ",
                 t.sym("omega_Q"),
                 f" = {fmt(row.omega_Q)} rad/s ({t.hz(row.omega_Q or 0)} Hz); a schedule of "
                 f"{len(r.tuning.table.rows) - 1} geometric J_L bins is in ",
-                {"ref": "gains", "t": "section 8"},
+                t.sec("gains"),
                 ". Gains for firmware: tuning/gains.h; every row can be re-checked from "
                 "tuning/gains.json.",
             )
@@ -111,11 +115,12 @@ def build_summary(ctx: Context) -> None:
         blocks.append(
             t.p(
                 {"b": "Guaranteed margins. "},
-                f"Over J_L ∈ {t.interval(lo, hi)} kg·m² (worst case over "
+                f"Over J_L ∈ {t.interval6(lo, hi)} kg·m² (worst case over "
                 f"{r.tuning.spec.grid_points} samples, refined between them, digital loop "
                 f"at T_s = {fmt(ctx.study.implementation.sample_time)} s): Ms ≤ "
                 f"{fmt(row.worst_Ms, 3)}, disk margin α ≥ {fmt(row.worst_disk_margin, 3)}, "
-                f"gain margin ≥ {fmt(row.worst_gain_margin_dB, 3)} dB, phase margin ≥ "
+                f"gain margin ≥ {fmt(row.worst_gain_margin_dB, 3)} dB in either direction, "
+                "phase margin ≥ "
                 f"{fmt(row.worst_phase_margin_deg, 3)}°, decay rate ≥ "
                 f"{fmt(row.worst_decay_rate, 3)} 1/s, damping ζ ≥ "
                 f"{fmt(row.worst_damping, 3)}. ",
@@ -143,9 +148,9 @@ def build_summary(ctx: Context) -> None:
                 "table is stable for every constant J_L in its range, continuous and digital "
                 "loop"
                 if proven == len(certs)
-                else f"{proven} of {len(certs)} LMI certificates proven (see section 6)",
+                else f"{proven} of {len(certs)} LMI certificates proven",
                 " (",
-                {"ref": "certificates", "t": "section 6"},
+                t.sec("certificates"),
                 " says exactly what is covered).",
             )
         )
@@ -162,9 +167,7 @@ def build_summary(ctx: Context) -> None:
                 {"b": "Derivation. "},
                 f"{holds} of {len(r.verification.checks)} identities of the derivation hold "
                 f"exactly; the paper has {wrong} errata (",
-                {"ref": "errata", "t": "section 3.5"}
-                if r.derivation is not None
-                else {"ref": "derivation", "t": "section 3"},
+                t.sec("errata") if r.derivation is not None else t.sec("derivation"),
                 ").",
             )
         )
@@ -195,7 +198,9 @@ def recommended_table(ctx: Context) -> Block:
         "recommended",
         [
             "Recommended gains: the robust row for the whole range, then the schedule (C_FB "
-            "gains k_p in 1/s², k_i in 1/s³, k_d in 1/s; worst case over each row's range)."
+            "gains k_p in 1/s², k_i in 1/s³, k_d in 1/s, at 4 significant digits: ",
+            t.sec("gains"),
+            " has the digits for firmware; Ms and PM worst case over each row's range).",
         ],
         [
             "row",
@@ -220,15 +225,19 @@ def comparison_table(ctx: Context) -> Block | None:
     if r.tuning is None or ctx.gains is None:
         return None
     rows: list[list[Any]] = []
-    for k, entry in enumerate(r.tuning.comparison.as_dicts()):
+    for k, (design, entry) in enumerate(
+        zip(r.tuning.comparison, r.tuning.comparison.as_dicts(), strict=True)
+    ):
         src = f"gains:meta/comparison/{k}"
-        label = entry["label"].replace("omega_C", "ω_C").replace("omega_Q", "ω_Q")
+        label = t.design_name(design.controller, design.origin, t.paper_key(design.label))
+        if design.origin == "tuned" and k == 0:
+            label += " (recommended)"
         if "infeasible" in entry:
             rows.append([label, *["–"] * 7, "infeasible"])
             continue
         violated = (
             ", ".join(
-                t.CONSTRAINT_TEXT[v][1] if v in t.CONSTRAINT_TEXT else v
+                t.CONSTRAINT_TEXT[v][1] if v in t.CONSTRAINT_TEXT else t.tuner_text(v)
                 for v in entry.get("violated", [])
             )
             or "none"
@@ -249,17 +258,19 @@ def comparison_table(ctx: Context) -> Block | None:
     return t.table(
         "comparison",
         [
-            "The tuned designs beside the paper's hand-picked gains and the PID+DOB "
-            "baseline, all on the same digital implementation, plant samples and "
-            "constraints (worst case over the J_L range; objective: ",
-            {"ref": "tuning", "t": "section 5"},
+            "The tuned designs beside the paper's hand-picked gains (section IV of the paper: "
+            "ω_C = 50π and 30·2π rad/s; its conclusion, section VI: 50·2π rad/s) and the "
+            "PID+DOB baseline tuned under the same constraints, all on the same digital "
+            "implementation, plant samples and constraints (worst case over the J_L range; "
+            "GM in either direction; objective: ",
+            t.sec("tuning"),
             ", smaller is better).",
         ],
         [
             "design",
             ["ω_C (rad/s)"],
             ["ω_Q (rad/s)"],
-            "objective",
+            "objective (rad²·s)",
             "Ms",
             "disk α",
             "GM (dB)",

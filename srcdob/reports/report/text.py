@@ -39,14 +39,15 @@ def number(value: Any) -> float:
     return float(value) if not isinstance(value, str) or value in _NON_FINITE else math.nan
 
 
-def fmt(value: Any, digits: int = 4, *, zeros: bool = False) -> str:
+def fmt(value: Any, digits: int = 4, *, zeros: bool = False, zero: float = 0.0) -> str:
     """A number for a table: ``digits`` significant figures, powers of ten as ×10ⁿ;
-    ``zeros`` keeps trailing zeros (a measured 2.00 is not a limit of 2).
+    ``zeros`` keeps trailing zeros (a measured 2.00 is not a limit of 2); magnitudes below
+    ``zero`` (the stated fraction of their scale) print as 0.
 
     >>> fmt(65.4524880896181), fmt(1.7056e-10), fmt(None), fmt(math.inf), fmt(1.99986, 3)
     ('65.45', '1.706×10⁻¹⁰', '–', '∞', '2')
-    >>> fmt(1.99986, 3, zeros=True)
-    '2.00'
+    >>> fmt(1.99986, 3, zeros=True), fmt(8.4e-13, zero=1e-9)
+    ('2.00', '0')
     """
     if value is None:
         return "–"
@@ -59,7 +60,7 @@ def fmt(value: Any, digits: int = 4, *, zeros: bool = False) -> str:
         return "n/a"
     if math.isinf(x):
         return "∞" if x > 0 else "−∞"
-    if x == 0:
+    if x == 0 or abs(x) < zero:
         return "0"
     alt = "#" if zeros else ""
     if 1e-3 <= abs(x) < 1e6:
@@ -74,10 +75,14 @@ def fmt(value: Any, digits: int = 4, *, zeros: bool = False) -> str:
     return ("−" + text if mantissa == "-1" else text).replace("-", "−")
 
 
-def cell(value: Any, src: str | None = None, digits: int = 4, unit: str = "") -> dict[str, Any]:
-    """A table cell showing a number (3 digits: a measured value, trailing zeros kept) and
-    holding it exactly, with the output file and path it comes from (``src``)."""
-    cell: dict[str, Any] = {"c": [fmt(value, digits, zeros=digits <= 3) + unit]}
+def cell(
+    value: Any, src: str | None = None, digits: int = 4, unit: str = "", zero: float = 0.0
+) -> dict[str, Any]:
+    """A table cell showing a number (3 digits: a measured value, trailing zeros kept;
+    magnitudes below ``zero`` as 0) and holding it exactly, with the output file and path it
+    comes from (``src``)."""
+    shown = fmt(value, digits, zeros=digits <= 3, zero=zero)
+    cell: dict[str, Any] = {"c": [shown + (unit if shown not in ("–", "n/a") else "")]}
     if isinstance(value, int | float) and not isinstance(value, bool):
         cell["v"] = float(value) if math.isfinite(float(value)) else repr(float(value))
     if src is not None:
@@ -215,6 +220,67 @@ def interval(lo: float, hi: float) -> str:
     return f"[{fmt(lo)}, {fmt(hi)}]"
 
 
+# ---------------------------------------------------------------------------------------------
+# designs, named for a reader: the controller and whose gains
+
+CONTROLLER_NAMES = {"src+srcdob": "SRC+SRCDOB", "pid+dob": "PID+DOB", "src": "SRC", "pid": "PID"}
+# where the paper gives each hand-picked setting (srcdob.paper keys): section IV (simulations)
+# gives ω_C = 50π and ω_Q = 600·2π for SRC+SRCDOB, 30·2π and 25·2π for PID+DOB; the
+# conclusion (section VI) ω_C = 50·2π for SRC
+PAPER_SECTIONS = {"src+srcdob": "§IV", "src+srcdob (conclusion)": "§VI", "pid+dob": "§IV"}
+
+
+def design_name(controller: str, whose: str, paper_key: str | None = None) -> str:
+    """The name under which the report shows a design: the controller, then whose gains
+    (``whose``: ``"tuned"`` by srcdob, ``"paper"``'s hand-picked ones — ``paper_key``, a
+    :data:`srcdob.paper.PAPER_SETTINGS` key, says which — or ``"given"`` on the command line).
+
+    >>> design_name("src+srcdob", "tuned"), design_name("pid+dob", "paper")
+    ('SRC+SRCDOB, tuned', 'PID+DOB, paper §IV')
+    >>> design_name("src+srcdob", "paper", "src+srcdob (conclusion)")
+    'SRC+SRCDOB, paper §VI'
+    """
+    name = CONTROLLER_NAMES.get(controller, controller.upper())
+    if whose == "paper":
+        return f"{name}, paper {PAPER_SECTIONS.get(paper_key or controller, '')}".rstrip()
+    if whose == "given":
+        return f"{name}, given gains"
+    return f"{name}, {whose}"
+
+
+def paper_key(label: str) -> str | None:
+    """The :data:`srcdob.paper.PAPER_SETTINGS` key of a setting's label (``None``: not one)."""
+    from srcdob.paper import PAPER_SETTINGS
+
+    return next((p.key for p in PAPER_SETTINGS if p.label == label), None)
+
+
+def sec(ident: str) -> dict[str, str]:
+    """A link to a section, its number filled in by the printers (``{}``)."""
+    return {"ref": ident, "t": "section {}"}
+
+
+def tab(ident: str) -> dict[str, str]:
+    return {"ref": ident, "t": "Table {}"}
+
+
+def figref(ident: str) -> dict[str, str]:
+    return {"ref": ident, "t": "Figure {}"}
+
+
+_LONG_NUMBER = re.compile(r"(?<![\w.])(\d+\.\d{4,}(?:e[-+]?\d+)?|\d+(?:\.\d+)?e[-+]?\d+)(?![\w.])")
+
+
+def round_numbers(text: str, digits: int = 4) -> str:
+    """Numbers a stage wrote into a message with more digits than a reader needs, at
+    ``digits`` significant figures.
+
+    >>> round_numbers("mode at 67.2 Hz (ζ = 0.102) at J_L = 0.0978987, 1.5e-05 s")
+    'mode at 67.2 Hz (ζ = 0.102) at J_L = 0.0979, 1.5×10⁻⁵ s'
+    """
+    return _LONG_NUMBER.sub(lambda m: fmt(float(m[1]), digits), text)
+
+
 CONSTRAINT_TEXT = {
     "max_Ms": ("peak sensitivity", "Ms", "≤", ""),
     "min_disk_margin": ("disk margin", "α", "≥", ""),
@@ -225,9 +291,60 @@ CONSTRAINT_TEXT = {
 }
 
 
+def true_plant_text(J_L: float, J_Ln: float, rule: str, lo: float, hi: float) -> str:
+    """Which plant the single-plant margins and simulations use, and why (the rule of
+    :func:`srcdob.pipeline.true_plant_rule`)."""
+    value = f"J_L = {fmt(J_L, 6)} kg·m²"
+    if rule == "paper":
+        return (
+            f"the true plant {value} = 2 J_Ln, the paper's (section IV), which lies inside the "
+            f"study's range {interval6(lo, hi)} kg·m²"
+        )
+    if rule == "farthest":
+        return (
+            f"the true plant {value}, the end of the study's range {interval6(lo, hi)} kg·m² "
+            f"farthest from the nominal J_Ln = {fmt(J_Ln, 6)} kg·m² (a factor "
+            f"{fmt(J_L / J_Ln, 3)}): the largest load-inertia error the study admits (the "
+            f"paper's true plant, 2 J_Ln = {fmt(2 * J_Ln, 6)} kg·m², lies outside the range)"
+        )
+    if rule == "nominal":
+        return f"the nominal plant {value} (the study gives no J_L range)"
+    return f"the true plant {value} = {fmt(J_L / J_Ln, 4)} J_Ln, as given on the command line"
+
+
+def interval6(lo: float, hi: float) -> str:
+    """A range of study values, quoted as given (up to 6 significant figures)."""
+    return f"[{fmt(lo, 6)}, {fmt(hi, 6)}]"
+
+
+_TUNER_WORDS = (
+    ("omega_C_bounds", "the ω_C search range"),
+    ("omega_Q_bounds", "the ω_Q search range"),
+    ("omega_C", "ω_C"),
+    ("omega_Q", "ω_Q"),
+    ("worst_Ms", "worst Ms"),
+    ("worst_disk_margin", "worst disk margin"),
+    ("worst_gain_margin_dB", "worst gain margin (dB)"),
+    ("worst_phase_margin_deg", "worst phase margin (°)"),
+    ("worst_decay_rate", "worst decay rate (1/s)"),
+    ("worst_damping", "worst damping"),
+    ("max_Ms", "Ms limit"),
+    ("min_disk_margin", "disk-margin limit"),
+    ("min_gain_margin_dB", "gain-margin limit (dB)"),
+    ("min_phase_margin_deg", "phase-margin limit (°)"),
+    ("min_decay_rate", "decay-rate limit (1/s)"),
+    ("min_damping", "damping limit"),
+    ("src+srcdob", "SRC+SRCDOB"),
+    ("pid+dob", "PID+DOB"),
+)
+
+
 def tuner_text(text: str) -> str:
-    """The tuner's message (its own words and numbers) with ω for omega."""
-    return text.replace("omega_C", "ω_C").replace("omega_Q", "ω_Q")
+    """A stage's message (its own words and numbers) in the report's vocabulary: ω for omega,
+    settings by their meaning, numbers at 4 significant figures."""
+    for word, said in _TUNER_WORDS:
+        text = text.replace(word, said)
+    return round_numbers(text)
 
 
 def binding_text(binding: str, where: Any) -> str:
@@ -235,10 +352,11 @@ def binding_text(binding: str, where: Any) -> str:
         return "none (interior optimum)"
     name = binding.split(".", maxsplit=1)[0]
     text = CONSTRAINT_TEXT[name][1] + " limit" if name in CONSTRAINT_TEXT else binding
+    symbol = {"omega_C_bounds": "ω_C", "omega_Q_bounds": "ω_Q"}.get(name, name)
     if binding.endswith(".lo"):
-        text = f"lower bound of {name.removesuffix('_bounds')}"
+        text = f"lower end of the {symbol} search range"
     elif binding.endswith(".hi"):
-        text = f"upper bound of {name.removesuffix('_bounds')}"
+        text = f"upper end of the {symbol} search range"
     if isinstance(where, float) and math.isfinite(where):
         text += f" at J_L = {fmt(where)} kg·m²"
     return text

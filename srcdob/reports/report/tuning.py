@@ -24,10 +24,11 @@ def build_tuning(ctx: Context) -> None:
             " (the triple closed-loop root of C_FB) and ",
             t.sym("omega_Q"),
             " (the Q-filter cut-off) of ",
-            spec.controller,
+            t.CONTROLLER_NAMES.get(spec.controller, spec.controller),
             f", in ω_C ∈ {t.interval(*spec.omega_C_bounds)} rad/s, ω_Q ∈ "
-            f"{t.interval(*spec.omega_Q_bounds)} rad/s, for the digital loop, over "
-            f"{spec.grid_points} plant samples of J_L ∈ {t.interval(lo, hi)} kg·m².",
+            f"{t.interval(*spec.omega_Q_bounds)} rad/s (the search ranges the sample rate "
+            f"permits), for the digital loop, over {spec.grid_points} plant samples of "
+            f"J_L ∈ {t.interval6(lo, hi)} kg·m².",
         ),
     ]
     objective = r.tuning.table.meta["objective"] if r.tuning is not None else spec.objective
@@ -45,16 +46,19 @@ def build_tuning(ctx: Context) -> None:
         )
         blocks.append(t.eq(from_latex(r"J = \max_{J_L} T_s \sum_{k<N} (x_L^2[k] + w\, x_M^2[k])")))
     else:
-        blocks.append(t.p({"b": "Objective: "}, objective, "."))
+        blocks.append(t.p({"b": "Objective: "}, t.tuner_text(str(objective)), "."))
     rows: list[list[Any]] = []
     for name, (what, symbol, sense, unit) in t.CONSTRAINT_TEXT.items():
         value = getattr(spec, name)
-        rows.append([what, f"{symbol} {sense} {fmt(value)}{unit}", name])
+        rows.append([what, f"{symbol} {sense} {fmt(value)}{unit}", [{"code": name}]])
     blocks.append(
         t.table(
             "constraints",
-            ["Constraints, each for every plant sample (worst case over the range)."],
-            ["constraint", "limit", "[tuning] key"],
+            [
+                "Constraints, each for every plant sample (worst case over the range), and "
+                "the key that sets it in the study's [tuning] table."
+            ],
+            ["constraint", "limit", "study file key"],
             rows,
             "lll",
         )
@@ -94,7 +98,7 @@ def build_tuning(ctx: Context) -> None:
                 "J_L range (kg·m²)",
                 "ω_C (rad/s)",
                 "ω_Q (rad/s)",
-                "objective",
+                "objective (rad²·s)",
                 "binding constraint (where)",
             ],
             rows,
@@ -151,9 +155,9 @@ def build_certificates(ctx: Context) -> None:
         count = len(cert.pieces)
         rows.append(
             [
-                entry["design"],
+                _design(entry["design"]),
                 entry["method"],
-                t.interval(*entry["J_L_range"]),
+                t.interval6(*entry["J_L_range"]),
                 "yes" if entry["proven"] else "NO",
                 str(count),
                 t.cell(entry["condition_number"], f"{src}/condition_number", 3),
@@ -183,7 +187,7 @@ def build_certificates(ctx: Context) -> None:
     pieces: list[Inline] = []
     for label, cert in c.certificates:
         spans = ", ".join(t.interval(p.J_L_lo, p.J_L_hi) for p in cert.pieces)
-        pieces.append([f"{label}, {cert.method}: ", spans])
+        pieces.append([f"{_design(label)}, {cert.method}: ", spans])
     blocks.append(t.p({"b": "The pieces"}, " (J_L intervals, kg·m², each proven on its own):"))
     blocks.append(t.ul(pieces))
     for method in ("continuous", "digital"):
@@ -191,3 +195,14 @@ def build_certificates(ctx: Context) -> None:
         if text:
             blocks.append(t.p({"b": f"Assumptions of the {method} test. "}, text))
     ctx.section("certificates", "Robust-stability certificates", blocks)
+
+
+def _design(label: str) -> str:
+    """A certificate's design label (``row 0 (src+srcdob)``) as the tables name rows."""
+    import re
+
+    match = re.fullmatch(r"row (\d+) \((.+)\)", label)
+    if match is None:
+        return t.tuner_text(label)
+    k, controller = int(match[1]), t.CONTROLLER_NAMES.get(match[2], match[2])
+    return f"{'robust row' if k == 0 else f'bin {k}'} ({controller})"
