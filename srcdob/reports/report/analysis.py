@@ -42,6 +42,7 @@ def shown(
     title: str,
     quantity: str,
     ylim: tuple[float, float] | None = None,
+    *,
     digital_only: bool = False,
 ) -> BodeSet:
     """A Bode set as the report shows it: the designs named for a reader, title and quantity
@@ -138,16 +139,14 @@ def build_analysis(ctx: Context) -> None:
                     bode["fig04_plant"],
                     r"Plant $T_M \to \theta_M$",
                     r"$\theta_M/T_M$ [rad/(N·m)]",
-                )  # fmt: skip
+                )
             ),
             ["The plant T_M → θ_M (Fig. 4 analogue), nominal and true."],
         ),
         t.fig(
             "fig-psrc",
             bode_figure(
-                shown(
-                    ctx, bode["fig08_psrc"], r"SRC plant $P_{SRC}$", r"$P_{SRC}$ [rad/(N·m)]"
-                ),  # fmt: skip
+                shown(ctx, bode["fig08_psrc"], r"SRC plant $P_{SRC}$", r"$P_{SRC}$ [rad/(N·m)]"),
                 xlim=(1.0, 0.5 / Ts),
             ),
             [
@@ -167,7 +166,7 @@ def build_analysis(ctx: Context) -> None:
                         bode["fig08b_psrc_times_s2"],
                         r"SRC plant relative to $1/s^2$",
                         r"$P_{SRC} \cdot s^2$",
-                    ),  # fmt: skip
+                    ),
                     xlim=(1.0, 0.5 / Ts),
                 ),
                 [
@@ -217,7 +216,7 @@ def _sensitivity_blocks(ctx: Context) -> list[Block]:
             bode_figure(
                 shown(
                     ctx, s_m, "Motor-side sensitivity $S_M$", r"$S_M = -u_M/d_M$", SENSITIVITY_BAND
-                )  # fmt: skip
+                )
             ),
             [
                 "Motor-side sensitivity S_M = −u_M/d_M = 1/(1 + L) (Fig. 9 analogue), the "
@@ -230,7 +229,7 @@ def _sensitivity_blocks(ctx: Context) -> list[Block]:
             bode_figure(
                 shown(
                     ctx, s_l, "Load-side sensitivity $S_L$", r"$S_L = -u_L/d_L$", SENSITIVITY_BAND
-                )  # fmt: skip
+                )
             ),
             [
                 f"Load-side sensitivity S_L = −u_L/d_L (Fig. 10 analogue); {band}. "
@@ -254,8 +253,7 @@ def _loop_blocks(ctx: Context) -> list[Block]:
     if loops is None:
         return blocks
     names = ctx.names(loops.designs)
-    L = shown(ctx, loops.open_loop, "Loop transfer $L$ at the motor torque", "L",
-              digital_only=True)  # fmt: skip
+    L = shown(ctx, loops.open_loop, "Loop transfer $L$ at the motor torque", "L", digital_only=True)
     blocks.append(
         t.fig(
             "fig-loop",
@@ -296,10 +294,10 @@ def _loop_blocks(ctx: Context) -> list[Block]:
                 [
                     shown(
                         ctx, T, "Complementary sensitivity $T = L/(1+L)$", "T", digital_only=True
-                    ),  # fmt: skip
+                    ),
                     shown(
                         ctx, KS, "Encoder noise to torque $K S$", "K S [N·m/rad]", digital_only=True
-                    ),  # fmt: skip
+                    ),
                 ],
                 T_BAND,
             ),
@@ -382,7 +380,8 @@ def _margins_table(ctx: Context) -> Block:
 def _range_blocks(ctx: Context) -> list[Block]:
     from srcdob.reports.figures import poles_figure
 
-    assert ctx.summary is not None and ctx.r.analysis is not None
+    assert ctx.summary is not None
+    assert ctx.r.analysis is not None
     a = ctx.r.analysis
     lo, hi = ctx.study.range_of("J_L")
     samples = min((len(r.samples) for r in a.robustness.values()), default=0)

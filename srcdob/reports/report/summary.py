@@ -73,7 +73,7 @@ def warnings(ctx: Context) -> list[Inline]:
                     [
                         f"{t.tuner_text(label)}, {cert.method} loop: not proven — ",
                         t.tuner_text(cert.verdict),
-                    ]  # fmt: skip
+                    ]
                 )
     return out
 
