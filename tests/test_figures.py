@@ -87,8 +87,8 @@ def test_time_response_figure_structure() -> None:
     ax_theta, ax_torque = fig.axes
     assert len(ax_theta.get_lines()) == 2
     assert len(ax_torque.get_lines()) == 2
-    assert "θ_L" in ax_theta.get_ylabel()
-    assert "T_M" in ax_torque.get_ylabel()
+    assert r"$\theta_L$" in ax_theta.get_ylabel()  # mathtext
+    assert "$T_M$" in ax_torque.get_ylabel()
     assert ax_theta.get_title() == "Load step"
     # mrad on the angle axis
     assert np.allclose(ax_theta.get_lines()[0].get_ydata(), 1e3 * results[0].theta_L)
@@ -99,7 +99,7 @@ def test_tracking_figures_structure() -> None:
     fig = tracking_figure(results, "Tracking")
     (ax,) = fig.axes
     assert [line.get_label() for line in ax.get_lines()] == [
-        "reference θ_L^ref",
+        r"reference $\theta_L^{\mathrm{ref}}$",
         "src+srcdob",
         "pid+dob",
     ]

@@ -12,6 +12,7 @@ import contextlib
 import dataclasses
 import io
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -26,6 +27,7 @@ from srcdob.io import dumps_json
 from srcdob.params import load_study, parse_study
 from srcdob.pipeline import StudyResults, run_study
 from srcdob.reports import report as rep
+from srcdob.reports.report.text import number
 
 KNEE = Path(__file__).parents[1] / "srcdob" / "data" / "knee.toml"
 EPOCH = 1_700_000_000  # 2023-11-14 22:13:20 UTC
@@ -149,7 +151,8 @@ def test_html_numbers_equal_the_output_files(built: Built) -> None:
         node: Any = built.files[name]
         for key in path.split("/"):
             node = node[int(key)] if isinstance(node, list) else node[key]
-        assert value == node, src
+        # the JSON files write ±∞ and NaN as strings
+        assert value == number(node) or (math.isnan(value) and math.isnan(number(node))), src
         digits = rep.fmt(node, 3, zeros=True), rep.fmt(node, 4), rep.fmt(node, 6)
         assert shown.strip() in digits, (src, shown, digits)
     built.files["gains"]["rows"][0]
@@ -167,7 +170,7 @@ def test_summary_comes_first_and_says_what_matters(built: Built) -> None:
     assert rep.fmt(row.omega_Q) in text
     assert "What binds" in text
     assert "Certificates" in text
-    for label in ("paper, section IV", "tuned pid+dob", "paper (ωC = 30·2π"):
+    for label in ("SRC+SRCDOB, paper §IV", "PID+DOB, tuned", "PID+DOB, paper §IV"):
         assert label in text, label
     # the default schedule jumps from ω_C ≈ 717 to ≈ 57 rad/s between bins 3 and 4
     assert "differ strongly" in text

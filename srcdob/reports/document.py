@@ -150,7 +150,8 @@ def _cell_html(cell: Any, tag: str, align: str) -> str:
     if isinstance(cell, dict) and "c" in cell:
         attrs = f' class="{align}"'
         if "v" in cell:
-            attrs += f' data-value="{_e(repr(cell["v"]))}"'
+            value = cell["v"]
+            attrs += f' data-value="{_e(value if isinstance(value, str) else repr(value))}"'
         if "src" in cell:
             attrs += f' data-src="{_e(cell["src"])}"'
         return f"<{tag}{attrs}>{_inline_html(cell['c'])}</{tag}>"
@@ -206,8 +207,11 @@ def _block_html(block: Block, counters: dict[str, int]) -> str:
         return _table_html(block, counters["table"])
     if kind == "fig":
         counters["figure"] += 1
+        svg = _svg_inline(block["svg"])
+        if block.get("label") and svg.startswith("<svg "):
+            svg = f'<svg role="img" aria-label="{_e(block["label"])}" ' + svg[5:]
         return (
-            f'<figure id="{_e(block["id"])}">{_svg_inline(block["svg"])}'
+            f'<figure id="{_e(block["id"])}">{svg}'
             f'<figcaption><span class="label">Figure {counters["figure"]}.</span> '
             f"{_inline_html(block['caption'])}</figcaption></figure>"
         )

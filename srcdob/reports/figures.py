@@ -550,7 +550,6 @@ def poles_figure(
     in the upper half s-plane (rad/s; digital poles mapped by ``log(z)/T_s``), one panel per
     design, coloured by J_L; zoomed to ``|s| ≤ radius``. ``decay`` draws the decay-rate limit
     (Re s = −σ), ``damping`` the damping-ratio limit (a ray from 0)."""
-    from matplotlib.cm import ScalarMappable
     from matplotlib.colors import LogNorm
 
     if not sweeps or len(titles) != len(sweeps):
@@ -588,12 +587,23 @@ def poles_figure(
         ax.set_ylabel("Im s [rad/s]", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(True, alpha=0.3)
+    # the colour scale as vector bands, one per J_L sample (a colorbar would be a raster image)
     cax = fig.add_axes((0.89, 0.15, 0.025, 0.7))
-    bar = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), cax=cax)
-    bar.set_label(r"$J_L$ [kg·m²]", fontsize=8)
-    bar.ax.yaxis.set_major_formatter(FuncFormatter(_plain_label))
-    bar.ax.yaxis.set_minor_formatter(FuncFormatter(_plain_label))
-    bar.ax.tick_params(labelsize=7)
+    values = np.unique(np.concatenate([sw.J_L for sw in sweeps]))
+    edges = np.sqrt(values[1:] * values[:-1]) if values.size > 1 else np.array([])
+    edges = np.concatenate([[values[0] / 1.02], edges, [values[-1] * 1.02]])
+    for k, v in enumerate(values):
+        cax.axhspan(edges[k], edges[k + 1], color=cmap(norm(v)), linewidth=0)
+    cax.set_yscale("log")
+    cax.set_ylim(edges[0], edges[-1])
+    cax.set_xticks([])
+    cax.yaxis.tick_right()
+    cax.yaxis.set_label_position("right")
+    cax.yaxis.set_major_formatter(FuncFormatter(_plain_label))
+    cax.yaxis.set_minor_formatter(NullFormatter())
+    cax.set_yticks([float(f"{v:.2g}") for v in np.geomspace(values[0], values[-1], 4)])
+    cax.set_ylabel(r"$J_L$ [kg·m²]", fontsize=8)
+    cax.tick_params(labelsize=7)
     return fig
 
 

@@ -85,6 +85,8 @@ def cell(
     cell: dict[str, Any] = {"c": [shown + (unit if shown not in ("–", "n/a") else "")]}
     if isinstance(value, int | float) and not isinstance(value, bool):
         cell["v"] = float(value) if math.isfinite(float(value)) else repr(float(value))
+    elif isinstance(value, str) and value in _NON_FINITE:  # ±∞, NaN as the JSON files write them
+        cell["v"] = value
     if src is not None:
         cell["src"] = src
     return cell
@@ -388,5 +390,38 @@ def svg(fig: Any, prefix: str) -> str:
     return re.sub(r"url\(#([^)]+)\)", lambda m: f"url(#{prefix}-{m[1]})", svg)
 
 
+_MATHTEXT = (
+    (r"\theta", "θ"), (r"\alpha", "α"), (r"\omega", "ω"), (r"\to", "→"), (r"\cdot", "·"),
+    (r"\mathrm", ""), ("$", ""), ("{", ""), ("}", ""), ("\\", ""),
+)  # fmt: skip
+
+
+def figure_texts(fig: Any) -> list[str]:
+    """Every text a drawn figure shows (titles, axis and tick labels, legends, annotations),
+    mathtext as written (``$...$``)."""
+    from matplotlib.text import Text
+
+    return [a.get_text() for a in fig.findobj(Text) if a.get_visible() and a.get_text().strip()]
+
+
+def _spoken(text: str) -> str:
+    for code, char in _MATHTEXT:
+        text = text.replace(code, char)
+    return text
+
+
 def fig(ident: str, fig: Any, caption: Inline) -> Block:
-    return {"type": "fig", "id": ident, "svg": svg(fig, ident), "caption": inline(caption)}
+    """A figure block: the SVG, the caption, and the figure's own texts (``texts``; the HTML
+    gives the words among them to screen readers as the SVG's label)."""
+    drawn = svg(fig, ident)  # draws the figure: tick labels exist from here on
+    texts = figure_texts(fig)
+    return {
+        "type": "fig",
+        "id": ident,
+        "svg": drawn,
+        "caption": inline(caption),
+        "texts": texts,
+        "label": "; ".join(
+            dict.fromkeys(_spoken(x) for x in texts if not re.fullmatch(r"[\d.,−\-+ ]+", x))
+        ),
+    }
