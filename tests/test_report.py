@@ -10,10 +10,12 @@ from __future__ import annotations
 import base64
 import contextlib
 import dataclasses
+import html.parser
 import io
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -443,7 +445,7 @@ def test_pdf_embeds_vector_figures(built: Built) -> None:
             xobjects = xobjects.get_object()
             forms += sum(xobjects[k].get_object().get("/Subtype") == "/Form" for k in xobjects)
     figures = sum(b["type"] == "fig" for s in built.data["sections"] for b in s["blocks"])
-    assert figures == 9
+    assert figures == 14
     assert forms == figures
 
 
@@ -563,3 +565,250 @@ def test_progress_bars_on_a_terminal_lines_elsewhere_nothing_when_quiet() -> Non
     ]
     assert quiet_tty.getvalue() == ""
     assert quiet_pipe.getvalue() == ""
+
+
+# ---------------------------------------------------------------------------------------------
+# what a reader reads: vocabulary, numbers, captions, links, the true plant
+
+
+class _Prose(html.parser.HTMLParser):
+    """The text of an HTML page outside mathematics, code, preformatted text, SVG and CSS."""
+
+    SKIP = frozenset({"math", "code", "pre", "svg", "style", "title", "script"})
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.depth = 0
+        self.parts: list[str] = []
+
+    def handle_starttag(self, tag: str, attrs: Any) -> None:
+        if tag in self.SKIP:
+            self.depth += 1
+
+    def handle_endtag(self, tag: str) -> None:
+        if tag in self.SKIP:
+            self.depth -= 1
+
+    def handle_data(self, data: str) -> None:
+        if self.depth == 0:
+            self.parts.append(data)
+
+
+def _prose(page: str) -> str:
+    parser = _Prose()
+    parser.feed(page)
+    return " ".join(parser.parts)
+
+
+# file names a reader is pointed to (tuning/gains.json), not module paths
+_FILES = re.compile(r"\b[\w/.-]+\.(?:json|csv|md|h|c|tex|toml|html|pdf|png|svg|txt)\b")
+_INTERNAL = {
+    "snake_case or raw subscript": re.compile(r"\w_\w|_\{|\b_"),
+    "raw superscript": re.compile(r"\w\^|\^\{"),
+    "Python literal": re.compile(r"\b(?:True|False|None)\b"),
+    "dotted module path": re.compile(r"\b[a-z][a-z0-9]*(?:\.[a-z_][a-z0-9_]*){2,}\b"),
+    "module path": re.compile(r"\b(?:srcdob|optimise|symbolic|pipeline|meta)\.[a-z_]+"),
+    "lower-case controller key": re.compile(r"\b(?:src|pid)\+(?:srcdob|dob)\b"),
+}
+
+
+def internal_names(text: str) -> list[tuple[str, str]]:
+    """What a reader should not meet in ``text``: (kind, the offending text) pairs."""
+    text = _FILES.sub(" ", text)
+    found = []
+    for kind, pattern in _INTERNAL.items():
+        for match in pattern.finditer(text):
+            found.append((kind, text[max(0, match.start() - 30) : match.end() + 30]))
+    return found
+
+
+def test_the_internal_names_check_finds_what_it_should() -> None:
+    bad = (
+        "see optimise.config.sampling_defaults; omega_Q_bounds.lo; (verified correction: True);"
+        " θ_L^ref; plant-solves-eom src+srcdob"
+    )
+    kinds = {kind for kind, _ in internal_names(bad)}
+    assert kinds >= {
+        "snake_case or raw subscript",
+        "raw superscript",
+        "Python literal",
+        "dotted module path",
+        "module path",
+        "lower-case controller key",
+    }
+    assert internal_names("see tuning/gains.json and report.html.") == []
+
+
+def test_no_internal_names_in_the_text_or_the_figures(built: Built) -> None:
+    """The HTML's text (outside MathML, code and the study file) and every figure's texts
+    (outside mathtext $…$) hold no identifier, dict key, check id, Python literal, raw _ or ^,
+    or module path."""
+    found = internal_names(_prose(built.html))
+    assert found == [], found[:10]
+    figures = [b for s in built.data["sections"] for b in s["blocks"] if b["type"] == "fig"]
+    assert len(figures) >= 14
+    for block in figures:
+        assert block["texts"], block["id"]
+        for text in block["texts"]:
+            plain = re.sub(r"\$[^$]*\$", " ", text)
+            assert internal_names(plain) == [], (block["id"], text)
+    # the PDF's text too (figures are vector paths there, the text is the same as the HTML's)
+    assert "True" not in _pdf_text(built.pdf).replace("True plant", "")
+
+
+def test_designs_are_named_with_whose_gains(built: Built) -> None:
+    text = _prose(built.html)
+    for name in (
+        "SRC+SRCDOB, tuned",
+        "SRC+SRCDOB, paper §IV",
+        "PID+DOB, paper §IV",
+        "PID+DOB, tuned",
+    ):
+        assert name in text, name
+    legends = [t for s in built.data["sections"] for b in s["blocks"] if b["type"] == "fig"
+               for t in b["texts"]]  # fmt: skip
+    assert any(t.startswith("SRC+SRCDOB, tuned") for t in legends)
+    assert any(t.startswith("SRC+SRCDOB, paper §IV") for t in legends)
+
+
+def _caption(built: Built, ident: str) -> str:
+    block = next(b for s in built.data["sections"] for b in s["blocks"] if b.get("id") == ident)
+    return "".join(r if isinstance(r, str) else "" for r in block["caption"])
+
+
+def _slope(curve: Any) -> float:
+    """dB per decade over the lowest decade, fitted here (independently of the report)."""
+    import numpy as np
+
+    w = curve.omega
+    inside = w <= 10 * w[0]
+    mag = 20 * np.log10(np.abs(curve.response[inside]))
+    return float(np.polyfit(np.log10(w[inside]), mag, 1)[0])
+
+
+def test_captions_state_the_slopes_of_their_curves(built: Built) -> None:
+    """Figs. 4–5 (S_M, S_L): every low-frequency slope a caption states is the slope of the
+    curve it names (to the dB/decade it is rounded to)."""
+    assert built.results.tuned is not None
+    assert built.results.tuned.sensitivities is not None
+    names = {
+        "tuned src+srcdob": "SRC+SRCDOB, tuned",
+        "src+srcdob": "SRC+SRCDOB, paper §IV",
+        "pid+dob": "PID+DOB, paper §IV",
+    }
+    for ident, data in zip(("fig-sm", "fig-sl"), built.results.tuned.sensitivities, strict=True):
+        caption = _caption(built, ident)
+        stated = {
+            m[1]: float(m[2].replace("−", "-"))
+            for m in re.finditer(r"((?:SRC\+SRCDOB|PID\+DOB), [^:;]+?): (−?\d+) dB/decade", caption)
+        }
+        assert len(stated) == len(data.curves), (ident, stated)
+        for c in data.curves:
+            loop = "digital" if c.discrete else "continuous"
+            assert abs(stated[f"{names[c.group]}, {loop}"] - _slope(c)) <= 0.51, (ident, c.label)
+    # what the paper's Fig. 10 caption says: ∝ s (PID+DOB), ∝ s² (continuous SRC+SRCDOB)
+    s_l = built.results.tuned.sensitivities[1]
+    assert abs(_slope(s_l.curve("pid+dob (continuous)")) - 20) < 2
+    assert abs(_slope(s_l.curve("src+srcdob (continuous)")) - 40) < 2
+    assert "meets a floor" in _caption(built, "fig-sl")  # why the digital one rises at 20 dB/dec
+
+
+def test_every_link_names_the_number_of_its_target(built: Built) -> None:
+    doc = _parse(built.html)
+    numbers = {}
+    for section in doc.iter("section"):
+        heading = next(e for e in section if e.tag in ("h2", "h3"))
+        numbers[section.get("id")] = _text(heading.find("span"))
+    for a in doc.iter("a"):
+        target = a.get("href")[1:]
+        text = _text(a)
+        if text.startswith("section "):
+            assert text == f"section {numbers[target]}", (target, text)
+    assert "section {}" not in built.html
+    with pytest.raises(ValueError, match="does not hold"):
+        rep.render_html({**built.data, "sections": [
+            {"id": "a", "title": "A", "level": 1,
+             "blocks": [{"type": "p", "content": [{"ref": "nowhere", "t": "section {}"}]}]}
+        ]})  # fmt: skip
+
+
+def test_numbers_at_their_precision(built: Built) -> None:
+    """Rounding noise prints as 0 (the steady error of SRC+SRCDOB after steps, ~1e-12 rad),
+    no table cell of prose has more than 6 significant digits, and the margins tables 3."""
+    doc = _parse(built.html)
+    table = next(t for t in doc.iter("table") if t.get("id") == "simulation-table")
+    rows = [[_text(c) for c in tr.iter("td")] for tr in table.iter("tr")][1:]
+    src_steps = [r for r in rows if r[0] in ("motor step", "load step") and r[1].startswith("SRC")]
+    assert src_steps
+    assert all(r[2] == "0" for r in src_steps), src_steps
+    pid_load = next(r for r in rows if r[0] == "load step" and r[1].startswith("PID+DOB, paper"))
+    assert pid_load[2] == "7.94"  # d_L/(n²K): the belt's deflection, in mrad
+    text = _prose(built.html)
+    significant = [
+        (m, len(m.replace(".", "").lstrip("0"))) for m in re.findall(r"\d+\.\d+", text)
+    ]
+    assert max(n for _, n in significant) <= 6, [m for m, n in significant if n > 6]
+    assert "0.0978987" not in text  # warnings quote J_L rounded
+    for ident in ("margins-true", "margins-range", "comparison"):
+        cells = [_text(c) for t in doc.iter("table") if t.get("id") == ident for c in t.iter("td")]
+        digits = [re.sub(r"[^\d]", "", c.split("×")[0]).lstrip("0") for c in cells]
+        assert all(len(d) <= 4 for d in digits), (ident, cells)
+
+
+def test_margins_say_which_loop_and_ms_covers_the_whole_axis(built: Built) -> None:
+    """Both margins tables give the gain margin in either direction; Ms ≥ 1 for every loop,
+    the ideal continuous SRC+SRCDOB loop reaching its peak 1 as ω → ∞ (|S| < 1 everywhere
+    before), and the caption says so."""
+    import numpy as np
+
+    from srcdob.loops import loop_transfer
+
+    summary = built.files["summary"]
+    for name, per_loop in summary["margins"].items():
+        for loop, m in per_loop.items():
+            assert number(m["Ms"]) >= 1.0, (name, loop)
+    m = summary["margins"]["src+srcdob"]["continuous"]
+    assert number(m["Ms"]) == 1.0
+    assert number(m["Ms_freq"]) == math.inf
+    analysis = built.results.analysis
+    assert analysis is not None
+    ctrl = analysis.controllers["src+srcdob"]
+    w = np.geomspace(1e-2, 1e7, 20000)
+    S = 1 / (1 + loop_transfer(ctrl, analysis.true_plant, None).freqresp(w)[0, 0])
+    assert np.max(np.abs(S)) < 1
+    assert abs(abs(S[-1]) - 1) < 1e-3
+    caption = _caption(built, "margins-true")
+    assert "GM+" in caption
+    assert "GM−" in caption
+    assert "either direction" in caption
+    assert "Ms = 1 at ∞" in caption
+    assert "min(GM+, −GM−)" in _caption(built, "margins-range")
+
+
+def test_the_true_plant_is_stated(built: Built) -> None:
+    """The knee's range [0.05, 0.3] holds 2·J_Ln = 0.2: the paper's true plant, said where
+    single-plant results are shown; no sentence quotes Table I's frequencies as the study's."""
+    text = _prose(built.html)
+    assert text.count("the paper's (section IV), which lies inside the study's range") >= 3
+    assert "0.2 kg·m²" in text
+    # the study's own resonance, at 4 digits (67.04 Hz); Table I's 67.0 Hz only in the errata,
+    # where the paper is quoted as such
+    before = _prose(built.html.split('<section id="errata">')[0])
+    assert "67.04 Hz" in before
+    assert "67.0 Hz" not in before
+
+
+@pytest.mark.skipif(shutil.which("pdftotext") is None, reason="poppler-utils not installed")
+def test_pdf_text_stays_inside_the_page(built: Built, tmp_path: Path) -> None:
+    """No word of the PDF runs past the right margin (a table wider than the page) and no
+    page is more than half empty before the last page of a section."""
+    (tmp_path / "r.pdf").write_bytes(built.pdf)
+    out = subprocess.run(
+        ["pdftotext", "-bbox", str(tmp_path / "r.pdf"), "-"],
+        capture_output=True, text=True, check=True,
+    ).stdout  # fmt: skip
+    pages = re.findall(r'<page width="([\d.]+)" height="([\d.]+)">(.*?)</page>', out, re.S)
+    assert pages
+    for k, (width, _height, body) in enumerate(pages, start=1):
+        right = [float(x) for x in re.findall(r'xMax="([\d.]+)"', body)]
+        assert max(right, default=0) <= float(width) - 0.5 * 28.35, (k, max(right))

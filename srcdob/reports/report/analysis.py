@@ -185,7 +185,7 @@ def build_analysis(ctx: Context) -> None:
     if sens_blocks:
         ctx.section("analysis-sensitivity", "Disturbance sensitivities", sens_blocks, 2)
     ctx.section("analysis-loop", "The open loop and its margins", loop_blocks, 2)
-    ctx.section("analysis-range", "Over the J_L range", range_blocks, 2)
+    ctx.section("analysis-range", "Over the range of load inertia", range_blocks, 2)
 
 
 def _slope_text(ctx: Context, key: str, data: BodeSet) -> str:

@@ -50,8 +50,9 @@ def build_reproducibility(ctx: Context, study_text: str, source: str, command: s
         t.p(
             "Rebuild this report from the run's files without recomputing: ",
             {"code": "srcdob report --from DIR"},
-            " (it reads DIR/report/report.json). Set SOURCE_DATE_EPOCH to fix the report's "
-            "date; the rest of both files is a function of the study.",
+            " (it reads DIR/report/report.json). Set ",
+            {"code": "SOURCE_DATE_EPOCH"},
+            " to fix the report's date; the rest of both files is a function of the study.",
         ),
     ]
     ctx.section("reproducibility", "Reproducibility", blocks)

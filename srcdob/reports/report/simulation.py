@@ -115,10 +115,14 @@ def build_simulation(ctx: Context) -> None:
             )
         elif scenario.name == "tracking":
             window = error_window(runs)
-            limit_text = (
-                f"; the torque limit ±{fmt(limit)} N·m dotted"
+            limit_text: list[Any] = (
+                [f"; the torque limit ±{fmt(limit)} N·m dotted"]
                 if limit
-                else "; the study sets no torque limit ([implementation] torque_limit)"
+                else [
+                    "; the study sets no torque limit (",
+                    {"code": "torque_limit"},
+                    " in [implementation])",
+                ]
             )
             peak = max(float(np.max(np.abs(res.T_M))) for res in runs)
             blocks.append(
@@ -138,7 +142,9 @@ def build_simulation(ctx: Context) -> None:
                         "hip-reaction load torque. Top: the load angle; middle: "
                         f"{fmt(window[0], 3)}–{fmt(window[1], 3)} s around the largest error of "
                         f"{names[runs[0].controller]}; bottom: the applied motor torque "
-                        f"(largest {fmt(peak, 3)} N·m){limit_text}."
+                        f"(largest {fmt(peak, 3)} N·m)",
+                        *limit_text,
+                        ".",
                     ],
                 )
             )

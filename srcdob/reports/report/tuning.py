@@ -170,7 +170,7 @@ def build_certificates(ctx: Context) -> None:
             entries[0]["solver"] if entries else "cvxpy",
             ". A range is cut into pieces where no single Lyapunov matrix covers it; a row "
             "is proven when every piece is. What a certificate covers: ",
-            {"b": "every constant J_L in the range"},
+            "every constant J_L in the range",
             " (time-invariant uncertainty; the continuous test also covers arbitrarily "
             "time-varying J_L), the loop named, the other plant parameters as the "
             "assumptions below say. The decay rate was not refined (the run's fast mode): "
