@@ -748,7 +748,9 @@ def test_numbers_at_their_precision(built: Built) -> None:
         (m, len(m.replace(".", "").lstrip("0"))) for m in re.findall(r"\d+\.\d+", text)
     ]
     assert max(n for _, n in significant) <= 6, [m for m, n in significant if n > 6]
-    assert "0.0978987" not in text  # warnings quote J_L rounded
+    summary = _prose(built.html.split('<section id="plant">')[0])
+    assert "0.0979" in summary
+    assert "0.0978987" not in summary  # warnings quote J_L at 4 digits
     for ident in ("margins-true", "margins-range", "comparison"):
         cells = [_text(c) for t in doc.iter("table") if t.get("id") == ident for c in t.iter("td")]
         digits = [re.sub(r"[^\d]", "", c.split("×")[0]).lstrip("0") for c in cells]
