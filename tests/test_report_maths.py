@@ -12,6 +12,7 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ from srcdob.reports.maths import to_mathml
 
 CHROMIUM = shutil.which("chromium")
 
-ACCENTED = {
+ACCENTED: dict[str, list[Any]] = {
     "theta-dot": ["acc", "dot", ["i", "θ"]],
     "theta-ddot": ["acc", "ddot", ["i", "θ"]],
     "d-hat": ["acc", "hat", ["i", "d"]],

@@ -237,8 +237,8 @@ def analyse_study(
     """Bode data, margins and robustness against J_L of ``controllers`` (default: the paper's
     SRC+SRCDOB and PID+DOB as :func:`study_controllers` fits them to the study) on the true
     plant ``J_L = true_JL_factor · J_Ln`` (default: :func:`true_plant_rule`). ``controllers``
-    must hold ``"src+srcdob"`` (Fig. 8). ``notes`` (with the defaults' own) are kept with the result, and ``label``
-    (``"paper"``, ``"tuned"`` or ``"given"``) says whose gains they are."""
+    must hold ``"src+srcdob"`` (Fig. 8). ``notes`` (with the defaults' own) are kept with the
+    result, and ``label`` (``"paper"``, ``"tuned"`` or ``"given"``) says whose gains they are."""
     from srcdob.analysis import (
         compliances,
         plant_bode,

@@ -318,7 +318,7 @@ _TYPST_PREAMBLE = """#set page(paper: "a4", margin: (x: 2cm, top: 2.2cm, bottom:
 #set heading(numbering: "1.1")
 #show heading.where(level: 1): it => { pagebreak(weak: true); v(0.4em); it; v(0.3em) }
 #show heading: set block(above: 1.3em, below: 0.7em)
-#show figure: set block(breakable: true)
+#show figure.where(kind: table): set block(breakable: true)
 #show figure.where(kind: table): set figure.caption(position: top)
 #show figure.caption: set text(size: 9pt)
 #show figure.caption: set align(left)
@@ -472,12 +472,28 @@ def _block_typst(block: Block, figures: dict[str, str]) -> str:
         name = f"{block['id']}.svg"
         figures[name] = block["svg"]
         caption = _inline_typst(block["caption"])
-        # a float (top or bottom of the page): text goes on where a figure does not fit
+        # in the flow, beside its text (a float may land above its own heading), and at most
+        # 10.5 cm tall, so that two share a page and a figure that does not fit leaves little
         return (
-            f'#figure(image("{name}", width: 86%), placement: auto, caption: [{caption}]) '
-            f"<{block['id']}>"
+            f'#figure(image("{name}", width: {_figure_width(block["svg"])}), '
+            f"caption: [{caption}]) <{block['id']}>"
         )
     raise ValueError(f"unknown block type {kind!r}")
+
+
+_FIGURE_HEIGHT_CM = 10.5
+_TEXT_WIDTH_CM = 17.0
+
+
+def _figure_width(svg: str) -> str:
+    """The width of a figure in the PDF: 86 % of the text width, less for a tall figure so
+    that it is at most :data:`_FIGURE_HEIGHT_CM` high."""
+    match = re.search(r'<svg[^>]*\bwidth="([\d.]+)pt"[^>]*\bheight="([\d.]+)pt"', svg)
+    if match is None:
+        return "86%"
+    aspect = float(match[2]) / float(match[1])
+    width = min(0.86 * _TEXT_WIDTH_CM, _FIGURE_HEIGHT_CM / aspect)
+    return f"{width:.2f}cm"
 
 
 def to_typst_source(report: Mapping[str, Any], date: Sequence[int]) -> tuple[str, dict[str, str]]:

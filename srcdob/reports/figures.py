@@ -226,11 +226,12 @@ def loop_figure(
     if not data.curves:
         raise InputError("curves", data.key, "nothing to plot")
     margins = margins or {}
-    fig = Figure(figsize=(7.0, 9.0))
+    fig = Figure(figsize=(7.0, 5.4))
     FigureCanvasAgg(fig)
-    fig.subplots_adjust(left=0.12, right=0.97, top=0.95, bottom=0.06, hspace=0.32)
-    grid = fig.add_gridspec(3, 1, height_ratios=(1.0, 1.0, 1.4))
-    ax_mag, ax_ph, ax_ny = (fig.add_subplot(grid[i]) for i in range(3))
+    fig.subplots_adjust(left=0.09, right=0.98, top=0.91, bottom=0.1, hspace=0.3, wspace=0.24)
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.35, 1.0))
+    ax_mag, ax_ph = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[1, 0])
+    ax_ny = fig.add_subplot(grid[:, 1])
     seen: list[str] = []
     scale = 2 * np.pi if hz else 1.0
     for c in data.curves:
@@ -252,8 +253,13 @@ def loop_figure(
                 f"PM {m.phase_margin_deg:.1f}°", (xc, -180.0 + m.phase_margin_deg),
                 textcoords="offset points", xytext=(4, 4), fontsize=7, color=colour,
             )  # fmt: skip
-        for g, w in zip(m.gain_margins, m.gain_crossings, strict=False):
-            if g > 0 and math.isfinite(g) and w > 0:
+        # the two that bound the stable gains: GM+ (the smallest above 1), GM− (the largest
+        # below 1)
+        above = [(g, w) for g, w in zip(m.gain_margins, m.gain_crossings, strict=False) if g > 1]
+        below = [(g, w) for g, w in zip(m.gain_margins, m.gain_crossings, strict=False) if g < 1]
+        bounding = [min(above, default=None), max(below, default=None)]
+        for g, w in [b for b in bounding if b is not None]:
+            if g > 0 and math.isfinite(g) and math.isfinite(w) and w > 0:
                 xg = w / scale
                 ax_mag.plot([xg, xg], [0.0, -20 * math.log10(g)], color=colour, lw=2.2)
                 ax_mag.annotate(
@@ -277,7 +283,7 @@ def loop_figure(
     ax_ph.set_xlabel("frequency [Hz]" if hz else "frequency [rad/s]")
     ax_ny.set_xlabel(f"Re {data.quantity}")
     ax_ny.set_ylabel(f"Im {data.quantity}")
-    ax_ny.set_title("Nyquist near −1 (dotted: the circle of radius 1/Ms)", fontsize=9)
+    ax_ny.set_title("Nyquist near −1 (dotted: radius 1/Ms)", fontsize=9)
     for ax in (ax_mag, ax_ph):
         _log_ticks(ax)
         ax.grid(True, which="major", alpha=0.35)
@@ -407,7 +413,7 @@ def time_response_figure(
         z_th, z_T = columns[1]
         _zoomed(z_th, results, lambda res: 1e3 * res.theta_L, zoom)
         _zoomed(z_T, results, lambda res: res.T_M, zoom)
-        z_th.set_title(f"zoom: {zoom[0]:g}–{zoom[1]:g} s", fontsize=9)
+        z_th.set_title(f"zoom: {zoom[0]:.3g}–{zoom[1]:.3g} s", fontsize=9)
         ax_th.set_title("whole run", fontsize=9)
         z_th.legend(fontsize=7, loc="best")
     return fig
@@ -445,7 +451,7 @@ def tracking_figure(
         _zoomed(
             axes[1], [first, *results], lambda res: res.theta_L if res is not first else res.r, zoom
         )
-        axes[1].set_title(f"zoom: {zoom[0]:g}–{zoom[1]:g} s", fontsize=9)
+        axes[1].set_title(f"zoom: {zoom[0]:.3g}–{zoom[1]:.3g} s", fontsize=9)
     if torque or torque_limit is not None:
         ax_T = axes[-1]
         for res, style in zip(results, styles, strict=True):
@@ -579,7 +585,9 @@ def poles_figure(
             angle = math.acos(damping)
             ax.plot([0, -radius * math.cos(angle)], [0, radius * math.sin(angle)],
                     color="black", linestyle=":", linewidth=0.9)  # fmt: skip
-        ax.set_xlim(-radius, 0.15 * radius)
+        shown = p[keep]
+        left = float(min(shown.real.min(), -0.05 * radius)) if shown.size else -radius
+        ax.set_xlim(1.1 * left, -0.12 * left)
         ax.set_ylim(0.0, radius)
         note = f" ({outside} beyond)" if outside else ""
         ax.set_title(title + note, fontsize=8.5)
@@ -636,9 +644,9 @@ def sweep_figure(
     """
     if not values:
         raise InputError("values", values, "nothing to plot")
-    fig = Figure(figsize=(7.0, 7.5))
+    fig = Figure(figsize=(7.0, 6.2))
     FigureCanvasAgg(fig)
-    fig.subplots_adjust(left=0.11, right=0.98, top=0.94, bottom=0.08, hspace=0.35, wspace=0.3)
+    fig.subplots_adjust(left=0.11, right=0.98, top=0.93, bottom=0.09, hspace=0.38, wspace=0.3)
     seen: list[str] = []
     lo = min(float(np.min(x)) for x in values.values())
     hi = max(float(np.max(x)) for x in values.values())

@@ -393,7 +393,7 @@ def _text_errata() -> list[Erratum]:
             "section IV places the SRC poles at 50π rad/s (25 Hz), the conclusion at "
             "50·2π rad/s (50 Hz); srcdob evaluates both readings",
             r"\omega_C = -50\pi\ \text{(IV)},\quad \omega_C = -50\times2\pi\ \text{(VI)}",
-            r"\text{two values: } 50\pi\ \text{rad/s (25 Hz) and } 100\pi\ \text{rad/s (50 Hz)}",
+            r"\text{two values:}\ 50\pi\ \text{rad/s (25 Hz) and}\ 100\pi\ \text{rad/s (50 Hz)}",
             "finding",
         ),
         Erratum(
@@ -411,7 +411,7 @@ def _text_errata() -> list[Erratum]:
             "states, the four coefficient equations have exactly one solution; the text holds "
             "only if any c/s² is allowed, for which (11)/c is a one-parameter family",
             r"\infty\ \text{solutions}",
-            r"\text{unique: } (\alpha,\beta,\gamma,\delta) = (J_{Mn}, B_{Mn}, J_{Ln}/n, B_{Ln}/n)",
+            r"\text{unique:}\ (\alpha,\beta,\gamma,\delta) = (J_{Mn}, B_{Mn}, J_{Ln}/n, B_{Ln}/n)",
         ),
         Erratum(
             "V-B",

@@ -44,15 +44,6 @@ def step_window(results: Sequence[SimulationResult]) -> tuple[float, float] | No
     return (max(float(first.t[0]), lo), hi)
 
 
-def error_window(results: Sequence[SimulationResult]) -> tuple[float, float]:
-    """A window around the largest load-angle error of the first run (a tenth of the run)."""
-    first = results[0]
-    k = int(np.argmax(np.abs(first.e_L)))
-    span = 0.05 * float(first.t[-1] - first.t[0])
-    return (max(float(first.t[0]), float(first.t[k]) - span),
-            min(float(first.t[-1]), float(first.t[k]) + span))  # fmt: skip
-
-
 def build_simulation(ctx: Context) -> None:
     from srcdob.reports.figures import (
         time_response_figure,
@@ -114,7 +105,8 @@ def build_simulation(ctx: Context) -> None:
                 )
             )
         elif scenario.name == "tracking":
-            window = error_window(runs)
+            spread = max(float(np.max(np.abs(res.e_L))) for res in runs)
+            motion = float(np.max(runs[0].r) - np.min(runs[0].r))
             limit_text: list[Any] = (
                 [f"; the torque limit ±{fmt(limit)} N·m dotted"]
                 if limit
@@ -131,7 +123,6 @@ def build_simulation(ctx: Context) -> None:
                     tracking_figure(
                         runs,
                         "Reference tracking",
-                        zoom=window,
                         torque_limit=limit,
                         torque=True,
                         names=names,
@@ -139,9 +130,12 @@ def build_simulation(ctx: Context) -> None:
                     [
                         "Tracking of the synthetic knee cycle (Fig. 13 analogue): minimum-jerk "
                         "moves to 0.3 rad, two flexions to 0.8 rad and back, with a "
-                        "hip-reaction load torque. Top: the load angle; middle: "
-                        f"{fmt(window[0], 3)}–{fmt(window[1], 3)} s around the largest error of "
-                        f"{names[runs[0].controller]}; bottom: the applied motor torque "
+                        "hip-reaction load torque. Top: the load angle; the curves lie within "
+                        f"{fmt(spread * 1e3, 3)} mrad of the reference, "
+                        f"{fmt(100 * spread / motion, 2)} % of the {fmt(motion, 3)} rad motion, "
+                        "so they overlap here: ",
+                        t.figref("fig-tracking-error"),
+                        " shows the difference. Bottom: the applied motor torque "
                         f"(largest {fmt(peak, 3)} N·m)",
                         *limit_text,
                         ".",

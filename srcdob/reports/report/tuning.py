@@ -157,7 +157,7 @@ def build_certificates(ctx: Context) -> None:
             [
                 _design(entry["design"]),
                 entry["method"],
-                t.interval6(*entry["J_L_range"]),
+                t.interval(*entry["J_L_range"]),
                 "yes" if entry["proven"] else "NO",
                 str(count),
                 t.cell(entry["condition_number"], f"{src}/condition_number", 3),
