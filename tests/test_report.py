@@ -744,9 +744,7 @@ def test_numbers_at_their_precision(built: Built) -> None:
     pid_load = next(r for r in rows if r[0] == "load step" and r[1].startswith("PID+DOB, paper"))
     assert pid_load[2] == "7.94"  # d_L/(n²K): the belt's deflection, in mrad
     text = _prose(built.html)
-    significant = [
-        (m, len(m.replace(".", "").lstrip("0"))) for m in re.findall(r"\d+\.\d+", text)
-    ]
+    significant = [(m, len(m.replace(".", "").lstrip("0"))) for m in re.findall(r"\d+\.\d+", text)]
     assert max(n for _, n in significant) <= 6, [m for m, n in significant if n > 6]
     summary = _prose(built.html.split('<section id="plant">')[0])
     assert "0.0979" in summary
@@ -814,3 +812,59 @@ def test_pdf_text_stays_inside_the_page(built: Built, tmp_path: Path) -> None:
     for k, (width, _height, body) in enumerate(pages, start=1):
         right = [float(x) for x in re.findall(r'xMax="([\d.]+)"', body)]
         assert max(right, default=0) <= float(width) - 0.5 * 28.35, (k, max(right))
+
+
+def test_a_robot_report_prints_the_derivation_once_and_its_links_resolve(
+    built: Built, tmp_path: Path
+) -> None:
+    """Two joints with the same derivation: it is printed once, before the joints, and every
+    link of a joint's text (to the errata, its own gain tables, …) names the section number
+    of the combined document."""
+    from srcdob.reports.robot import robot_report_data, robot_summary
+    from srcdob.robot import load_robot
+
+    knee = KNEE.read_text("utf-8")
+    body = knee[knee.index("[plant]") : knee.index("[implementation]")].replace(
+        "[plant]", "[joint.plant]"
+    )
+    rng = knee[knee.index("[uncertainty]") : knee.index("[implementation]")]
+    body = body.replace(rng, "") + rng.replace("[uncertainty]", "[joint.uncertainty]")
+    text = (
+        'name = "pair"\n[implementation]\nsample_time = 1e-4\ndelay_samples = 1\n'
+        f'[[joint]]\nname = "a"\n{body}\n[[joint]]\nname = "b"\n{body}\n'
+    )
+    path = tmp_path / "pair.toml"
+    path.write_text(text, encoding="utf-8")
+    robot = load_robot(path)
+    summary = robot_summary(robot, [built.results, built.results])
+    data = robot_report_data(
+        robot,
+        summary,
+        [("a", built.data), ("b", built.data)],
+        robot_text=text,
+        source=str(path),
+        command="srcdob run",
+    )
+    ids = [s["id"] for s in data["sections"]]
+    for shared in ("derivation", "verification", "errata"):
+        assert ids.count(shared) == 1, shared
+        assert f"a--{shared}" not in ids
+        assert f"b--{shared}" not in ids
+    assert ids.index("errata") < ids.index("a--summary")
+    doc = _parse(rep.render_html(data))
+    numbers = {
+        s.get("id"): _text(next(e for e in s if e.tag in ("h2", "h3")).find("span"))
+        for s in doc.iter("section")
+    }
+    links = 0
+    for a in doc.iter("a"):
+        target, shown = a.get("href")[1:], _text(a)
+        if shown.startswith("section "):
+            assert shown == f"section {numbers[target]}", (target, shown)
+            links += 1
+    assert links >= 8
+    # b's summary links to the one errata section and to its own gain tables
+    b_summary = next(s for s in doc.iter("section") if s.get("id") == "b--summary")
+    targets = {a.get("href")[1:] for a in b_summary.iter("a")}
+    assert "errata" in targets
+    assert "b--gains" in targets
