@@ -136,32 +136,59 @@ def _axes(title: str) -> tuple[Figure, Any]:
 _COLOURS = {"src+srcdob": "tab:red", "pid+dob": "tab:blue"}
 
 
+_NAMES = {"src+srcdob": "SRC+SRCDOB", "pid+dob": "PID+DOB"}
+_OBJECTIVE = "worst-case disturbance objective [rad²·s]"
+
+
+def _infeasible(sweep: Sweep, key: str, ax: Any, scale: Callable[[float], float]) -> None:
+    """The infeasible tasks as crosses along the top of the axes (no objective to plot)."""
+    from matplotlib.transforms import blended_transform_factory
+
+    for name in sorted({str(r.controller) for r in sweep.rows}):
+        xs = [
+            scale(float(r.settings[key]) if key in r.settings else float(r.value(key)))
+            for r in sweep.rows
+            if r.status == "infeasible" and str(r.controller) == name
+        ]
+        if xs:
+            ax.plot(xs, [0.96] * len(xs), linestyle="none", marker="x", markersize=7,
+                    color=_COLOURS.get(name, "tab:gray"),
+                    transform=blended_transform_factory(ax.transData, ax.transAxes),
+                    label=f"{_NAMES.get(name, name)} infeasible")  # fmt: skip
+
+
 def pareto_figure(sweep: Sweep) -> Figure:
     """Best worst-case disturbance objective against the ``max_Ms`` limit, per controller:
-    the feasible tasks as dots, the Pareto front (running minimum) as a line."""
-    fig, ax = _axes("Robustness against disturbance rejection (feasible tasks)")
+    the feasible tasks as dots, the Pareto front (running minimum) as a line, the infeasible
+    tasks as crosses along the top."""
+    fig, ax = _axes("Robustness against disturbance rejection")
     for name, (xs, ys, front) in _fronts(sweep, "max_Ms").items():
         colour = _COLOURS.get(name, "tab:gray")
         ax.plot(xs, ys, linestyle="none", marker="o", color=colour, alpha=0.5)
-        ax.plot(xs, front, drawstyle="steps-post", color=colour, label=f"{name} front")
+        label = f"{_NAMES.get(name, name)} front"
+        ax.plot(xs, front, drawstyle="steps-post", color=colour, label=label)
+    _infeasible(sweep, "max_Ms", ax, float)
     ax.set_yscale("log")
-    ax.set_xlabel("max_Ms (limit on the worst-case |S| over the J_L range)")
-    ax.set_ylabel("worst-case disturbance objective")
+    ax.set_xlabel(r"limit on Ms, the worst-case |S| over the $J_L$ range")
+    ax.set_ylabel(_OBJECTIVE)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
     return fig
 
 
 def sample_rate_figure(sweep: Sweep) -> Figure:
-    """Best achievable worst-case disturbance objective against the sampling rate."""
-    fig, ax = _axes("Achievable disturbance rejection against sampling rate (feasible tasks)")
+    """Best achievable worst-case disturbance objective against the sampling rate; the
+    infeasible tasks as crosses along the top."""
+    fig, ax = _axes("Achievable disturbance rejection against sampling rate")
     for name, (xs, ys, _) in _fronts(sweep, "sample_time").items():
         rates = [1.0 / x for x in xs]
-        ax.plot(rates, ys, marker="o", color=_COLOURS.get(name, "tab:gray"), label=name)
+        ax.plot(rates, ys, marker="o", color=_COLOURS.get(name, "tab:gray"),
+                label=_NAMES.get(name, name))  # fmt: skip
+    _infeasible(sweep, "sample_time", ax, lambda x: 1.0 / x)
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("sampling rate 1/T_s (Hz)")
-    ax.set_ylabel("best worst-case disturbance objective")
+    ax.set_xlabel(r"sampling rate $1/T_s$ [Hz]")
+    ax.set_ylabel("best " + _OBJECTIVE)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
     return fig
@@ -169,11 +196,12 @@ def sample_rate_figure(sweep: Sweep) -> Figure:
 
 # figure stem -> its caption (the figure is drawn when the grid sweeps its key)
 CAPTIONS = {
-    "fig_pareto_Ms": "Pareto front: the best worst-case disturbance objective a max_Ms limit "
-    "admits, per controller (dots: best feasible task at each limit over the other grid keys; "
-    "line: running minimum).",
-    "fig_sample_rate": "Best achievable worst-case disturbance objective against the sampling "
-    "rate, per controller (best feasible task over the other grid keys).",
+    "fig_pareto_Ms": "Pareto front: the best worst-case disturbance objective (rad²·s) a "
+    "limit on Ms admits, per controller (dots: best feasible task at each limit over the "
+    "other grid keys; line: running minimum; crosses along the top: infeasible tasks).",
+    "fig_sample_rate": "Best achievable worst-case disturbance objective (rad²·s) against the "
+    "sampling rate, per controller (best feasible task over the other grid keys; crosses "
+    "along the top: infeasible tasks).",
 }
 
 
@@ -209,6 +237,30 @@ def _fmt(value: Any) -> str:
 
 
 _SHOWN = ("status", "omega_C", "omega_Q", "disturbance", "worst_Ms", "worst_disk_margin")
+# what a column means, with its unit (the key is the study file's or the CSV's)
+_HEADS = {
+    "omega_C": "ω_C (rad/s)",
+    "omega_Q": "ω_Q (rad/s)",
+    "disturbance": "disturbance objective (rad²·s)",
+    "objective": "objective (rad²·s)",
+    "worst_Ms": "worst Ms",
+    "worst_disk_margin": "worst disk margin α",
+    "max_Ms": "Ms limit",
+    "min_disk_margin": "disk-margin limit",
+    "min_gain_margin_dB": "gain-margin limit (dB)",
+    "min_phase_margin_deg": "phase-margin limit (°)",
+    "min_decay_rate": "decay-rate limit (1/s)",
+    "min_damping": "damping limit",
+    "sample_time": "T_s (s)",
+    "delay_samples": "delay (samples)",
+    "horizon": "horizon (s)",
+    "J_L_width": "J_L range ratio",
+    "grid_points": "J_L samples",
+}
+
+
+def _head(key: str) -> str:
+    return _HEADS.get(key, key.replace("_", " "))
 
 
 def _table(summary: Mapping[str, Any]) -> tuple[list[str], list[list[str]]]:
@@ -243,6 +295,8 @@ def sweep_sections(
     counts and the task table, then the figures (``(stem, caption, svg)``); from the data of
     ``sweep.json`` alone, so that ``srcdob report --sweep DIR`` can show a finished sweep.
     ``prefix`` starts the ids and titles (a section of a bigger report)."""
+    from srcdob.reports.report.text import rich
+
     head, rows = _table(summary)
     blocks: list[dict[str, Any]] = [{"type": "p", "content": [line]} for line in _lines(summary)]
     blocks.append(
@@ -250,8 +304,8 @@ def sweep_sections(
             "type": "table",
             "id": f"{prefix}tab-sweep",
             "caption": ["The tasks in grid order (every value: sweep.csv)."],
-            "head": [[h] for h in head],
-            "rows": [[[c] for c in r] for r in rows],
+            "head": [rich(_head(h)) for h in head],
+            "rows": [[[_NAMES.get(c, c)] for c in r] for r in rows],
             "align": "r" * len(head),
             "size": "small",
         }
