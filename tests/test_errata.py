@@ -57,7 +57,8 @@ def test_erratum_17_names_the_differing_terms() -> None:
     assert "holds with s for J_M s (checked)" in note
     assert "holds with n s for J_M s (checked)" in note
     assert "P_ML = P_LM (checked" in note
-    assert "True" not in note and "False" not in note
+    assert "True" not in note
+    assert "False" not in note
 
 
 def test_resonance_numbers_from_table_one() -> None:

@@ -53,7 +53,8 @@ def test_the_true_plant_lies_inside_the_range(
 
 def test_a_given_factor_is_used_as_given() -> None:
     value, rule = true_plant_rule(default_study(), 3.0)
-    assert (value, rule) == (pytest.approx(0.3), "given")
+    assert rule == "given"
+    assert value == pytest.approx(0.3)
 
 
 @pytest.mark.slow
