@@ -42,7 +42,7 @@ def test_the_true_plant_lies_inside_the_range(
     value, found = true_plant_rule(study)
     assert found == rule
     assert value == pytest.approx(expected, rel=1e-12)
-    assert true_plant(study).J_L == pytest.approx(expected, rel=1e-12)
+    assert pytest.approx(expected, rel=1e-12) == true_plant(study).J_L
     rng = study.range_of("J_L")
     assert rng[0] <= true_plant(study).J_L <= rng[1]
     # the farthest end is the largest load-inertia error in ratio

@@ -228,7 +228,7 @@ def loop_figure(
     margins = margins or {}
     fig = Figure(figsize=(7.0, 5.4))
     FigureCanvasAgg(fig)
-    fig.subplots_adjust(left=0.09, right=0.98, top=0.91, bottom=0.1, hspace=0.3, wspace=0.24)
+    fig.subplots_adjust(left=0.11, right=0.98, top=0.91, bottom=0.1, hspace=0.3, wspace=0.3)
     grid = fig.add_gridspec(2, 2, width_ratios=(1.35, 1.0))
     ax_mag, ax_ph = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[1, 0])
     ax_ny = fig.add_subplot(grid[:, 1])

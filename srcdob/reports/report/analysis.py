@@ -28,6 +28,8 @@ def _label(ctx: Context, c: Any, designs: set[str]) -> str:
     if c.group in designs:
         if "SRCDOB" in c.label and "P_SRC" in c.label:
             return f"$P_{{SRC}}$ with the SRCDOB of {ctx.name(c.group)}, {loop}"
+        if "(load encoder)" in c.label:
+            return f"{ctx.name(c.group)}, load encoder"
         return f"{ctx.name(c.group)}, {loop}"
     text = c.label.replace(" (continuous)", "").replace(" (digital)", "")
     text = text.replace(" (nominal)", ", nominal").replace("P_SRC", "$P_{SRC}$")

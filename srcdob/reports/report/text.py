@@ -385,10 +385,25 @@ def svg(fig: Any, prefix: str) -> str:
     """The figure as SVG text, its element ids prefixed (several figures share one page)."""
     from srcdob.reports.figures import figure_bytes
 
-    svg = figure_bytes(fig, "svg").decode("utf-8")
+    svg = compact_svg(figure_bytes(fig, "svg").decode("utf-8"))
     svg = re.sub(r'\bid="([^"]+)"', lambda m: f'id="{prefix}-{m[1]}"', svg)
     svg = re.sub(r'href="#([^"]+)"', lambda m: f'href="#{prefix}-{m[1]}"', svg)
     return re.sub(r"url\(#([^)]+)\)", lambda m: f"url(#{prefix}-{m[1]})", svg)
+
+
+_PATH_DATA = re.compile(r'\bd="([^"]*)"')
+_DIGITS = re.compile(r"(\d+\.\d\d)\d+")
+
+
+def compact_svg(svg: str) -> str:
+    """Matplotlib's SVG without what a reader never sees: comments, the indentation between
+    elements, path coordinates beyond 0.01 pt (1/7000 of the figure's width), and the ids of
+    groups nothing refers to; a report of several joints stays well under 5 MB."""
+    svg = re.sub(r"<!--.*?-->", "", svg, flags=re.S)
+    svg = _PATH_DATA.sub(lambda m: 'd="' + " ".join(_DIGITS.sub(r"\1", m[1]).split()) + '"', svg)
+    svg = re.sub(r">\s+<", "><", svg)
+    used = set(re.findall(r'(?:href="#|url\(#)([^")]+)', svg))
+    return re.sub(r'<g id="([^"]+)">', lambda m: m[0] if m[1] in used else "<g>", svg)
 
 
 _MATHTEXT = (
