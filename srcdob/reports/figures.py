@@ -499,7 +499,7 @@ def loop_views_figure(
             if not np.any(np.isfinite(c.magnitude_db)):
                 continue  # e.g. the load encoder of a loop that reads only the motor angle
             x = c.hz if hz else c.omega
-            dashed = "(load encoder)" in c.label or not c.discrete
+            dashed = "load encoder" in c.label or not c.discrete
             ax.semilogx(x, c.magnitude_db, label=c.label, color=_colour(c.group, seen),
                         linestyle="--" if dashed else "-", linewidth=1.3,
                         **_design_style(c.group, not dashed))  # fmt: skip
