@@ -312,6 +312,7 @@ def robot_report_data(
     section, then the robot file."""
     from srcdob._version import __version__
     from srcdob.reports.report import FORMAT
+    from srcdob.reports.report.text import rich
 
     if not joint_reports:
         raise InputError("out", None, "no joint produced a result: nothing to report")
@@ -329,7 +330,7 @@ def robot_report_data(
         "type": "table",
         "id": "robot-joints",
         "caption": caption,
-        "head": [[h] for h in _HEAD],
+        "head": [rich(h) for h in _HEAD],
         "rows": [[[c] for c in r] for r in _rows(summary)],
         "align": "lrlrrrrll",
         "size": "small",
@@ -341,7 +342,7 @@ def robot_report_data(
             f"{stage} failed: {msg.splitlines()[0]}" for stage, msg in j["failures"].items()
         ]
         if remarks:
-            notes.append([{"b": j["name"]}, ": " + "; ".join(remarks)])
+            notes.append([{"b": j["name"]}, *rich(": " + "; ".join(remarks))])
     code = summary["exit_code"]
     blocks: list[dict[str, Any]] = [
         {
