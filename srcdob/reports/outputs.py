@@ -321,16 +321,16 @@ def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
     """The tuned designs beside the paper's points, as a Markdown table."""
     heads = [
         "design",
-        "omega_C",
-        "omega_Q",
-        "objective",
+        "ω_C (rad/s)",
+        "ω_Q (rad/s)",
+        "objective (rad²·s)",
         "worst Ms",
         "worst disk margin",
-        "worst GM dB",
-        "worst PM deg",
-        "worst decay 1/s",
+        "worst GM (dB)",
+        "worst PM (°)",
+        "worst decay (1/s)",
         "worst damping",
-        "steady-state θ_L per N·m",
+        "steady-state θ_L per N·m of d_L (rad/(N·m))",
         "violates",
     ]
     keys = [
@@ -340,17 +340,31 @@ def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
         *WORST_KEYS,
         "steady_state_error",
     ]
+    from srcdob.reports.report.text import design_name, fmt, paper_key
+
+    # a column's values below 1e-6 of its largest are rounding (SRC+SRCDOB's steady error)
+    scale = {
+        k: max(
+            (abs(v) for e in comparison if isinstance(v := e.get(k), float) and math.isfinite(v)),
+            default=0.0,
+        )
+        for k in keys
+    }
     lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
     for entry in comparison:
+        origin = "paper" if paper_key(entry["label"]) is not None else "tuned"
+        name = design_name(entry["controller"], origin, paper_key(entry["label"]))
         if "infeasible" in entry:
-            lines.append(f"| {entry['label']} | infeasible: {entry['infeasible']} |")
+            lines.append(f"| {name} | infeasible: {entry['infeasible']} |")
             continue
         cells = [
-            entry["label"],
-            *[_fmt(entry.get(k)) for k in keys],
+            name,
+            *[fmt(entry.get(k), 4, zero=1e-6 * scale[k]) for k in keys],
             ", ".join(entry.get("violated", [])) or "none",
         ]
         lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    lines.append("Values below 10⁻⁶ of their column's largest are shown as 0 (rounding).")
     return (
         "# Tuned designs and the paper's hand-picked values\n\nSame digital implementation, "
         "same plant samples and constraints. PID+DOB feeds back θ_M only and keeps a "
