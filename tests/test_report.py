@@ -868,3 +868,29 @@ def test_a_robot_report_prints_the_derivation_once_and_its_links_resolve(
     targets = {a.get("href")[1:] for a in b_summary.iter("a")}
     assert "errata" in targets
     assert "b--gains" in targets
+
+
+def test_the_shipped_derivation_display_is_current(built: Built) -> None:
+    """The derivation section ships typeset (a second of sympy factoring saved in every
+    report); it is exactly what the printers make of this derivation, and a different
+    derivation is typeset afresh."""
+    import sympy as sp
+
+    from srcdob.reports.report import derivation
+
+    d = built.results.derivation
+    assert d is not None
+    shipped = derivation.shipped_sections(d)
+    assert shipped is not None, (
+        "the shipped derivation display is out of date: run "
+        'python -c "import srcdob.reports.report.derivation as d; d.regenerate()"'
+    )
+    assert json.loads(json.dumps(derivation.derivation_sections(d))) == shipped
+    other = dataclasses.replace(
+        d,
+        expressions=(
+            dataclasses.replace(d.expressions[0], expr=d.expressions[0].expr + sp.Symbol("x")),
+            *d.expressions[1:],
+        ),
+    )
+    assert derivation.shipped_sections(other) is None

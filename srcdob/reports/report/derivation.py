@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
 from srcdob.reports.document import Block
 from srcdob.reports.maths import Node, break_lines, factored, from_latex, from_sympy, identifier
 from srcdob.reports.report import text as t
 from srcdob.reports.report.context import Context
+
+if TYPE_CHECKING:
+    from srcdob.symbolic.artifacts import Derivation
 
 # the width of a displayed equation in the errata table (em): the table's other columns take
 # the rest of the page
@@ -13,12 +21,26 @@ ERRATA_LINE = 24.0
 
 
 def build_derivation(ctx: Context) -> None:
-    import sympy as sp
-
+    """Section 3 and its subsections: the shipped display of this derivation when it is the
+    one it was made from (:func:`shipped_sections`), else typeset here."""
     d = ctx.r.derivation
     if d is None:
         ctx.section("derivation", "Derivation", [t.p("The derive stage was not run.")])
         return
+    sections = shipped_sections(d)
+    ctx.sections.extend(sections if sections is not None else derivation_sections(d))
+
+
+def derivation_sections(d: Derivation) -> list[dict[str, Any]]:
+    """The derivation's sections, typeset from its expressions, checks and errata (about a
+    second of sympy factoring: the rational functions are printed factored)."""
+    import sympy as sp
+
+    sections: list[dict[str, Any]] = []
+
+    def section(ident: str, title: str, blocks: list[Block], level: int = 1) -> None:
+        sections.append({"id": ident, "title": title, "level": level, "blocks": blocks})
+
     E = {e.name: e.expr for e in d.expressions}
     s = sp.Symbol("s")
     D_M = E["D_M"]
@@ -263,9 +285,70 @@ def build_derivation(ctx: Context) -> None:
             "lllc",
         )
     )
-    ctx.section("derivation", "Derivation", blocks)
-    ctx.section("transfer-functions", "The plant's transfer functions", blocks_plant, 2)
-    ctx.section("src-plant", "The SRC plant", src, 2)
-    ctx.section("srcdob", "The SRCDOB estimate", dob, 2)
-    ctx.section("verification", "Verification", verification, 2)
-    ctx.section("errata", "Errata of the paper", errata, 2)
+    section("derivation", "Derivation", blocks)
+    section("transfer-functions", "The plant's transfer functions", blocks_plant, 2)
+    section("src-plant", "The SRC plant", src, 2)
+    section("srcdob", "The SRCDOB estimate", dob, 2)
+    section("verification", "Verification", verification, 2)
+    section("errata", "Errata of the paper", errata, 2)
+    return sections
+
+
+# The derivation is symbolic: the same for every study (its checks and errata are of the
+# paper), so its display, a second of sympy factoring, ships typeset in this file, with the
+# digest of what it was made from; a derivation with another digest (other symbolic code, other
+# printers, another sympy) is typeset afresh. :func:`regenerate` rewrites the file;
+# tests/test_report.py checks that it is current.
+SHIPPED = Path(__file__).parents[2] / "data" / "derivation_report.json"
+_PRINTERS = ("reports/report/derivation.py", "reports/report/text.py", "reports/maths")
+
+
+def derivation_digest(d: Derivation) -> str:
+    """SHA-256 of the derivation (expressions, checks, errata), the code that prints it and
+    the sympy version."""
+    import sympy as sp
+
+    root = Path(__file__).parents[2]
+    sources = []
+    for name in _PRINTERS:
+        path = root / name
+        files = sorted(path.glob("*.py")) if path.is_dir() else [path]
+        sources += [f.read_text(encoding="utf-8") for f in files]
+    payload = {
+        "expressions": [(e.name, sp.srepr(e.expr)) for e in d.expressions],
+        "checks": [c.as_dict() for c in d.checks],
+        "errata": [e.as_dict() | {"kind": e.derived_kind} for e in d.errata],
+        "printers": [hashlib.sha256(text.encode()).hexdigest() for text in sources],
+        "sympy": sp.__version__,
+    }
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def shipped_sections(d: Derivation) -> list[dict[str, Any]] | None:
+    """The shipped display of ``d`` (``None`` when the file is missing or made from another
+    derivation)."""
+    try:
+        shipped = json.loads(SHIPPED.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(shipped, dict) or shipped.get("digest") != derivation_digest(d):
+        return None
+    sections = shipped.get("sections")
+    return sections if isinstance(sections, list) else None
+
+
+def write_shipped(d: Derivation, path: Path = SHIPPED) -> None:
+    """Typeset ``d`` and write its display with its digest (``SHIPPED``)."""
+    data = {"digest": derivation_digest(d), "sections": derivation_sections(d)}
+    path.write_text(json.dumps(data, ensure_ascii=False, sort_keys=True) + "\n", encoding="utf-8")
+
+
+def regenerate() -> Path:
+    """Rewrite the shipped display from the default study's derivation (after a change to the
+    symbolic code or the printers): ``python -c "import srcdob.reports.report.derivation as d;
+    d.regenerate()"``."""
+    from srcdob.params import default_study
+    from srcdob.pipeline import derive_study
+
+    write_shipped(derive_study(default_study()))
+    return SHIPPED
