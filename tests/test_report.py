@@ -894,3 +894,29 @@ def test_the_shipped_derivation_display_is_current(built: Built) -> None:
         ),
     )
     assert derivation.shipped_sections(other) is None
+
+
+def test_digital_and_continuous_phases_are_read_on_the_same_branch(built: Built) -> None:
+    """In every Bode figure of the report, a digital curve and the continuous curve of the
+    same loop start within half a turn of each other (they differ by what sampling changes,
+    not by whole turns of unwrapping)."""
+    from srcdob.reports.figures import bode_figure
+
+    assert built.results.tuned is not None
+    assert built.results.tuned.sensitivities is not None
+    assert built.results.analysis is not None
+    sets = [*built.results.tuned.sensitivities, *built.results.analysis.bode[:3]]
+    pairs = 0
+    for data in sets:
+        lines = {line.get_label(): line for line in bode_figure(data).axes[1].get_lines()}
+        for c in data.curves:
+            if not c.discrete:
+                continue
+            partner = next((d for d in data.curves if d.group == c.group and not d.discrete), None)
+            if partner is None:
+                continue
+            a = lines[c.label].get_ydata()[0]
+            b = lines[partner.label].get_ydata()[0]
+            assert abs(a - b) < 180, (data.key, c.label, a, b)
+            pairs += 1
+    assert pairs >= 8

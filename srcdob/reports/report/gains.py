@@ -65,8 +65,8 @@ def build_gains(ctx: Context) -> None:
         t.table(
             "gain-table",
             [
-                "Gains of each row. γ in kg·m², k_p in 1/s², k_i in 1/s³, k_d in 1/s; a_Q = "
-                "exp(−ω_Q T_s) is the pole of the discretised Q filter."
+                "Gains of each row (C_FB's k_p, k_i, k_d); a_Q = exp(−ω_Q T_s) is the pole of "
+                "the discretised Q filter."
             ],
             [
                 "row",
@@ -74,10 +74,10 @@ def build_gains(ctx: Context) -> None:
                 "J_Ln (kg·m²)",
                 "ω_C (rad/s)",
                 "ω_Q (rad/s)",
-                "γ",
-                "k_p",
-                "k_i",
-                "k_d",
+                "γ (kg·m²)",
+                "k_p (1/s²)",
+                "k_i (1/s³)",
+                "k_d (1/s)",
                 "a_Q",
             ],
             gains_rows,
@@ -166,7 +166,7 @@ def schedule_blocks(tuning: Tuning) -> list[Block]:
                 "J_L (kg·m²)",
                 "ω_C (rad/s)",
                 "ω_Q (rad/s)",
-                "k_p",
+                "k_p (1/s²)",
                 "Ms",
                 "disk α",
                 "decay (1/s)",

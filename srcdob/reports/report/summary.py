@@ -198,7 +198,7 @@ def recommended_table(ctx: Context) -> Block:
         "recommended",
         [
             "Recommended gains: the robust row for the whole range, then the schedule (C_FB "
-            "gains k_p in 1/s², k_i in 1/s³, k_d in 1/s, at 4 significant digits: ",
+            "gains at 4 significant digits: ",
             t.sec("gains"),
             " has the digits for firmware; Ms and PM worst case over each row's range).",
         ],
@@ -207,9 +207,9 @@ def recommended_table(ctx: Context) -> Block:
             "J_L range (kg·m²)",
             "ω_C (rad/s)",
             "ω_Q (rad/s)",
-            "k_p",
-            "k_i",
-            "k_d",
+            "k_p (1/s²)",
+            "k_i (1/s³)",
+            "k_d (1/s)",
             "Ms",
             "PM (°)",
             "binds",

@@ -127,7 +127,13 @@ def build_tuning(ctx: Context) -> None:
         t.table(
             "multistart",
             ["Multistart of the robust row: start and end points of each NLP run."],
-            ["start ω_C", "start ω_Q", "end ω_C", "end ω_Q", "solver status"],
+            [
+                "start ω_C (rad/s)",
+                "start ω_Q (rad/s)",
+                "end ω_C (rad/s)",
+                "end ω_Q (rad/s)",
+                "solver status",
+            ],
             rows,
             "rrrrl",
             size="small",
