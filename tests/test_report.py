@@ -900,6 +900,8 @@ def test_digital_and_continuous_phases_are_read_on_the_same_branch(built: Built)
     """In every Bode figure of the report, a digital curve and the continuous curve of the
     same loop start within half a turn of each other (they differ by what sampling changes,
     not by whole turns of unwrapping)."""
+    import numpy as np
+
     from srcdob.reports.figures import bode_figure
 
     assert built.results.tuned is not None
@@ -915,8 +917,8 @@ def test_digital_and_continuous_phases_are_read_on_the_same_branch(built: Built)
             partner = next((d for d in data.curves if d.group == c.group and not d.discrete), None)
             if partner is None:
                 continue
-            a = lines[c.label].get_ydata()[0]
-            b = lines[partner.label].get_ydata()[0]
+            a = float(np.asarray(lines[c.label].get_ydata())[0])
+            b = float(np.asarray(lines[partner.label].get_ydata())[0])
             assert abs(a - b) < 180, (data.key, c.label, a, b)
             pairs += 1
     assert pairs >= 8

@@ -72,9 +72,10 @@ class ComparedLoops:
 @dataclass(frozen=True)
 class TunedResponses:
     """The tuned robust design beside the compared controllers, as the report shows it: its
-    time responses on the true plant (the built-in scenarios; ``None`` with the design, when
-    there is no tuning) and the sensitivities (Figs. 9, 10) of the tuned design and the
-    analysed controllers (``None`` without an analysis)."""
+    time responses on the true plant (the built-in scenarios; ``None`` when there is no
+    tuning, or when the analysed controllers already are the tuned designs) and the
+    sensitivities (Figs. 9, 10) of the tuned design and the analysed controllers (``None``
+    without an analysis)."""
 
     controller: Controller | None
     simulation: Simulation | None
@@ -129,12 +130,19 @@ def compare_tuned(
     if tuning is None and analysis is None:
         return None
     tuned = tuning.robust.evaluation.controller if tuning is not None else None
-    simulation = simulate_study(study, {TUNED: tuned}) if tuned is not None else None
+    # where the paper's gains are unstable the analysed designs are the tuned ones already
+    again = (
+        tuned is not None
+        and analysis is not None
+        and any(_same(tuned, c) for c in analysis.controllers.values())
+    )
+    apart = {TUNED: tuned} if tuned is not None and not again else {}
+    simulation = simulate_study(study, apart) if apart else None
     sens = None
     loops = None
     slopes = None
     if analysis is not None:
-        ctrls = {**({TUNED: tuned} if tuned is not None else {}), **analysis.controllers}
+        ctrls = {**apart, **analysis.controllers}
         sens = sensitivities(ctrls, analysis.true_plant, study.implementation)
         loops = compared_loops(study, tuning, analysis)
         slopes = frozen({data.key: frozen(low_frequency_slopes(data)) for data in sens})

@@ -70,7 +70,7 @@ def _sweep_figure(ctx: Context) -> Any:
     analysis = results.analysis
     assert analysis is not None
     reports = dict(analysis.robustness)
-    if results.tuning is not None:
+    if results.tuning is not None and ctx.tuned_apart:
         reports = {TUNED: results.tuning.results[0].evaluation.report, **reports}
     values: dict[str, Any] = {}
     metrics: dict[str, dict[str, Any]] = {}
@@ -118,7 +118,7 @@ def build_analysis(ctx: Context) -> None:
         f"{ctx.name(TUNED)} (the recommended robust row, ω_C = "
         f"{fmt(ctx.r.tuned.controller.omega_C)}, ω_Q = "
         f"{fmt(ctx.r.tuned.controller.omega_Q or 0)} rad/s) and "
-        if ctx.r.tuned is not None and ctx.r.tuned.controller is not None
+        if ctx.r.tuned is not None and ctx.r.tuned.controller is not None and ctx.tuned_apart
         else ""
     )
     blocks: list[Block] = [

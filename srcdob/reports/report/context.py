@@ -67,6 +67,21 @@ class Context:
         return {key: self.name(key) for key in keys}
 
     @property
+    def tuned_apart(self) -> bool:
+        """Whether the tuned robust design is shown beside the analysed controllers (not when
+        they are the tuned designs already: the paper's gains unstable on this study)."""
+        tuned = self.r.tuned
+        if tuned is None or tuned.controller is None:
+            return False
+        a = self.r.analysis
+        return a is None or not any(
+            c.name == tuned.controller.name
+            and c.omega_C == tuned.controller.omega_C
+            and c.omega_Q == tuned.controller.omega_Q
+            for c in a.controllers.values()
+        )
+
+    @property
     def true_J_L(self) -> float | None:
         """J_L of the true plant of analysis and simulation (``None``: neither ran)."""
         if self.r.analysis is not None:

@@ -56,7 +56,7 @@ def build_simulation(ctx: Context) -> None:
         ctx.section("simulation", "Time responses", [t.p("The simulate stage was not run.")])
         return
     tuned: dict[str, SimulationResult] = {}
-    if ctx.r.tuned is not None and ctx.r.tuned.simulation is not None:
+    if ctx.r.tuned is not None and ctx.r.tuned.simulation is not None and ctx.tuned_apart:
         for scenario, results in ctx.r.tuned.simulation.runs:
             tuned[scenario.name] = results[0]
     lo, hi = ctx.study.range_of("J_L")
