@@ -57,6 +57,8 @@ def warnings(ctx: Context) -> list[Inline]:
                 )
     if r.analysis is not None:
         for name, report in r.analysis.robustness.items():
+            if r.tuning is not None and not ctx.tuned_apart and name == r.tuning.spec.controller:
+                continue  # the tuned design itself, said above
             for note in report.warnings:
                 out.append([f"{ctx.name(name)}: ", t.tuner_text(note.split(": ", 1)[-1]), "."])
         for note in r.analysis.notes:
