@@ -51,7 +51,7 @@ def shown(
     in mathtext, the magnitude band, the digital curves only if asked."""
     designs = {c.group for c in data.curves} - {"nominal", "true", "plant"}
     curves = tuple(
-        dataclasses.replace(c, label=_label(ctx, c, designs))
+        dataclasses.replace(c, label=_label(ctx, c, designs), group=ctx.style_key(c.group))
         for c in data.curves
         if c.discrete or not digital_only
     )
@@ -83,13 +83,15 @@ def _sweep_figure(ctx: Context) -> Any:
         }
     lo, hi = results.study.range_of("J_L")
     title = f"Digital-loop robustness over $J_L$ ∈ [{fmt(lo, 6)}, {fmt(hi, 6)}] kg·m²"
+    names = ctx.names(reports)
+    key = ctx.style_key
     return sweep_figure(
         "$J_L$ [kg·m²]",
-        values,
-        metrics,
+        {key(k): v for k, v in values.items()},
+        {key(k): v for k, v in metrics.items()},
         dict(analysis.limits),
         title,
-        names=ctx.names(reports),
+        names={key(k): v for k, v in names.items()},
     )
 
 
@@ -259,7 +261,7 @@ def _loop_blocks(ctx: Context) -> list[Block]:
     blocks.append(
         t.fig(
             "fig-loop",
-            loop_figure(L, dict(loops.margins)),
+            loop_figure(L, {ctx.style_key(k): m for k, m in loops.margins.items()}),
             [
                 "The open loop L of the compared designs (digital, true plant), broken at the "
                 "motor torque: Bode plot with the phase margin (PM, at the gain crossover "
@@ -439,7 +441,9 @@ def _range_blocks(ctx: Context) -> list[Block]:
     if loops is not None and loops.poles:
         import numpy as np
 
-        sweeps = list(loops.poles.values())
+        sweeps = [
+            dataclasses.replace(sw, label=ctx.style_key(key)) for key, sw in loops.poles.items()
+        ]
         finite = np.concatenate([np.abs(sw.poles[np.isfinite(sw.poles)]) for sw in sweeps])
         w_r = ctx.summary["plant"]["resonance"]["omega_undamped_rad_s"]
         radius = float(min(3 * w_r, finite.max() * 1.05)) if finite.size else 3 * w_r

@@ -63,6 +63,15 @@ class Context:
             return design_name("pid+dob", "tuned") + suffix
         return design_name(base, self.analysed) + suffix
 
+    def style_key(self, key: str) -> str:
+        """The key a design is drawn under (its colour, marker and line style): the analysed
+        designs are drawn as the tuned ones where they are the tuned designs."""
+        from srcdob.pipeline import BASELINE, TUNED
+
+        if self.analysed != "tuned":
+            return key
+        return {"src+srcdob": TUNED, "pid+dob": BASELINE}.get(key, key)
+
     def names(self, keys: Iterable[str]) -> dict[str, str]:
         return {key: self.name(key) for key in keys}
 

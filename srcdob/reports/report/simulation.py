@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -62,7 +63,7 @@ def build_simulation(ctx: Context) -> None:
     lo, hi = ctx.study.range_of("J_L")
     keys = [res.controller for _, results in sim.runs for res in results]
     keys = list(dict.fromkeys(([next(iter(tuned.values())).controller] if tuned else []) + keys))
-    names = ctx.names(keys)
+    names = {ctx.style_key(key): name for key, name in ctx.names(keys).items()}
     limit = ctx.study.implementation.torque_limit
     blocks: list[Block] = [
         t.p(
@@ -80,6 +81,9 @@ def build_simulation(ctx: Context) -> None:
     all_runs: list[tuple[str, list[SimulationResult]]] = []
     for scenario, results in sim.runs:
         runs = ([tuned[scenario.name]] if scenario.name in tuned else []) + list(results)
+        # drawn under the style of whose gains they are (the tuned ones where the analysed
+        # designs are tuned)
+        runs = [dataclasses.replace(res, controller=ctx.style_key(res.controller)) for res in runs]
         all_runs.append((scenario.name, runs))
         if scenario.name in captions:
             ident, what, paper = captions[scenario.name]
