@@ -25,7 +25,8 @@ SETTLED = 0.02
 def step_window(results: Sequence[SimulationResult]) -> tuple[float, float] | None:
     """The time window of a disturbance step where the responses move: from a little before
     the step to a little after the slowest load angle has settled (within 2 % of its largest
-    excursion from its final value); ``None`` without a step."""
+    excursion from its final value); ``None`` without a step, or when a response has not
+    settled before the end of the run (a zoom would show the whole run)."""
     first = results[0]
     d = np.abs(first.d_M) + np.abs(first.d_L)
     moved = np.flatnonzero(d > 0)
@@ -39,6 +40,8 @@ def step_window(results: Sequence[SimulationResult]) -> tuple[float, float] | No
         if peak == 0 or not np.isfinite(peak):
             continue
         outside = np.flatnonzero(np.abs(x) > SETTLED * peak)
+        if outside.size and outside[-1] >= 0.95 * (x.size - 1):
+            return None  # still moving at the end of the run
         end = max(end, float(res.t[outside[-1]]) if outside.size else t0)
     span = max(end - t0, 50 * float(first.t[1] - first.t[0]))
     lo, hi = t0 - 0.08 * span, min(float(first.t[-1]), t0 + 1.25 * span)
@@ -95,7 +98,7 @@ def build_simulation(ctx: Context) -> None:
                 f" Right: {fmt(window[0], 3)}–{fmt(window[1], 3)} s, until the slowest load "
                 "angle has settled within 2 % of its largest excursion."
                 if window
-                else ""
+                else " A response has not settled by the end of the run."
             )
             title = f"{what.replace('d_M', '$d_M$').replace('d_L', '$d_L$')} = {fmt(size)} N·m"
             blocks.append(
@@ -136,8 +139,8 @@ def build_simulation(ctx: Context) -> None:
                         "moves to 0.3 rad, two flexions to 0.8 rad and back, with a "
                         "hip-reaction load torque. Top: the load angle; the curves lie within "
                         f"{fmt(spread * 1e3, 3)} mrad of the reference, "
-                        f"{fmt(100 * spread / motion, 2)} % of the {fmt(motion, 3)} rad motion, "
-                        "so they overlap here: ",
+                        f"{fmt(100 * spread / motion, 2)} % of the {fmt(motion, 3)} rad motion"
+                        + (", so they overlap here: " if spread < 0.02 * motion else "; "),
                         t.figref("fig-tracking-error"),
                         " shows the difference. Bottom: the applied motor torque "
                         f"(largest {fmt(peak, 3)} N·m)",
