@@ -347,6 +347,15 @@ def _drawn(
     return t[index], y[index]
 
 
+def _num(x: float) -> str:
+    """3 significant digits, a power of ten in mathtext (``$1.31\\times10^{3}$``)."""
+    text = f"{x:.3g}"
+    if "e" not in text:
+        return text
+    mantissa, exponent = text.split("e")
+    return rf"${mantissa}\times10^{{{int(exponent)}}}$"
+
+
 def _check(results: Sequence[SimulationResult]) -> None:
     if not results:
         raise InputError("results", len(results), "nothing to plot")
@@ -474,7 +483,7 @@ def tracking_error_figure(
     _check(results)
     fig, (ax,) = _figure(1, 3.8)
     for res, style in zip(results, _results_style(results, names), strict=True):
-        label = f"{style['label']} (RMS {1e3 * res.rms_error:.3g} mrad)"
+        label = f"{style['label']} (RMS {_num(1e3 * res.rms_error)} mrad)"
         ax.plot(*_drawn(res.t, 1e3 * res.e_L), **{**style, "label": label})
     ax.set_title(title)
     ax.set_ylabel(r"error $\theta_L^{\mathrm{ref}} - \theta_L$ [mrad]")
