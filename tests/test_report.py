@@ -922,3 +922,21 @@ def test_digital_and_continuous_phases_are_read_on_the_same_branch(built: Built)
             assert abs(a - b) < 180, (data.key, c.label, a, b)
             pairs += 1
     assert pairs >= 8
+
+
+def test_the_gains_section_names_the_generated_files_in_words(built: Built) -> None:
+    """With the C library srcdob run writes (codegen/), the files' descriptions name the
+    controllers and show identifiers and compiler flags as code."""
+    from srcdob.reports.codegen.library import generate
+    from srcdob.reports.report import gains
+    from srcdob.reports.report.context import Context
+
+    assert built.results.tuning is not None
+    library = generate(built.results.tuning.table, check=False)
+    ctx = Context(built.results, library)
+    gains.build_gains(ctx)
+    section = rep.roundtrip({"format": rep.FORMAT, "sections": ctx.sections})["sections"]
+    page = rep.render_html({**built.data, "sections": section})
+    found = internal_names(_prose(page))
+    assert found == [], found[:5]
+    assert "codegen/srcdob_src_srcdob.c" in page  # as code

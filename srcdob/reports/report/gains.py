@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from srcdob.reports.document import Block
 
@@ -191,7 +191,7 @@ def codegen_blocks(ctx: Context) -> list[Block]:
                 "writes it from the gain table alone."
             )
         ]
-    rows = [[[{"code": f"codegen/{name}"}], about] for name, about in library.about.items()]
+    rows = [[[{"code": f"codegen/{name}"}], _about(about)] for name, about in library.about.items()]
     changes = [row.largest_change() for row in library.check]
     finite = [c for c in changes if not math.isnan(c)]
     precision = (
@@ -220,3 +220,16 @@ def codegen_blocks(ctx: Context) -> list[Block]:
             size="small",
         ),
     ]
+
+
+def _about(text: str) -> list[Any]:
+    """What a generated file holds, in the report's words: controllers by name, identifiers
+    and compiler flags (words with ``_``) as code."""
+    out: list[Any] = []
+    for k, word in enumerate(t.tuner_text(text).split(" ")):
+        space = " " if k else ""
+        if "_" in word:
+            out += [space, {"code": word.rstrip(".,;:)")}, word[len(word.rstrip(".,;:)")) :]]
+        else:
+            out.append(space + word)
+    return out
