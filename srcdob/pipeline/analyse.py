@@ -105,10 +105,6 @@ def study_controllers(
     return ctrls, tuple(notes)
 
 
-# how the true plant's J_L was chosen (:func:`true_plant_rule`)
-TRUE_PLANT_RULES = ("paper", "farthest", "nominal", "given")
-
-
 def _true_J_L(study: Study, J_L_factor: float | None) -> tuple[float, str]:
     if J_L_factor is not None:
         factor = positive("true_JL_factor", J_L_factor, reason="must be a finite number > 0")
