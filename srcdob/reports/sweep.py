@@ -141,7 +141,7 @@ _OBJECTIVE = "worst-case disturbance objective [rad²·s]"
 
 
 def _infeasible(sweep: Sweep, key: str, ax: Any, scale: Callable[[float], float]) -> None:
-    """The infeasible tasks as crosses along the top of the axes (no objective to plot)."""
+    """The infeasible tasks as crosses along the bottom of the axes (no objective to plot)."""
     from matplotlib.transforms import blended_transform_factory
 
     for name in sorted({str(r.controller) for r in sweep.rows}):
@@ -151,7 +151,7 @@ def _infeasible(sweep: Sweep, key: str, ax: Any, scale: Callable[[float], float]
             if r.status == "infeasible" and str(r.controller) == name
         ]
         if xs:
-            ax.plot(xs, [0.96] * len(xs), linestyle="none", marker="x", markersize=7,
+            ax.plot(xs, [0.04] * len(xs), linestyle="none", marker="x", markersize=7,
                     color=_COLOURS.get(name, "tab:gray"),
                     transform=blended_transform_factory(ax.transData, ax.transAxes),
                     label=f"{_NAMES.get(name, name)} infeasible")  # fmt: skip
@@ -160,7 +160,7 @@ def _infeasible(sweep: Sweep, key: str, ax: Any, scale: Callable[[float], float]
 def pareto_figure(sweep: Sweep) -> Figure:
     """Best worst-case disturbance objective against the ``max_Ms`` limit, per controller:
     the feasible tasks as dots, the Pareto front (running minimum) as a line, the infeasible
-    tasks as crosses along the top."""
+    tasks as crosses along the bottom."""
     fig, ax = _axes("Robustness against disturbance rejection")
     for name, (xs, ys, front) in _fronts(sweep, "max_Ms").items():
         colour = _COLOURS.get(name, "tab:gray")
@@ -178,7 +178,7 @@ def pareto_figure(sweep: Sweep) -> Figure:
 
 def sample_rate_figure(sweep: Sweep) -> Figure:
     """Best achievable worst-case disturbance objective against the sampling rate; the
-    infeasible tasks as crosses along the top."""
+    infeasible tasks as crosses along the bottom."""
     fig, ax = _axes("Achievable disturbance rejection against sampling rate")
     for name, (xs, ys, _) in _fronts(sweep, "sample_time").items():
         rates = [1.0 / x for x in xs]
@@ -198,10 +198,10 @@ def sample_rate_figure(sweep: Sweep) -> Figure:
 CAPTIONS = {
     "fig_pareto_Ms": "Pareto front: the best worst-case disturbance objective (rad²·s) a "
     "limit on Ms admits, per controller (dots: best feasible task at each limit over the "
-    "other grid keys; line: running minimum; crosses along the top: infeasible tasks).",
+    "other grid keys; line: running minimum; crosses along the bottom: infeasible tasks).",
     "fig_sample_rate": "Best achievable worst-case disturbance objective (rad²·s) against the "
     "sampling rate, per controller (best feasible task over the other grid keys; crosses "
-    "along the top: infeasible tasks).",
+    "along the bottom: infeasible tasks).",
 }
 
 
