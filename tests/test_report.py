@@ -940,3 +940,28 @@ def test_the_gains_section_names_the_generated_files_in_words(built: Built) -> N
     found = internal_names(_prose(page))
     assert found == [], found[:5]
     assert "codegen/srcdob_src_srcdob.c" in page  # as code
+
+
+def test_pdf_tables_start_on_the_page_of_their_caption(built: Built) -> None:
+    """Every table's caption ("Table k:") is on the page where the table's header is."""
+    pypdf = pytest.importorskip("pypdf")
+    reader = pypdf.PdfReader(io.BytesIO(built.pdf))
+    pages = [p.extract_text().replace("\xa0", " ") for p in reader.pages]
+    tables = [b for s in built.data["sections"] for b in s["blocks"] if b["type"] == "table"]
+    for k, block in enumerate(tables, start=1):
+        where = [i for i, text in enumerate(pages) if f"Table {k}:" in text]
+        assert len(where) == 1, (k, block["id"], where)
+        text = pages[where[0]]
+        after = text[text.index(f"Table {k}:") :]
+        # the header row: the first word of each plain head cell, in order
+        words = [
+            c[0].split()[0]
+            for c in block["head"]
+            if isinstance(c, list) and len(c) == 1 and isinstance(c[0], str) and c[0].strip()
+        ]
+        if len(words) >= 2:
+            # past the caption's own words, the header's words in order, close together
+            caption = "".join(r for r in block["caption"] if isinstance(r, str))
+            rest = after[int(0.8 * len(caption)) :]
+            pattern = r"[\s\S]{0,160}?".join(re.escape(w) for w in words)
+            assert re.search(pattern, rest[:1500]), (k, block["id"], words)

@@ -403,8 +403,9 @@ def _text_length(cell: Any) -> int:
 # width, its longest column (prose) wrapping
 _WIDE = 95
 # tables with more rows than this may break across pages (their header repeats); shorter
-# ones stay whole, with their caption
-_LONG_TABLE = 16
+# ones (every table of a single study's report: the errata have 27 rows) stay whole, with
+# their caption: typst would otherwise leave a caption alone at a page's foot
+_LONG_TABLE = 30
 
 
 def _columns_typst(block: Block) -> str:
