@@ -445,7 +445,7 @@ def test_pdf_embeds_vector_figures(built: Built) -> None:
             xobjects = xobjects.get_object()
             forms += sum(xobjects[k].get_object().get("/Subtype") == "/Form" for k in xobjects)
     figures = sum(b["type"] == "fig" for s in built.data["sections"] for b in s["blocks"])
-    assert figures == 14
+    assert figures == 15  # the 14 of the sections and the goals' trade-off front
     assert forms == figures
 
 

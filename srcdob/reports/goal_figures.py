@@ -41,6 +41,7 @@ def design_marks(tuning: Tuning) -> list[Mark]:
     (each one design for the whole J_L range, as every point of the front); a design that
     breaks a hard goal says so in its label."""
     from srcdob.reports.goal_table import design_label, recommendation
+    from srcdob.reports.report.text import design_name, paper_key
 
     front = tuning.pareto
     if front is None:
@@ -56,7 +57,7 @@ def design_marks(tuning: Tuning) -> list[Mark]:
             robust,
         ),
         *[
-            (f"{d.controller.upper()}, paper: {d.label.removeprefix('paper, ')}", d)
+            (design_name(d.controller, "paper", paper_key(d.label)), d)
             for d in comparison.paper(tuning.spec.controller)
         ],
         (f"baseline: {design_label(comparison.baseline.controller, 'tuned')}", comparison.baseline),
@@ -125,7 +126,7 @@ def pareto_figure(front: ParetoFront, marks: Sequence[Mark] = ()) -> Figure:
     ax.set_xlabel(_axis_label(front.x_goal))
     ax.set_ylabel(_axis_label(front.y_goal))
     ax.set_title(
-        "Trade-off, one design for the whole J_L range (worst case over J_L):\n"
+        "Trade-off, one design for the whole $J_L$ range (worst case over $J_L$):\n"
         "the best of one goal with the other capped",
         fontsize=10,
     )

@@ -37,12 +37,9 @@ _SCHEDULE_GAIN = 0.9  # the schedule is recommended when its worst case is at mo
 def design_label(controller: str, origin: str) -> str:
     """How a design is named everywhere in the goals' tables and figures: whose gains, which
     controller (``SRC+SRCDOB, tuned``, ``SRC+SRCDOB, paper §IV``, ``PID+DOB, tuned``)."""
-    name = controller.upper()
-    return (
-        f"{name}, paper §IV"
-        if origin == "paper" and name == "SRC+SRCDOB"
-        else (f"{name}, paper" if origin == "paper" else f"{name}, tuned")
-    )
+    from srcdob.reports.report.text import design_name
+
+    return design_name(controller, origin)
 
 
 @dataclass(frozen=True)

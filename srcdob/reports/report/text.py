@@ -321,6 +321,14 @@ def interval6(lo: float, hi: float) -> str:
 
 
 _TUNER_WORDS = (
+    # the design goals' keys ([tuning] goals, limits): hard ones first (they contain soft ones)
+    ("max_torque_noise", "torque-noise limit"),
+    ("max_peak_torque", "peak-torque limit"),
+    ("load_step", "load-side step"),
+    ("motor_step", "motor-side step"),
+    ("torque_noise", "torque noise"),
+    ("peak_torque", "peak torque"),
+    ("= inf N·m", "= ∞ N·m (none)"),
     ("omega_C_bounds", "the ω_C search range"),
     ("omega_Q_bounds", "the ω_Q search range"),
     ("omega_C", "ω_C"),
