@@ -409,14 +409,16 @@ _LONG_TABLE = 30
 
 
 def _columns_typst(block: Block) -> str:
-    """typst column widths: ``auto`` each, or, for a table too wide for the page, the column
-    with the longest text ``1fr`` (it wraps) and the others ``auto``."""
+    """typst column widths: ``auto`` each, or, for a table too wide for the page, ``1fr`` for
+    every column with long text (prose, long heads: they wrap, sharing the page's width) and
+    ``auto`` for the short ones (numbers)."""
     rows = [block["head"], *block["rows"]]
     widths = [max(_text_length(row[k]) for row in rows) for k in range(len(block["head"]))]
     if sum(widths) <= _WIDE:
         return str(len(widths))
-    wide = max(range(len(widths)), key=lambda k: widths[k])
-    return "(" + ", ".join("1fr" if k == wide else "auto" for k in range(len(widths))) + ")"
+    longest = max(widths)
+    long = [w > 12 or w == longest for w in widths]
+    return "(" + ", ".join("1fr" if wrap else "auto" for wrap in long) + ")"
 
 
 def _table_typst(block: Block) -> str:

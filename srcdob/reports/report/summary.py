@@ -100,7 +100,7 @@ def build_summary(ctx: Context) -> None:
         row = r.tuning.table.rows[0]
         blocks.append(
             t.p(
-                {"b": "Recommended gains. "},
+                {"b": "Recommended gains. " if _robust_recommended(ctx) else "Robust gains. "},
                 f"The robust {t.CONTROLLER_NAMES.get(r.tuning.spec.controller, '')} design for "
                 "the whole range J_L ∈ ",
                 f"{t.interval6(lo, hi)} kg·m² is ",
@@ -236,7 +236,7 @@ def comparison_table(ctx: Context) -> Block | None:
         src = f"gains:meta/comparison/{k}"
         label = t.design_name(design.controller, design.origin, t.paper_key(design.label))
         if design.origin == "tuned" and k == 0:
-            label += " (recommended)"
+            label += " (recommended)" if _robust_recommended(ctx) else " (robust row)"
         if "infeasible" in entry:
             rows.append([label, *["–"] * 7, "infeasible"])
             continue
@@ -286,3 +286,11 @@ def comparison_table(ctx: Context) -> Block | None:
         "lrrrrrrrl",
         size="small",
     )
+
+
+def _robust_recommended(ctx: Context) -> bool:
+    """Whether the robust row is what the report recommends (the design goals may recommend
+    the interpolating schedule instead)."""
+    from srcdob.reports.goal_table import recommendation
+
+    return ctx.r.tuning is None or recommendation(ctx.r.tuning).kind == "robust"
