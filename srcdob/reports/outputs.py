@@ -18,6 +18,7 @@ import numpy as np
 from srcdob.errors import InputError
 from srcdob.io import StagedOutput
 from srcdob.optimise.metrics import WORST_KEYS
+from srcdob.reports.escape import md_text
 
 if TYPE_CHECKING:
     from srcdob.analysis import BodeSet
@@ -355,14 +356,14 @@ def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
         origin = "paper" if paper_key(entry["label"]) is not None else "tuned"
         name = design_name(entry["controller"], origin, paper_key(entry["label"]))
         if "infeasible" in entry:
-            lines.append(f"| {name} | infeasible: {entry['infeasible']} |")
+            lines.append(f"| {md_text(name)} | infeasible: {md_text(str(entry['infeasible']))} |")
             continue
         cells = [
             name,
             *[fmt(entry.get(k), 4, zero=1e-6 * scale[k]) for k in keys],
             ", ".join(entry.get("violated", [])) or "none",
         ]
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append("| " + " | ".join(md_text(str(c)) for c in cells) + " |")
     lines.append("")
     lines.append("Values below 10⁻⁶ of their column's largest are shown as 0 (rounding).")
     return (
@@ -427,10 +428,10 @@ def goals_markdown(tuning: Tuning) -> str:
     head, rows = goal_rows(tuning)
     lines = ["# Design goals", ""]
     for sentence in goal_sentences(tuning):
-        lines += [sentence, ""]
-    lines.append("| " + " | ".join(head) + " |")
+        lines += [md_text(sentence), ""]
+    lines.append("| " + " | ".join(md_text(h) for h in head) + " |")
     lines.append("|" + "---|" * len(head))
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    lines += ["| " + " | ".join(md_text(c) for c in row) + " |" for row in rows]
     return "\n".join(lines) + "\n"
 
 
@@ -575,15 +576,16 @@ def certificates_markdown(certificates: CertificateSet) -> str:
         rate = (
             "not quantified (stability only)" if rate is None or not rate > 0 else f"≥ {rate:.3g}"
         )
-        lines.append(
-            f"| {r['design']} | {r['method']} | [{lo:.4g}, {hi:.4g}] | "
-            f"{'yes' if r['proven'] else 'no'} | {rate} | {r['verdict']} |"
-        )
+        cells = [
+            str(r["design"]), str(r["method"]), f"[{lo:.4g}, {hi:.4g}]",
+            "yes" if r["proven"] else "no", rate, str(r["verdict"]),
+        ]  # fmt: skip
+        lines.append("| " + " | ".join(md_text(c) for c in cells) + " |")
     lines += ["", "## Assumptions", ""]
     for method in ("continuous", "digital"):
         text = next((r["assumptions"] for r in results if r["method"] == method), None)
         if text:
-            lines += [f"**{method}**: {text}", ""]
+            lines += [f"**{method}**: {md_text(str(text))}", ""]
     return "\n".join(lines) + "\n"
 
 

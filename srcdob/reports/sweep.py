@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from srcdob.optimise.metrics import WORST_KEYS
+from srcdob.reports.escape import md_text
 from srcdob.reports.figures import FORMATS, figure_bytes
 
 if TYPE_CHECKING:
@@ -328,12 +329,14 @@ def sweep_sections(
 
 
 def sweep_markdown(sweep: Sweep, figures: Sequence[tuple[str, str]] = ()) -> str:
-    """``sweep.md``: counts, the table of the tasks, links to the figures."""
+    """``sweep.md``: counts, the table of the tasks, links to the figures (every string as
+    Markdown text, :func:`srcdob.reports.escape.md_text`: a study name or an error message
+    cannot add a column or markup)."""
     head, rows = _table(sweep_summary(sweep))
-    out = ["# Design sweep", "", *_lines(sweep_summary(sweep)), ""]
-    out.append("| " + " | ".join(head) + " |")
+    out = ["# Design sweep", "", *map(md_text, _lines(sweep_summary(sweep))), ""]
+    out.append("| " + " | ".join(map(md_text, head)) + " |")
     out.append("|" + "|".join("---" for _ in head) + "|")
-    out += ["| " + " | ".join(r) + " |" for r in rows]
+    out += ["| " + " | ".join(map(md_text, r)) + " |" for r in rows]
     out.append("")
     for stem, caption in figures:
         out += [f"![{caption}]({stem}.png)", ""]
@@ -368,11 +371,19 @@ def load_sweep_sections(folder: str | Path, field: str = "folder") -> list[dict[
         if svg.is_file():
             figures.append((stem, caption, read_text_file(svg, field, GAINS_FILE_LIMIT, "figure")))
     try:
-        return sweep_sections(summary, figures, prefix="sweep-")
+        sections = sweep_sections(summary, figures, prefix="sweep-")
     except (KeyError, TypeError, AttributeError, ValueError) as err:
         raise InputError(
             field, path.as_posix(), f"not a sweep.json of srcdob sweep ({err})"
         ) from None
+    # what a report prints, checked and its figures sanitised as the report's own
+    from srcdob.reports.report.files import FORMAT, check_report
+
+    shell = {
+        "format": FORMAT, "title": "", "subtitle": [], "date": "", "generator": "",
+        "footer": "", "timestamp": [2000, 1, 1, 0, 0, 0], "sections": sections,
+    }  # fmt: skip
+    return list(check_report(shell, field, path.as_posix())["sections"])
 
 
 def sweep_html(sweep: Sweep, figures: Sequence[tuple[str, str, str]] = ()) -> str:

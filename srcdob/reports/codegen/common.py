@@ -20,6 +20,7 @@ from srcdob.digital import (
 )
 from srcdob.optimise.tables import GainTable
 from srcdob.params import Implementation
+from srcdob.reports import escape
 from srcdob.reports.codegen.cprint import WIDTH, ascii_text
 from srcdob.reports.codegen.designs import Design
 from srcdob.reports.codegen.numbers import c_literal
@@ -117,22 +118,9 @@ class Names:
         return f"{self.base}_{what}"
 
 
-def c_string(text: str) -> str:
-    out = []
-    for byte in text.encode("utf-8"):
-        char = chr(byte)
-        if char in '"\\':
-            out.append("\\" + char)
-        elif 32 <= byte < 127 and char != "?":  # "?" could start a trigraph
-            out.append(char)
-        else:
-            out.append(f"\\{byte:03o}")
-    return '"' + "".join(out) + '"'
-
-
-def plain(text: str) -> str:
-    """A user's text (a study name) in a C comment: ASCII, anything else as '?'."""
-    return "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in text).replace("*/", "* /")
+# a user's text in a C string literal or comment: the one escaping of srcdob.reports.escape
+c_string = escape.c_string
+plain = escape.c_comment
 
 
 def _paragraphs(lines: Sequence[str]) -> list[tuple[str, bool]]:

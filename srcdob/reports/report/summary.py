@@ -97,10 +97,13 @@ def build_summary(ctx: Context) -> None:
         )
         blocks.append(t.ul([[t.tuner_text(line)] for line in rest]))
     if r.tuning is not None and ctx.gains is not None:
+        from srcdob.reports.report.goals import which_gains
+
+        blocks += which_gains(ctx)
         row = r.tuning.table.rows[0]
         blocks.append(
             t.p(
-                {"b": "Recommended gains. " if _robust_recommended(ctx) else "Robust gains. "},
+                {"b": "The robust design. "},
                 f"The robust {t.CONTROLLER_NAMES.get(r.tuning.spec.controller, '')} design for "
                 "the whole range J_L ∈ ",
                 f"{t.interval6(lo, hi)} kg·m² is ",
@@ -202,7 +205,7 @@ def recommended_table(ctx: Context) -> Block:
     return t.table(
         "recommended",
         [
-            "Recommended gains: the robust row for the whole range, then the schedule (C_FB "
+            "Gain sets: the robust row for the whole range, then the schedule bins (C_FB "
             "gains at 4 significant digits: ",
             t.sec("gains"),
             " has the digits for firmware; Ms and PM worst case over each row's range).",
