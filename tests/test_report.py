@@ -10,9 +10,12 @@ from __future__ import annotations
 import base64
 import contextlib
 import dataclasses
+import html.parser
 import io
 import json
+import math
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -26,6 +29,7 @@ from srcdob.io import dumps_json
 from srcdob.params import load_study, parse_study
 from srcdob.pipeline import StudyResults, run_study
 from srcdob.reports import report as rep
+from srcdob.reports.report.text import number
 
 KNEE = Path(__file__).parents[1] / "srcdob" / "data" / "knee.toml"
 EPOCH = 1_700_000_000  # 2023-11-14 22:13:20 UTC
@@ -149,7 +153,8 @@ def test_html_numbers_equal_the_output_files(built: Built) -> None:
         node: Any = built.files[name]
         for key in path.split("/"):
             node = node[int(key)] if isinstance(node, list) else node[key]
-        assert value == node, src
+        # the JSON files write ±∞ and NaN as strings
+        assert value == number(node) or (math.isnan(value) and math.isnan(number(node))), src
         digits = rep.fmt(node, 3, zeros=True), rep.fmt(node, 4), rep.fmt(node, 6)
         assert shown.strip() in digits, (src, shown, digits)
     built.files["gains"]["rows"][0]
@@ -167,7 +172,7 @@ def test_summary_comes_first_and_says_what_matters(built: Built) -> None:
     assert rep.fmt(row.omega_Q) in text
     assert "What binds" in text
     assert "Certificates" in text
-    for label in ("paper, section IV", "tuned pid+dob", "paper (ωC = 30·2π"):
+    for label in ("SRC+SRCDOB, paper §IV", "PID+DOB, tuned", "PID+DOB, paper §IV"):
         assert label in text, label
     # neighbouring bins far apart are said in words (the default goals keep them together)
     jumps = built.results.tuning.table.meta.get("schedule_jumps", [])  # type: ignore[union-attr]
@@ -440,7 +445,7 @@ def test_pdf_embeds_vector_figures(built: Built) -> None:
             xobjects = xobjects.get_object()
             forms += sum(xobjects[k].get_object().get("/Subtype") == "/Form" for k in xobjects)
     figures = sum(b["type"] == "fig" for s in built.data["sections"] for b in s["blocks"])
-    assert figures == 10  # the analysis and simulation figures and the goals' trade-off front
+    assert figures == 15  # the 14 of the sections and the goals' trade-off front
     assert forms == figures
 
 
@@ -560,3 +565,403 @@ def test_progress_bars_on_a_terminal_lines_elsewhere_nothing_when_quiet() -> Non
     ]
     assert quiet_tty.getvalue() == ""
     assert quiet_pipe.getvalue() == ""
+
+
+# ---------------------------------------------------------------------------------------------
+# what a reader reads: vocabulary, numbers, captions, links, the true plant
+
+
+class _Prose(html.parser.HTMLParser):
+    """The text of an HTML page outside mathematics, code, preformatted text, SVG and CSS."""
+
+    SKIP = frozenset({"math", "code", "pre", "svg", "style", "title", "script"})
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.depth = 0
+        self.parts: list[str] = []
+
+    def handle_starttag(self, tag: str, attrs: Any) -> None:
+        if tag in self.SKIP:
+            self.depth += 1
+
+    def handle_endtag(self, tag: str) -> None:
+        if tag in self.SKIP:
+            self.depth -= 1
+
+    def handle_data(self, data: str) -> None:
+        if self.depth == 0:
+            self.parts.append(data)
+
+
+def _prose(page: str) -> str:
+    parser = _Prose()
+    parser.feed(page)
+    return " ".join(parser.parts)
+
+
+# file names a reader is pointed to (tuning/gains.json), not module paths
+_FILES = re.compile(r"\b[\w/.-]+\.(?:json|csv|md|h|c|tex|toml|html|pdf|png|svg|txt)\b")
+_INTERNAL = {
+    "snake_case or raw subscript": re.compile(r"\w_\w|_\{|\b_"),
+    "raw superscript": re.compile(r"\w\^|\^\{"),
+    "Python literal": re.compile(r"\b(?:True|False|None)\b"),
+    "dotted module path": re.compile(r"\b[a-z][a-z0-9]*(?:\.[a-z_][a-z0-9_]*){2,}\b"),
+    "module path": re.compile(r"\b(?:srcdob|optimise|symbolic|pipeline|meta)\.[a-z_]+"),
+    "lower-case controller key": re.compile(r"\b(?:src|pid)\+(?:srcdob|dob)\b"),
+}
+
+
+def internal_names(text: str) -> list[tuple[str, str]]:
+    """What a reader should not meet in ``text``: (kind, the offending text) pairs."""
+    text = _FILES.sub(" ", text)
+    found = []
+    for kind, pattern in _INTERNAL.items():
+        for match in pattern.finditer(text):
+            found.append((kind, text[max(0, match.start() - 30) : match.end() + 30]))
+    return found
+
+
+def test_the_internal_names_check_finds_what_it_should() -> None:
+    bad = (
+        "see optimise.config.sampling_defaults; omega_Q_bounds.lo; (verified correction: True);"
+        " θ_L^ref; plant-solves-eom src+srcdob"
+    )
+    kinds = {kind for kind, _ in internal_names(bad)}
+    assert kinds >= {
+        "snake_case or raw subscript",
+        "raw superscript",
+        "Python literal",
+        "dotted module path",
+        "module path",
+        "lower-case controller key",
+    }
+    assert internal_names("see tuning/gains.json and report.html.") == []
+
+
+def test_no_internal_names_in_the_text_or_the_figures(built: Built) -> None:
+    """The HTML's text (outside MathML, code and the study file) and every figure's texts
+    (outside mathtext $…$) hold no identifier, dict key, check id, Python literal, raw _ or ^,
+    or module path."""
+    found = internal_names(_prose(built.html))
+    assert found == [], found[:10]
+    figures = [b for s in built.data["sections"] for b in s["blocks"] if b["type"] == "fig"]
+    assert len(figures) >= 14
+    for block in figures:
+        assert block["texts"], block["id"]
+        for text in block["texts"]:
+            plain = re.sub(r"\$[^$]*\$", " ", text)
+            assert internal_names(plain) == [], (block["id"], text)
+    # the PDF's text too (figures are vector paths there, the text is the same as the HTML's)
+    assert "True" not in _pdf_text(built.pdf).replace("True plant", "")
+
+
+def test_designs_are_named_with_whose_gains(built: Built) -> None:
+    text = _prose(built.html)
+    for name in (
+        "SRC+SRCDOB, tuned",
+        "SRC+SRCDOB, paper §IV",
+        "PID+DOB, paper §IV",
+        "PID+DOB, tuned",
+    ):
+        assert name in text, name
+    legends = [t for s in built.data["sections"] for b in s["blocks"] if b["type"] == "fig"
+               for t in b["texts"]]  # fmt: skip
+    assert any(t.startswith("SRC+SRCDOB, tuned") for t in legends)
+    assert any(t.startswith("SRC+SRCDOB, paper §IV") for t in legends)
+
+
+def _caption(built: Built, ident: str) -> str:
+    block = next(b for s in built.data["sections"] for b in s["blocks"] if b.get("id") == ident)
+    return "".join(r if isinstance(r, str) else "" for r in block["caption"])
+
+
+def _slope(curve: Any) -> float:
+    """dB per decade over the lowest decade, fitted here (independently of the report)."""
+    import numpy as np
+
+    w = curve.omega
+    inside = w <= 10 * w[0]
+    mag = 20 * np.log10(np.abs(curve.response[inside]))
+    return float(np.polyfit(np.log10(w[inside]), mag, 1)[0])
+
+
+def test_captions_state_the_slopes_of_their_curves(built: Built) -> None:
+    """Figs. 4–5 (S_M, S_L): every low-frequency slope a caption states is the slope of the
+    curve it names (to the dB/decade it is rounded to)."""
+    assert built.results.tuned is not None
+    assert built.results.tuned.sensitivities is not None
+    names = {
+        "tuned src+srcdob": "SRC+SRCDOB, tuned",
+        "src+srcdob": "SRC+SRCDOB, paper §IV",
+        "pid+dob": "PID+DOB, paper §IV",
+    }
+    for ident, data in zip(("fig-sm", "fig-sl"), built.results.tuned.sensitivities, strict=True):
+        caption = _caption(built, ident)
+        stated = {
+            m[1]: float(m[2].replace("−", "-"))
+            for m in re.finditer(r"((?:SRC\+SRCDOB|PID\+DOB), [^:;]+?): (−?\d+) dB/decade", caption)
+        }
+        assert len(stated) == len(data.curves), (ident, stated)
+        for c in data.curves:
+            loop = "digital" if c.discrete else "continuous"
+            assert abs(stated[f"{names[c.group]}, {loop}"] - _slope(c)) <= 0.51, (ident, c.label)
+    # what the paper's Fig. 10 caption says: ∝ s (PID+DOB), ∝ s² (continuous SRC+SRCDOB)
+    s_l = built.results.tuned.sensitivities[1]
+    assert abs(_slope(s_l.curve("pid+dob (continuous)")) - 20) < 2
+    assert abs(_slope(s_l.curve("src+srcdob (continuous)")) - 40) < 2
+    assert "meets a floor" in _caption(built, "fig-sl")  # why the digital one rises at 20 dB/dec
+
+
+def test_every_link_names_the_number_of_its_target(built: Built) -> None:
+    doc = _parse(built.html)
+    numbers = {}
+    for section in doc.iter("section"):
+        heading = next(e for e in section if e.tag in ("h2", "h3"))
+        numbers[section.get("id")] = _text(heading.find("span"))
+    for a in doc.iter("a"):
+        target = a.get("href")[1:]
+        text = _text(a)
+        if text.startswith("section "):
+            assert text == f"section {numbers[target]}", (target, text)
+    assert "section {}" not in built.html
+    with pytest.raises(ValueError, match="does not hold"):
+        rep.render_html({**built.data, "sections": [
+            {"id": "a", "title": "A", "level": 1,
+             "blocks": [{"type": "p", "content": [{"ref": "nowhere", "t": "section {}"}]}]}
+        ]})  # fmt: skip
+
+
+def test_numbers_at_their_precision(built: Built) -> None:
+    """Rounding noise prints as 0 (the steady error of SRC+SRCDOB after steps, ~1e-12 rad),
+    no table cell of prose has more than 6 significant digits, and the margins tables 3."""
+    doc = _parse(built.html)
+    table = next(t for t in doc.iter("table") if t.get("id") == "simulation-table")
+    rows = [[_text(c) for c in tr.iter("td")] for tr in table.iter("tr")][1:]
+    src_steps = [r for r in rows if r[0] in ("motor step", "load step") and r[1].startswith("SRC")]
+    assert src_steps
+    assert all(r[2] == "0" for r in src_steps), src_steps
+    pid_load = next(r for r in rows if r[0] == "load step" and r[1].startswith("PID+DOB, paper"))
+    assert pid_load[2] == "7.94"  # d_L/(n²K): the belt's deflection, in mrad
+    text = _prose(built.html)
+    significant = [(m, len(m.replace(".", "").lstrip("0"))) for m in re.findall(r"\d+\.\d+", text)]
+    assert max(n for _, n in significant) <= 6, [m for m, n in significant if n > 6]
+    summary = _prose(built.html.split('<section id="plant">')[0])
+    assert "0.0979" in summary
+    assert "0.0978987" not in summary  # warnings quote J_L at 4 digits
+    for ident in ("margins-true", "margins-range", "comparison"):
+        cells = [_text(c) for t in doc.iter("table") if t.get("id") == ident for c in t.iter("td")]
+        digits = [re.sub(r"[^\d]", "", c.split("×")[0]).lstrip("0") for c in cells]
+        assert all(len(d) <= 4 for d in digits), (ident, cells)
+
+
+def test_margins_say_which_loop_and_ms_covers_the_whole_axis(built: Built) -> None:
+    """Both margins tables give the gain margin in either direction; Ms ≥ 1 for every loop,
+    the ideal continuous SRC+SRCDOB loop reaching its peak 1 as ω → ∞ (|S| < 1 everywhere
+    before), and the caption says so."""
+    import numpy as np
+
+    from srcdob.loops import loop_transfer
+
+    summary = built.files["summary"]
+    for name, per_loop in summary["margins"].items():
+        for loop, m in per_loop.items():
+            assert number(m["Ms"]) >= 1.0, (name, loop)
+    m = summary["margins"]["src+srcdob"]["continuous"]
+    assert number(m["Ms"]) == 1.0
+    assert number(m["Ms_freq"]) == math.inf
+    analysis = built.results.analysis
+    assert analysis is not None
+    ctrl = analysis.controllers["src+srcdob"]
+    w = np.geomspace(1e-2, 1e7, 20000)
+    S = 1 / (1 + loop_transfer(ctrl, analysis.true_plant, None).freqresp(w)[0, 0])
+    assert np.max(np.abs(S)) < 1
+    assert abs(abs(S[-1]) - 1) < 1e-3
+    caption = _caption(built, "margins-true")
+    assert "GM+" in caption
+    assert "GM−" in caption
+    assert "either direction" in caption
+    assert "Ms = 1 at ∞" in caption
+    assert "min(GM+, −GM−)" in _caption(built, "margins-range")
+
+
+def test_the_true_plant_is_stated(built: Built) -> None:
+    """The knee's range [0.05, 0.3] holds 2·J_Ln = 0.2: the paper's true plant, said where
+    single-plant results are shown; no sentence quotes Table I's frequencies as the study's."""
+    text = _prose(built.html)
+    assert text.count("the paper's (section IV), which lies inside the study's range") >= 3
+    assert "0.2 kg·m²" in text
+    # the study's own resonance, at 4 digits (67.04 Hz); Table I's 67.0 Hz only in the errata,
+    # where the paper is quoted as such
+    before = _prose(built.html.split('<section id="errata">')[0])
+    assert "67.04 Hz" in before
+    assert "67.0 Hz" not in before
+
+
+@pytest.mark.skipif(shutil.which("pdftotext") is None, reason="poppler-utils not installed")
+def test_pdf_text_stays_inside_the_page(built: Built, tmp_path: Path) -> None:
+    """No word of the PDF runs past the right margin (a table wider than the page) and no
+    page is more than half empty before the last page of a section."""
+    (tmp_path / "r.pdf").write_bytes(built.pdf)
+    out = subprocess.run(
+        ["pdftotext", "-bbox", str(tmp_path / "r.pdf"), "-"],
+        capture_output=True, text=True, check=True,
+    ).stdout  # fmt: skip
+    pages = re.findall(r'<page width="([\d.]+)" height="([\d.]+)">(.*?)</page>', out, re.S)
+    assert pages
+    for k, (width, _height, body) in enumerate(pages, start=1):
+        right = [float(x) for x in re.findall(r'xMax="([\d.]+)"', body)]
+        assert max(right, default=0) <= float(width) - 0.5 * 28.35, (k, max(right))
+
+
+def test_a_robot_report_prints_the_derivation_once_and_its_links_resolve(
+    built: Built, tmp_path: Path
+) -> None:
+    """Two joints with the same derivation: it is printed once, before the joints, and every
+    link of a joint's text (to the errata, its own gain tables, …) names the section number
+    of the combined document."""
+    from srcdob.reports.robot import robot_report_data, robot_summary
+    from srcdob.robot import load_robot
+
+    knee = KNEE.read_text("utf-8")
+    body = knee[knee.index("[plant]") : knee.index("[implementation]")].replace(
+        "[plant]", "[joint.plant]"
+    )
+    rng = knee[knee.index("[uncertainty]") : knee.index("[implementation]")]
+    body = body.replace(rng, "") + rng.replace("[uncertainty]", "[joint.uncertainty]")
+    text = (
+        'name = "pair"\n[implementation]\nsample_time = 1e-4\ndelay_samples = 1\n'
+        f'[[joint]]\nname = "a"\n{body}\n[[joint]]\nname = "b"\n{body}\n'
+    )
+    path = tmp_path / "pair.toml"
+    path.write_text(text, encoding="utf-8")
+    robot = load_robot(path)
+    summary = robot_summary(robot, [built.results, built.results])
+    data = robot_report_data(
+        robot,
+        summary,
+        [("a", built.data), ("b", built.data)],
+        robot_text=text,
+        source=str(path),
+        command="srcdob run",
+    )
+    ids = [s["id"] for s in data["sections"]]
+    for shared in ("derivation", "verification", "errata"):
+        assert ids.count(shared) == 1, shared
+        assert f"a--{shared}" not in ids
+        assert f"b--{shared}" not in ids
+    assert ids.index("errata") < ids.index("a--summary")
+    doc = _parse(rep.render_html(data))
+    numbers = {
+        s.get("id"): _text(next(e for e in s if e.tag in ("h2", "h3")).find("span"))
+        for s in doc.iter("section")
+    }
+    links = 0
+    for a in doc.iter("a"):
+        target, shown = a.get("href")[1:], _text(a)
+        if shown.startswith("section "):
+            assert shown == f"section {numbers[target]}", (target, shown)
+            links += 1
+    assert links >= 8
+    # b's summary links to the one errata section and to its own gain tables
+    b_summary = next(s for s in doc.iter("section") if s.get("id") == "b--summary")
+    targets = {a.get("href")[1:] for a in b_summary.iter("a")}
+    assert "errata" in targets
+    assert "b--gains" in targets
+
+
+def test_the_shipped_derivation_display_is_current(built: Built) -> None:
+    """The derivation section ships typeset (a second of sympy factoring saved in every
+    report); it is exactly what the printers make of this derivation, and a different
+    derivation is typeset afresh."""
+    import sympy as sp
+
+    from srcdob.reports.report import derivation
+
+    d = built.results.derivation
+    assert d is not None
+    shipped = derivation.shipped_sections(d)
+    assert shipped is not None, (
+        "the shipped derivation display is out of date: run "
+        'python -c "import srcdob.reports.report.derivation as d; d.regenerate()"'
+    )
+    assert json.loads(json.dumps(derivation.derivation_sections(d))) == shipped
+    other = dataclasses.replace(
+        d,
+        expressions=(
+            dataclasses.replace(d.expressions[0], expr=d.expressions[0].expr + sp.Symbol("x")),
+            *d.expressions[1:],
+        ),
+    )
+    assert derivation.shipped_sections(other) is None
+
+
+def test_digital_and_continuous_phases_are_read_on_the_same_branch(built: Built) -> None:
+    """In every Bode figure of the report, a digital curve and the continuous curve of the
+    same loop start within half a turn of each other (they differ by what sampling changes,
+    not by whole turns of unwrapping)."""
+    import numpy as np
+
+    from srcdob.reports.figures import bode_figure
+
+    assert built.results.tuned is not None
+    assert built.results.tuned.sensitivities is not None
+    assert built.results.analysis is not None
+    sets = [*built.results.tuned.sensitivities, *built.results.analysis.bode[:3]]
+    pairs = 0
+    for data in sets:
+        lines = {line.get_label(): line for line in bode_figure(data).axes[1].get_lines()}
+        for c in data.curves:
+            if not c.discrete:
+                continue
+            partner = next((d for d in data.curves if d.group == c.group and not d.discrete), None)
+            if partner is None:
+                continue
+            a = float(np.asarray(lines[c.label].get_ydata())[0])
+            b = float(np.asarray(lines[partner.label].get_ydata())[0])
+            assert abs(a - b) < 180, (data.key, c.label, a, b)
+            pairs += 1
+    assert pairs >= 8
+
+
+def test_the_gains_section_names_the_generated_files_in_words(built: Built) -> None:
+    """With the C library srcdob run writes (codegen/), the files' descriptions name the
+    controllers and show identifiers and compiler flags as code."""
+    from srcdob.reports.codegen.library import generate
+    from srcdob.reports.report import gains
+    from srcdob.reports.report.context import Context
+
+    assert built.results.tuning is not None
+    library = generate(built.results.tuning.table, check=False)
+    ctx = Context(built.results, library)
+    gains.build_gains(ctx)
+    section = rep.roundtrip({"format": rep.FORMAT, "sections": ctx.sections})["sections"]
+    page = rep.render_html({**built.data, "sections": section})
+    found = internal_names(_prose(page))
+    assert found == [], found[:5]
+    assert "codegen/srcdob_src_srcdob.c" in page  # as code
+
+
+def test_pdf_tables_start_on_the_page_of_their_caption(built: Built) -> None:
+    """Every table's caption ("Table k:") is on the page where the table's header is."""
+    pypdf = pytest.importorskip("pypdf")
+    reader = pypdf.PdfReader(io.BytesIO(built.pdf))
+    pages = [p.extract_text().replace("\xa0", " ") for p in reader.pages]
+    tables = [b for s in built.data["sections"] for b in s["blocks"] if b["type"] == "table"]
+    for k, block in enumerate(tables, start=1):
+        where = [i for i, text in enumerate(pages) if f"Table {k}:" in text]
+        assert len(where) == 1, (k, block["id"], where)
+        text = pages[where[0]]
+        after = text[text.index(f"Table {k}:") :]
+        # the header row: the first word of each plain head cell, in order
+        words = [
+            c[0].split()[0]
+            for c in block["head"]
+            if isinstance(c, list) and len(c) == 1 and isinstance(c[0], str) and c[0].strip()
+        ]
+        if len(words) >= 2:
+            # past the caption's own words, the header's words in order, close together
+            caption = "".join(r for r in block["caption"] if isinstance(r, str))
+            rest = after[int(0.8 * len(caption)) :]
+            pattern = r"[\s\S]{0,160}?".join(re.escape(w) for w in words)
+            assert re.search(pattern, rest[:1500]), (k, block["id"], words)

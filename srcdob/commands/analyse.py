@@ -41,13 +41,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from srcdob.pipeline import analyse_study
+    from srcdob.pipeline import analyse_study, true_plant_rule
     from srcdob.reports.outputs import analysis_text, unstable_analysis_text, write_analysis
 
     study = study_from_args(args)
     ctrls, notes = controllers_from_args(args, study)
     factor = true_JL_factor_from_args(args)
-    plant_for(study, "--true-JL-factor", factor, J_L=factor * study.plant.J_L)
+    plant_for(study, "--true-JL-factor", factor, J_L=true_plant_rule(study, factor)[0])
     formats = formats_from_args(args)
     integer(
         "--sweep-points", args.sweep_points, minimum=2, maximum=MAX_SWEEP_POINTS,

@@ -115,14 +115,14 @@ def _scenarios(args: argparse.Namespace, impl: Implementation) -> list[Scenario]
 
 
 def run(args: argparse.Namespace) -> int:
-    from srcdob.pipeline import simulate_study
+    from srcdob.pipeline import simulate_study, true_plant_rule
     from srcdob.reports.outputs import simulation_text, write_simulation
 
     study = study_from_args(args)
     impl = _implementation(args, study)
     ctrls, notes = controllers_from_args(args, study)
     factor = true_JL_factor_from_args(args)
-    plant_for(study, "--true-JL-factor", factor, J_L=factor * study.plant.J_L)
+    plant_for(study, "--true-JL-factor", factor, J_L=true_plant_rule(study, factor)[0])
     scenarios = _scenarios(args, impl)
     formats = formats_from_args(args)
     simulation = simulate_study(

@@ -36,7 +36,7 @@ from srcdob.reports.escape import html_text, typst_string
 from srcdob.reports.maths import to_mathml, to_typst
 from srcdob.reports.sanitise import sanitise_svg
 
-__all__ = ["Block", "Inline", "to_html", "to_typst_source", "typst_string"]
+__all__ = ["Block", "Inline", "resolve_links", "to_html", "to_typst_source", "typst_string"]
 
 Block = dict[str, Any]
 Inline = list[Any]
@@ -149,7 +149,8 @@ def _cell_html(cell: Any, tag: str, align: str) -> str:
     if isinstance(cell, dict) and "c" in cell:
         attrs = f' class="{align}"'
         if "v" in cell:
-            attrs += f' data-value="{_e(repr(cell["v"]))}"'
+            value = cell["v"]
+            attrs += f' data-value="{_e(value if isinstance(value, str) else repr(value))}"'
         if "src" in cell:
             attrs += f' data-src="{_e(cell["src"])}"'
         return f"<{tag}{attrs}>{_inline_html(cell['c'])}</{tag}>"
@@ -205,8 +206,11 @@ def _block_html(block: Block, counters: dict[str, int]) -> str:
         return _table_html(block, counters["table"])
     if kind == "fig":
         counters["figure"] += 1
+        svg = _svg_inline(block["svg"])
+        if block.get("label") and svg.startswith("<svg "):
+            svg = f'<svg role="img" aria-label="{_e(block["label"])}" ' + svg[5:]
         return (
-            f'<figure id="{_e(block["id"])}">{_svg_inline(block["svg"])}'
+            f'<figure id="{_e(block["id"])}">{svg}'
             f'<figcaption><span class="label">Figure {counters["figure"]}.</span> '
             f"{_inline_html(block['caption'])}</figcaption></figure>"
         )
@@ -225,9 +229,49 @@ def _numbers(sections: Sequence[Mapping[str, Any]]) -> list[str]:
     return out
 
 
+def _labels(report: Mapping[str, Any]) -> dict[str, str]:
+    """The number of every section, table and figure by id, as both printers number them."""
+    labels = dict(
+        zip(
+            (section["id"] for section in report["sections"]),
+            _numbers(report["sections"]),
+            strict=True,
+        )
+    )
+    counters = {"table": 0, "fig": 0}
+    for section in report["sections"]:
+        for block in section["blocks"]:
+            if block["type"] in counters:
+                counters[block["type"]] += 1
+                labels[block["id"]] = str(counters[block["type"]])
+    return labels
+
+
+def _resolved(node: Any, labels: Mapping[str, str]) -> Any:
+    if isinstance(node, list):
+        return [_resolved(n, labels) for n in node]
+    if isinstance(node, dict):
+        if "ref" in node and "t" in node and isinstance(node["t"], str):
+            if node["ref"] not in labels:
+                raise ValueError(f"a link to {node['ref']!r}, which the report does not hold")
+            return {**node, "t": node["t"].replace("{}", labels[node["ref"]])}
+        return {k: v if k in ("svg", "m", "dm") else _resolved(v, labels) for k, v in node.items()}
+    return node
+
+
+def resolve_links(report: Mapping[str, Any]) -> dict[str, Any]:
+    """The report with ``{}`` in the text of each link (``{"ref": id, "t": "section {}"}``)
+    replaced by the number of its target, so that links say "section 9" or "Table 3" in the
+    document they are in (a robot report numbers a joint's sections differently from the
+    joint's own report). A link to an id the report does not hold is an error."""
+    labels = _labels(report)
+    return {**report, "sections": _resolved(report["sections"], labels)}
+
+
 def to_html(report: Mapping[str, Any]) -> str:
     """One self-contained HTML5 file: inline CSS, SVG and MathML; no script, no external
     resource of any kind."""
+    report = resolve_links(report)
     title = report["title"]
     numbers = _numbers(report["sections"])
     toc = []
@@ -273,7 +317,7 @@ _TYPST_PREAMBLE = """#set page(paper: "a4", margin: (x: 2cm, top: 2.2cm, bottom:
 #set heading(numbering: "1.1")
 #show heading.where(level: 1): it => { pagebreak(weak: true); v(0.4em); it; v(0.3em) }
 #show heading: set block(above: 1.3em, below: 0.7em)
-#show figure: set block(breakable: true)
+#show figure.where(kind: table): set block(breakable: true)
 #show figure.where(kind: table): set figure.caption(position: top)
 #show figure.caption: set text(size: 9pt)
 #show figure.caption: set align(left)
@@ -320,8 +364,45 @@ def _cell_typst(cell: Any) -> str:
 _ALIGN = {"l": "left", "r": "right", "c": "center"}
 
 
+def _text_length(cell: Any) -> int:
+    content = cell["c"] if isinstance(cell, dict) and "c" in cell else cell
+    if isinstance(content, str):
+        return len(content)
+    total = 0
+    for run in content if isinstance(content, list) else []:
+        if isinstance(run, str):
+            total += len(run)
+        elif isinstance(run, dict):
+            total += len(str(run.get("b", run.get("code", run.get("t", ""))))) + (
+                4 if "m" in run else 0
+            )
+    return total
+
+
+# a table whose columns together hold more characters than this in a row is set to the page
+# width, its longest column (prose) wrapping
+_WIDE = 95
+# tables with more rows than this may break across pages (their header repeats); shorter
+# ones (every table of a single study's report: the errata have 27 rows) stay whole, with
+# their caption: typst would otherwise leave a caption alone at a page's foot
+_LONG_TABLE = 30
+
+
+def _columns_typst(block: Block) -> str:
+    """typst column widths: ``auto`` each, or, for a table too wide for the page, ``1fr`` for
+    every column with long text (prose, long heads: they wrap, sharing the page's width) and
+    ``auto`` for the short ones (numbers)."""
+    rows = [block["head"], *block["rows"]]
+    widths = [max(_text_length(row[k]) for row in rows) for k in range(len(block["head"]))]
+    if sum(widths) <= _WIDE:
+        return str(len(widths))
+    longest = max(widths)
+    long = [w > 12 or w == longest for w in widths]
+    return "(" + ", ".join("1fr" if wrap else "auto" for wrap in long) + ")"
+
+
 def _table_typst(block: Block) -> str:
-    cols = len(block["head"])
+    cols = _columns_typst(block)
     align = ", ".join(f"{_ALIGN[a]} + horizon" for a in block["align"])
     rows = [
         "table.hline(stroke: 0.9pt)",
@@ -333,11 +414,15 @@ def _table_typst(block: Block) -> str:
     rows.append("table.hline(stroke: 0.9pt)")
     size = "7.5pt" if block.get("size") == "small" else "9pt"
     body = ",\n    ".join(rows)
-    return (
+    table = (
         f"#figure(kind: table, caption: [{_inline_typst(block['caption'])}],\n"
         f"  text(size: {size})[#table(columns: {cols}, align: ({align},),\n    {body})]"
         f") <{block['id']}>"
     )
+    if len(block["rows"]) > _LONG_TABLE:
+        return table
+    # a short table stays whole, its caption with it
+    return f"#block(breakable: false, width: 100%)[{table}]"
 
 
 def _block_typst(block: Block, figures: dict[str, str]) -> str:
@@ -370,13 +455,34 @@ def _block_typst(block: Block, figures: dict[str, str]) -> str:
         name = f"{block['id']}.svg"
         figures[name] = sanitise_svg(block["svg"])
         caption = _inline_typst(block["caption"])
-        return f'#figure(image("{name}", width: 86%), caption: [{caption}]) <{block["id"]}>'
+        # in the flow, beside its text (a float may land above its own heading), and at most
+        # 10.5 cm tall, so that two share a page and a figure that does not fit leaves little
+        return (
+            f'#figure(image("{name}", width: {_figure_width(block["svg"])}), '
+            f"caption: [{caption}]) <{block['id']}>"
+        )
     raise ValueError(f"unknown block type {kind!r}")
+
+
+_FIGURE_HEIGHT_CM = 10.5
+_TEXT_WIDTH_CM = 17.0
+
+
+def _figure_width(svg: str) -> str:
+    """The width of a figure in the PDF: 86 % of the text width, less for a tall figure so
+    that it is at most :data:`_FIGURE_HEIGHT_CM` high."""
+    match = re.search(r'<svg[^>]*\bwidth="([\d.]+)pt"[^>]*\bheight="([\d.]+)pt"', svg)
+    if match is None:
+        return "86%"
+    aspect = float(match[2]) / float(match[1])
+    width = min(0.86 * _TEXT_WIDTH_CM, _FIGURE_HEIGHT_CM / aspect)
+    return f"{width:.2f}cm"
 
 
 def to_typst_source(report: Mapping[str, Any], date: Sequence[int]) -> tuple[str, dict[str, str]]:
     """The typst source of the PDF and the figure files it reads (name → SVG text).
     ``date``: year, month, day, hour, minute, second (UTC) of the document."""
+    report = resolve_links(report)
     figures: dict[str, str] = {}
     y, mo, d, h, mi, s = date
     lines = [

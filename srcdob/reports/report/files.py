@@ -83,6 +83,8 @@ _BLOCKS: dict[str, tuple[str, ...]] = {
     "table": ("id", "caption", "head", "rows", "align", "size"),
     "fig": ("id", "svg", "caption"),
 }
+# keys a block may have besides those: a figure's own texts and its label for screen readers
+_OPTIONAL: dict[str, tuple[str, ...]] = {"fig": ("texts", "label")}
 _RUNS = (("m",), ("dm",), ("b",), ("code",), ("ref", "t"))
 _IDENT = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.:-]{0,199}")  # a typst label and a file name
 _NUMBER = re.compile(r"[0-9]{1,30}(\.[0-9]{1,30})?(e[+-]?[0-9]{1,3})?")
@@ -114,11 +116,13 @@ class _Checker:
             raise _Invalid(where, "holds a lone surrogate (no UTF-8 file can)") from None
         return value
 
-    def table(self, where: str, value: Any, keys: tuple[str, ...]) -> dict[str, Any]:
+    def table(
+        self, where: str, value: Any, keys: tuple[str, ...], optional: tuple[str, ...] = ()
+    ) -> dict[str, Any]:
         if not isinstance(value, dict):
             raise _Invalid(where, f"must be an object with keys {', '.join(keys)}")
-        if sorted(value) != sorted(keys):
-            extra = sorted(set(value) - set(keys)) or sorted(set(keys) - set(value))
+        if not set(keys) <= set(value) <= set(keys) | set(optional):
+            extra = sorted(set(value) - set(keys) - set(optional)) or sorted(set(keys) - set(value))
             raise _Invalid(where, f"must have the keys {', '.join(keys)} (not {extra[0]!r})")
         return value
 
@@ -212,7 +216,7 @@ class _Checker:
         kind = value.get("type") if isinstance(value, dict) else None
         if not isinstance(kind, str) or kind not in _BLOCKS:
             raise _Invalid(f"{where}.type", f"must be one of {', '.join(_BLOCKS)}")
-        block = self.table(where, value, ("type", *_BLOCKS[kind]))
+        block = self.table(where, value, ("type", *_BLOCKS[kind]), _OPTIONAL.get(kind, ()))
         out: dict[str, Any] = {"type": kind}
         if kind in ("table", "fig"):
             out["id"] = self.ident(f"{where}.id", block["id"], define=True)
@@ -238,6 +242,11 @@ class _Checker:
         elif kind == "fig":
             svg = self.text(f"{where}.svg", block["svg"])
             out["svg"] = sanitise_svg(svg, f"{where}.svg")
+            if "texts" in block:
+                texts = self.items(f"{where}.texts", block["texts"])
+                out["texts"] = [self.text(f"{where}.texts[{k}]", x) for k, x in enumerate(texts)]
+            if "label" in block:
+                out["label"] = self.text(f"{where}.label", block["label"])
         return out
 
     def _table_body(self, where: str, block: dict[str, Any]) -> dict[str, Any]:
