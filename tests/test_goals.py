@@ -159,7 +159,7 @@ def test_a_bin_anchored_on_the_noise_limit_is_tuned() -> None:
     bin is tuned within the limit (it used to fail as infeasible after three rounds that moved
     the limit by 1e-5 each)."""
     from srcdob.params import parse_study
-    from srcdob.pipeline.tune import check_study
+    from srcdob.pipeline._common import check_study
 
     hip = parse_study(
         {
