@@ -2,7 +2,8 @@
 real HTML parser, headless Chromium, poppler and pypdf; the infeasible study; escaping; the
 ``srcdob report`` command.
 
-The default study runs once per module (``run_study``, ~15 s); every test reuses it.
+The default study runs once per test session (the ``default_results`` fixture of
+tests/conftest.py); every test reuses it.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import pytest
 
 from srcdob.cli import main
 from srcdob.io import dumps_json
-from srcdob.params import load_study, parse_study
+from srcdob.params import parse_study
 from srcdob.pipeline import StudyResults, run_study
 from srcdob.reports import report as rep
 
@@ -54,8 +55,8 @@ class Built:
 
 
 @pytest.fixture(scope="module")
-def built() -> Built:
-    results = run_study(load_study(None))
+def built(default_results: StudyResults) -> Built:
+    results = default_results
     extras = rep.complete(results)
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("SOURCE_DATE_EPOCH", str(EPOCH))

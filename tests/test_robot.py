@@ -297,6 +297,7 @@ def _files(root: Path) -> dict[str, bytes]:
     }
 
 
+@pytest.mark.slow
 def test_joints_in_parallel_equal_one_after_another(tuned: Path, tmp_path: Path) -> None:
     """The fixture ran the joints in 2 local processes (the default on 2 cores); one after
     another in this process gives the same files, byte for byte."""
@@ -429,6 +430,7 @@ def test_outputs_are_all_or_nothing(
     assert after == before
 
 
+@pytest.mark.slow
 def test_run_and_report_on_a_robot(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """``srcdob run`` on two joints (the slow stages skipped): each joint's run layout, the
     robot files, and one report with the summary first; ``report --from`` rebuilds it."""

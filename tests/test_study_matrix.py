@@ -53,19 +53,35 @@ def _claims_hold(out: Path) -> None:
         assert check_table(from_json(gains.read_text(encoding="utf-8"))) == []
 
 
+# the cases of the fast suite (about 25 s each, run side by side); every other one is slow
+FAST = ("knee-1kHz", "knee-20kHz-no-delay")
+CASES = [pytest.param(n, marks=[] if n in FAST else [pytest.mark.slow]) for n in sorted(MATRIX)]
+
+
 def test_matrix_covers_the_issue() -> None:
     assert set(EXPECTED) == set(MATRIX)
     assert len(MATRIX) >= 8
+    assert set(FAST) < set(MATRIX)
 
 
 _CLI = "import sys; from srcdob.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
 @pytest.fixture(scope="module")
-def matrix_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int, str, Path]]:
-    """`srcdob run` on every study of the matrix, two at a time (a process each: the runs are
-    independent and the machine has two cores): name -> (exit code, stderr, output folder)."""
+def matrix_runs(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> dict[str, tuple[int, str, Path]]:
+    """`srcdob run` on every study of the matrix that this session tests, two at a time (a
+    process each: the runs are independent and the machine has two cores): name -> (exit code,
+    stderr, output folder)."""
     root = tmp_path_factory.mktemp("matrix")
+    selected = sorted(
+        {
+            str(item.callspec.params["name"])
+            for item in request.session.items
+            if isinstance(item, pytest.Function) and item.originalname == "test_matrix_study_runs"
+        }
+    )
 
     def one(name: str) -> tuple[int, str, Path]:
         folder = root / name
@@ -81,10 +97,10 @@ def matrix_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int
         return done.returncode, done.stderr, out
 
     with ThreadPoolExecutor(max_workers=2) as pool:
-        return dict(zip(sorted(MATRIX), pool.map(one, sorted(MATRIX)), strict=True))
+        return dict(zip(selected, pool.map(one, selected), strict=True))
 
 
-@pytest.mark.parametrize("name", sorted(MATRIX))
+@pytest.mark.parametrize("name", CASES)
 def test_matrix_study_runs(matrix_runs: dict[str, tuple[int, str, Path]], name: str) -> None:
     code, err, out = matrix_runs[name]
     expected, reason = EXPECTED[name]
@@ -129,6 +145,7 @@ def _log_uniform(lo: float, hi: float) -> st.SearchStrategy[float]:
     return st.floats(math.log(lo), math.log(hi)).map(lambda x: float(f"{math.exp(x):.4g}"))
 
 
+@pytest.mark.slow
 @settings(
     # one whole `srcdob run` per example: one in CI; SRCDOB_RANDOM_STUDIES=N for more
     max_examples=int(os.environ.get("SRCDOB_RANDOM_STUDIES", "1")),

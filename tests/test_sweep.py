@@ -85,6 +85,7 @@ def test_two_local_processes_equal_serial(serial: Sweep, config: Path, tmp_path:
         assert stored == dict(row)
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_equals_serial(serial: Sweep, config: Path, tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
@@ -106,6 +107,7 @@ def _cli(
     )
 
 
+@pytest.mark.slow
 def test_killed_worker_is_retried(serial: Sweep, config: Path, tmp_path: Path) -> None:
     victim = serial.rows[1]["id"]
     marker = tmp_path / "killed"
@@ -122,6 +124,7 @@ def test_killed_worker_is_retried(serial: Sweep, config: Path, tmp_path: Path) -
     )
 
 
+@pytest.mark.slow
 def test_task_that_always_kills_is_reported(serial: Sweep, config: Path, tmp_path: Path) -> None:
     victim = serial.rows[2]["id"]
     out = tmp_path / "out"
@@ -137,6 +140,7 @@ def test_task_that_always_kills_is_reported(serial: Sweep, config: Path, tmp_pat
     assert not (out / "tasks" / f"{victim}.json").exists()  # failures are not journaled
 
 
+@pytest.mark.slow
 def test_resume_runs_only_what_is_missing(serial: Sweep, config: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     # serially in this process: the third task kills the sweep itself (an interrupted sweep)
