@@ -283,8 +283,15 @@ def test_markdown_writers_keep_their_columns() -> None:
         _one_width(text)
         assert text.splitlines()[0].startswith("# Robot ")
         assert "<script>" not in text
-    _one_width(comparison_markdown([{"label": n, "infeasible": n} for n in ALL]), exact=False)
-    _one_width(comparison_markdown([{"label": n, "omega_C": 1.0, "violated": [n]} for n in ALL]))
+    _one_width(
+        comparison_markdown([{"label": n, "controller": n, "infeasible": n} for n in ALL]),
+        exact=False,
+    )
+    _one_width(
+        comparison_markdown(
+            [{"label": n, "controller": n, "omega_C": 1.0, "violated": [n]} for n in ALL]
+        )
+    )
 
     class _Certs:
         def as_dict(self) -> dict[str, Any]:

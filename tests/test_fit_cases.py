@@ -59,6 +59,7 @@ def _run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str,
 # issue 19: the delay, sampled data, closed loop, friction
 
 
+@pytest.mark.slow  # a long log fitted (about 3 s)
 def test_multisine_log_with_one_sample_of_delay(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -115,6 +116,7 @@ def test_exact_continuous_frf_with_a_delay_on_linear_bins(top: float) -> None:
 
 
 @pytest.mark.parametrize("spacing", ["log", "linear"])
+@pytest.mark.slow  # two long fits
 def test_resonance_at_400_hz_on_a_1_khz_drive(
     spacing: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -348,6 +350,7 @@ def test_library_errors_name_the_python_parameters() -> None:
     assert info.value.field == "segment"
 
 
+@pytest.mark.slow  # ten fits
 def test_standard_errors_are_calibrated_over_ten_seeds() -> None:
     # 2 % and 2° on the knee's response: the truth inside ±3 SE in each of ten noisy seeds, and
     # the errors' spread in units of the SE about one (neither over- nor under-confident)

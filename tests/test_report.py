@@ -193,6 +193,7 @@ def test_report_is_deterministic_and_rebuilds_identically(built: Built, tmp_path
     assert (tmp_path / "re" / "report.html").read_text("utf-8") == built.html
 
 
+@pytest.mark.slow  # the report data built twice more
 def test_report_data_is_a_function_of_the_results(built: Built) -> None:
     """Building the data a second time gives the same JSON; the date alone follows
     SOURCE_DATE_EPOCH."""
@@ -454,6 +455,7 @@ def test_pdf_embeds_vector_figures(built: Built) -> None:
 # escaping
 
 
+@pytest.mark.slow  # another report rendered (about 9 s)
 def test_user_strings_are_text_in_html_and_pdf(built: Built) -> None:
     study = dataclasses.replace(built.results.study, name=HOSTILE)
     results = dataclasses.replace(built.results, study=study)
@@ -489,6 +491,7 @@ def test_user_strings_never_become_notation() -> None:
 # an infeasible specification
 
 
+@pytest.mark.slow  # another study's report
 def test_an_infeasible_study_says_so_at_the_top(tmp_path: Path) -> None:
     text = KNEE.read_text("utf-8") + "\n[tuning]\nmax_Ms = 1.05\nomega_C_bounds = [628, 1256]\n"
     import tomllib
@@ -514,6 +517,7 @@ def test_an_infeasible_study_says_so_at_the_top(tmp_path: Path) -> None:
 # the command
 
 
+@pytest.mark.slow  # two more reports written (about 8 s)
 def test_srcdob_report_and_run_write_both_files(
     built: Built, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -726,7 +730,8 @@ def test_every_link_names_the_number_of_its_target(built: Built) -> None:
         if text.startswith("section "):
             assert text == f"section {numbers[target]}", (target, text)
     assert "section {}" not in built.html
-    with pytest.raises(ValueError, match="does not hold"):
+    # a link to nowhere: the report data's check refuses it before the printer would
+    with pytest.raises(ValueError, match="refers to 'nowhere', which no section, table or figure"):
         rep.render_html({**built.data, "sections": [
             {"id": "a", "title": "A", "level": 1,
              "blocks": [{"type": "p", "content": [{"ref": "nowhere", "t": "section {}"}]}]}

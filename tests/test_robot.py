@@ -322,6 +322,7 @@ def test_workers_flag(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow  # the three-joint tune (about 20 s)
 def test_three_joints_tuned(tuned: Path) -> None:
     summary = json.loads((tuned / "robot.json").read_text(encoding="utf-8"))
     assert summary["robot"] == "testleg"
@@ -347,6 +348,7 @@ def test_three_joints_tuned(tuned: Path) -> None:
     assert "| knee |" in (tuned / "robot.md").read_text(encoding="utf-8")
 
 
+@pytest.mark.slow  # the three-joint tune (about 20 s)
 def test_combined_header_reuses_the_writer_and_compiles(tuned: Path, tmp_path: Path) -> None:
     header = (tuned / "gains.h").read_text(encoding="utf-8")
     tables = {
@@ -388,6 +390,7 @@ def test_combined_header_reuses_the_writer_and_compiles(tuned: Path, tmp_path: P
     assert lines[len(knee.rows)] == "ankle-1 2 3"
 
 
+@pytest.mark.slow  # three joints tuned (about 10 s)
 def test_an_infeasible_joint_exits_1_and_the_others_are_written(tmp_path: Path) -> None:
     text = SMALL.replace("[joint.tuning]\nbins = 1\n", "[joint.tuning]\nbins = 1\nmax_Ms = 1.01\n")
     out = tmp_path / "out"
@@ -404,6 +407,7 @@ def test_an_infeasible_joint_exits_1_and_the_others_are_written(tmp_path: Path) 
     assert "srcdob_joint_knee =" in header
 
 
+@pytest.mark.slow  # the three-joint tune (about 20 s)
 def test_outputs_are_all_or_nothing(
     tuned: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -53,8 +53,8 @@ def _claims_hold(out: Path) -> None:
         assert check_table(from_json(gains.read_text(encoding="utf-8"))) == []
 
 
-# the cases of the fast suite (about 25 s each, run side by side); every other one is slow
-FAST = ("knee-1kHz", "knee-20kHz-no-delay")
+# the case of the fast suite (a whole run, about 25 s); every other one is slow
+FAST = ("knee-1kHz",)
 CASES = [pytest.param(n, marks=[] if n in FAST else [pytest.mark.slow]) for n in sorted(MATRIX)]
 
 

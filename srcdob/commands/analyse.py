@@ -16,7 +16,7 @@ from srcdob.commands import (
     study_from_args,
     true_JL_factor_from_args,
 )
-from srcdob.io import staged_output
+from srcdob.io import check_output_folder, staged_output
 from srcdob.params import plant_for
 from srcdob.validate import integer
 
@@ -53,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
         "--sweep-points", args.sweep_points, minimum=2, maximum=MAX_SWEEP_POINTS,
         reason=f"must be an integer from 2 to {MAX_SWEEP_POINTS}",
     )  # fmt: skip
+    check_output_folder(args.out)  # refused before the work, not after it
     analysis = analyse_study(
         study,
         ctrls,

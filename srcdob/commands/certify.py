@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 from srcdob.commands import add_config, study_from_args
 from srcdob.errors import CheckFailed, InputError
-from srcdob.io import staged_output
+from srcdob.io import check_output_folder, staged_output
 from srcdob.params import Study
 
 if TYPE_CHECKING:
@@ -91,6 +91,8 @@ def run(args: argparse.Namespace) -> int:
 
     study = study_from_args(args)
     loops: tuple[Loop, ...] = CERTIFIED_LOOPS if args.loop == "both" else (args.loop,)
+    if args.out is not None:  # refused before the work, not after it
+        check_output_folder(args.out)
     if args.gains is None:
         certificates = certify_design(study, loops=loops, fast=args.fast)
     else:

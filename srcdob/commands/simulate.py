@@ -17,7 +17,7 @@ from srcdob.commands import (
     true_JL_factor_from_args,
 )
 from srcdob.errors import InputError
-from srcdob.io import staged_output
+from srcdob.io import check_output_folder, staged_output
 from srcdob.params import Implementation, Study, plant_for
 from srcdob.simulate import SCENARIO_NAMES, Scenario
 
@@ -125,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
     plant_for(study, "--true-JL-factor", factor, J_L=true_plant_rule(study, factor)[0])
     scenarios = _scenarios(args, impl)
     formats = formats_from_args(args)
+    check_output_folder(args.out)  # refused before the work, not after it
     simulation = simulate_study(
         study,
         ctrls,

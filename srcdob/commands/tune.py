@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from srcdob.commands import add_config, add_out, config_from_args
-from srcdob.io import staged_output
+from srcdob.io import check_output_folder, staged_output
 
 __all__ = ["add_arguments", "run"]
 
@@ -44,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
 
     workers_of(args, None)  # --workers is for robot files
     spec = tuning_spec(study, args.controller)
+    check_output_folder(args.out)  # refused before the work, not after it
     tuning = tune_study(study, spec, schedule=not args.no_schedule)
     with staged_output(args.out) as stage:
         written = write_tuning(stage, tuning)
