@@ -698,6 +698,7 @@ def test_captions_state_the_slopes_of_their_curves(built: Built) -> None:
     assert built.results.tuned.sensitivities is not None
     names = {
         "tuned src+srcdob": "SRC+SRCDOB, tuned",
+        "tuned pid+dob": "PID+DOB, tuned",
         "src+srcdob": "SRC+SRCDOB, paper §IV",
         "pid+dob": "PID+DOB, paper §IV",
     }
@@ -971,3 +972,29 @@ def test_pdf_tables_start_on_the_page_of_their_caption(built: Built) -> None:
             rest = after[int(0.8 * len(caption)) :]
             pattern = r"[\s\S]{0,160}?".join(re.escape(w) for w in words)
             assert re.search(pattern, rest[:1500]), (k, block["id"], words)
+
+
+def test_goal_views_show_the_bounds_and_the_tuned_baseline(built: Built) -> None:
+    """Issue 17's goal views: |S_M| against the Ms limit of the tuning (a dotted line at
+    20·log10(max_Ms) dB), and the step and tracking runs of the recommended design beside the
+    paper's gains and the tuned PID+DOB baseline, with the torque they demand."""
+    import math
+
+    from srcdob.reports.report.text import fmt
+
+    def block(ident: str) -> dict[str, Any]:
+        return next(b for s in built.data["sections"] for b in s["blocks"] if b.get("id") == ident)
+
+    assert built.results.tuning is not None
+    max_Ms = built.results.tuning.spec.max_Ms
+    assert "Ms limit" in block("fig-sm")["texts"]
+    assert f"({fmt(20 * math.log10(max_Ms))} dB)" in _caption(built, "fig-sm")
+    for ident in ("fig-motor-step", "fig-load-step", "fig-tracking"):
+        texts = block(ident)["texts"]
+        for name in ("SRC+SRCDOB, tuned", "PID+DOB, tuned", "SRC+SRCDOB, paper §IV"):
+            assert name in texts, (ident, name)
+        assert any("motor torque" in x for x in texts), ident
+    assert built.results.tuned is not None
+    assert built.results.tuned.simulation is not None
+    runs = built.results.tuned.simulation.runs
+    assert [r.controller for r in runs[0][1]] == ["tuned src+srcdob", "tuned pid+dob"]

@@ -72,10 +72,10 @@ class ComparedLoops:
 @dataclass(frozen=True)
 class TunedResponses:
     """The tuned robust design beside the compared controllers, as the report shows it: its
-    time responses on the true plant (the built-in scenarios; ``None`` when there is no
-    tuning, or when the analysed controllers already are the tuned designs) and the
-    sensitivities (Figs. 9, 10) of the tuned design and the analysed controllers (``None``
-    without an analysis)."""
+    time responses on the true plant and the tuned PID+DOB baseline's (the built-in
+    scenarios; ``None`` when there is no tuning, or when the analysed controllers already are
+    the tuned designs) and the sensitivities (Figs. 9, 10) of the tuned designs and the
+    analysed controllers (``None`` without an analysis)."""
 
     controller: Controller | None
     simulation: Simulation | None
@@ -122,9 +122,10 @@ class StudyResults:
 def compare_tuned(
     study: Study, tuning: Tuning | None, analysis: Analysis | None
 ) -> TunedResponses | None:
-    """Stage ``compare``: the tuned robust design's time responses, the sensitivities of the
-    tuned design beside the analysed controllers and the loop views of the compared designs
-    (:func:`compared_loops`); ``None`` with neither a tuning nor an analysis."""
+    """Stage ``compare``: the time responses of the tuned robust design and the tuned
+    PID+DOB baseline, the sensitivities of both beside the analysed controllers and the loop
+    views of the compared designs (:func:`compared_loops`); ``None`` with neither a tuning nor
+    an analysis."""
     from srcdob.analysis import low_frequency_slopes, sensitivities
 
     if tuning is None and analysis is None:
@@ -137,6 +138,15 @@ def compare_tuned(
         and any(_same(tuned, c) for c in analysis.controllers.values())
     )
     apart = {TUNED: tuned} if tuned is not None and not again else {}
+    if apart and tuning is not None:  # the tuned baseline beside it, on every goal view
+        base = tuning.comparison.tuned("pid+dob")
+        shown = [tuned, *(analysis.controllers.values() if analysis is not None else ())]
+        if (
+            base is not None
+            and base.design is not None
+            and not any(c is not None and _same(base.design, c) for c in shown)
+        ):
+            apart[BASELINE] = base.design
     simulation = simulate_study(study, apart) if apart else None
     sens = None
     loops = None

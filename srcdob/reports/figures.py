@@ -153,12 +153,18 @@ def _log_ticks(ax: Axes) -> None:
     ax.xaxis.set_minor_formatter(NullFormatter())
 
 
-def bode_figure(data: BodeSet, hz: bool = True, xlim: tuple[float, float] | None = None) -> Figure:
+def bode_figure(
+    data: BodeSet,
+    hz: bool = True,
+    xlim: tuple[float, float] | None = None,
+    bound: tuple[float, str] | None = None,
+) -> Figure:
     """Magnitude (dB) and phase (deg) of every curve of ``data`` against frequency.
 
     One line per curve on each axis; dashed for continuous, solid for digital.  The magnitude
     axis spans at most 200 dB below the largest value (or ``data.ylim_db``); ``xlim`` (in the
-    x unit) zooms.
+    x unit) zooms; ``bound`` = (dB, legend text) draws a goal's bound on the magnitude, dotted
+    (the Ms limit on |S|).
     """
     if not data.curves:
         raise InputError("curves", data.key, "nothing to plot")
@@ -187,6 +193,8 @@ def bode_figure(data: BodeSet, hz: bool = True, xlim: tuple[float, float] | None
     elif values.size:
         top = float(values.max())
         ax_mag.set_ylim(max(float(values.min()), top - 200) - 5, top + 10)
+    if bound is not None:
+        ax_mag.axhline(bound[0], color="black", linestyle=":", linewidth=1.0, label=bound[1])
     ax_mag.set_title(data.title)
     ax_mag.set_ylabel(f"|{data.quantity}| [dB]")
     ax_ph.set_ylabel("phase [deg]")

@@ -214,18 +214,27 @@ def _sensitivity_blocks(ctx: Context) -> list[Block]:
     lo_db, hi_db = SENSITIVITY_BAND
     band = f"magnitude shown from {fmt(lo_db)} to +{fmt(hi_db)} dB"
     Ts = ctx.study.implementation.sample_time
+    max_Ms = ctx.r.tuning.spec.max_Ms if ctx.r.tuning is not None else math.inf
+    bound = (20 * math.log10(max_Ms), "Ms limit") if math.isfinite(max_Ms) else None
+    bound_text = (
+        f"; the dotted line is the tuning limit Ms ≤ {fmt(max_Ms)} "
+        f"({fmt(20 * math.log10(max_Ms))} dB): a curve above it breaks that limit on this plant"
+        if bound is not None
+        else ""
+    )
     return [
         t.fig(
             "fig-sm",
             bode_figure(
                 shown(
                     ctx, s_m, "Motor-side sensitivity $S_M$", r"$S_M = -u_M/d_M$", SENSITIVITY_BAND
-                )
+                ),
+                bound=bound,
             ),
             [
                 "Motor-side sensitivity S_M = −u_M/d_M = 1/(1 + L) (Fig. 9 analogue), the "
-                f"loop broken at the motor torque; {band}. Low-frequency slopes over the "
-                f"lowest decade: {_slope_text(ctx, s_m.key, s_m)}."
+                f"loop broken at the motor torque; {band}{bound_text}. Low-frequency slopes "
+                f"over the lowest decade: {_slope_text(ctx, s_m.key, s_m)}."
             ],
         ),
         t.fig(

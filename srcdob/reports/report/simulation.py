@@ -59,13 +59,14 @@ def build_simulation(ctx: Context) -> None:
     if sim is None:
         ctx.section("simulation", "Time responses", [t.p("The simulate stage was not run.")])
         return
-    tuned: dict[str, SimulationResult] = {}
+    # the tuned robust design and the tuned baseline, run by the compare stage
+    tuned: dict[str, list[SimulationResult]] = {}
     if ctx.r.tuned is not None and ctx.r.tuned.simulation is not None and ctx.tuned_apart:
         for scenario, results in ctx.r.tuned.simulation.runs:
-            tuned[scenario.name] = results[0]
+            tuned[scenario.name] = list(results)
     lo, hi = ctx.study.range_of("J_L")
-    keys = [res.controller for _, results in sim.runs for res in results]
-    keys = list(dict.fromkeys(([next(iter(tuned.values())).controller] if tuned else []) + keys))
+    keys = [res.controller for results in tuned.values() for res in results]
+    keys = list(dict.fromkeys(keys + [res.controller for _, rs in sim.runs for res in rs]))
     names = {ctx.style_key(key): name for key, name in ctx.names(keys).items()}
     limit = ctx.study.implementation.torque_limit
     blocks: list[Block] = [
@@ -83,7 +84,7 @@ def build_simulation(ctx: Context) -> None:
     }
     all_runs: list[tuple[str, list[SimulationResult]]] = []
     for scenario, results in sim.runs:
-        runs = ([tuned[scenario.name]] if scenario.name in tuned else []) + list(results)
+        runs = tuned.get(scenario.name, []) + list(results)
         # drawn under the style of whose gains they are (the tuned ones where the analysed
         # designs are tuned)
         runs = [dataclasses.replace(res, controller=ctx.style_key(res.controller)) for res in runs]
