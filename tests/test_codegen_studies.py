@@ -148,7 +148,8 @@ def test_the_tuned_default_knee_end_to_end(
 ) -> None:
     """``srcdob tune`` then ``srcdob codegen`` on the built-in study: every row and the
     baseline on the paper's true plant (J_L = 2 J_Ln) through the full scenarios, the real
-    bin 3 → bin 4 switch (ω_C 717 → 57 rad/s), the interpolating schedule, codegen.json."""
+    bin 3 → bin 4 switch (bumpless, each row designed at its own nominal J_L), the interpolating
+    schedule, codegen.json."""
     import json
 
     from srcdob.optimise.tables import from_json
@@ -182,7 +183,10 @@ def test_the_tuned_default_knee_end_to_end(
                 want = DriveController(row.controller, IMPL).run(run.r, run.theta_M, run.theta_L)
                 assert np.array_equal(got, np.array(want)), (design.tag, index, name)
                 error = np.max(np.abs(got[:-1] - run.T_M[1:])) / np.max(np.abs(run.T_M))
-                assert error < (2e-5 if name == "tracking" else 2e-9), (design.tag, index, name)
+                # the generated controller against the closed-loop simulation, relative to the
+                # largest torque: rounding, amplified by the bins' gains (k_p ≈ 1.5e6 1/s² at
+                # ω_C ≈ 717 rad/s since the design goals; 2.2e-9 measured on bin 3)
+                assert error < (2e-5 if name == "tracking" else 1e-8), (design.tag, index, name)
     own = designs[0]
     bins = [row.controller for row in own.rows]
     sc = builtin_scenario("tracking", 1e-4)

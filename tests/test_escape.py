@@ -499,7 +499,8 @@ def test_tune_lists_only_what_it_wrote(
     tuning = tuned[2].tuning
     meta = {k: v for k, v in tuning.table.meta.items() if k != "scheduled"}
     robust = dataclasses.replace(tuning, table=dataclasses.replace(tuning.table, meta=meta))
-    for result, files in ((robust, 6), (tuning, 7)):
+    # gains ×5, comparison.md, goals.md, pareto.csv, fig_pareto ×3; and schedule.csv
+    for result, files in ((robust, 11), (tuning, 12)):
         monkeypatch.setattr(pipeline, "tune_study", lambda *args, result=result, **kw: result)
         out = tmp_path / f"t{files}"
         assert main(["tune", "--no-schedule", "--out", str(out)]) == 0
@@ -508,7 +509,7 @@ def test_tune_lists_only_what_it_wrote(
         on_disk = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
         assert sorted(listed) == on_disk, line
         assert len(on_disk) == files, line
-        assert ("schedule.csv" in on_disk) == (files == 7)
+        assert ("schedule.csv" in on_disk) == (files == 12)
 
 
 def test_dataclass_study_names_stay_free_for_the_library() -> None:

@@ -118,7 +118,7 @@ def test_goal_table_equals_the_independent_numbers(
     rows = {
         line.split(" | ")[0].lstrip("| "): line.split(" | ")
         for line in text.splitlines()
-        if line.startswith("| ") and " | soft | " in line
+        if line.startswith("| ") and " | soft: " in line
     }
     robust = table.controller_of(table.rows[0])
     worst = {"load_step": 0.0, "motor_step": 0.0, "torque_noise": 0.0}

@@ -279,13 +279,22 @@ def gains_source(design: Design, table: GainTable, n: Names, provenance: list[st
             lines[-1] += ";"
             return lines
 
+        constant = max(len(schedule.omega_C_coefficients), len(schedule.omega_Q_coefficients)) == 1
+        where = (
+            ["    /* degree 0: one omega_C, omega_Q at every J_L (the gains follow J_L) */"]
+            if constant
+            else [
+                f"    const {real} center = {n.R(schedule.center)}; /* sqrt(J_lo*J_hi) [kg*m^2] */",
+                f"    const {real} half_span = {n.R(schedule.half_span)}; /* ln(J_hi/J_lo)/2 */",
+                f"    const {real} x = half_span > 0 ? {P}_LOG(J_L / center) / half_span : "
+                f"{n.R(0.0)};",
+            ]
+        )
         out += [
             "",
             f"void {n.base}_schedule({real} J_L, {n.type('gains')} *g)",
             "{",
-            f"    const {real} center = {n.R(schedule.center)}; /* sqrt(J_lo*J_hi) [kg*m^2] */",
-            f"    const {real} half_span = {n.R(schedule.half_span)}; /* ln(J_hi/J_lo)/2 */",
-            f"    const {real} x = half_span > 0 ? {P}_LOG(J_L / center) / half_span : {n.R(0.0)};",
+            *where,
             *assign("omega_C", schedule.omega_C_coefficients),
             *assign("omega_Q", schedule.omega_Q_coefficients),
             f"    {real} omega_C = {P}_EXP(ln_omega_C);",
