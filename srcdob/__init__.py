@@ -108,7 +108,8 @@ if TYPE_CHECKING:
     )
     from srcdob.plant import StateSpace, antiresonance, plant_ss, resonance, sampled_plant
     from srcdob.progress import Step
-    from srcdob.reports.figures import bode_figure, figure_bytes, loop_figure
+    from srcdob.reports.figures import bode_figure, figure_bytes
+    from srcdob.reports.loop_figures import loop_figure
     from srcdob.robot import Robot, load_robot
     from srcdob.simulate import Scenario, SimulationResult, builtin_scenario
     from srcdob.simulate import simulate as simulate_loop
@@ -182,7 +183,8 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(("FitResult", "fit_frequency_response"), "srcdob.optimise.fit"),
     "plan_sweep": "srcdob.optimise.sweep",
     "Step": "srcdob.progress",
-    **dict.fromkeys(("bode_figure", "figure_bytes", "loop_figure"), "srcdob.reports.figures"),
+    **dict.fromkeys(("bode_figure", "figure_bytes"), "srcdob.reports.figures"),
+    "loop_figure": "srcdob.reports.loop_figures",
     **dict.fromkeys(("Robot", "load_robot"), "srcdob.robot"),
 }
 

@@ -285,7 +285,7 @@ def open_loop(
     """The loop transfer ``L`` of each controller (keyed by label) broken at the motor torque
     (:func:`srcdob.loops.loop_transfer`; ``S = 1/(1 + L)``), the digital loop of ``impl`` to
     Nyquist and the ideal continuous one: what the margins are read from
-    (:func:`srcdob.reports.figures.loop_figure` draws them with the margins marked).
+    (:func:`srcdob.reports.loop_figures.loop_figure` draws them with the margins marked).
 
     >>> from srcdob.controllers import paper_controllers
     >>> from srcdob.params import default_study

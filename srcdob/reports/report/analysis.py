@@ -259,7 +259,7 @@ def _sensitivity_blocks(ctx: Context) -> list[Block]:
 
 
 def _loop_blocks(ctx: Context) -> list[Block]:
-    from srcdob.reports.figures import disk_margin_figure, loop_figure, loop_views_figure
+    from srcdob.reports.loop_figures import disk_margin_figure, loop_figure, loop_views_figure
 
     blocks: list[Block] = [_margins_table(ctx)]
     loops = ctx.r.tuned.loops if ctx.r.tuned is not None else None
@@ -391,7 +391,7 @@ def _margins_table(ctx: Context) -> Block:
 
 
 def _range_blocks(ctx: Context) -> list[Block]:
-    from srcdob.reports.figures import poles_figure
+    from srcdob.reports.loop_figures import poles_figure
 
     assert ctx.summary is not None
     assert ctx.r.analysis is not None
