@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from chromium_support import HEADLESS
 
 from srcdob.cli import main
 from srcdob.io import dumps_json
@@ -233,14 +234,7 @@ class _DevTools:
         self.proc = subprocess.Popen(
             [
                 "chromium",
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-quic",
-                "--no-first-run",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
+                *HEADLESS,
                 "--disable-extensions",
                 f"--user-data-dir={profile}",
                 "--remote-debugging-pipe",

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from chromium_support import HEADLESS
 
 from srcdob.reports.maths import to_mathml
 
@@ -45,14 +46,7 @@ def _render(markup: str, out: Path) -> np.ndarray:
     subprocess.run(
         [
             str(CHROMIUM),
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
+            *HEADLESS,
             f"--user-data-dir={tempfile.mkdtemp(dir=out)}",
             f"--screenshot={shot}",
             "--window-size=500,400",
