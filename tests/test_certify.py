@@ -70,10 +70,12 @@ def test_problems_are_dpp() -> None:
     problem, params, _ = cert.continuous_problem(7, 2)
     assert problem.is_dcp(dpp=True)
     assert set(params) == {"lam", "A0", "A1"}
-    cells, E, G, _ = cert_digital._digital_cells(PAPER, _study(), IMPL, *NARROW, cells=2)
-    digital, rho2, _, _ = cert_digital._digital_problem(cells, E, G)
-    assert digital.is_dcp(dpp=True)
-    assert rho2.is_nonneg()
+    cells, E, _, _ = cert_digital._digital_cells(PAPER, _study(), IMPL, *NARROW, cells=2)
+    N, m = E.shape
+    digital = cert_digital.digital_problem(N, m, len(cells))
+    assert digital.problem.is_dcp(dpp=True)
+    assert digital.rho2.is_nonneg()
+    assert len(digital.maps) == len(digital.multipliers) == len(digital.taus) == 2
 
 
 @pytest.mark.parametrize("impl", [None, IMPL], ids=["continuous", "digital"])

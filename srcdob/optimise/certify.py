@@ -31,7 +31,6 @@ certified on its own; the verdict says plainly what is and what is not proven.
 from __future__ import annotations
 
 import math
-import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -50,6 +49,7 @@ from srcdob.optimise.lmi import (
     REL_ROUNDING,
     Piece,
     balance,
+    compiled,
     frame,
     proven,
     refine,
@@ -209,28 +209,12 @@ def continuous_problem(n_states: int, n_vertices: int) -> tuple[Any, dict[str, A
     return problem, params, P
 
 
-class _Compiled(threading.local):
-    """The vertex problems built so far, by shape ``(n_states, n_vertices)``, per thread (a
-    cvxpy problem holds its variables' values: not to be shared between threads)."""
-
-    def __init__(self) -> None:
-        self.continuous: dict[tuple[int, int], tuple[Any, dict[str, Any], Any]] = {}
-
-
-_COMPILED = _Compiled()
-
-
 def _continuous_problem_cached(n_states: int, n_vertices: int) -> tuple[Any, dict[str, Any], Any]:
-    """:func:`continuous_problem`, built once per shape and thread: cvxpy compiles a DPP
-    problem once and later solves only substitute the parameter values, with the same problem
-    data as a freshly built problem."""
-    cache = _COMPILED.continuous
-    key = (n_states, n_vertices)
-    if key not in cache:
-        if len(cache) >= 8:
-            cache.clear()
-        cache[key] = continuous_problem(n_states, n_vertices)
-    return cache[key]
+    """:func:`continuous_problem`, built once per shape and thread
+    (:func:`srcdob.optimise.lmi.compiled`)."""
+    return compiled(
+        ("continuous", n_states, n_vertices), lambda: continuous_problem(n_states, n_vertices)
+    )
 
 
 def _continuous_check(matrices: Sequence[FloatArray], P: FloatArray, lam: float) -> bool:

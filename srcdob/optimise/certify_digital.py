@@ -21,6 +21,7 @@ from srcdob.optimise.lmi import (
     REL_ROUNDING,
     Piece,
     balance,
+    compiled,
     frame,
     proven,
     refine,
@@ -30,7 +31,7 @@ from srcdob.optimise.lmi import (
 from srcdob.params import Implementation, Study, TwoInertiaParams
 from srcdob.plant import PLANT_STATES, plant_matrices
 
-__all__ = ["digital_piece"]
+__all__ = ["DigitalLMI", "digital_piece", "digital_problem"]
 
 # ---------------------------------------------------------------------------------------------
 # digital: cells with a perturbation bound
@@ -132,62 +133,140 @@ def _digital_cells(
 
 
 def _s_matrix(
-    A: Any,
+    A: FloatArray,
     E: FloatArray,
     G: FloatArray,
-    P: Any,
+    P: FloatArray,
     *,
-    rho2: Any,
-    tau: Any,
+    rho2: float,
+    tau: float,
     radius: float,
-) -> Any:
+) -> FloatArray:
     """``[A E]ᵀ P [A E] + diag(−ρ² P + τ r̄² GᵀG, −τ I)``: negative definite iff (S-procedure)
     ``(A + EΔG)ᵀ P (A + EΔG) ≺ ρ² P`` for every ``‖Δ‖₂ ≤ r̄``."""
-    import cvxpy as cp
-
     N, m = E.shape
     AE = np.hstack([A, E])
-    top = -rho2 * P + tau * radius**2 * (G.T @ G)
-    if isinstance(P, np.ndarray):
-        M = AE.T @ P @ AE
-        M[:N, :N] += top
-        M[N:, N:] -= tau * np.eye(m)
-        return M
-    block = cp.bmat(  # type: ignore[attr-defined]
-        [[top, np.zeros((N, m))], [np.zeros((m, N)), -tau * np.eye(m)]]
+    M = AE.T @ P @ AE
+    M[:N, :N] += -rho2 * P + tau * radius**2 * (G.T @ G)
+    M[N:, N:] -= tau * np.eye(m)
+    return np.asarray(M, dtype=float)
+
+
+def _unit(cells: Sequence[_Cell]) -> float:
+    """The slack of a slow sampled loop, about ``1 − |z|²`` (1e-3 at 10 kHz): each LMI is
+    expressed in units of it so that the solver's tolerance (1e-8) is small against the slack."""
+    radius = max(float(np.abs(np.linalg.eigvals(cell.A)).max()) for cell in cells)
+    return max(1.0 - min(radius, 1.0) ** 2, 1e-9)
+
+
+def _quadratic_map(X: FloatArray, per_unit: float) -> FloatArray:
+    """The matrix of ``vec(P) ↦ vec(XᵀPX) · per_unit`` on symmetric ``P`` (column-major
+    ``vec``: rows ``vec(M)[i + j n]``, columns ``vec(P)[k + l N]``), laid out so that cvxpy forms
+    the float64 coefficients it forms for ``XᵀPX / unit`` with a constant ``X``.
+
+    The coefficient of ``P_kl`` (``k ≤ l``) in entry ``(i, j)`` is ``X_ki X_lj + X_li X_kj`` (one
+    product when ``k = l``), times ``per_unit = 1 / unit`` (cvxpy divides by a constant as a
+    product by its reciprocal). It is held once: at column ``(k, l)``, not ``(l, k)``, and at row
+    ``(i, j)`` with ``i ≤ j``, doubled when ``i < j`` because the LMI's symmetrisation halves it,
+    not at ``(j, i)``; the mirrored positions are 0. The map spread over both halves is the same
+    on symmetric matrices, but cvxpy would sum rounded halves, other coefficients in the last
+    bits."""
+    N, n = X.shape
+    product = np.einsum("ki,lj->ijkl", X, X)  # X_ki X_lj
+    column_upper = np.triu(np.ones((N, N), dtype=bool), 1)[None, None]
+    column_diagonal = np.eye(N, dtype=bool)[None, None]
+    coefficient = np.where(column_upper, product + product.transpose(0, 1, 3, 2), 0.0)
+    coefficient = np.where(column_diagonal, product, coefficient) * per_unit
+    row = np.triu(np.ones((n, n)), 1)[:, :, None, None]
+    coefficient = np.where(row > 0, 2.0 * coefficient, 0.0) + np.where(
+        np.eye(n, dtype=bool)[:, :, None, None], coefficient, 0.0
     )
-    return AE.T @ P @ AE + block
+    return np.asarray(coefficient.transpose(1, 0, 3, 2).reshape(n * n, N * N), dtype=float)
 
 
-def _digital_problem(
-    cells: Sequence[_Cell], E: FloatArray, G: FloatArray
-) -> tuple[Any, Any, Any, list[Any]]:
-    """Common ``P`` with, per cell and for both ends ``A ± dA`` of its linearised loop, the
-    S-procedure LMI with a common ``τ ≥ 0`` (the matrix is convex in the linear coordinate, so
-    the ends cover the cell). ``rho2`` is the parameter; minimise ``t`` with ``I ≼ P ≼ t I``."""
+@dataclass(frozen=True)
+class DigitalLMI:
+    """The digital LMI of :func:`digital_problem`: the problem, its variables ``P``, ``t`` (in
+    the objective) and ``taus``, and its parameters, set by :meth:`load` (the cells) and
+    :meth:`set_rate` (ρ). Parameters: ``maps[k]``, the maps ``vec(P) ↦ vec(XᵀPX)`` of cell
+    ``k``'s two ends ``X = [A ∓ dA, E]`` (:func:`_quadratic_map`); ``multipliers[k]``, the
+    coefficient ``diag(r̄_k² GᵀG, −I)`` of the cell's ``τ_k``; ``rho2``, ``ρ²``; all in units
+    of the loop's slack (:func:`_unit`)."""
+
+    problem: Any
+    P: Any
+    taus: tuple[Any, ...]
+    rho2: Any
+    maps: tuple[tuple[Any, Any], ...]
+    multipliers: tuple[Any, ...]
+
+    def load(self, cells: Sequence[_Cell], E: FloatArray, G: FloatArray) -> float:
+        """Set the cells' parameters (one cell per entry of :attr:`maps`); the LMI's unit."""
+        N, m = E.shape
+        unit = _unit(cells)
+        per_unit = 1.0 / unit
+        for cell, ends, multiplier in zip(cells, self.maps, self.multipliers, strict=True):
+            for sign, lift in zip((-1.0, 1.0), ends, strict=True):
+                lift.value = _quadratic_map(np.hstack([cell.A + sign * cell.dA, E]), per_unit)
+            C = np.zeros((N + m, N + m))
+            C[:N, :N] = cell.radius**2 * (G.T @ G)
+            C[N:, N:] = -np.eye(m)
+            multiplier.value = C * per_unit
+        return unit
+
+    def set_rate(self, rho: float, unit: float) -> None:
+        """The rate parameter ``ρ²`` in the ``unit`` that :meth:`load` returned."""
+        self.rho2.value = rho**2 * (1.0 / unit)
+
+
+def digital_problem(n_states: int, n_inputs: int, n_cells: int) -> DigitalLMI:
+    """The digital LMI for ``n_cells`` cells, built once and re-solved (DPP): common ``P`` with,
+    per cell and for both ends ``A ± dA`` of its linearised loop, the S-procedure LMI
+    (:func:`_s_matrix`) with a common ``τ ≥ 0`` per cell (the matrix is convex in the linear
+    coordinate, so the ends cover the cell), in units of the loop's slack; minimise
+    ``t + 10⁻³ Σ τ`` with ``I ≼ P ≼ t I``.
+
+    ``XᵀPX`` with the data ``X`` a parameter would be parameter × variable × parameter, which
+    DPP does not allow: it is written as the linear map of ``vec(P)`` that it is, the map a
+    parameter (:func:`_quadratic_map`). Once the explicit zeros of the parameters are dropped
+    (:func:`srcdob.optimise.lmi.solve` with ``drop_zeros``) the solver receives the data of the
+    LMI built with the cells' numbers as constants: to the bit at ``ρ = 1`` (the stability test);
+    at the bisection's ``ρ < 1`` a coefficient with a ``ρ²`` term may differ by a rounding of
+    that term (cvxpy multiplies ``ρ²``, ``1/unit`` and the factors of its cone format in another
+    order when ``1/unit`` is a constant)."""
     import cvxpy as cp
 
-    N = E.shape[0]
+    N, m = n_states, n_inputs
+    n = N + m
     P = cp.Variable((N, N), symmetric=True, name="P")
     t = cp.Variable(name="t")
     rho2 = cp.Parameter(nonneg=True, name="rho2")
-    eye = np.eye(N + E.shape[1])
-    # the slack of a slow sampled loop is about 1 − |z|² (1e-3 at 10 kHz): express each LMI in
-    # units of it so that the solver's tolerance (1e-8) is small against the slack
-    radius = max(float(np.abs(np.linalg.eigvals(cell.A)).max()) for cell in cells)
-    unit = max(1.0 - min(radius, 1.0) ** 2, 1e-9)
+    vec_P = cp.vec(P, order="F")  # type: ignore[attr-defined]
+    P_block = cp.bmat(  # type: ignore[attr-defined]
+        [[P, np.zeros((N, m))], [np.zeros((m, N)), np.zeros((m, m))]]
+    )
     constraints = [P >> np.eye(N), P << t * np.eye(N)]
-    taus = []
-    for k, cell in enumerate(cells):
+    taus, maps, multipliers = [], [], []
+    for k in range(n_cells):
         tau = cp.Variable(nonneg=True, name=f"tau{k}")
+        multiplier = cp.Parameter((n, n), name=f"C{k}")
+        ends = (
+            cp.Parameter((n * n, N * N), name=f"L{k}_lower"),
+            cp.Parameter((n * n, N * N), name=f"L{k}_upper"),
+        )
+        for lift in ends:
+            quadratic = cp.reshape(lift @ vec_P, (n, n), order="F")  # type: ignore[attr-defined]
+            M = quadratic - rho2 * P_block + tau * multiplier
+            constraints.append(sym(M) << -MARGIN * np.eye(n))
         taus.append(tau)
-        for sign in (-1.0, 1.0):
-            M = _s_matrix(cell.A + sign * cell.dA, E, G, P, rho2=rho2, tau=tau, radius=cell.radius)
-            constraints.append(sym(M) / unit << -MARGIN * eye)
+        maps.append(ends)
+        multipliers.append(multiplier)
     # a small weight on the multipliers keeps them O(‖P‖): unbounded τ would only inflate the
     # rounding allowance of the float64 re-check
     objective = cp.Minimize(t + 1e-3 * sum(taus))
-    return cp.Problem(objective, constraints), rho2, P, taus
+    return DigitalLMI(
+        cp.Problem(objective, constraints), P, tuple(taus), rho2, tuple(maps), tuple(multipliers)
+    )
 
 
 def _digital_check(
@@ -243,17 +322,22 @@ def digital_piece(
             "not attempted: the cells' remainder bound is not finite (the sampled loop varies "
             "too fast over this J_L piece for the linearisation to bound it)",
         )
-    problem, rho2, P, taus = _digital_problem(grid, E, G)
+    N, m = E.shape
+    lmi = compiled(("digital", N, m, len(grid)), lambda: digital_problem(N, m, len(grid)))
+    unit = lmi.load(grid, E, G)
+    solves = 0
 
     def attempt(rho: float) -> tuple[str, FloatArray | None]:
-        rho2.value = rho**2
-        status = solve(problem, solver)
+        nonlocal solves
+        lmi.set_rate(rho, unit)
+        status = solve(lmi.problem, solver, fresh=solves == 0, drop_zeros=True)
+        solves += 1
 
         def check(value: FloatArray) -> bool:
-            tau_values = [float(tau.value) for tau in taus]
+            tau_values = [float(tau.value) for tau in lmi.taus]
             return _digital_check(grid, E, G, value, taus=tau_values, rho=rho)
 
-        return proven(status, P, check)
+        return proven(status, lmi.P, check)
 
     status, best = attempt(1.0)
     if best is None:

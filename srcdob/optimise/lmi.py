@@ -1,13 +1,21 @@
 """The LMI machinery both certificates share (:mod:`srcdob.optimise.certify`): scaling the
-matrices into a frame where the solver's ``P`` is near the identity, solving, and accepting a
-``P`` only when a float64 eigenvalue re-check proves it; the bisection of the rate."""
+matrices into a frame where the solver's ``P`` is near the identity, the problems built once per
+shape (:func:`compiled`), solving, and accepting a ``P`` only when a float64 eigenvalue re-check
+proves it; the bisection of the rate.
+
+Both LMIs are cvxpy problems built with ``cp.Parameter`` objects (DPP): everything a piece, a
+vertex, a cell or a bisection step changes is a parameter value, so cvxpy canonicalises a problem
+once per shape and thread, and each later solve only substitutes the values into the compiled
+problem data (a sparse product) instead of canonicalising the problem anew.
+"""
 
 from __future__ import annotations
 
+import threading
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import scipy.linalg
@@ -21,6 +29,7 @@ __all__ = [
     "REL_ROUNDING",
     "Piece",
     "balance",
+    "compiled",
     "frame",
     "proven",
     "refine",
@@ -30,6 +39,9 @@ __all__ = [
 
 MARGIN = 1e-6  # strictness of the LMIs in normalised units, far above the solver's 1e-8
 REL_ROUNDING = 1e-13  # rounding allowance of the re-check per state (≈ 500 eps), relative
+_MAX_COMPILED = 8  # problems kept per thread (one per shape; a run needs two)
+
+_T = TypeVar("_T")
 
 
 @dataclass(frozen=True)
@@ -87,16 +99,55 @@ def sym(M: Any) -> Any:
     return 0.5 * (M + M.T)
 
 
-def solve(problem: Any, solver: str, fresh: bool = False) -> str:
+class _Compiled(threading.local):
+    """The parametrised problems built so far, by key, per thread (a cvxpy problem holds its
+    parameters' and variables' values and its solver: not to be shared between threads)."""
+
+    def __init__(self) -> None:
+        self.problems: dict[Hashable, Any] = {}
+
+
+_COMPILED = _Compiled()
+
+
+def compiled(key: Hashable, build: Callable[[], _T]) -> _T:
+    """The problem ``build()`` made once per ``key`` (its kind and shape) and thread: cvxpy
+    canonicalises a DPP problem at its first solve and later solves only substitute the
+    parameter values. Whoever reuses it sets every parameter before solving and solves the
+    first time for a piece with ``fresh=True`` (:func:`solve`), so that a piece's result does not
+    depend on what was solved before it."""
+    cache = _COMPILED.problems
+    if key not in cache:
+        if len(cache) >= _MAX_COMPILED:
+            cache.clear()
+        cache[key] = build()
+    result: _T = cache[key]
+    return result
+
+
+def solve(problem: Any, solver: str, fresh: bool = False, drop_zeros: bool = False) -> str:
     """Solve; ``fresh``: from a new solver instance and no previous point (as a problem built
-    anew), the first solve of a piece; later solves of a piece may reuse the solver."""
+    anew), the first solve of a piece; later solves of a piece may reuse the solver.
+
+    ``drop_zeros``: remove the explicit zeros from the constraint matrix before the solver sees
+    it (cvxpy keeps a parameter's zero entries as stored entries, a problem built from constants
+    has none; Clarabel treats a stored entry as structure, so they would change its KKT system
+    and hence, in the last bits, its iterates). The same three steps as ``problem.solve``:
+    ``get_problem_data``, ``solve_via_data``, ``unpack_results``."""
     import cvxpy as cp
 
     with warnings.catch_warnings():
         # the status already says "optimal_inaccurate"; the float64 re-check decides anyway
         warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
         try:
-            problem.solve(solver=solver, warm_start=not fresh)
+            if drop_zeros:
+                data, chain, inverse = problem.get_problem_data(solver, solver_opts={})
+                A = data["A"].copy()
+                A.eliminate_zeros()
+                solution = chain.solve_via_data(problem, {**data, "A": A}, not fresh, False, {})
+                problem.unpack_results(solution, chain, inverse)
+            else:
+                problem.solve(solver=solver, warm_start=not fresh)
         except cp.error.SolverError as err:
             return f"solver_error: {err}"
         except ValueError as err:  # cvxpy refuses data with NaN or Inf: nothing to prove with
