@@ -67,6 +67,9 @@ MAX_SIMULATION_SAMPLES = 1_000_000
 
 # the part of a run averaged for the steady-state error (the last 10 %)
 _STEADY_FRACTION = 0.1
+_EPS = float(np.finfo(float).eps)
+# the closed loop's outputs a simulation result keeps
+_RESULT_OUTPUTS = ("theta_M", "theta_L", "omega_M", "omega_L", "T_M")
 
 
 def _frozen(values: object, name: str, size: int | None = None) -> FloatArray:
@@ -232,8 +235,9 @@ class SimulationResult:
         return {name: getattr(self, name) for name in names}
 
 
-def _discrete_sample(sys_A: FloatArray, sys_B: FloatArray, U: FloatArray) -> FloatArray:
-    """States ``x[0..N−1]`` of ``x[k+1] = A x[k] + B u[k]`` from ``x[0] = 0`` (rows of ``U``)."""
+def _stepped(sys_A: FloatArray, sys_B: FloatArray, U: FloatArray) -> FloatArray:
+    """States ``x[0..N−1]`` of ``x[k+1] = A x[k] + B u[k]`` from ``x[0] = 0`` (rows of ``U``),
+    one step after the other: the reference arithmetic of the linear path, and its fallback."""
     N, nx = U.shape[0], sys_A.shape[0]
     # rows z[k] = [x[k], u[k]]; one dot per step writes x[k+1] in place (numpy's per-call
     # overhead, not arithmetic, is what a loop over 20,000 small steps pays for)
@@ -244,6 +248,117 @@ def _discrete_sample(sys_A: FloatArray, sys_B: FloatArray, U: FloatArray) -> Flo
     for k in range(N - 1):
         dot(Z[k], M, out=Z[k + 1, :nx])
     return np.ascontiguousarray(Z[:, :nx])
+
+
+# The lifted recursion (see _lifted): m = _LIFT_BLOCK samples per block, the block starts
+# lifted once more with _LIFT_INNER_BLOCK blocks per block; the Python-level loops left run
+# N/(32·16), 16 and 32 times.  Longer blocks lift higher powers of A, which round worse.  A
+# run (or a recursion of block starts) of fewer than _LIFT_MIN_BLOCKS blocks is stepped.
+_LIFT_BLOCK = 32
+_LIFT_INNER_BLOCK = 16
+_LIFT_MIN_BLOCKS = 4
+# Largest accepted defect of a block (see _lifted), in units of the rounding of m plain steps:
+# the closed loops of the matrix studies reach a few hundred (the cancellation of large angle
+# terms in the controller's output), a lifted form that has lost accuracy thousands and more.
+_LIFT_DEFECT_LIMIT = 1e3
+
+
+def _lifted(
+    sys_A: FloatArray,
+    sys_B: FloatArray,
+    sys_C: FloatArray,
+    sys_D: FloatArray,
+    U: FloatArray,
+    *,
+    block: int = _LIFT_BLOCK,
+    inner: int | None = _LIFT_INNER_BLOCK,
+) -> FloatArray | None:
+    """Outputs ``y[k] = C x[k] + D u[k]`` (one row per output) of the states of
+    :func:`_stepped`, by a lifted (blocked) recursion; ``None`` when the lifted form is not to be
+    trusted.
+
+    With ``m = block`` and ``s_b = x[b m]``, the block starts follow the m-step recursion
+    ``s_{b+1} = A^m s_b + Σ_j A^{m−1−j} B u[b m + j]`` (one Python-level step per block; the
+    input sums are one matrix product over all blocks); the states inside the blocks are then
+    stepped with ``x[k+1] = A x[k] + B u[k]`` itself, all blocks at once (``m`` matrix products
+    of ``N/m`` rows).  Everything is done in the loop's own coordinates: no eigenvectors, so
+    repeated or defective eigenvalues (the delay line's Jordan block at 0) and lightly damped
+    modes need nothing special, and the arithmetic inside a block is that of the plain steps.
+
+    Stepping block ``b`` on past its end gives ``x[(b+1) m]`` a second time; the difference
+    from ``s_{b+1}`` (the block's defect) measures the rounding of the m-step recursion.
+    ``None`` (the caller steps instead) when the loop is not asymptotically stable (the powers
+    ``A^i`` grow, and a diverging run must overflow at the same sample as the plain steps),
+    when anything is not finite, or when a defect exceeds ``_LIFT_DEFECT_LIMIT`` times the
+    rounding of m plain steps on the block's values.
+    """
+    N, nu = U.shape
+    nx = sys_A.shape[0]
+    m = block
+    nb = -(-N // m)  # blocks, the last one padded with zero inputs
+    if nb < _LIFT_MIN_BLOCKS or not (np.isfinite(sys_A).all() and np.isfinite(sys_B).all()):
+        return None
+    if np.abs(np.linalg.eigvals(sys_A)).max() >= 1.0:
+        return None
+    padded = np.zeros((nb * m, nu))
+    padded[:N] = U
+    # A^i B for i < m (the input sums) and A^m (the block step), by the same left products
+    AB = np.empty((m, nx, nu))
+    AB[0] = sys_B
+    power = sys_A
+    for i in range(1, m):
+        AB[i] = sys_A @ AB[i - 1]
+        power = sys_A @ power
+    gamma = AB[::-1].transpose(0, 2, 1).reshape(m * nu, nx)  # row block j: (A^{m−1−j} B)^T
+    # block starts s_b: the states of the recursion s_{b+1} = A^m s_b + g_b over the blocks'
+    # input sums g_b, itself lifted (or stepped, when it has too few blocks)
+    G = padded.reshape(nb, m * nu) @ gamma
+    eye = np.eye(nx)
+    zero = np.zeros((nx, nx))
+    lifted = None if inner is None else _lifted(power, eye, eye, zero, G, block=inner, inner=None)
+    S = lifted.T if lifted is not None else _stepped(power, eye, G)
+    # inside the blocks, all blocks stepped together: X[i, b] = x[b m + i]; the row X[m, b] is
+    # x[(b+1) m] once more, stepped from s_b
+    inputs = padded.reshape(nb, m, nu)
+    AT, BT = np.ascontiguousarray(sys_A.T), np.ascontiguousarray(sys_B.T)
+    X = np.empty((m + 1, nb, nx))
+    X[0] = S
+    matmul = np.matmul
+    for i in range(m):
+        step = X[i + 1]
+        matmul(X[i], AT, out=step)
+        step += inputs[:, i] @ BT
+    again = X[m, :-1]
+    if not np.isfinite(again).all():
+        return None
+    defect = np.abs(again - S[1:]).max(axis=0)
+    # the size of the terms one plain step sums, per state, at the blocks' last steps
+    terms = (np.abs(X[m - 1]) @ np.abs(AT) + np.abs(inputs[:, m - 1]) @ np.abs(BT)).max(axis=0)
+    if (defect > _LIFT_DEFECT_LIMIT * m * _EPS * terms).any():
+        return None
+    ny = sys_C.shape[0]
+    CX = X[:m].reshape(m * nb, nx) @ sys_C.T
+    # rows (i, b) to one row per output in time order b m + i (output by output: a 2-D
+    # transpose each, ten times faster than one 3-D one)
+    Y = np.empty((ny, nb, m))
+    for o in range(ny):
+        Y[o] = CX[:, o].reshape(m, nb).T
+    out = Y.reshape(ny, nb * m)[:, :N]
+    out += sys_D @ U.T
+    return out
+
+
+def _linear_outputs(
+    sys_A: FloatArray, sys_B: FloatArray, sys_C: FloatArray, sys_D: FloatArray, U: FloatArray
+) -> FloatArray:
+    """Outputs ``y[k] = C x[k] + D u[k]`` (one row per output) of ``x[k+1] = A x[k] + B u[k]``
+    from ``x[0] = 0`` (rows of ``U``): the lifted recursion where it can be trusted, the plain
+    steps otherwise."""
+    Y = _lifted(sys_A, sys_B, sys_C, sys_D, U)
+    if Y is None:
+        X = _stepped(sys_A, sys_B, U)
+        Y = sys_C @ X.T + sys_D @ U.T
+    return Y
 
 
 def _result(
@@ -285,7 +400,7 @@ def _diverged(name: str, scenario: Scenario, signals: list[FloatArray]) -> None:
 
 
 def _outputs_result(scenario: Scenario, name: str, y: dict[str, FloatArray]) -> SimulationResult:
-    _diverged(name, scenario, [y[k] for k in ("theta_M", "theta_L", "omega_M", "omega_L", "T_M")])
+    _diverged(name, scenario, [y[k] for k in _RESULT_OUTPUTS])
     return _result(
         scenario,
         name,
@@ -442,7 +557,8 @@ def _is_nonlinear(impl: Implementation) -> bool:
 
 
 def _linear_run(system: StateSpace, scenario: Scenario) -> dict[str, FloatArray]:
-    """Outputs of a (discretised) closed loop with inputs [r, d_M, d_L] held over each sample."""
+    """The outputs of :data:`_RESULT_OUTPUTS` of a (discretised) closed loop with inputs
+    [r, d_M, d_L] held over each sample."""
     signals = [scenario.r, scenario.d_M, scenario.d_L]
     names = ["r", "d_M", "d_L"]
     if "r_dot" in system.inputs:  # the ideal loop's PID derivative needs the reference rate
@@ -450,11 +566,11 @@ def _linear_run(system: StateSpace, scenario: Scenario) -> dict[str, FloatArray]
         names.append("r_dot")
     U = np.column_stack(signals)
     order = [system.inputs.index(name) for name in names]
-    B, D = system.B[:, order], system.D[:, order]
+    rows = [system.outputs.index(name) for name in _RESULT_OUTPUTS]
+    B, C, D = system.B[:, order], system.C[rows], system.D[np.ix_(rows, order)]
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported by the caller
-        X = _discrete_sample(system.A, B, U)
-        Y = X @ system.C.T + U @ D.T
-    return {name: Y[:, i] for i, name in enumerate(system.outputs)}
+        Y = _linear_outputs(system.A, B, C, D, U)
+    return {name: Y[i] for i, name in enumerate(_RESULT_OUTPUTS)}
 
 
 @single_blas_thread
