@@ -8,7 +8,10 @@ sampled and held like the torque (exact for the step scenarios, whose steps fall
 
 Two paths give the same answer when there is no nonlinearity (tested):
 
-* linear: the closed loop of :func:`srcdob.loops.closed_loop` stepped as one state space;
+* linear: the closed loop of :func:`srcdob.loops.closed_loop` as one state space, run by a
+  lifted recursion over blocks of 32 samples (compiled matrix products over all blocks at once;
+  about 5× faster than the plain steps, equal to them to rounding), the plain steps where that
+  form is not to be trusted (an unstable loop, a short run, blocks that round badly);
 * nonlinear (``impl.torque_limit``, ``impl.motor_encoder_counts``, ``impl.load_encoder_counts``):
   the controller's difference equations (:func:`srcdob.digital.controller_ss`) and the ZOH plant
   stepped sample by sample, with saturation of the computed torque and quantisation of the
@@ -278,12 +281,13 @@ def _lifted(
     trusted.
 
     With ``m = block`` and ``s_b = x[b m]``, the block starts follow the m-step recursion
-    ``s_{b+1} = A^m s_b + Σ_j A^{m−1−j} B u[b m + j]`` (one Python-level step per block; the
-    input sums are one matrix product over all blocks); the states inside the blocks are then
+    ``s_{b+1} = A^m s_b + Σ_j A^{m−1−j} B u[b m + j]`` (the input sums are one matrix product
+    over all blocks; the recursion is lifted once more in the same way with ``inner`` blocks
+    per block, or stepped, one Python-level step per block); the states inside the blocks are then
     stepped with ``x[k+1] = A x[k] + B u[k]`` itself, all blocks at once (``m`` matrix products
     of ``N/m`` rows).  Everything is done in the loop's own coordinates: no eigenvectors, so
     repeated or defective eigenvalues (the delay line's Jordan block at 0) and lightly damped
-    modes need nothing special, and the arithmetic inside a block is that of the plain steps.
+    modes need nothing special, and each step inside a block is a plain step.
 
     Stepping block ``b`` on past its end gives ``x[(b+1) m]`` a second time; the difference
     from ``s_{b+1}`` (the block's defect) measures the rounding of the m-step recursion.
@@ -319,33 +323,36 @@ def _lifted(
     S = lifted.T if lifted is not None else _stepped(power, eye, G)
     # inside the blocks, all blocks stepped together: X[i, b] = x[b m + i]; the row X[m, b] is
     # x[(b+1) m] once more, stepped from s_b
-    inputs = padded.reshape(nb, m, nu)
-    AT, BT = np.ascontiguousarray(sys_A.T), np.ascontiguousarray(sys_B.T)
+    inputs = padded.reshape(nb, m, nu).transpose(1, 0, 2)  # [i, b] = u[b m + i]
+    AT = np.ascontiguousarray(sys_A.T)
+    BU = inputs @ sys_B.T
     X = np.empty((m + 1, nb, nx))
     X[0] = S
     matmul = np.matmul
     for i in range(m):
         step = X[i + 1]
         matmul(X[i], AT, out=step)
-        step += inputs[:, i] @ BT
+        step += BU[i]
     again = X[m, :-1]
     if not np.isfinite(again).all():
         return None
     defect = np.abs(again - S[1:]).max(axis=0)
     # the size of the terms one plain step sums, per state, at the blocks' last steps
-    terms = (np.abs(X[m - 1]) @ np.abs(AT) + np.abs(inputs[:, m - 1]) @ np.abs(BT)).max(axis=0)
+    terms = (np.abs(X[m - 1]) @ np.abs(AT) + np.abs(inputs[m - 1]) @ np.abs(sys_B.T)).max(axis=0)
     if (defect > _LIFT_DEFECT_LIMIT * m * _EPS * terms).any():
         return None
+    # the outputs, each in time order b m + i: a state itself (a row of C with a single 1 and a
+    # zero row of D) is copied, any other output computed
     ny = sys_C.shape[0]
-    CX = X[:m].reshape(m * nb, nx) @ sys_C.T
-    # rows (i, b) to one row per output in time order b m + i (output by output: a 2-D
-    # transpose each, ten times faster than one 3-D one)
     Y = np.empty((ny, nb, m))
     for o in range(ny):
-        Y[o] = CX[:, o].reshape(m, nb).T
-    out = Y.reshape(ny, nb * m)[:, :N]
-    out += sys_D @ U.T
-    return out
+        c, d = sys_C[o], sys_D[o]
+        (nonzero,) = np.nonzero(c)
+        if nonzero.size == 1 and c[nonzero[0]] == 1.0 and not d.any():
+            Y[o] = X[:m, :, nonzero[0]].T
+        else:
+            Y[o] = (X[:m] @ c + inputs @ d).T
+    return Y.reshape(ny, nb * m)[:, :N]
 
 
 def _linear_outputs(
@@ -588,7 +595,7 @@ def simulate(
 ) -> SimulationResult:
     """Run the digital controller ``ctrl`` on the (true) plant ``plant`` through ``scenario``.
 
-    Without nonlinearities in ``impl`` the closed-loop state space is stepped (fast path);
+    Without nonlinearities in ``impl`` the closed-loop state space is run (fast path);
     with a torque limit or encoder quantisation the controller's difference equations and the
     ZOH plant are stepped sample by sample.  ``step_by_step`` forces one path (``None``: by
     ``impl``; ``False`` with nonlinearities is an error).  ``label`` names the controller in
