@@ -321,38 +321,42 @@ def _lifted(
     zero = np.zeros((nx, nx))
     lifted = None if inner is None else _lifted(power, eye, eye, zero, G, block=inner, inner=None)
     S = lifted.T if lifted is not None else _stepped(power, eye, G)
-    # inside the blocks, all blocks stepped together: X[i, b] = x[b m + i]; the row X[m, b] is
-    # x[(b+1) m] once more, stepped from s_b
+    # inside the blocks, all blocks stepped together from the block starts: at step i, row b of
+    # x holds x[b m + i] and that of y its outputs; after m steps x holds x[(b+1) m] once more.
+    # Only the outputs are kept (the states of a long run take much memory, and allocating it
+    # costs as much as the arithmetic)
     inputs = padded.reshape(nb, m, nu).transpose(1, 0, 2)  # [i, b] = u[b m + i]
-    AT = np.ascontiguousarray(sys_A.T)
-    BU = inputs @ sys_B.T
-    X = np.empty((m + 1, nb, nx))
-    X[0] = S
+    AT, BT = np.ascontiguousarray(sys_A.T), np.ascontiguousarray(sys_B.T)
+    CT, DT = np.ascontiguousarray(sys_C.T), np.ascontiguousarray(sys_D.T)
+    feedthrough = bool(sys_D.any())
+    ny = sys_C.shape[0]
+    x, x_next = S.copy(), np.empty((nb, nx))
+    Y = np.empty((m, nb, ny))
     matmul = np.matmul
     for i in range(m):
-        step = X[i + 1]
-        matmul(X[i], AT, out=step)
-        step += BU[i]
-    again = X[m, :-1]
+        u = inputs[i]
+        y = Y[i]
+        matmul(x, CT, out=y)
+        if feedthrough:
+            y += u @ DT
+        matmul(x, AT, out=x_next)
+        x_next += u @ BT
+        x, x_next = x_next, x
+    again = x[:-1]
     if not np.isfinite(again).all():
         return None
     defect = np.abs(again - S[1:]).max(axis=0)
-    # the size of the terms one plain step sums, per state, at the blocks' last steps
-    terms = (np.abs(X[m - 1]) @ np.abs(AT) + np.abs(inputs[m - 1]) @ np.abs(sys_B.T)).max(axis=0)
+    # the size of the terms one plain step sums, per state, at the blocks' last steps (x_next
+    # holds their states)
+    terms = (np.abs(x_next) @ np.abs(AT) + np.abs(inputs[m - 1]) @ np.abs(BT)).max(axis=0)
     if (defect > _LIFT_DEFECT_LIMIT * m * _EPS * terms).any():
         return None
-    # the outputs, each in time order b m + i: a state itself (a row of C with a single 1 and a
-    # zero row of D) is copied, any other output computed
-    ny = sys_C.shape[0]
-    Y = np.empty((ny, nb, m))
+    # the outputs in time order b m + i, output by output (a 2-D transpose each: ten times
+    # faster than one 3-D one)
+    out = np.empty((ny, nb, m))
     for o in range(ny):
-        c, d = sys_C[o], sys_D[o]
-        (nonzero,) = np.nonzero(c)
-        if nonzero.size == 1 and c[nonzero[0]] == 1.0 and not d.any():
-            Y[o] = X[:m, :, nonzero[0]].T
-        else:
-            Y[o] = (X[:m] @ c + inputs @ d).T
-    return Y.reshape(ny, nb * m)[:, :N]
+        out[o] = Y[:, :, o].T
+    return out.reshape(ny, nb * m)[:, :N]
 
 
 def _linear_outputs(
