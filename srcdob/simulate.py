@@ -321,41 +321,40 @@ def _lifted(
     zero = np.zeros((nx, nx))
     lifted = None if inner is None else _lifted(power, eye, eye, zero, G, block=inner, inner=None)
     S = lifted.T if lifted is not None else _stepped(power, eye, G)
-    # inside the blocks, all blocks stepped together from the block starts: at step i, row b of
-    # x holds x[b m + i] and that of y its outputs; after m steps x holds x[(b+1) m] once more.
-    # Only the outputs are kept (the states of a long run take much memory, and allocating it
-    # costs as much as the arithmetic)
-    inputs = padded.reshape(nb, m, nu).transpose(1, 0, 2)  # [i, b] = u[b m + i]
-    AT, BT = np.ascontiguousarray(sys_A.T), np.ascontiguousarray(sys_B.T)
-    CT, DT = np.ascontiguousarray(sys_C.T), np.ascontiguousarray(sys_D.T)
+    # inside the blocks, all blocks stepped together from the block starts: at step i, column b
+    # of x holds x[b m + i] and that of Y[i] its outputs; after m steps x holds x[(b+1) m] once
+    # more.  Only the outputs are kept (the states of a long run take much memory, and
+    # allocating it costs as much as the arithmetic); one column per block, because A @ x
+    # runs faster than x @ A^T on these shapes
+    inputs = padded.reshape(nb, m, nu).transpose(1, 2, 0)  # [i, :, b] = u[b m + i]
     feedthrough = bool(sys_D.any())
     ny = sys_C.shape[0]
-    x, x_next = S.copy(), np.empty((nb, nx))
-    Y = np.empty((m, nb, ny))
+    x, x_next = np.ascontiguousarray(S.T), np.empty((nx, nb))  # one column per block
+    Y = np.empty((m, ny, nb))
     matmul = np.matmul
     for i in range(m):
         u = inputs[i]
         y = Y[i]
-        matmul(x, CT, out=y)
+        matmul(sys_C, x, out=y)
         if feedthrough:
-            y += u @ DT
-        matmul(x, AT, out=x_next)
-        x_next += u @ BT
+            y += sys_D @ u
+        matmul(sys_A, x, out=x_next)
+        x_next += sys_B @ u
         x, x_next = x_next, x
-    again = x[:-1]
+    again = x[:, :-1]
     if not np.isfinite(again).all():
         return None
-    defect = np.abs(again - S[1:]).max(axis=0)
+    defect = np.abs(again - S[1:].T).max(axis=1)
     # the size of the terms one plain step sums, per state, at the blocks' last steps (x_next
     # holds their states)
-    terms = (np.abs(x_next) @ np.abs(AT) + np.abs(inputs[m - 1]) @ np.abs(BT)).max(axis=0)
+    terms = (np.abs(sys_A) @ np.abs(x_next) + np.abs(sys_B) @ np.abs(inputs[m - 1])).max(axis=1)
     if (defect > _LIFT_DEFECT_LIMIT * m * _EPS * terms).any():
         return None
     # the outputs in time order b m + i, output by output (a 2-D transpose each: ten times
     # faster than one 3-D one)
     out = np.empty((ny, nb, m))
     for o in range(ny):
-        out[o] = Y[:, :, o].T
+        out[o] = Y[:, o].T
     return out.reshape(ny, nb * m)[:, :N]
 
 
