@@ -304,8 +304,11 @@ def _lifted(
         return None
     if np.abs(np.linalg.eigvals(sys_A)).max() >= 1.0:
         return None
-    padded = np.zeros((nb * m, nu))
-    padded[:N] = U
+    if N % m == 0:
+        padded = np.ascontiguousarray(U)
+    else:
+        padded = np.zeros((nb * m, nu))
+        padded[:N] = U
     # A^i B for i < m (the input sums) and A^m (the block step), by the same left products
     AB = np.empty((m, nx, nu))
     AB[0] = sys_B
@@ -359,16 +362,25 @@ def _lifted(
 
 
 def _linear_outputs(
-    sys_A: FloatArray, sys_B: FloatArray, sys_C: FloatArray, sys_D: FloatArray, U: FloatArray
+    sys_A: FloatArray,
+    sys_B: FloatArray,
+    sys_C: FloatArray,
+    sys_D: FloatArray,
+    signals: Sequence[FloatArray],
 ) -> FloatArray:
     """Outputs ``y[k] = C x[k] + D u[k]`` (one row per output) of ``x[k+1] = A x[k] + B u[k]``
-    from ``x[0] = 0`` (rows of ``U``): the lifted recursion where it can be trusted, the plain
-    steps otherwise."""
+    from ``x[0] = 0``, ``u`` made of ``signals`` (one per input): the lifted recursion where it
+    can be trusted, the plain steps otherwise."""
+    N = signals[0].size
+    # the inputs padded with zeros to whole blocks once, here, rather than copied again
+    U = np.zeros((-(-N // _LIFT_BLOCK) * _LIFT_BLOCK, len(signals)))
+    for j, signal in enumerate(signals):
+        U[:N, j] = signal
     Y = _lifted(sys_A, sys_B, sys_C, sys_D, U)
     if Y is None:
-        X = _stepped(sys_A, sys_B, U)
-        Y = sys_C @ X.T + sys_D @ U.T
-    return Y
+        X = _stepped(sys_A, sys_B, U[:N])
+        return sys_C @ X.T + sys_D @ U[:N].T
+    return Y[:, :N]
 
 
 def _result(
@@ -574,12 +586,11 @@ def _linear_run(system: StateSpace, scenario: Scenario) -> dict[str, FloatArray]
     if "r_dot" in system.inputs:  # the ideal loop's PID derivative needs the reference rate
         signals.append(np.gradient(scenario.r, scenario.t))
         names.append("r_dot")
-    U = np.column_stack(signals)
     order = [system.inputs.index(name) for name in names]
     rows = [system.outputs.index(name) for name in _RESULT_OUTPUTS]
     B, C, D = system.B[:, order], system.C[rows], system.D[np.ix_(rows, order)]
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported by the caller
-        Y = _linear_outputs(system.A, B, C, D, U)
+        Y = _linear_outputs(system.A, B, C, D, signals)
     return {name: Y[i] for i, name in enumerate(_RESULT_OUTPUTS)}
 
 

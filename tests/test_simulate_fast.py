@@ -233,7 +233,7 @@ def test_an_ill_conditioned_lifted_form_falls_back_to_the_steps(
     assert _states_lifted(A, B, U) is None
     C, D = np.eye(4), np.zeros((4, 2))
     stepped = simulate_module._stepped(A, B, U)
-    assert np.array_equal(simulate_module._linear_outputs(A, B, C, D, U), C @ stepped.T)
+    assert np.array_equal(simulate_module._linear_outputs(A, B, C, D, list(U.T)), C @ stepped.T)
     exact = _states_reference(A, B, U, np.longdouble)
     monkeypatch.setattr(simulate_module, "_LIFT_DEFECT_LIMIT", np.inf)
     unchecked = _states_lifted(A, B, U)
