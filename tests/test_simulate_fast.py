@@ -5,10 +5,11 @@ yardstick of what rounding alone costs; its fallback to the plain steps; and the
 path, which keeps its steps.
 
 Equality to 1e-12 of each signal's peak is asked where double-precision steps reach it
-themselves; where they do not (the torque in the tracking scenario: the controller forms it
-from angles of up to ~100 rad times gains of ~10^4, so a double rounds it to ~1e-10 of its
-peak whichever way it is computed), the lifted path must stay within 4× the error of the plain
-double steps.
+themselves; where they do not (the torque and the motor speed in the tracking scenario, and the
+torque in some load steps: the controllers form the torque from differences of motor angles of
+up to ~100 rad, sampled at 0.1 ms and multiplied by large gains, so a double rounds it to ~1e-10
+of its peak whichever way it is computed), the lifted path must stay within 4× the error of the
+plain double steps.
 """
 
 from __future__ import annotations
