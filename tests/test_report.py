@@ -193,6 +193,7 @@ def test_report_is_deterministic_and_rebuilds_identically(built: Built, tmp_path
     assert (tmp_path / "re" / "report.html").read_text("utf-8") == built.html
 
 
+@pytest.mark.slow  # the report data built twice more
 def test_report_data_is_a_function_of_the_results(built: Built) -> None:
     """Building the data a second time gives the same JSON; the date alone follows
     SOURCE_DATE_EPOCH."""
@@ -454,6 +455,7 @@ def test_pdf_embeds_vector_figures(built: Built) -> None:
 # escaping
 
 
+@pytest.mark.slow  # another report rendered (about 9 s)
 def test_user_strings_are_text_in_html_and_pdf(built: Built) -> None:
     study = dataclasses.replace(built.results.study, name=HOSTILE)
     results = dataclasses.replace(built.results, study=study)
@@ -489,6 +491,7 @@ def test_user_strings_never_become_notation() -> None:
 # an infeasible specification
 
 
+@pytest.mark.slow  # another study's report
 def test_an_infeasible_study_says_so_at_the_top(tmp_path: Path) -> None:
     text = KNEE.read_text("utf-8") + "\n[tuning]\nmax_Ms = 1.05\nomega_C_bounds = [628, 1256]\n"
     import tomllib
@@ -514,6 +517,7 @@ def test_an_infeasible_study_says_so_at_the_top(tmp_path: Path) -> None:
 # the command
 
 
+@pytest.mark.slow  # two more reports written (about 8 s)
 def test_srcdob_report_and_run_write_both_files(
     built: Built, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -694,6 +698,7 @@ def test_captions_state_the_slopes_of_their_curves(built: Built) -> None:
     assert built.results.tuned.sensitivities is not None
     names = {
         "tuned src+srcdob": "SRC+SRCDOB, tuned",
+        "tuned pid+dob": "PID+DOB, tuned",
         "src+srcdob": "SRC+SRCDOB, paper §IV",
         "pid+dob": "PID+DOB, paper §IV",
     }
@@ -726,7 +731,8 @@ def test_every_link_names_the_number_of_its_target(built: Built) -> None:
         if text.startswith("section "):
             assert text == f"section {numbers[target]}", (target, text)
     assert "section {}" not in built.html
-    with pytest.raises(ValueError, match="does not hold"):
+    # a link to nowhere: the report data's check refuses it before the printer would
+    with pytest.raises(ValueError, match="refers to 'nowhere', which no section, table or figure"):
         rep.render_html({**built.data, "sections": [
             {"id": "a", "title": "A", "level": 1,
              "blocks": [{"type": "p", "content": [{"ref": "nowhere", "t": "section {}"}]}]}
@@ -966,3 +972,29 @@ def test_pdf_tables_start_on_the_page_of_their_caption(built: Built) -> None:
             rest = after[int(0.8 * len(caption)) :]
             pattern = r"[\s\S]{0,160}?".join(re.escape(w) for w in words)
             assert re.search(pattern, rest[:1500]), (k, block["id"], words)
+
+
+def test_goal_views_show_the_bounds_and_the_tuned_baseline(built: Built) -> None:
+    """Issue 17's goal views: |S_M| against the Ms limit of the tuning (a dotted line at
+    20·log10(max_Ms) dB), and the step and tracking runs of the recommended design beside the
+    paper's gains and the tuned PID+DOB baseline, with the torque they demand."""
+    import math
+
+    from srcdob.reports.report.text import fmt
+
+    def block(ident: str) -> dict[str, Any]:
+        return next(b for s in built.data["sections"] for b in s["blocks"] if b.get("id") == ident)
+
+    assert built.results.tuning is not None
+    max_Ms = built.results.tuning.spec.max_Ms
+    assert "Ms limit" in block("fig-sm")["texts"]
+    assert f"({fmt(20 * math.log10(max_Ms))} dB)" in _caption(built, "fig-sm")
+    for ident in ("fig-motor-step", "fig-load-step", "fig-tracking"):
+        texts = block(ident)["texts"]
+        for name in ("SRC+SRCDOB, tuned", "PID+DOB, tuned", "SRC+SRCDOB, paper §IV"):
+            assert name in texts, (ident, name)
+        assert any("motor torque" in x for x in texts), ident
+    assert built.results.tuned is not None
+    assert built.results.tuned.simulation is not None
+    runs = built.results.tuned.simulation.runs
+    assert [r.controller for r in runs[0][1]] == ["tuned src+srcdob", "tuned pid+dob"]
