@@ -10,8 +10,11 @@ Two paths give the same answer when there is no nonlinearity (tested):
 
 * linear: the closed loop of :func:`srcdob.loops.closed_loop` as one state space, run by a
   lifted recursion over blocks of 32 samples (compiled matrix products over all blocks at once;
-  about 5× faster than the plain steps, equal to them to rounding), the plain steps where that
-  form is not to be trusted (an unstable loop, a short run, blocks that round badly);
+  6–8× faster than the plain steps), the plain steps where that form is not to be trusted (an
+  unstable loop, a short run, blocks that round badly).  Its signals equal the plain steps' to
+  rounding, but not step for step: each block starts where the lifted recursion puts it, not
+  exactly where the block before ended, so a replay of the angles through the drive's code
+  drifts from the simulated torque by more than with the plain steps (``step_by_step=True``);
 * nonlinear (``impl.torque_limit``, ``impl.motor_encoder_counts``, ``impl.load_encoder_counts``):
   the controller's difference equations (:func:`srcdob.digital.controller_ss`) and the ZOH plant
   stepped sample by sample, with saturation of the computed torque and quantisation of the

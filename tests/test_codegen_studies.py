@@ -176,7 +176,13 @@ def test_the_tuned_default_knee_end_to_end(
     for design in designs:
         for index, row in enumerate(design.rows):
             for name in ("motor-step", "load-step", "tracking"):
-                run = simulate(row.controller, plant, IMPL, builtin_scenario(name, 1e-4))
+                # the step-by-step path (the controller's difference equations and the plant
+                # stepped sample by sample, as on the drive): the default linear path, a lifted
+                # recursion, equals it to rounding but not step for step, and an open-loop
+                # replay through these gains integrates the difference (3.7e-7 of the largest
+                # torque on the load step, 2.4e-4 on the tracking cycle, measured)
+                sc = builtin_scenario(name, 1e-4)
+                run = simulate(row.controller, plant, IMPL, sc, step_by_step=True)
                 got = harnesses[design.tag].torques(
                     [f"row {index}", *steps(run.r, run.theta_M, run.theta_L)]
                 )
@@ -185,7 +191,7 @@ def test_the_tuned_default_knee_end_to_end(
                 error = np.max(np.abs(got[:-1] - run.T_M[1:])) / np.max(np.abs(run.T_M))
                 # the generated controller against the closed-loop simulation, relative to the
                 # largest torque: rounding, amplified by the bins' gains (k_p ≈ 1.5e6 1/s² at
-                # ω_C ≈ 717 rad/s since the design goals; 2.2e-9 measured on bin 3)
+                # ω_C ≈ 717 rad/s since the design goals; 1.4e-9 measured)
                 assert error < (2e-5 if name == "tracking" else 1e-8), (design.tag, index, name)
     own = designs[0]
     bins = [row.controller for row in own.rows]
