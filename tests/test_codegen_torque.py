@@ -58,7 +58,9 @@ def test_double_torque_is_the_python_controllers_bit_for_bit(
 ) -> None:
     tag, index, ctrl = _controllers()[label]
     sc = _scenario(scenario, 1.5 if scenario == "tracking" else 1.0)
-    run = simulate(ctrl, KNEE.with_values(J_L=0.2), IMPL, sc)
+    # the plain steps (step_by_step): replayed angles then carry no block-start rounding
+    # (the lifted linear path's replay is measured in test_codegen_studies and the README)
+    run = simulate(ctrl, KNEE.with_values(J_L=0.2), IMPL, sc, step_by_step=True)
     harness = harness_double if tag == "src_srcdob" else harness_pid
     got = harness.torques([f"row {index}", *steps(run.r, run.theta_M, run.theta_L)])
     want = np.array(DriveController(ctrl, IMPL).run(run.r, run.theta_M, run.theta_L))
@@ -118,7 +120,9 @@ def test_the_c_torque_is_closer_to_exact_arithmetic_than_the_analysed_loops(
     tag, index, ctrl = _controllers()[label]
     t = np.arange(600, dtype=float) * 1e-4
     sc = Scenario("short", t, np.zeros(t.size), np.zeros(t.size), np.where(t >= 0.01, 120.0, 0.0))
-    run = simulate(ctrl, KNEE.with_values(J_L=0.2), IMPL, sc)
+    # the plain steps (step_by_step): replayed angles then carry no block-start rounding
+    # (the lifted linear path's replay is measured in test_codegen_studies and the README)
+    run = simulate(ctrl, KNEE.with_values(J_L=0.2), IMPL, sc, step_by_step=True)
     harness = harness_double if tag == "src_srcdob" else harness_pid
     got = harness.torques([f"row {index}", *steps(run.r, run.theta_M, run.theta_L)])
     exact = np.array(_exact_program(ctrl, run.r, run.theta_M, run.theta_L))
