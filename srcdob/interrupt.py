@@ -52,11 +52,19 @@ def check() -> None:
 @contextlib.contextmanager
 def handled() -> Iterator[None]:
     """SIGINT and SIGTERM raise :class:`Interrupted` (and are remembered for :func:`check`)
-    inside the block; the previous handlers are restored after it."""
+    inside the block; any other exception that leaves the block after one arrived becomes
+    :class:`Interrupted` too; the previous handlers are restored after it."""
     _pending.clear()
     previous = {sig: signal.signal(sig, _record) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
+    except Exception as err:
+        # the signal's exception raised inside a C extension comes back as another error
+        # (casadi's SWIG layer: "SystemError: ... returned a result with an exception set"):
+        # with a signal pending, whatever failed failed because of it
+        if _pending:
+            raise Interrupted(_pending[0]) from err
+        raise
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

@@ -56,6 +56,33 @@ def test_check_raises_once_a_signal_was_recorded() -> None:
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
 
 
+def _swig_call() -> None:
+    """A signal arriving inside C code called through SWIG: the handler's exception comes back
+    as a SystemError."""
+    try:
+        signal.raise_signal(signal.SIGTERM)
+    except KeyboardInterrupt as cause:
+        raise SystemError("returned a result with an exception set") from cause
+
+
+def _not_a_signal() -> None:
+    raise ValueError("no signal")
+
+
+def test_an_error_a_signal_caused_inside_a_c_extension_is_the_interrupt() -> None:
+    """The handler's exception raised while casadi's C code runs comes back as a SystemError
+    ("returned a result with an exception set", seen in CI); with the signal recorded, the
+    block ends as interrupted (exit 143 here), not with the SystemError's traceback."""
+    with interrupt.handled(), pytest.raises(SystemError):
+        _swig_call()  # inside the block the error is the SystemError ...
+    with pytest.raises(interrupt.Interrupted) as err, interrupt.handled():
+        _swig_call()
+    assert err.value.exit_code == 143  # ... and it leaves the block as the interrupt
+    assert isinstance(err.value.__cause__, SystemError)
+    with pytest.raises(ValueError, match="no signal"), interrupt.handled():
+        _not_a_signal()  # without a signal: the error itself
+
+
 def test_a_solve_that_swallows_ctrl_c_is_not_a_result(monkeypatch: pytest.MonkeyPatch) -> None:
     """IPOPT returns from an interrupted solve as if it had finished; the tuner does not go on
     with that point."""
