@@ -165,6 +165,7 @@ def test_resolved_vertex_problem_is_the_constant_problem() -> None:
     assert_allclose(P.value, Q.value, rtol=0, atol=1e-4 * np.abs(Q.value).max())
 
 
+@pytest.mark.slow  # about 6 s: every piece built fresh beside the reused problem
 def test_reused_digital_problem_gives_the_fresh_result(monkeypatch: pytest.MonkeyPatch) -> None:
     """The digital problem is built once per shape and reused: a piece certified after other
     pieces (other cells, failed solves, bisection solves) is bit for bit the piece certified

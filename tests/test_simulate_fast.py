@@ -119,8 +119,17 @@ STABLE = [
 ]
 
 
+# the 20 kHz loops take about 2 s each (40,000 steps in 80-bit arithmetic): whole suite only
+CASES = [
+    pytest.param(
+        s, c, id=f"{s}-{c}", marks=[pytest.mark.slow] if s.startswith("knee-20kHz") else []
+    )
+    for s, c in STABLE
+]
+
+
 @needs_extended
-@pytest.mark.parametrize(("study", "ctrl"), STABLE, ids=[f"{s}-{c}" for s, c in STABLE])
+@pytest.mark.parametrize(("study", "ctrl"), CASES)
 def test_linear_path_matches_extended_precision_steps(study: str, ctrl: str) -> None:
     nominal, impl = _study(study)
     true = nominal.with_values(J_L=2 * nominal.J_L)
