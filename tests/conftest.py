@@ -82,6 +82,54 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         config.stash[_DESELECTED] = len(slow)
 
 
+def _start_early(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Start the fast suite's whole `srcdob run`s (the matrix studies selected, at most two)
+    in their own processes now, so that they run on the second core while this process runs
+    the other tests; ``tests/test_study_matrix.py`` waits for them. The whole suite (``--all``,
+    ``-m``) runs its matrix two at a time as before: nine runs at once would starve the tests
+    that time a signal."""
+    import tempfile
+
+    from matrix_studies import EARLY_RUNS, Run
+
+    names = sorted(
+        {
+            str(item.callspec.params["name"])
+            for item in items
+            if isinstance(item, pytest.Function) and item.originalname == "test_matrix_study_runs"
+        }
+    )
+    if not names or len(names) > 2:
+        return
+    root = Path(tempfile.mkdtemp(prefix="srcdob-matrix-"))
+    config.stash[EARLY_RUNS] = [Run.start(name, root) for name in names]
+    config.stash[_EARLY_ROOT] = root
+
+
+_EARLY_ROOT = pytest.StashKey[Path]()
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    if _slow_deselected(session.config) and not session.config.option.collectonly:
+        _start_early(session.config, session.items)
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    """Stop an early run nobody waited for (the session stopped before the matrix tests) and
+    remove their folder."""
+    import shutil
+
+    from matrix_studies import EARLY_RUNS
+
+    for run in session.config.stash.get(EARLY_RUNS, []):
+        if run.process.poll() is None:
+            run.process.kill()
+            run.process.wait()
+    root = session.config.stash.get(_EARLY_ROOT, None)
+    if root is not None:
+        shutil.rmtree(root, ignore_errors=True)
+
+
 def pytest_terminal_summary(
     terminalreporter: pytest.TerminalReporter, config: pytest.Config
 ) -> None:

@@ -6,8 +6,12 @@ J_L range [0.5, 3]·J_Ln. ``python tests/matrix_studies.py DIR`` writes them as 
 from __future__ import annotations
 
 import math
+import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+
+import pytest
 
 KNEE = {"J_M": 4e-5, "B_M": 1e-5, "J_L": 0.1, "B_L": 10.0, "K": 1.05, "n": 120.0}
 KNEE_RESONANCE_HZ = math.sqrt(KNEE["K"] / KNEE["J_M"] + KNEE["n"] ** 2 * KNEE["K"] / KNEE["J_L"])
@@ -50,6 +54,42 @@ def study_text(name: str) -> str:
     lines += ["[uncertainty]", f"J_L = [{lo!r}, {hi!r}]"]
     lines += ["[implementation]", f"sample_time = {sample_time!r}", f"delay_samples = {delay}"]
     return "\n".join(lines) + "\n"
+
+
+CLI = "import sys; from srcdob.cli import main; sys.exit(main(sys.argv[1:]))"
+
+# the fast suite's runs, started by tests/conftest.py when collection ends (a key of this
+# module, imported once, so that the conftest and the test file see the same one)
+EARLY_RUNS = pytest.StashKey[list["Run"]]()
+
+
+@dataclass
+class Run:
+    """`srcdob run --quiet` of a matrix study in its own process, its output in ``folder``
+    (``out/``, and its stdout and stderr as files: a pipe that nobody reads could fill)."""
+
+    name: str
+    folder: Path
+    process: subprocess.Popen[bytes]
+
+    @classmethod
+    def start(cls, name: str, root: Path) -> Run:
+        folder = root / name
+        folder.mkdir(parents=True)
+        config = folder / "study.toml"
+        config.write_text(study_text(name), encoding="utf-8")
+        argv = ["run", "--config", str(config), "--out", str(folder / "out"), "--quiet"]
+        with (folder / "stdout").open("wb") as out, (folder / "stderr").open("wb") as err:
+            process = subprocess.Popen([sys.executable, "-c", CLI, *argv], stdout=out, stderr=err)
+        return cls(name, folder, process)
+
+    def result(self) -> tuple[int, str, str, Path]:
+        """Wait for it: (exit code, stdout, stderr, output folder)."""
+        code = self.process.wait()
+        stdout, stderr = (
+            (self.folder / n).read_text(encoding="utf-8") for n in ("stdout", "stderr")
+        )
+        return code, stdout, stderr, self.folder / "out"
 
 
 if __name__ == "__main__":

@@ -8,15 +8,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import subprocess
-import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from matrix_studies import MATRIX, study_text
+from matrix_studies import EARLY_RUNS, MATRIX, Run
 
 from srcdob.cli import main
 from srcdob.optimise.tables import from_json
@@ -64,16 +62,16 @@ def test_matrix_covers_the_issue() -> None:
     assert set(FAST) < set(MATRIX)
 
 
-_CLI = "import sys; from srcdob.cli import main; sys.exit(main(sys.argv[1:]))"
-
-
 @pytest.fixture(scope="module")
 def matrix_runs(
     request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
 ) -> dict[str, tuple[int, str, Path]]:
     """`srcdob run` on every study of the matrix that this session tests, two at a time (a
     process each: the runs are independent and the machine has two cores): name -> (exit code,
-    stderr, output folder)."""
+    stderr, output folder). The fast suite's runs were started when the session began
+    (``tests/conftest.py``, on the second core while the other tests run); they are waited for
+    here."""
+    early = {run.name: run for run in request.config.stash.get(EARLY_RUNS, [])}
     root = tmp_path_factory.mktemp("matrix")
     selected = sorted(
         {
@@ -84,17 +82,10 @@ def matrix_runs(
     )
 
     def one(name: str) -> tuple[int, str, Path]:
-        folder = root / name
-        folder.mkdir()
-        config = folder / "study.toml"
-        config.write_text(study_text(name), encoding="utf-8")
-        out = folder / "out"
-        argv = ["run", "--config", str(config), "--out", str(out), "--quiet"]
-        done = subprocess.run(
-            [sys.executable, "-c", _CLI, *argv], capture_output=True, text=True, check=False
-        )
-        assert "Traceback" not in done.stderr + done.stdout, done.stderr
-        return done.returncode, done.stderr, out
+        run = early.get(name) or Run.start(name, root)
+        code, stdout, stderr, out = run.result()
+        assert "Traceback" not in stderr + stdout, stderr
+        return code, stderr, out
 
     with ThreadPoolExecutor(max_workers=2) as pool:
         return dict(zip(selected, pool.map(one, selected), strict=True))
