@@ -546,12 +546,22 @@ ROBOT_FILE = (
 )
 
 
+# [tuning] settings that are tables (goal = number)
+_TABLE_SETTINGS = ("goal_weights", "goal_targets")
+
+
 def _tuning_values(values: Mapping[str, Any]) -> None:
     """The ``[tuning]`` table holds settings (numbers, strings, booleans, lists of them),
     never a TOML date or time (srcdob.optimise.config.TuningSpec checks each key's own type)."""
-    kinds = "a [tuning] setting is a number, a string, a boolean or a list of numbers"
+    kinds = (
+        "a [tuning] setting is a number, a string, a boolean, a list of numbers or (goal_weights,"
+        " goal_targets) a table of goal = number"
+    )
     for key, value in values.items():
-        for item in value if isinstance(value, list) else [value]:
+        # goal = number tables: TuningSpec checks their names and values
+        table = key in _TABLE_SETTINGS and isinstance(value, Mapping)
+        entries = list(value.values()) if table else value
+        for item in entries if isinstance(entries, list) else [entries]:
             if isinstance(item, _dt.date | _dt.time):  # datetime is a date
                 raise InputError(
                     f"tuning.{key}", item.isoformat(), f"is a TOML date or time; {kinds}"

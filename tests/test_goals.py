@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -180,6 +182,31 @@ def test_a_bin_anchored_on_the_noise_limit_is_tuned() -> None:
     assert ev.evaluation.feasible
     assert ev.evaluation.goals is not None
     assert ev.evaluation.goals.torque_noise <= spec.max_torque_noise * (1 + 1e-9)
+
+
+def test_goal_tables_in_the_study_file_as_the_readme_writes_them() -> None:
+    """``goal_weights = { motor_step = 0.5 }`` and ``goal_targets = { load_step = 1.6 }`` (the
+    README's example) reach the design rule; a date or a nested table inside them is exit 2."""
+    import tomllib
+
+    from srcdob.params import parse_study
+
+    base = tomllib.loads(
+        (Path(__file__).parents[1] / "srcdob" / "data" / "knee.toml").read_text("utf-8")
+    )
+    text = "goal_weights = { motor_step = 0.5 }\ngoal_targets = { load_step = 1.6 }\n"
+    study = parse_study(base | {"tuning": tomllib.loads(text)})
+    spec = TuningSpec.from_study(study)
+    assert spec.weight("motor_step") == 0.5
+    assert spec.weight("load_step") == 1.0
+    assert spec.target("load_step") == 1.6
+    for bad, field in (
+        ("goal_weights = { motor_step = 1979-05-27 }", "tuning.goal_weights"),
+        ("goal_targets = { load_step = { a = 1 } }", "tuning.goal_targets"),
+        ("goal_weights = { nothing = 1 }", "goal_weights.nothing"),
+    ):
+        with pytest.raises(InputError, match=re.escape(field)):
+            TuningSpec.from_study(parse_study(base | {"tuning": tomllib.loads(bad)}))
 
 
 def test_classical_objective_gives_its_old_gains() -> None:
