@@ -190,26 +190,8 @@ def worker_tune_range(calls: int) -> None:
     print(json.dumps({**answer, "times": times, "result": gains}))
 
 
-# the built-in default study as a file, with one [tuning] key
-_STUDY = """name = "knee"
-[plant]
-J_M = 4e-5
-B_M = 1e-5
-J_L = 0.1
-B_L = 10.0
-K = 1.05
-n = 120
-[uncertainty]
-J_L = [0.05, 0.3]
-[implementation]
-sample_time = 1e-4
-delay_samples = 1
-[tuning]
-"""
-
-
 def worker_cli(variant: str) -> None:
-    """``--worker-cli VARIANT``: one ``srcdob tune`` in a fresh process of this interpreter;
+    """``--worker cli VARIANT``: one ``srcdob tune`` in a fresh process of this interpreter;
     ``default``: the built-in study, ``no-front``: the same study with ``pareto_points = 0``."""
     import json
 
@@ -217,8 +199,11 @@ def worker_cli(variant: str) -> None:
         command = [sys.executable, "-m", "srcdob.cli", "tune", "--out", f"{folder}/out"]
         if variant == "no-front":
             config = f"{folder}/knee.toml"
-            with open(config, "w", encoding="utf-8") as f:
-                f.write(_STUDY + "pareto_points = 0\n")
+            from importlib import resources
+
+            knee = resources.files("srcdob").joinpath("data/knee.toml").read_text("utf-8")
+            with open(config, "w", encoding="utf-8") as f:  # the built-in study, without a front
+                f.write(knee + "\n[tuning]\npareto_points = 0\n")
             command += ["--config", config]
         start = time.perf_counter()
         done = subprocess.run(command, capture_output=True, text=True, check=False)

@@ -372,6 +372,7 @@ def tune_range(
         pick = candidates[0]
         chosen = np.asarray(pick[-1])
         near = anchor is not None and goal is not None and spec.schedule_slack > 0
+        evaluation = None
         if near:  # the design nearest the anchor within the slack, checked instead of the pick
             assert anchor is not None
             moved = _anchored(problem, chosen, anchor, modes_ok=modes_ok, runs=runs)
@@ -384,25 +385,16 @@ def tune_range(
                 evaluations.append(evaluation)
                 if evaluation.feasible and evaluation.objective <= limit:
                     break
-                if not evaluation.feasible:  # tighten from the design that failed
-                    problem, Ms, disk, noise_limit, cap = _tightened(
-                        evaluation,
-                        problem,
-                        study,
-                        (Ms, disk, noise_limit),
-                        cap=cap,
-                        caps=caps,
-                        samples=len(plants),
-                        cycle=cycle,
-                    )
-                    starts = _warm(candidates, starts)
-                    continue
-        evaluation = evaluate(
-            design(chosen, problem), study, spec, rng, tracking=tracking, caps=caps
-        )
-        evaluations.append(evaluation)
-        if evaluation.feasible:
-            break
+                if evaluation.feasible:  # beyond the slack: the optimum itself is checked
+                    evaluation = None
+        if evaluation is None:
+            evaluation = evaluate(
+                design(chosen, problem), study, spec, rng, tracking=tracking, caps=caps
+            )
+            evaluations.append(evaluation)
+            if evaluation.feasible:
+                break
+        # tighten from the design that failed
         problem, Ms, disk, noise_limit, cap = _tightened(
             evaluation,
             problem,
