@@ -13,9 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from catalogue_support import previous_results, snapshot
 
 from srcdob.cli import main
-from srcdob.io import MANIFEST, staged_output
+from srcdob.io import MANIFEST
 
 PLANT = {"J_M": "4e-5", "B_M": "1e-5", "J_L": "0.1", "B_L": "10.0", "K": "1.05", "n": "120"}
 UNCERTAINTY = {"J_L": "[0.05, 0.3]"}
@@ -427,20 +428,6 @@ if os.geteuid() != 0:  # root writes into read-only folders
     )
 
 
-def _snapshot(root: Path) -> dict[str, bytes]:
-    return {
-        str(p.relative_to(root)): p.read_bytes() if p.is_file() else b"<dir>"
-        for p in sorted(root.rglob("*"))
-        if not p.is_symlink() and (p.is_file() or p.is_dir())
-    }
-
-
-def _previous_results(d: Path) -> None:
-    """An output folder of an earlier run (a file and the manifest srcdob leaves)."""
-    with staged_output(d / "out") as stage:
-        stage.write_text("summary.json", '{"earlier": true}\n')
-
-
 @pytest.mark.parametrize("case", CASES, ids=[c.ident for c in CASES])
 def test_catalogue(tmp_path: Path, capsys: pytest.CaptureFixture[str], case: Case) -> None:
     for name, content in case.files.items():
@@ -450,10 +437,10 @@ def test_catalogue(tmp_path: Path, capsys: pytest.CaptureFixture[str], case: Cas
             path.write_bytes(content)
         else:
             path.write_text(content, encoding="utf-8")
-    _previous_results(tmp_path)
+    previous_results(tmp_path)
     if case.setup is not None:
         case.setup(tmp_path)
-    before = _snapshot(tmp_path)
+    before = snapshot(tmp_path)
     argv = [a.replace("{d}", str(tmp_path)) for a in case.argv]
     try:
         code = main(argv)
@@ -469,7 +456,7 @@ def test_catalogue(tmp_path: Path, capsys: pytest.CaptureFixture[str], case: Cas
     ]
     assert len(problem) == 1, err  # argparse prints its usage lines before the one error line
     assert case.needle in problem[0], err
-    assert _snapshot(tmp_path) == before  # nothing written, nothing removed
+    assert snapshot(tmp_path) == before  # nothing written, nothing removed
 
 
 def category(case: Case) -> str:

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from catalogue_support import previous_results, snapshot
 
 from srcdob.cli import main
 from srcdob.io import staged_output
@@ -516,20 +517,6 @@ for _kind, (_line, _needle) in (("derived", _TUNING["derived-string"]), ("date",
 # ---------------------------------------------------------------------------------------------
 
 
-def _snapshot(root: Path) -> dict[str, bytes]:
-    return {
-        str(p.relative_to(root)): p.read_bytes() if p.is_file() else b"<dir>"
-        for p in sorted(root.rglob("*"))
-        if not p.is_symlink() and (p.is_file() or p.is_dir())
-    }
-
-
-def _previous_results(d: Path) -> None:
-    """An output folder of an earlier run (a file and the manifest srcdob leaves)."""
-    with staged_output(d / "out") as stage:
-        stage.write_text("summary.json", '{"earlier": true}\n')
-
-
 def _argv(case: Case, d: Path) -> list[str]:
     from srcdob.robot import example_path
 
@@ -550,7 +537,7 @@ def test_catalogue(
             path.write_bytes(content)
         else:
             path.write_text(content, encoding="utf-8", errors="surrogatepass")
-    _previous_results(tmp_path)
+    previous_results(tmp_path)
     if case.setup is not None:
         case.setup(tmp_path)
     for key, value in case.env.items():
@@ -561,7 +548,7 @@ def test_catalogue(
     for target, value in case.patch.items():
         module, _, name = target.partition(":")
         monkeypatch.setattr(f"{module}.{name}", value)
-    before = _snapshot(tmp_path)
+    before = snapshot(tmp_path)
     try:
         code = main(_argv(case, tmp_path))
     except SystemExit as exit_:  # argparse's own errors
@@ -577,7 +564,7 @@ def test_catalogue(
     ]
     assert len(problem) == 1, err  # argparse prints its usage lines before the one error line
     assert case.needle in problem[0], err
-    assert _snapshot(tmp_path) == before  # nothing written, nothing removed
+    assert snapshot(tmp_path) == before  # nothing written, nothing removed
 
 
 def test_the_valid_report_data_prints(tmp_path: Path) -> None:
