@@ -9,6 +9,11 @@ the pool (forkserver, each worker importing casadi and srcdob).  The results of 
 identical (every field but the wall times).
 
 Run: ``python benchmarks/bench_sweep.py`` (``--trivial N``: the number of trivial tasks).
+
+``--compare [--rounds 2]``: the 16-task sweep with 1 and 2 workers, the previous version
+(``BASE_PYTHON``, :mod:`_compare`) against this one, interleaved in fresh processes, on an
+idle machine and with one core kept busy by a spinning process (the issue-21 check: at least
+1.7x on the idle machine, and 2 workers never slower than 1 with a core busy).
 """
 
 from __future__ import annotations
@@ -36,8 +41,53 @@ def _results(rows: Sequence[SweepRow]) -> list[dict[str, object]]:
     ]
 
 
+def _timed_sweeps() -> dict[str, float]:
+    """The 16-task sweep with 1 then 2 workers in this process, after a warm-up task."""
+    study = replace(load_study(None), tuning={"multistart": 2, "grid_points": 5})
+    sweep_study(study, ["max_Ms=1.5"], workers=1)  # warm-up: imports, casadi
+    out: dict[str, float] = {}
+    rows = {}
+    for workers in (1, 2):
+        start = time.perf_counter()
+        rows[workers] = sweep_study(study, GRID, workers=workers).rows
+        out[f"workers_{workers}"] = time.perf_counter() - start
+    assert _results(rows[1]) == _results(rows[2]), "results differ"
+    return out
+
+
+def _compare(rounds: int) -> None:
+    import statistics
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from _compare import interleaved, interpreters
+
+    print(f"versions: {interpreters()}")
+    for busy in (False, True):
+        spinner = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if busy else None
+        try:
+            results = interleaved(__file__, rounds)
+        finally:
+            if spinner is not None:
+                spinner.kill()
+                spinner.wait()
+        print("one core busy (a spinning process):" if busy else "idle machine:")
+        for label, runs in results.items():
+            one = statistics.median(r["workers_1"] for r in runs)
+            two = statistics.median(r["workers_2"] for r in runs)
+            print(
+                f"  {label}: 1 worker {one:6.2f} s, 2 workers {two:6.2f} s, "
+                f"speed-up {one / two:.2f}x (median of {len(runs)})"
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--compare", action="store_true", help="old against new, idle and busy")
+    parser.add_argument("--rounds", type=int, default=2, help="interleaved rounds (--compare)")
     parser.add_argument("--trivial", type=int, default=400, help="trivial tasks per path")
     parser.add_argument(
         "--max-Ms-points",
@@ -46,6 +96,12 @@ def main() -> None:
         help="points of the max_Ms axis (4: 16 tasks; 12: 48 tasks, to see the start-up amortised)",
     )
     args = parser.parse_args()
+    if args.worker:
+        print(json.dumps(_timed_sweeps()))
+        return
+    if args.compare:
+        _compare(args.rounds)
+        return
     GRID[0] = f"max_Ms=1.2:2.0:{args.max_Ms_points}"
     study = load_study(None)
     study = replace(study, tuning={"multistart": 2, "grid_points": 5})

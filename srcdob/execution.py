@@ -31,6 +31,7 @@ import multiprocessing
 import os
 import re
 import signal
+import threading
 import traceback
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -215,6 +216,7 @@ def _local(
     context = _context(preload)
     pool: ProcessPoolExecutor | None = None
     inflight: dict[Future[Any], str] = {}
+    starting = _Starting(workers, context)
 
     def charge(key: str, message: str, died: bool = False) -> None:
         failed[key] += 1
@@ -250,6 +252,12 @@ def _local(
             finish(Outcome(key, value, attempts=failed[key], runs=runs[key]))
 
     try:
+        # while the pool starts (the forkserver importing and warming ``preload``), this
+        # process runs tasks itself, from the back of the queue (the pool takes the front)
+        while pending and not starting.ready.is_set():
+            key = pending.pop()
+            _serial(func, [(key, payloads[key])], finish)
+        pool = starting.pool()
         while pending or suspects or inflight:
             if pool is None:
                 pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_init)
@@ -281,11 +289,59 @@ def _local(
             else:
                 suspects.extend(sorted(lost, key=order.__getitem__))
     except BaseException:
+        if pool is None:
+            pool = starting.abandon()
         if pool is not None:
             _stop(pool)
         raise
     if pool is not None:
         pool.shutdown(wait=True)
+
+
+class _Starting:
+    """A local pool started in a helper thread (starting blocks until the forkserver has
+    imported its ``preload`` and forked the first worker: about a second for a sweep), so that
+    the caller can run tasks meanwhile; ``ready`` is set when the pool is up or starting it
+    failed."""
+
+    def __init__(self, workers: int, context: Any) -> None:
+        self.ready = threading.Event()
+        self._pool: ProcessPoolExecutor | None = None
+        self._error: BaseException | None = None
+
+        def start() -> None:
+            try:
+                pool = self._make(workers, context)
+                self._pool = pool
+                pool.submit(echo, None).result()  # a worker forked and answering
+            except BaseException as err:  # handed to the caller by pool()
+                self._error = err
+            finally:
+                self.ready.set()
+
+        self._thread = threading.Thread(target=start, name="srcdob-pool-start", daemon=True)
+        self._thread.start()
+
+    @staticmethod
+    def _make(workers: int, context: Any) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_init)
+
+    def pool(self) -> ProcessPoolExecutor | None:
+        """The started pool (``None`` when it broke while starting: the caller starts
+        another), after waiting for it; an error starting it is raised here."""
+        self._thread.join()
+        if self._error is not None and not isinstance(self._error, BrokenProcessPool):
+            raise self._error
+        if self._error is not None and self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            return None
+        return self._pool
+
+    def abandon(self) -> ProcessPoolExecutor | None:
+        """The pool, however far it got, for the caller to stop (an interrupt or an error
+        while this process ran tasks)."""
+        self._thread.join(timeout=30)
+        return self._pool
 
 
 # a Dask scheduler address: [protocol://]host:port
