@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import pytest
 
 from srcdob.symbolic import checks
@@ -67,3 +70,45 @@ def test_fixed_modes_fails_on_a_zero_characteristic(monkeypatch: pytest.MonkeyPa
     monkeypatch.setattr(checks, "closed_loop", zero_characteristic)
     results = {c.id: c.holds for c in checks.run_checks()}
     assert results["fixed-modes"] is False
+
+
+def test_the_shipped_outcome_is_what_the_proof_says() -> None:
+    """``srcdob run`` takes the checks' outcome from srcdob/data/verification.json when it was
+    made from this symbolic code: it must say exactly what proving them says now (a stale
+    file, after a change to the symbolic code or to sympy, fails here: regenerate it)."""
+    from srcdob.symbolic import proven
+    from srcdob.symbolic.errata import errata
+
+    known = proven.shipped()
+    assert known is not None, (
+        "srcdob/data/verification.json is not that of this symbolic code: run "
+        'python -c "import srcdob.symbolic.proven as p; p.regenerate()"'
+    )
+    assert known == (tuple(ALL), tuple(errata()))
+
+
+def test_the_outcome_of_other_code_is_not_reused(tmp_path: Path) -> None:
+    from srcdob.symbolic import proven
+
+    data = json.loads(proven.SHIPPED.read_text(encoding="utf-8"))
+    other = tmp_path / "verification.json"
+    other.write_text(json.dumps(data | {"digest": "0" * 64}), encoding="utf-8")
+    assert proven.shipped(other) is None
+    other.write_text("{not json", encoding="utf-8")
+    assert proven.shipped(other) is None
+    assert proven.shipped(tmp_path / "missing.json") is None
+
+
+def test_run_reuses_the_proof_and_verify_proves(monkeypatch: pytest.MonkeyPatch) -> None:
+    from srcdob.params import default_study
+    from srcdob.pipeline import verify_study
+    from srcdob.reports.outputs import verification_text
+
+    reused = verify_study(default_study(), reuse=True)
+    assert not reused.proven_now
+    assert reused.checks == tuple(ALL)
+    assert "`srcdob verify` proves every one again" in verification_text(reused)
+    monkeypatch.setattr(checks, "design_parameters", _wrong_parameters)
+    proved = verify_study(default_study())  # srcdob verify: proves, so sees the broken code
+    assert proved.proven_now
+    assert not proved.holds

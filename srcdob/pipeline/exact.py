@@ -23,6 +23,9 @@ class Verification:
 
     checks: tuple[Check, ...]
     errata: tuple[Erratum, ...]
+    # False: the outcome of the last proof of this symbolic code (srcdob/data/verification.json,
+    # :mod:`srcdob.symbolic.proven`), not proven again in this process
+    proven_now: bool = True
 
     @property
     def holds(self) -> bool:
@@ -36,13 +39,21 @@ class Verification:
         }
 
 
-def verify_study(study: Study) -> Verification:
+def verify_study(study: Study, *, reuse: bool = False) -> Verification:
     """Every identity checked by polynomial arithmetic, and the errata. The identities are
-    symbolic: the study only has to be valid."""
+    symbolic: the study only has to be valid. ``reuse`` (``srcdob run``): the outcome shipped
+    for this very symbolic code and sympy (:mod:`srcdob.symbolic.proven`) when there is one,
+    instead of proving everything again (``srcdob verify`` always proves)."""
+    check_study(study)
+    if reuse:
+        from srcdob.symbolic.proven import shipped
+
+        known = shipped()
+        if known is not None:
+            return Verification(*known, proven_now=False)
     from srcdob.symbolic.checks import run_checks
     from srcdob.symbolic.errata import errata
 
-    check_study(study)
     return Verification(tuple(run_checks()), tuple(errata()))
 
 

@@ -258,7 +258,8 @@ def run_study(
     def tune() -> Tuning:
         return tune_study(study, spec, progress=progress)
 
-    stage("verify", lambda: verify_study(study))
+    # the identities do not depend on the study: their last proof for this symbolic code
+    stage("verify", lambda: verify_study(study, reuse=True))
     stage("derive", lambda: derive_study(study, done.get("verify")))
     # the paper's gains are for its 10 kHz knee: where they are unstable on this study, the
     # analysis and the simulations show the tuned designs instead, so tune runs first

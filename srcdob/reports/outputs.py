@@ -121,6 +121,12 @@ def verification_text(verification: Verification) -> str:
         lines += [" " * 22 + more for more in note[1:]]
     lines.append("")
     lines.append(_errata_counts(verification.errata))
+    if not verification.proven_now:
+        lines.append(
+            "(the identities do not depend on the study: this is the outcome of their proof "
+            "for this version of the symbolic code, srcdob/data/verification.json; "
+            "`srcdob verify` proves every one again)"
+        )
     return "\n".join(lines)
 
 
