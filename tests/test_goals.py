@@ -184,6 +184,27 @@ def test_a_bin_anchored_on_the_noise_limit_is_tuned() -> None:
     assert ev.evaluation.goals.torque_noise <= spec.max_torque_noise * (1 + 1e-9)
 
 
+def test_a_bin_whose_anchor_meets_its_constraints_gets_the_anchor_exactly() -> None:
+    """A schedule bin is moved towards the robust design within the slack: where the robust
+    design itself meets every constraint of that NLP (margins on the bin's samples, the slack
+    against the bin's optimum, the caps), the bin's gains are the robust design's, bit for bit
+    (a solve from it would end a solver tolerance away); a cap it breaks sends the bin to the
+    NLP."""
+    robust = tune_range(SMALL, SMALL_SPEC).evaluation
+    anchor = (robust.controller.omega_C, float(robust.controller.omega_Q or 0))
+    lo, hi = 0.09, math.sqrt(0.09 * 0.11)
+    centre = math.sqrt(lo * hi)
+    binned = tune_range(SMALL, SMALL_SPEC, (lo, hi), centre, anchor=anchor, starts=[anchor])
+    ctrl = binned.evaluation.controller
+    assert (ctrl.omega_C, ctrl.omega_Q) == anchor
+    assert any(status == "the anchor (within the slack)" for _, _, status in binned.runs)
+    assert binned.evaluation.feasible
+    far = (0.3 * anchor[0], anchor[1])  # its goals are well beyond the slack
+    moved = tune_range(SMALL, SMALL_SPEC, (lo, hi), centre, anchor=far, starts=[anchor])
+    assert all(status != "the anchor (within the slack)" for _, _, status in moved.runs)
+    assert moved.evaluation.controller.omega_C > far[0] * 1.01
+
+
 def test_goal_tables_in_the_study_file_as_the_readme_writes_them() -> None:
     """``goal_weights = { motor_step = 0.5 }`` and ``goal_targets = { load_step = 1.6 }`` (the
     README's example) reach the design rule; a date or a nested table inside them is exit 2."""

@@ -148,9 +148,9 @@ def test_the_study_is_read_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch)
     study.write_text(STUDY, encoding="utf-8")
     real = stages.verify_study  # type: ignore[attr-defined]
 
-    def edit_then_verify(arg: object) -> object:
+    def edit_then_verify(arg: object, **options: object) -> object:
         study.write_text(STUDY.replace('name = "tiny"', 'name = "edited"'), encoding="utf-8")
-        return real(arg)  # type: ignore[arg-type]
+        return real(arg, **options)  # type: ignore[arg-type]
 
     monkeypatch.setattr(stages, "verify_study", edit_then_verify)
     skips = [a for s in ("derive", "analyse", "simulate", "tune", "certify") for a in ("--skip", s)]

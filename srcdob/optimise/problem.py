@@ -175,6 +175,8 @@ class Problem:
             if cap is not None:  # ε-constraints: ln(g_v / cap) ≤ 0 on every sample
                 g += [-log_i for log_i in cap.logs(surrogates)]
         self.nsoft = len(soft)
+        # every constraint of the NLP (feasible where all are >= 0, as lbg = 0 says)
+        self.constraints = ca.Function("constraints", [x, self.shift], [ca.vertcat(*g)])
         self.soft = ca.Function("soft", [x], [ca.vertcat(*soft)])
         self.hard = ca.Function(
             "hard",
@@ -274,6 +276,16 @@ class Problem:
         logs = np.array(self.goal_values([*s, *[0.0] * (self.nx - 2)])).ravel()
         per_goal = self.goal.per_goal(logs) if self.goal is not None else []
         return np.array([*s, max(per_goal), *per_goal], dtype=float)
+
+    def feasible_at(self, s: Any) -> bool:
+        """Whether scaled ``s``, with the epigraph variables at their values there
+        (:meth:`start`), meets every constraint of the NLP, its soft minima calibrated to the
+        true minima at ``s`` (as :meth:`solve`'s second solve calibrates them at its first
+        solution)."""
+        x = self.start(s)
+        shift = np.array(self.hard(x), dtype=float).ravel() - np.array(self.soft(x)).ravel()
+        values = np.array(self.constraints(x, shift), dtype=float)
+        return bool(np.all(values >= 0))
 
     def solve(self, s: Any, calibrate: bool = True) -> tuple[FloatArray, str]:
         """IPOPT from scaled ``s``; with ``calibrate``, once more with the soft minima shifted

@@ -499,6 +499,14 @@ def _anchored(
         cap=problem.cap,
         anchor=(target, ceiling),
     )
+    if near.feasible_at(target) and modes_ok(target):
+        # the anchor itself meets every constraint of that NLP (the slack, the hard goals,
+        # the caps): it is the nearest point, exactly, where a solve from it would end a
+        # solver tolerance away (and the bins' gains would differ from the robust row's in
+        # their seventh digit)
+        runs.append((problem.omega(target), problem.omega(target), "the anchor (within the slack)"))
+        end = np.asarray(target)
+        return None if math.dist(end, best_s) < 1e-6 else end
     found: list[tuple[float, tuple[float, ...]]] = []
     for s in (np.asarray(target),):  # from the anchor: the nearest point is found from there
         end, status = near.solve(s)
