@@ -259,8 +259,8 @@ def _local(
             _serial(func, [(key, payloads[key])], finish)
         pool = starting.pool()
         while pending or suspects or inflight:
-            if pool is None:
-                pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_init)
+            if pool is None:  # after a pool broke: a new one, started here
+                pool = _Starting._make(workers, context)
             broken = False
             if suspects:
                 if not inflight:  # a suspect runs alone

@@ -4,7 +4,7 @@ The identities are symbolic: their outcome depends on the code of :mod:`srcdob.s
 on sympy, never on a study. ``srcdob verify`` proves all of them every time it runs; ``srcdob
 run`` takes their outcome from ``srcdob/data/verification.json`` when that file was made from
 the same symbolic code and sympy version (its digest), and proves them afresh otherwise.
-:func:`regenerate` rewrites the file; ``tests/test_verify.py`` proves every identity again and
+:func:`regenerate` rewrites the file; ``tests/test_checks.py`` proves every identity again and
 checks that the file says what the proof says, so a stale or edited file fails the suite.
 """
 
