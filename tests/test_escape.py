@@ -28,9 +28,10 @@ from hypothesis import strategies as st
 
 from srcdob.cli import main
 from srcdob.controllers import pid_gains
+from srcdob.errors import InputError
 from srcdob.optimise.tables import DifferenceEquation, GainRow, GainTable, from_json, to_json
 from srcdob.params import Implementation, check_name, knee_params, parse_study
-from srcdob.reports import escape
+from srcdob.reports import escape, sanitise
 from srcdob.reports.sanitise import sanitise_svg
 
 HOSTILE = [
@@ -325,6 +326,9 @@ _EVIL_SVG = (
 
 def test_sanitised_svg_is_inert_and_idempotent() -> None:
     clean = sanitise_svg(_EVIL_SVG)
+    # idempotent when parsed and written again (not only because the result is kept)
+    assert sanitise._sanitise(clean, "svg") == clean
+    assert sanitise._sanitise(_EVIL_SVG, "svg") == clean
     assert sanitise_svg(clean) == clean
     doc = _parse_html(f"<!DOCTYPE html><title>t</title><body>{clean}</body>")
     _no_active_content(doc)
@@ -333,6 +337,18 @@ def test_sanitised_svg_is_inert_and_idempotent() -> None:
     assert "stroke: #000000" in clean
     assert "evil" not in clean
     assert "alert(4)" not in clean
+
+
+def test_sanitised_documents_are_kept_boundedly_and_errors_never() -> None:
+    svgs = [f'<svg xmlns="http://www.w3.org/2000/svg"><path d="M0 {i}"/></svg>' for i in range(80)]
+    cleaned = [sanitise_svg(s) for s in svgs]
+    assert [sanitise._sanitise(s, "svg") for s in svgs] == cleaned
+    assert len(sanitise._DONE) <= sanitise._KEPT
+    assert svgs[-1] in sanitise._DONE
+    assert svgs[0] not in sanitise._DONE  # the oldest dropped
+    for _ in range(2):  # a bad document raises each time, naming the field given
+        with pytest.raises(InputError, match=r"fig\.svg"):
+            sanitise_svg("<svg", "fig.svg")
 
 
 def test_report_from_sanitises_and_rebuilds_byte_for_byte(tmp_path: Path) -> None:

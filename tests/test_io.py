@@ -378,3 +378,29 @@ def test_concurrent_runs_into_one_folder_the_later_wins_whole(tmp_path: Path) ->
 
     assert foreign_entries(out) == []
     assert sorted(p.name for p in tmp_path.iterdir()) == [".out.srcdob-lock", "out"]
+
+
+def test_csv_text_gives_twelve_significant_digits_of_every_value() -> None:
+    import csv
+
+    from srcdob.reports.outputs import csv_text
+
+    rng = np.random.default_rng(7)
+    a = rng.standard_normal(500) * 10.0 ** rng.integers(-300, 300, 500)
+    b = rng.integers(-(10**6), 10**6, 500).astype(float)
+    a[:6] = [math.nan, math.inf, -math.inf, -0.0, 5e-324, 1.7976931348623157e308]
+    text = csv_text({"a [m]": a, "b": b})
+    rows = list(csv.reader(text.splitlines()))
+    assert rows[0] == ["a [m]", "b"]
+    assert len(rows) == 501
+    assert text.endswith("\n")
+    assert [r[0] for r in rows[1:6]] == ["nan", "inf", "-inf", "-0", "4.94065645841e-324"]
+    for (x, y), (sx, sy) in zip(zip(a, b, strict=True), rows[1:], strict=True):
+        # an independent route to 12 significant digits (numpy's Dragon4, not %-formatting)
+        for value, cell in ((x, sx), (y, sy)):
+            if math.isfinite(value):
+                expected = np.format_float_scientific(value, precision=11, unique=False)
+                assert float(cell) == float(expected)
+                assert len(cell.lstrip("-").replace(".", "").split("e")[0].lstrip("0")) <= 12
+    assert int(rows[7][1]) == b[6]  # integers print without a decimal point
+    assert csv_text({"t": np.zeros(0)}) == "t\n"

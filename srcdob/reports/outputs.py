@@ -90,9 +90,11 @@ def csv_text(columns: Mapping[str, Any]) -> str:
     """
     names = list(columns)
     data = np.column_stack([np.asarray(columns[name], dtype=float) for name in names])
-    lines = [",".join(names)]
-    lines += [",".join(f"{x:.12g}" for x in row) for row in data.tolist()]
-    return "\n".join(lines) + "\n"
+    rows, width = data.shape
+    # one %-format over the whole table (C, not a Python loop per value); "%.12g" % x is
+    # f"{x:.12g}" for every float, nan, inf and -0 included
+    body = "\n".join([",".join(["%.12g"] * width)] * rows) % tuple(data.ravel().tolist())
+    return ",".join(names) + "\n" + (body + "\n" if rows else "")
 
 
 # ---------------------------------------------------------------------------------------------

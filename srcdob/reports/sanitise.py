@@ -28,6 +28,7 @@ identical byte for byte. A text that is not well-formed XML, or declares entitie
 from __future__ import annotations
 
 import re
+import threading
 import xml.etree.ElementTree as ET
 
 from srcdob.errors import InputError
@@ -188,6 +189,27 @@ def sanitise_svg(text: str, field: str = "svg") -> str:
     '<svg xmlns="http://www.w3.org/2000/svg" xmlns:xlink="http://www.w3.org/1999/xlink"><path \
 d="M0 0" style="fill: red"/></svg>'
     """
+    with _LOCK:
+        done = _DONE.get(text)
+    if done is not None:
+        return done
+    out = _sanitise(text, field)
+    with _LOCK:
+        while len(_DONE) > _KEPT - 2:  # room for the two entries below
+            del _DONE[next(iter(_DONE))]  # the oldest first
+        _DONE[text] = out
+        _DONE[out] = out  # idempotent: sanitising the result gives it back
+    return out
+
+
+# the report sanitises each figure when it is built and again where the HTML and the PDF print
+# it: the documents already sanitised (and their results) are kept, the oldest dropped first
+_KEPT = 64
+_DONE: dict[str, str] = {}
+_LOCK = threading.Lock()
+
+
+def _sanitise(text: str, field: str) -> str:
     body = text[_PROLOGUE.match(text).end() :]  # type: ignore[union-attr]  # \A… always matches
     if "<!DOCTYPE" in body or "<!ENTITY" in body:
         raise InputError(field, "<!DOCTYPE …>", "an SVG figure may not declare a document type")
