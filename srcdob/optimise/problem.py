@@ -203,8 +203,13 @@ class Problem:
             "ipopt.acceptable_iter": 5,
             "ipopt.hessian_approximation": "limited-memory",
         }
-        nlp: dict[str, Any] = {"x": x, "f": f, "g": ca.vertcat(*g), "p": self.shift}
-        self.solver = ca.nlpsol("tune", "ipopt", nlp, opts)
+        # IPOPT is set up on the first solve: a problem asked only whether a point is
+        # feasible (:meth:`feasible_at`, an anchored bin) never needs it
+        self._nlp: tuple[dict[str, Any], dict[str, Any]] = (
+            {"x": x, "f": f, "g": ca.vertcat(*g), "p": self.shift},
+            opts,
+        )
+        self._solver: Any = None
         self.values = ca.Function("values", [x], [one_plus, one_minus, J])
         self.goal_values = (
             ca.Function("goal_values", [x], [ca.vertcat(*goal.logs(surrogates))])
@@ -286,6 +291,14 @@ class Problem:
         shift = np.array(self.hard(x), dtype=float).ravel() - np.array(self.soft(x)).ravel()
         values = np.array(self.constraints(x, shift), dtype=float)
         return bool(np.all(values >= 0))
+
+    @property
+    def solver(self) -> Any:
+        """The IPOPT solver of the NLP (``casadi.nlpsol``), made on first use."""
+        if self._solver is None:
+            nlp, opts = self._nlp
+            self._solver = ca.nlpsol("tune", "ipopt", nlp, opts)
+        return self._solver
 
     def solve(self, s: Any, calibrate: bool = True) -> tuple[FloatArray, str]:
         """IPOPT from scaled ``s``; with ``calibrate``, once more with the soft minima shifted
