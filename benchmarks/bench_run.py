@@ -24,6 +24,14 @@ third-party libraries that run loaded (every module in ``sys.modules`` at its en
 to neither the standard library nor srcdob, in the order loaded); median CPU, the ratio
 run / floor, and each stage's share.
 ``python benchmarks/bench_run.py --floor [--repeats 3]``.
+
+``--parts``: where the run's CPU goes by kind of work, this version only (fresh interpreters,
+median of ``--repeats``): inside IPOPT (every call of a ``casadi.nlpsol`` solver), inside
+Clarabel (cvxpy's ``solve_via_data``), inside matplotlib's ``savefig`` (per format), inside
+scipy's FFTs, and the rest; each part timed with ``time.process_time`` where it is entered
+from outside every other part. With the import floor, it bounds from below what the run can
+cost while it does the same solves and draws the same figures.
+``python benchmarks/bench_run.py --parts [--repeats 3]``.
 """
 
 from __future__ import annotations
@@ -130,6 +138,126 @@ def worker_run() -> None:
     )
 
 
+def worker_parts() -> None:
+    """``--worker-parts``: ``srcdob run`` in this process with the parts of the module
+    docstring timed (one JSON line: CPU per part, the whole process's CPU)."""
+    import json
+
+    import casadi
+    import matplotlib.figure
+    import scipy.fft
+    from cvxpy.reductions.solvers.conic_solvers import clarabel_conif
+
+    from srcdob.cli import main as cli
+
+    parts: dict[str, float] = {}
+    inside: list[str] = []
+
+    def timed(part: str, call: Any, *args: Any, **kwargs: Any) -> Any:
+        if inside:  # already counted by the part it is called from
+            return call(*args, **kwargs)
+        inside.append(part)
+        start = time.process_time()
+        try:
+            return call(*args, **kwargs)
+        finally:
+            parts[part] = parts.get(part, 0.0) + time.process_time() - start
+            inside.pop()
+
+    function_call = casadi.Function.__call__
+
+    def casadi_call(self: Any, *args: Any, **kwargs: Any) -> Any:
+        if not self.is_a("Nlpsol"):
+            return function_call(self, *args, **kwargs)
+        return timed("IPOPT (casadi nlpsol calls)", function_call, self, *args, **kwargs)
+
+    solve_via_data = clarabel_conif.CLARABEL.solve_via_data
+
+    def clarabel(self: Any, *args: Any, **kwargs: Any) -> Any:
+        return timed("Clarabel (cvxpy solve_via_data)", solve_via_data, self, *args, **kwargs)
+
+    savefig = matplotlib.figure.Figure.savefig
+
+    def save(self: Any, fname: Any, *args: Any, **kwargs: Any) -> Any:
+        fmt = kwargs.get("format", "?")
+        return timed(f"matplotlib savefig ({fmt})", savefig, self, fname, *args, **kwargs)
+
+    ffts = {name: getattr(scipy.fft, name) for name in ("rfft", "irfft")}
+
+    def fft_of(name: str) -> Any:
+        def call(*args: Any, **kwargs: Any) -> Any:
+            return timed("scipy FFT", ffts[name], *args, **kwargs)
+
+        return call
+
+    casadi.Function.__call__ = casadi_call  # type: ignore[method-assign]
+    clarabel_conif.CLARABEL.solve_via_data = clarabel  # type: ignore[method-assign]
+    matplotlib.figure.Figure.savefig = save  # type: ignore[method-assign]
+    for name in ffts:
+        setattr(scipy.fft, name, fft_of(name))
+    start = time.process_time()
+    with tempfile.TemporaryDirectory(prefix="bench_run_") as tmp:
+        code = cli(["run", "--out", str(Path(tmp) / "results"), "--quiet"])
+    run_cpu = time.process_time() - start
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    print(
+        json.dumps(
+            {
+                "code": code,
+                "cpu": usage.ru_utime + usage.ru_stime,
+                "run_cpu": run_cpu,
+                "parts": parts,
+            }
+        )
+    )
+
+
+def parts(repeats: int) -> int:
+    """The run's CPU by kind of work (module docstring), with its import floor."""
+    import json
+
+    python = sys.executable
+    print(f"srcdob run by kind of work, {repeats} rounds; before: {_load()}")
+    runs: list[dict[str, Any]] = []
+    floors: list[float] = []
+    modules: list[str] = []
+    for _ in range(repeats):
+        for worker in ("--worker-parts", "--worker-run"):
+            done = subprocess.run(
+                [python, str(Path(__file__).resolve()), worker],
+                capture_output=True,
+                text=True,
+                check=False,
+                cwd="/",
+                env={**os.environ, "MPLBACKEND": "Agg"},
+            )
+            if done.returncode != 0:
+                raise SystemExit(f"{worker}: {done.stderr[-3000:]}")
+            result = json.loads(done.stdout.strip().splitlines()[-1])
+            if worker == "--worker-parts":
+                runs.append(result)
+            else:
+                modules = list(result["modules"])
+        floors.append(_floor_cpu(python, modules))
+    cpu = statistics.median(float(r["cpu"]) for r in runs)
+    base = statistics.median(floors)
+    names = sorted({name for r in runs for name in r["parts"]})
+    medians = {n: statistics.median(float(r["parts"].get(n, 0.0)) for r in runs) for n in names}
+    print(f"  run {cpu:6.2f} s CPU (the process, imports included), import floor {base:5.2f} s")
+    for name, t in sorted(medians.items(), key=lambda item: -item[1]):
+        print(f"    {name:<40} {t:6.2f} s  {t / cpu:5.1%}")
+    rest = cpu - sum(medians.values()) - base
+    print(f"    {'import floor':<40} {base:6.2f} s  {base / cpu:5.1%}")
+    print(f"    {'everything else (Python, numpy, sympy)':<40} {rest:6.2f} s  {rest / cpu:5.1%}")
+    bound = base + sum(medians.values())
+    print(
+        f"  the floor and the parts alone: {bound:.2f} s = {bound / base:.2f}x the floor "
+        f"(8x the floor: {8 * base:.2f} s)"
+    )
+    print(f"after: {_load()}")
+    return 0
+
+
 _FLOOR = """
 import importlib, sys
 for name in sys.argv[1:]:
@@ -206,9 +334,12 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds (default 5)")
     parser.add_argument("--reference", default=None, metavar="DIR", help="expected outputs")
     parser.add_argument("--floor", action="store_true", help="the run against its import floor")
+    parser.add_argument("--parts", action="store_true", help="the run's CPU by kind of work")
     args = parser.parse_args()
     if args.floor:
         return floor(args.repeats)
+    if args.parts:
+        return parts(args.repeats)
     pythons = interpreters()
     commands = {
         label: [str(Path(python).with_name("srcdob")), "run"] for label, python in pythons.items()
@@ -273,5 +404,8 @@ def main() -> int:
 if __name__ == "__main__":
     if "--worker-run" in sys.argv:
         worker_run()
+        raise SystemExit(0)
+    if "--worker-parts" in sys.argv:
+        worker_parts()
         raise SystemExit(0)
     raise SystemExit(main())
