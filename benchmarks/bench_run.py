@@ -212,9 +212,26 @@ def worker_parts() -> None:
     )
 
 
+def _worker(python: str, flag: str, label: str) -> dict[str, Any]:
+    """This script run by ``python`` with the worker ``flag``: its JSON line (exit on failure)."""
+    import json
+
+    done = subprocess.run(
+        [python, str(Path(__file__).resolve()), flag],
+        capture_output=True,
+        text=True,
+        check=False,
+        cwd="/",
+        env={**os.environ, "MPLBACKEND": "Agg"},
+    )
+    if done.returncode != 0:
+        raise SystemExit(f"{label}: {done.stderr[-3000:]}")
+    result: dict[str, Any] = json.loads(done.stdout.strip().splitlines()[-1])
+    return result
+
+
 def parts(repeats: int) -> int:
     """The run's CPU by kind of work (module docstring), with its import floor."""
-    import json
 
     python = sys.executable
     print(f"srcdob run by kind of work, {repeats} rounds; before: {_load()}")
@@ -223,17 +240,7 @@ def parts(repeats: int) -> int:
     modules: list[str] = []
     for _ in range(repeats):
         for worker in ("--worker-parts", "--worker-run"):
-            done = subprocess.run(
-                [python, str(Path(__file__).resolve()), worker],
-                capture_output=True,
-                text=True,
-                check=False,
-                cwd="/",
-                env={**os.environ, "MPLBACKEND": "Agg"},
-            )
-            if done.returncode != 0:
-                raise SystemExit(f"{worker}: {done.stderr[-3000:]}")
-            result = json.loads(done.stdout.strip().splitlines()[-1])
+            result = _worker(python, worker, worker)
             if worker == "--worker-parts":
                 runs.append(result)
             else:
@@ -288,7 +295,6 @@ def _libraries(modules: list[str]) -> int:
 
 def floor(repeats: int) -> int:
     """The run against its import floor, old and new (module docstring)."""
-    import json
 
     pythons = interpreters()
     runs: dict[str, list[dict[str, Any]]] = {label: [] for label in pythons}
@@ -297,17 +303,7 @@ def floor(repeats: int) -> int:
     labels = list(pythons)
     for k in range(repeats):
         for label in labels if k % 2 == 0 else labels[::-1]:
-            done = subprocess.run(
-                [pythons[label], str(Path(__file__).resolve()), "--worker-run"],
-                capture_output=True,
-                text=True,
-                check=False,
-                cwd="/",
-                env={**os.environ, "MPLBACKEND": "Agg"},
-            )
-            if done.returncode != 0:
-                raise SystemExit(f"{label}: {done.stderr[-3000:]}")
-            result = json.loads(done.stdout.strip().splitlines()[-1])
+            result = _worker(pythons[label], "--worker-run", label)
             runs[label].append(result)
             cpu = _floor_cpu(pythons[label], list(result["modules"]))
             floors[label].append(cpu)
