@@ -199,3 +199,32 @@ def test_lazy_screening_keeps_the_starts() -> None:
     # the first round's starts, in rank order (it may stop after two that agree)
     assert len(starts) >= 2
     assert starts == [problem.omega(s) for s in expected][: len(starts)]
+
+
+def test_a_loop_model_is_built_once_per_set_of_arguments() -> None:
+    from srcdob.optimise.rule import goal_inputs
+    from srcdob.optimise.tune import loop_model
+    from srcdob.pipeline._common import check_study
+
+    spec = check_study(STUDY)
+    inputs = goal_inputs(STUDY, spec)[0]
+    assert goal_inputs(STUDY, spec)[0] is inputs  # the same object: it keys the models
+    assert goal_inputs(STUDY, with_spec(spec, encoder_counts=2**12))[0] is not inputs
+    plants = samples_of(Box.from_study(STUDY), 3)
+    again = [p.with_values(J_L=p.J_L) for p in plants]  # equal values, other objects
+    args = ("src+srcdob", STUDY.plant, IMPL)
+    kw = {"horizon": 1.0, "motor_weight": 1e-4, "b_mn_zero": True, "goals": inputs}
+    model = loop_model(*args, tuple(plants), **kw)
+    assert loop_model(*args, tuple(again), **kw) is model
+    other = loop_model(*args, tuple(plants[:2]), **kw)
+    assert other is not model
+    assert other.plants == tuple(plants[:2])
+    # what the reused model computes is what a model built afresh computes
+    fresh = LoopModel.build(
+        "src+srcdob", STUDY.plant, IMPL, plants, horizon=1.0, motor_weight=1e-4, goals=inputs
+    )
+    u = [math.log(700.0), math.log(800.0)]
+    assert model.combined is not None
+    assert fresh.combined is not None
+    for a, b in zip(model.combined(u), fresh.combined(u), strict=True):
+        assert np.array_equal(np.array(a), np.array(b))

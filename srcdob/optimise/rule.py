@@ -32,6 +32,7 @@ normalised goals compare directly.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -42,7 +43,7 @@ from srcdob.controllers import Controller, make_controller
 from srcdob.errors import CheckFailed
 from srcdob.optimise.config import TuningSpec
 from srcdob.optimise.goals import GOALS, GoalValues, goal_values, tracking_scenario
-from srcdob.params import Study, TwoInertiaParams
+from srcdob.params import Implementation, Study, TwoInertiaParams
 
 __all__ = [
     "Reference",
@@ -70,17 +71,22 @@ class Reference:
 
 def goal_inputs(study: Study, spec: TuningSpec) -> tuple[Any, int]:
     """What the NLP's goal surrogates need (:class:`srcdob.optimise.objective.GoalInputs`)
-    and the length of the tracking cycle in samples."""
+    and the length of the tracking cycle in samples: the same object for the same
+    implementation, horizon and encoder (so that a loop model built on it can be reused:
+    :func:`srcdob.optimise.tune.loop_model`)."""
+    return _goal_inputs(study.implementation, spec.horizon, spec.encoder_counts)
+
+
+@functools.lru_cache(maxsize=8)
+def _goal_inputs(impl: Implementation, horizon: float, encoder_counts: int) -> tuple[Any, int]:
     from srcdob.optimise.objective import GoalInputs
 
-    impl = study.implementation
     cycle = tracking_scenario(impl.sample_time)
-    q_M = 2 * math.pi / spec.encoder_counts
+    q_M = 2 * math.pi / encoder_counts
     counts_L = impl.load_encoder_counts
     q_L = 2 * math.pi / counts_L if counts_L else 0.0
-    inputs = GoalInputs.of(
-        cycle.r, cycle.d_L, impl.sample_time, spec.horizon, (q_M**2 / 12, q_L**2 / 12)
-    )
+    noise = (q_M**2 / 12, q_L**2 / 12)
+    inputs = GoalInputs.of(cycle.r, cycle.d_L, impl.sample_time, horizon, noise)
     return inputs, cycle.t.size
 
 

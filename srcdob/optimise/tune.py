@@ -32,6 +32,7 @@ worst-case Ms and disk margin inside the bounds.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable, Sequence
@@ -253,6 +254,33 @@ def _modes_ok(
     return _modes_pass(ctrl, plants, study.implementation, spec.min_damping, spec.min_decay_rate)
 
 
+@functools.lru_cache(maxsize=16)
+def loop_model(
+    controller: str,
+    nominal: TwoInertiaParams,
+    impl: Implementation,
+    plants: tuple[TwoInertiaParams, ...],
+    *,
+    horizon: float,
+    motor_weight: float,
+    b_mn_zero: bool,
+    goals: Any,
+) -> LoopModel:
+    """:meth:`LoopModel.build` once per set of arguments (a loop model is immutable): the
+    Pareto front's points and the robust design share the range, the nominal plant and the
+    goal inputs (the same object for the same inputs: :func:`optimise.rule.goal_inputs`)."""
+    return LoopModel.build(
+        controller,
+        nominal,
+        impl,
+        plants,
+        horizon=horizon,
+        motor_weight=motor_weight,
+        b_mn_zero=b_mn_zero,
+        goals=goals,
+    )
+
+
 @single_blas_thread
 def tune_range(
     study: Study,
@@ -298,11 +326,11 @@ def tune_range(
         if reference is not None:  # a start at which every normalised goal is 1
             ref = reference.controller
             first.append((ref.omega_C, float(ref.omega_Q or spec.omega_Q_bounds[0])))
-    model = LoopModel.build(
+    model = loop_model(
         spec.controller,
         nominal,
         study.implementation,
-        plants,
+        tuple(plants),
         horizon=spec.horizon,
         motor_weight=weight,
         b_mn_zero=spec.b_mn_zero,
