@@ -113,6 +113,17 @@ def _brute_force(
     return math.inf, (math.nan, math.nan), time.perf_counter() - start, checks
 
 
+def _cold() -> None:
+    """Forget the loop models built so far (versions since issue 21 keep them per set of
+    arguments): a timed ``tune_range`` then builds its model, as the first one for a range
+    does, like for like with versions before."""
+    import srcdob.optimise.tune as module
+
+    kept = getattr(module, "loop_model", None)
+    if kept is not None:
+        kept.cache_clear()
+
+
 def main_bench() -> None:
     load = os.getloadavg()
     times = [_tune_once() for _ in range(3)]
@@ -125,6 +136,7 @@ def main_bench() -> None:
     spec = _classical(study)  # the grids score the classical objective exactly
     print("optimality of the classical objective (objective = 'disturbance'):")
     tune_range(study, spec)  # warm: imports, compiled placement gains, cached ZOH plants
+    _cold()
     start = time.perf_counter()
     result = tune_range(study, spec)
     range_time = time.perf_counter() - start
@@ -180,6 +192,7 @@ def worker_tune_range(calls: int) -> None:
     tune_range(study, spec)  # warm: imports, compiled placement gains, cached ZOH plants
     times, cpu = [], []
     for _ in range(calls):
+        _cold()
         start, start_cpu = time.perf_counter(), time.process_time()
         result = tune_range(study, spec)
         times.append(time.perf_counter() - start)

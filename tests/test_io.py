@@ -402,5 +402,9 @@ def test_csv_text_gives_twelve_significant_digits_of_every_value() -> None:
                 expected = np.format_float_scientific(value, precision=11, unique=False)
                 assert float(cell) == float(expected)
                 assert len(cell.lstrip("-").replace(".", "").split("e")[0].lstrip("0")) <= 12
+    # and byte for byte what one f-string per value wrote before
+    pairs = zip(a.tolist(), b.tolist(), strict=True)
+    lines = ["a [m],b"] + [f"{x:.12g},{y:.12g}" for x, y in pairs]
+    assert text == "\n".join(lines) + "\n"
     assert int(rows[7][1]) == b[6]  # integers print without a decimal point
     assert csv_text({"t": np.zeros(0)}) == "t\n"

@@ -223,8 +223,12 @@ def test_a_loop_model_is_built_once_per_set_of_arguments() -> None:
     fresh = LoopModel.build(
         "src+srcdob", STUDY.plant, IMPL, plants, horizon=1.0, motor_weight=1e-4, goals=inputs
     )
-    u = [math.log(700.0), math.log(800.0)]
     assert model.combined is not None
     assert fresh.combined is not None
-    for a, b in zip(model.combined(u), fresh.combined(u), strict=True):
-        assert np.array_equal(np.array(a), np.array(b))
+    for u in ([math.log(700.0), math.log(800.0)], [math.log(50.0), math.log(3000.0)]):
+        for a, b in zip(model.combined(u), fresh.combined(u), strict=True):
+            assert np.array_equal(np.array(a), np.array(b))
+    # what is shared cannot be changed in place
+    for array in (model.omega, inputs.omega, inputs.dr, inputs.d_L):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 0.0

@@ -108,6 +108,10 @@ class LoopModel:
     goals: ca.Function | None = None
     combined: ca.Function | None = None
 
+    def __post_init__(self) -> None:
+        # a model is reused for equal arguments (optimise.tune.loop_model): read-only
+        self.omega.setflags(write=False)
+
     @classmethod
     def build(
         cls,
@@ -255,6 +259,11 @@ class GoalInputs:
     d_L: NDArray[np.complex128]
     M: int
     noise_variance: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        # the same inputs are shared by every loop model built on them: read-only
+        for array in (self.omega, self.dr, self.d_L):
+            array.setflags(write=False)
 
     def weights(self, grid: FloatArray) -> tuple[FloatArray, NDArray[np.complex128], FloatArray]:
         """The cycle's spectra on a loop grid: each FFT bin's ``|ΔR|²``, ``ΔR conj(D)`` and
