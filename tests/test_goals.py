@@ -326,3 +326,25 @@ def test_pareto_front_is_monotone_and_meets_the_hard_goals() -> None:
         assert worst_y == pytest.approx(point.y, rel=1e-6)
         if point.cap is not None:
             assert worst_y <= point.cap * (1 + 1e-6)
+
+
+def test_block_simulation_with_shared_powers_is_the_step_by_step_recursion() -> None:
+    from srcdob.optimise.goals import _block_outputs, _powers
+
+    rng = np.random.default_rng(3)
+    n = 9
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    A = Q @ np.diag(rng.uniform(-0.999, 0.999, n)) @ Q.T  # stable, one slow mode or so
+    powers = _powers(A)
+    for m, r in ((1, 1), (2, 1), (1, 3), (3, 2)):
+        B, C = rng.standard_normal((n, m)), rng.standard_normal((r, n))
+        N = 1234  # not a multiple of the block
+        alone = _block_outputs(A, B, C, N)
+        shared = _block_outputs(A, B, C, N, powers)
+        assert np.array_equal(alone, shared)  # the same numbers, to the bit
+        x, expected = np.zeros((n, m)), np.empty((N, r, m))
+        for k in range(N):  # x[k+1] = A x[k] + B (a unit step on each column)
+            expected[k] = C @ x
+            x = A @ x + B
+        scale = np.max(np.abs(expected))
+        assert np.max(np.abs(shared - expected)) <= 1e-12 * scale

@@ -165,13 +165,36 @@ def tracking_scenario(sample_time: float) -> Scenario:
     return builtin_scenario("tracking", sample_time)
 
 
+_BLOCK = 200  # samples per block of :func:`_block_outputs`
+
+
+def _powers(A: FloatArray, block: int = _BLOCK) -> tuple[FloatArray, FloatArray]:
+    """``A⁰ … A^(block−1)`` (each the previous times ``A``) and ``A^block``: what
+    :func:`_block_outputs` needs of ``A`` whatever ``B`` and ``C`` (one loop's simulations
+    share them)."""
+    n = A.shape[0]
+    P = np.empty((block, n, n))
+    power = np.eye(n)
+    for i in range(block):
+        P[i] = power
+        power = power @ A
+    return P, np.linalg.matrix_power(A, block)
+
+
 def _block_outputs(
-    A: FloatArray, B: FloatArray, C: FloatArray, N: int, block: int = 200
+    A: FloatArray,
+    B: FloatArray,
+    C: FloatArray,
+    N: int,
+    powers: tuple[FloatArray, FloatArray] | None = None,
 ) -> FloatArray:
     """The outputs ``y[k] = C x[k]`` for ``k < N`` of ``x[k+1] = A x[k] + B``, ``x[0] = 0``
     (a unit step on each column of ``B``: shape ``(N, outputs, columns)``), simulated in blocks
-    (``y[k0+m] = C A^m x[k0] + Σ_{i<m} C A^i B``) for speed and accuracy on stiff loops."""
+    (``y[k0+m] = C A^m x[k0] + Σ_{i<m} C A^i B``) for speed and accuracy on stiff loops;
+    ``powers``: :func:`_powers` of ``A``, when the caller has them."""
+    block = _BLOCK
     n = A.shape[0]
+    P, AM = powers if powers is not None else _powers(A)
     CA = np.empty((block, C.shape[0], n))
     row = np.array(C, dtype=float)
     for i in range(block):
@@ -180,12 +203,8 @@ def _block_outputs(
     partial = np.concatenate(
         [np.zeros((1, C.shape[0], B.shape[1])), np.cumsum(CA @ B, axis=0)[:-1]]
     )
-    AM = np.linalg.matrix_power(A, block)
-    SB = np.zeros((n, B.shape[1]))
-    power = np.eye(n)
-    for _ in range(block):
-        SB += power @ B
-        power = power @ A
+    # Σ_{i<block} A^i B summed in order from 0 (a running sum, as a loop adding each term)
+    SB = np.cumsum(np.concatenate([np.zeros((1, n, B.shape[1])), P @ B]), axis=0)[-1]
     x = np.zeros((n, B.shape[1]))
     out = np.empty((N, C.shape[0], B.shape[1]))
     done = 0
@@ -197,11 +216,19 @@ def _block_outputs(
     return out
 
 
-def _impulse_energy(A: FloatArray, B: FloatArray, C: FloatArray, D: FloatArray, N: int) -> float:
+def _impulse_energy(
+    A: FloatArray,
+    B: FloatArray,
+    C: FloatArray,
+    D: FloatArray,
+    N: int,
+    *,
+    powers: tuple[FloatArray, FloatArray] | None = None,
+) -> float:
     """``Σ_k h[k]²`` of the impulse response ``h[0] = D``, ``h[k] = C A^(k−1) B`` (``k < N``):
     the squared H2 norm of a stable SISO discrete system, from its step response's increments
     (the impulse response of the step simulation of :func:`_block_outputs`)."""
-    step = _block_outputs(A, B, C, N)[:, 0, 0]
+    step = _block_outputs(A, B, C, N, powers)[:, 0, 0]
     h = np.diff(np.concatenate([[0.0], step]))  # C A^(k-1) B for k >= 1 shifted to h[k-1]
     return float(D[0, 0] ** 2 + np.sum(h[1:] ** 2))
 
@@ -233,7 +260,13 @@ def _cycle_inputs(sample_time: float) -> _Inputs:
 
 
 def _forced_outputs(
-    A: FloatArray, B: FloatArray, C: FloatArray, D: FloatArray, inputs: _Inputs
+    A: FloatArray,
+    B: FloatArray,
+    C: FloatArray,
+    D: FloatArray,
+    inputs: _Inputs,
+    *,
+    powers: tuple[FloatArray, FloatArray] | None = None,
 ) -> FloatArray:
     """The outputs ``y[k] = C x[k] + D u[k]`` (``k < N``, rows of ``inputs.U``) of
     ``x[k+1] = A x[k] + B u[k]`` from ``x[0] = 0``: the impulse responses ``C A^(k−1) B`` (the
@@ -246,7 +279,7 @@ def _forced_outputs(
     N = U.shape[0]
     y = U @ D.T
     if inputs.used:
-        steps = _block_outputs(A, B[:, list(inputs.used)], C, N)
+        steps = _block_outputs(A, B[:, list(inputs.used)], C, N, powers)
         g = np.diff(steps, axis=0, prepend=0.0)  # g[0] = 0, g[k] = C A^(k-1) B
         G = fft.rfft(g, inputs.n, axis=0)  # (frequencies, outputs, inputs)
         product = np.einsum("fok,fk->fo", G, inputs.spectrum)
@@ -293,7 +326,8 @@ def goal_values(
             continue
         rows = [sys.outputs.index("theta_L"), sys.outputs.index("T_M")]
         cols = [sys.inputs.index("d_L"), sys.inputs.index("d_M")]
-        y = _block_outputs(sys.A, sys.B[:, cols], sys.C[rows], N)
+        powers = _powers(sys.A)  # shared by the loop's four simulations below
+        y = _block_outputs(sys.A, sys.B[:, cols], sys.C[rows], N, powers)
         heights = (spec.load_step_height(study.plant.n), spec.motor_step_torque)
         rms = [
             height * math.sqrt(float(np.mean(y[:, 0, j] ** 2))) for j, height in enumerate(heights)
@@ -307,7 +341,7 @@ def goal_values(
             if q > 0:
                 col = sys.inputs.index(name)
                 energy = _impulse_energy(
-                    sys.A, sys.B[:, [col]], sys.C[[T]], sys.D[[T]][:, [col]], N
+                    sys.A, sys.B[:, [col]], sys.C[[T]], sys.D[[T]][:, [col]], N, powers=powers
                 )
                 noise += q**2 / 12 * energy
         keep("torque_noise", math.sqrt(noise), p.J_L)
@@ -315,7 +349,7 @@ def goal_values(
             order = [sys.inputs.index(name) for name in ("r", "d_M", "d_L")]
             picked = [sys.outputs.index("e_L"), T]
             B, D = sys.B[:, order], sys.D[picked][:, order]
-            y = _forced_outputs(sys.A, B, sys.C[picked], D, _cycle_inputs(Ts))
+            y = _forced_outputs(sys.A, B, sys.C[picked], D, _cycle_inputs(Ts), powers=powers)
             keep("tracking", math.sqrt(float(np.mean(y[:, 0] ** 2))), p.J_L)
             peak = max(peak, float(np.max(np.abs(y[:, 1]))))
         else:
