@@ -267,6 +267,18 @@ def resonance_frequencies() -> dict[str, sp.Expr]:
     s, w2 = sp.Symbol("s"), sp.Symbol("omega2")
     zeros = plant.P_MM.numer.as_expr().subs(undamped).subs(s**2, -w2)
     poles = sp.cancel(plant.D_M.as_expr().subs(undamped) / s**2).subs(s**2, -w2)
-    (omega_a2,) = sp.solve(zeros, w2)
-    (omega_r2,) = sp.solve(poles, w2)
-    return {"omega_a_squared": omega_a2, "omega_r_squared": sp.expand(omega_r2)}
+    return {
+        "omega_a_squared": _linear_root(zeros, w2),
+        "omega_r_squared": sp.expand(_linear_root(poles, w2)),
+    }
+
+
+def _linear_root(expr: sp.Expr, x: sp.Symbol) -> sp.Expr:
+    """The root ``−b/a`` of ``expr = a x + b`` (a polynomial of degree 1 in ``x``): exact
+    polynomial arithmetic, where ``sp.solve`` would simplify its answer (the same expression,
+    at many times the cost)."""
+    poly = sp.Poly(expr, x)
+    if poly.degree() != 1:
+        raise ValueError(f"expected a polynomial of degree 1 in {x}, got degree {poly.degree()}")
+    a, b = poly.all_coeffs()
+    return -b / a
