@@ -119,9 +119,9 @@ def _cold() -> None:
     does, like for like with versions before."""
     import srcdob.optimise.tune as module
 
-    kept = getattr(module, "loop_model", None)
+    kept = getattr(module, "_MODELS", None)
     if kept is not None:
-        kept.cache_clear()
+        kept.built.clear()
 
 
 def main_bench() -> None:

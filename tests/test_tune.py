@@ -232,3 +232,24 @@ def test_a_loop_model_is_built_once_per_set_of_arguments() -> None:
     for array in (model.omega, inputs.omega, inputs.dr, inputs.d_L):
         with pytest.raises(ValueError, match="read-only"):
             array[0] = 0.0
+
+
+def test_loop_models_are_kept_per_thread() -> None:
+    import threading
+
+    from srcdob.optimise.rule import goal_inputs
+    from srcdob.optimise.tune import loop_model
+    from srcdob.pipeline._common import check_study
+
+    inputs = goal_inputs(STUDY, check_study(STUDY))[0]
+    plants = tuple(samples_of(Box.from_study(STUDY), 2))
+    kw = {"horizon": 1.0, "motor_weight": 1e-4, "b_mn_zero": True, "goals": inputs}
+    here = loop_model("src+srcdob", STUDY.plant, IMPL, plants, **kw)
+    there: list[object] = []
+    thread = threading.Thread(
+        target=lambda: there.append(loop_model("src+srcdob", STUDY.plant, IMPL, plants, **kw))
+    )
+    thread.start()
+    thread.join()
+    assert there[0] is not here  # another thread builds its own
+    assert loop_model("src+srcdob", STUDY.plant, IMPL, plants, **kw) is here

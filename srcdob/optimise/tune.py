@@ -32,9 +32,9 @@ worst-case Ms and disk margin inside the bounds.
 
 from __future__ import annotations
 
-import functools
 import itertools
 import math
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -254,7 +254,19 @@ def _modes_ok(
     return _modes_pass(ctrl, plants, study.implementation, spec.min_damping, spec.min_decay_rate)
 
 
-@functools.lru_cache(maxsize=16)
+class _Models(threading.local):
+    """The loop models built so far, by their arguments, per thread (like the LMIs of
+    :mod:`optimise.lmi`: a task in one thread of a Dask worker never shares casadi objects
+    with a task in another)."""
+
+    def __init__(self) -> None:
+        self.built: dict[tuple[Any, ...], LoopModel] = {}
+
+
+_MODELS = _Models()
+_MAX_MODELS = 16
+
+
 def loop_model(
     controller: str,
     nominal: TwoInertiaParams,
@@ -266,19 +278,26 @@ def loop_model(
     b_mn_zero: bool,
     goals: Any,
 ) -> LoopModel:
-    """:meth:`LoopModel.build` once per set of arguments (a loop model is immutable): the
-    Pareto front's points and the robust design share the range, the nominal plant and the
-    goal inputs (the same object for the same inputs: :func:`optimise.rule.goal_inputs`)."""
-    return LoopModel.build(
-        controller,
-        nominal,
-        impl,
-        plants,
-        horizon=horizon,
-        motor_weight=motor_weight,
-        b_mn_zero=b_mn_zero,
-        goals=goals,
-    )
+    """:meth:`LoopModel.build` once per set of arguments and thread (a loop model is
+    immutable, its arrays read-only): the Pareto front's points and the robust design share the
+    range, the nominal plant and the goal inputs (the same object for the same inputs:
+    :func:`optimise.rule.goal_inputs`; the key holds it, so its identity is never reused)."""
+    key = (controller, nominal, impl, plants, horizon, motor_weight, b_mn_zero, goals)
+    built = _MODELS.built
+    if key not in built:
+        if len(built) >= _MAX_MODELS:
+            built.clear()
+        built[key] = LoopModel.build(
+            controller,
+            nominal,
+            impl,
+            plants,
+            horizon=horizon,
+            motor_weight=motor_weight,
+            b_mn_zero=b_mn_zero,
+            goals=goals,
+        )
+    return built[key]
 
 
 @single_blas_thread
