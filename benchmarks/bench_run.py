@@ -48,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _compare import interpreters
+from _compare import interpreters, run_worker
 
 # files that record when and with which --out the run was made (the report stage's)
 _VARIABLE = ("report.html", "report.pdf", "report/report.json")
@@ -81,7 +81,7 @@ def _report(title: str, samples: dict[str, list[float]]) -> None:
 
 
 def worker_run() -> None:
-    """``--worker-run``: ``srcdob run`` in this process, its CPU per stage and in all, and the
+    """``--worker run``: ``srcdob run`` in this process, its CPU per stage and in all, and the
     third-party libraries it loaded (one JSON line)."""
     import json
 
@@ -139,7 +139,7 @@ def worker_run() -> None:
 
 
 def worker_parts() -> None:
-    """``--worker-parts``: ``srcdob run`` in this process with the parts of the module
+    """``--worker parts``: ``srcdob run`` in this process with the parts of the module
     docstring timed (one JSON line: CPU per part, the whole process's CPU)."""
     import json
 
@@ -212,36 +212,17 @@ def worker_parts() -> None:
     )
 
 
-def _worker(python: str, flag: str, label: str) -> dict[str, Any]:
-    """This script run by ``python`` with the worker ``flag``: its JSON line (exit on failure)."""
-    import json
-
-    done = subprocess.run(
-        [python, str(Path(__file__).resolve()), flag],
-        capture_output=True,
-        text=True,
-        check=False,
-        cwd="/",
-        env={**os.environ, "MPLBACKEND": "Agg"},
-    )
-    if done.returncode != 0:
-        raise SystemExit(f"{label}: {done.stderr[-3000:]}")
-    result: dict[str, Any] = json.loads(done.stdout.strip().splitlines()[-1])
-    return result
-
-
 def parts(repeats: int) -> int:
     """The run's CPU by kind of work (module docstring), with its import floor."""
-
     python = sys.executable
     print(f"srcdob run by kind of work, {repeats} rounds; before: {_load()}")
     runs: list[dict[str, Any]] = []
     floors: list[float] = []
     modules: list[str] = []
     for _ in range(repeats):
-        for worker in ("--worker-parts", "--worker-run"):
-            result = _worker(python, worker, worker)
-            if worker == "--worker-parts":
+        for worker in ("parts", "run"):
+            result = run_worker(python, __file__, worker)
+            if worker == "parts":
                 runs.append(result)
             else:
                 modules = list(result["modules"])
@@ -303,7 +284,7 @@ def floor(repeats: int) -> int:
     labels = list(pythons)
     for k in range(repeats):
         for label in labels if k % 2 == 0 else labels[::-1]:
-            result = _worker(pythons[label], "--worker-run", label)
+            result = run_worker(pythons[label], __file__, "run")
             runs[label].append(result)
             cpu = _floor_cpu(pythons[label], list(result["modules"]))
             floors[label].append(cpu)
@@ -398,10 +379,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    if "--worker-run" in sys.argv:
-        worker_run()
-        raise SystemExit(0)
-    if "--worker-parts" in sys.argv:
-        worker_parts()
+    if "--worker" in sys.argv:  # _compare.run_worker: ``--worker run`` or ``--worker parts``
+        os.environ["MPLBACKEND"] = "Agg"  # before matplotlib is imported
+        {"run": worker_run, "parts": worker_parts}[sys.argv[sys.argv.index("--worker") + 1]]()
         raise SystemExit(0)
     raise SystemExit(main())

@@ -121,7 +121,7 @@ def _cold() -> None:
 
     kept = getattr(module, "_MODELS", None)
     if kept is not None:
-        kept.built.clear()
+        kept.clear()
 
 
 def main_bench() -> None:

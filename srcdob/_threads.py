@@ -25,16 +25,40 @@ from __future__ import annotations
 import functools
 import sys
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Hashable, Iterator
 from contextlib import contextmanager
-from typing import ParamSpec, TypeVar
+from typing import Generic, ParamSpec, TypeVar
 
 from threadpoolctl import ThreadpoolController
 
-__all__ = ["blas_controller", "one_blas_thread", "single_blas_thread"]
+__all__ = ["PerThread", "blas_controller", "one_blas_thread", "single_blas_thread"]
 
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
+_V = TypeVar("_V")
+
+
+class PerThread(threading.local, Generic[_V]):
+    """Values built once per key and thread, at most ``size`` of them (all dropped when a new
+    one would exceed that): for objects that must not be shared between threads, such as a
+    cvxpy problem holding its parameters' values or a casadi model (the threads of one Dask
+    worker each build their own)."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self.values: dict[Hashable, _V] = {}
+
+    def get(self, key: Hashable, build: Callable[[], _V]) -> _V:
+        """The value of ``key`` in this thread, ``build()`` the first time."""
+        if key not in self.values:
+            if len(self.values) >= self.size:
+                self.values.clear()
+            self.values[key] = build()
+        return self.values[key]
+
+    def clear(self) -> None:
+        """Forget this thread's values."""
+        self.values.clear()
 
 
 class _State(threading.local):

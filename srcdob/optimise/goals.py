@@ -168,17 +168,17 @@ def tracking_scenario(sample_time: float) -> Scenario:
 _BLOCK = 200  # samples per block of :func:`_block_outputs`
 
 
-def _powers(A: FloatArray, block: int = _BLOCK) -> tuple[FloatArray, FloatArray]:
-    """``A⁰ … A^(block−1)`` (each the previous times ``A``) and ``A^block``: what
+def _powers(A: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``A⁰ … A^(B−1)`` (each the previous times ``A``) and ``A^B``, ``B`` the block: what
     :func:`_block_outputs` needs of ``A`` whatever ``B`` and ``C`` (one loop's simulations
     share them)."""
     n = A.shape[0]
-    P = np.empty((block, n, n))
+    P = np.empty((_BLOCK, n, n))
     power = np.eye(n)
-    for i in range(block):
+    for i in range(_BLOCK):
         P[i] = power
         power = power @ A
-    return P, np.linalg.matrix_power(A, block)
+    return P, np.linalg.matrix_power(A, _BLOCK)
 
 
 def _block_outputs(

@@ -11,7 +11,6 @@ problem data (a sparse product) instead of canonicalising the problem anew.
 
 from __future__ import annotations
 
-import threading
 import warnings
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
@@ -21,6 +20,7 @@ import numpy as np
 import scipy.linalg
 
 from srcdob import validate
+from srcdob._threads import PerThread
 from srcdob.arrays import FloatArray
 from srcdob.errors import InputError
 
@@ -99,15 +99,7 @@ def sym(M: Any) -> Any:
     return 0.5 * (M + M.T)
 
 
-class _Compiled(threading.local):
-    """The parametrised problems built so far, by key, per thread (a cvxpy problem holds its
-    parameters' and variables' values and its solver: not to be shared between threads)."""
-
-    def __init__(self) -> None:
-        self.problems: dict[Hashable, Any] = {}
-
-
-_COMPILED = _Compiled()
+_COMPILED: PerThread[Any] = PerThread(_MAX_COMPILED)
 
 
 def compiled(key: Hashable, build: Callable[[], _T]) -> _T:
@@ -116,12 +108,7 @@ def compiled(key: Hashable, build: Callable[[], _T]) -> _T:
     parameter values. Whoever reuses it sets every parameter before solving and solves the
     first time for a piece with ``fresh=True`` (:func:`solve`), so that a piece's result does not
     depend on what was solved before it."""
-    cache = _COMPILED.problems
-    if key not in cache:
-        if len(cache) >= _MAX_COMPILED:
-            cache.clear()
-        cache[key] = build()
-    result: _T = cache[key]
+    result: _T = _COMPILED.get(key, build)
     return result
 
 

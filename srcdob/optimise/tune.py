@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -42,7 +41,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from srcdob._threads import single_blas_thread
+from srcdob._threads import PerThread, single_blas_thread
 from srcdob.arrays import FloatArray
 from srcdob.controllers import Controller, make_controller
 from srcdob.digital import controller_ss
@@ -254,17 +253,9 @@ def _modes_ok(
     return _modes_pass(ctrl, plants, study.implementation, spec.min_damping, spec.min_decay_rate)
 
 
-class _Models(threading.local):
-    """The loop models built so far, by their arguments, per thread (like the LMIs of
-    :mod:`optimise.lmi`: a task in one thread of a Dask worker never shares casadi objects
-    with a task in another)."""
-
-    def __init__(self) -> None:
-        self.built: dict[tuple[Any, ...], LoopModel] = {}
-
-
-_MODELS = _Models()
-_MAX_MODELS = 16
+# the loop models built so far, by their arguments, per thread (like the LMIs of
+# optimise.lmi: a task in one thread of a Dask worker never shares casadi objects with another)
+_MODELS: PerThread[LoopModel] = PerThread(16)
 
 
 def loop_model(
@@ -283,11 +274,9 @@ def loop_model(
     range, the nominal plant and the goal inputs (the same object for the same inputs:
     :func:`optimise.rule.goal_inputs`; the key holds it, so its identity is never reused)."""
     key = (controller, nominal, impl, plants, horizon, motor_weight, b_mn_zero, goals)
-    built = _MODELS.built
-    if key not in built:
-        if len(built) >= _MAX_MODELS:
-            built.clear()
-        built[key] = LoopModel.build(
+    return _MODELS.get(
+        key,
+        lambda: LoopModel.build(
             controller,
             nominal,
             impl,
@@ -296,8 +285,8 @@ def loop_model(
             motor_weight=motor_weight,
             b_mn_zero=b_mn_zero,
             goals=goals,
-        )
-    return built[key]
+        ),
+    )
 
 
 @single_blas_thread
