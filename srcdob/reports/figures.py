@@ -21,6 +21,7 @@ from matplotlib.ticker import FuncFormatter, NullFormatter, NullLocator
 
 from srcdob.errors import InputError
 from srcdob.io import StagedOutput
+from srcdob.reports.fonts import use_shipped_fonts
 
 if TYPE_CHECKING:  # annotations only
     from srcdob.analysis import BodeSet, Curve
@@ -476,6 +477,7 @@ def figure_bytes(fig: Figure, fmt: str) -> bytes:
     """The figure as PNG, SVG or PDF bytes, identical on every run (fixed metadata and salt)."""
     if fmt not in FORMATS:
         raise InputError("format", fmt, f"choose from {', '.join(FORMATS)}")
+    use_shipped_fonts()  # the same glyphs whatever the machine's fonts and font cache
     buffer = io.BytesIO()
     # SVG element ids are hashed from a salt; fixing it makes reruns byte-identical
     with mpl.rc_context({"svg.hashsalt": "srcdob", "svg.fonttype": "path"}):
