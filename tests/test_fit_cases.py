@@ -190,6 +190,52 @@ def test_coulomb_friction_is_estimated_beside_the_plant(loop: str) -> None:
     assert any(w.startswith("Coulomb friction") for w in result.warnings)
 
 
+def test_a_cubic_torque_term_the_data_do_not_show_is_left_out() -> None:
+    """A linear drive: the free cubic term is not significant, so the plant is fitted again
+    without it (a = 0, not among the estimated quantities) and is right."""
+    u = fc.multisine(T, 4.0, (1.0, 1000.0), 0.2, seed=8)
+    data, _ = _log_data(fc.simulate(fc.KNEE, u, T=T, delay=1))
+    result = fit_frequency_response(data, fc.KNEE.n)
+    assert result.cubic == 0.0
+    assert result.cubic_free is not None
+    value, error = result.cubic_free
+    assert abs(value) <= 3 * error or abs(value) <= 0.01
+    assert "cubic" not in result.names
+    assert result.standard_error.cubic is None
+    _within_bounds(result, fc.KNEE, ("J_M", "J_L", "K"))
+    (linear,) = [o for o in result.check.outcomes if o.name == "linear torque"]
+    assert linear.passed
+    assert "fitted again with a = 0" in linear.detail
+
+
+def test_a_cubic_torque_term_the_data_show_is_kept_and_fails_the_check() -> None:
+    data, _ = _log_data(_clipped_log())
+    result = fit_frequency_response(data, fc.KNEE.n)
+    assert result.cubic_free is None
+    assert result.cubic is not None
+    assert result.standard_error.cubic is not None
+    assert abs(result.cubic) > 3 * result.standard_error.cubic
+    assert "cubic" in result.names
+    assert "linear torque" in [o.name for o in result.check.failures]
+
+
+@pytest.mark.parametrize("kind", ["log", "frf"])
+def test_correlations_are_a_correlation_matrix(kind: str) -> None:
+    if kind == "log":
+        u = fc.chirp(T, 4.0, (2.0, 1000.0), 0.2)
+        data, _ = _log_data(fc.simulate(fc.KNEE, u, T=T, delay=1))
+    else:
+        f = np.geomspace(1.0, 1000.0, 300)
+        data = FrequencyData(f, fc.noisy(_knee_frf(f), 1.0, 1.0, seed=3))
+    result = fit_frequency_response(data, fc.KNEE.n)
+    C = result.correlation.matrix
+    assert C.shape == (len(result.names), len(result.names))
+    np.testing.assert_allclose(np.diag(C), 1.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(C, C.T, rtol=0, atol=1e-12)
+    assert np.all(np.abs(C) <= 1.0)
+    assert np.linalg.eigvalsh(C).min() > -1e-9  # positive semi-definite, as a correlation is
+
+
 # ---------------------------------------------------------------------------------------------
 # issue 16: data no two-inertia model explains are exit 1, never a proposed study
 

@@ -30,6 +30,14 @@ ACCENTED: dict[str, list[Any]] = {
     "d-hat-sub": ["sub", ["acc", "hat", ["i", "d"]], ["i", "SRC"]],
 }
 
+BASES: dict[str, list[Any]] = {
+    "theta-dot": ["i", "θ"],
+    "theta-ddot": ["i", "θ"],
+    "d-hat": ["i", "d"],
+    "theta-dot-sub": ["i", "θ"],
+    "d-hat-sub": ["i", "d"],
+}
+
 
 def _render(markup: str, out: Path) -> np.ndarray:
     """A screenshot of ``markup`` (MathML) at 120 px as a boolean ink mask."""
@@ -72,18 +80,23 @@ def _bands(ink: np.ndarray) -> list[tuple[int, int]]:
     return bands
 
 
-def accent_layout(ink: np.ndarray) -> dict[str, float]:
+def accent_layout(ink: np.ndarray, base: np.ndarray | None = None) -> dict[str, float]:
     """Where the accent (the topmost band of ink) sits relative to its base (the band below
     it): the gap between them and the base's height (px), and the accent's centre as a
-    fraction of the base's width (0 = its left edge, 1 = its right edge)."""
+    fraction of the base's width (0 = its left edge, 1 = its right edge). ``base``: the ink
+    of the base glyph alone, drawn at the same place, for its width (a subscript beside it,
+    and a glyph narrower at its top than below, such as a d, make the band's own columns no
+    measure); without it, the columns inked in the band's upper third."""
     bands = _bands(ink)
     if len(bands) < 2:
         return {"bands": len(bands), "gap": 0.0, "height": 1.0, "centre": 0.5}
     (a0, a1), (b0, b1) = bands[0], bands[1]
     accent_cols = np.flatnonzero(ink[a0 : a1 + 1].any(axis=0))
-    # the base's own columns: those inked in its upper third (a subscript sits lower, right)
     mid = b0 + (b1 - b0) // 3
-    base_cols = np.flatnonzero(ink[b0 : mid + 1].any(axis=0))
+    if base is not None:
+        base_cols = np.flatnonzero(base.any(axis=0))
+    else:  # a subscript sits lower, right
+        base_cols = np.flatnonzero(ink[b0 : mid + 1].any(axis=0))
     centre = (accent_cols.min() + accent_cols.max()) / 2
     width = max(base_cols.max() - base_cols.min(), 1)
     return {
@@ -98,7 +111,8 @@ def accent_layout(ink: np.ndarray) -> dict[str, float]:
 @pytest.mark.parametrize("name", sorted(ACCENTED))
 def test_accents_sit_on_their_base_in_chromium(name: str, tmp_path: Path) -> None:
     markup = to_mathml(ACCENTED[name])
-    layout = accent_layout(_render(markup, tmp_path))
+    base = _render(to_mathml(BASES[name]), tmp_path)  # the base glyph alone, for its width
+    layout = accent_layout(_render(markup, tmp_path), base)
     assert layout["bands"] >= 2, f"{name}: the accent touches its base ({markup})"
     assert layout["gap"] >= 1, layout
     assert layout["gap"] <= 0.35 * layout["height"], f"{name}: the accent floats: {layout}"
@@ -126,3 +140,14 @@ def test_accent_layout_detects_a_collision_and_a_floating_mark() -> None:
     assert layout["bands"] == 2
     assert 1 <= layout["gap"] <= 0.35 * layout["height"]
     assert 0.1 <= layout["centre"] <= 0.9
+    # a d: only its stem reaches the top; the base drawn alone gives its whole width
+    d = np.zeros((100, 60), dtype=bool)
+    d[50:90, 10:40] = True  # the bowl
+    d[20:90, 40:46] = True  # the stem, above the bowl
+    hat = d.copy()
+    hat[10:16, 22:30] = True  # centred over the bowl, as TeX and MathML place it
+    assert accent_layout(hat)["centre"] < 0.1  # the upper third's columns: the stem alone
+    assert 0.1 <= accent_layout(hat, d)["centre"] <= 0.9
+    beside_d = d.copy()
+    beside_d[10:16, 50:58] = True
+    assert accent_layout(beside_d, d)["centre"] > 0.9

@@ -49,6 +49,7 @@ from srcdob.errors import InputError
 from srcdob.identify import FrequencyData
 from srcdob.optimise.fit_check import data_noise
 from srcdob.optimise.fit_problem import (
+    CUBIC,
     DELAY,
     MAX_ITERATIONS,
     PROFILE_ITERATIONS,
@@ -73,7 +74,7 @@ from srcdob.optimise.fit_start import (
     delay_scan,
     scan_one,
 )
-from srcdob.optimise.fit_summary import POORLY_DETERMINED, summarise
+from srcdob.optimise.fit_summary import POORLY_DETERMINED, cubic_needed, summarise
 from srcdob.optimise.fit_weights import FitState, coherence_weight, find_outliers, spread_weights
 from srcdob.plant import antiresonance, resonance, resonance_damping
 
@@ -208,10 +209,29 @@ def fit_frequency_response(
                 best, x = again, again.x
                 iterations += again.iterations
                 profile, _ = _profile(fit, x, weights, w_top)
-    return summarise(
+    result = summarise(
         fit, best, weights, first=first, profile=profile, iterations=iterations,
         settings=settings or FitSettings(), factor=factor,
     )  # fmt: skip
+    error = result.standard_error.cubic
+    if result.cubic is None or error is None or cubic_needed(result):
+        return result
+    # a cubic torque term the data do not show: the plant fitted again without it
+    fit.cubic_free = (result.cubic, error)
+    linear = _linear_refit(fit, best, weights)
+    return summarise(
+        fit, linear, weights, first=first, profile=profile,
+        iterations=iterations + linear.iterations, settings=settings or FitSettings(),
+        factor=factor,
+    )  # fmt: skip
+
+
+def _linear_refit(fit: FitState, best: Solution, weights: Weights) -> Solution:
+    """The fit again from ``best`` with a log's cubic torque term fixed at 0 (``fit.linear``)."""
+    x0 = best.x.copy()
+    x0[CUBIC] = 0.0
+    fit.linear = True
+    return fit.problem.solve(x0, weights, fit.bounds(x0))
 
 
 def _search(fit: FitState, n: float, T: float | None) -> tuple[StartPoint, Solution]:

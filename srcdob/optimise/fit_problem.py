@@ -61,6 +61,7 @@ def _options(hess: Any, iterations: int) -> dict[str, Any]:
         "print_time": 0,
         "ipopt.sb": "yes",
         "ipopt.max_iter": iterations,
+        "show_eval_warnings": False,  # IPOPT steps back from a NaN: no need to print it
         "ipopt.tol": 1e-12,
         # a point where the error has stayed below 1e-6 for ten iterations is as good as the
         # data's rounding allows (IPOPT otherwise cycles there to its iteration limit)
@@ -247,13 +248,19 @@ class FitProblem:
         return np.asarray(self.jacobian(x, self.pack(weights)), dtype=float)
 
     def bounds(
-        self, x0: FloatArray, *, delay: tuple[float, float], fixed_friction: float | None
+        self,
+        x0: FloatArray,
+        *,
+        delay: tuple[float, float],
+        fixed_friction: float | None,
+        linear: bool = False,
     ) -> tuple[FloatArray, FloatArray]:
         """±:data:`_BOUND` around the reference ``x0`` for the plant, the dampings at least
         :data:`_DAMPING_FLOOR` of critical (of ``x0``'s plant: a damping that small shows in no
         data, and a bound keeps IPOPT from walking down a flat logarithm); ``delay`` (s) as
         given (equal ends: fixed); the friction free, or fixed at ``fixed_friction`` (always 0
-        without a friction regressor)."""
+        without a friction regressor); a log's cubic torque term in [−1, 1], or fixed at 0
+        with ``linear``."""
         x0 = x0.copy()
         x0[:5] = np.clip(x0[:5], -_LIMIT + _BOUND, _LIMIT - _BOUND)
         lo, hi = x0 - _BOUND, x0 + _BOUND
@@ -265,7 +272,7 @@ class FitProblem:
         lo[3] = max(math.log(_DAMPING_FLOOR * critical_L), -_LIMIT)
         hi[1], hi[3] = max(hi[1], lo[1] + 1.0), max(hi[3], lo[3] + 1.0)
         lo[DELAY], hi[DELAY] = delay[0] / self.delay_scale, delay[1] / self.delay_scale
-        if self.data.cubic_gain is None:
+        if self.data.cubic_gain is None or linear:
             lo[CUBIC] = hi[CUBIC] = 0.0
         else:
             lo[CUBIC], hi[CUBIC] = -1.0, 1.0

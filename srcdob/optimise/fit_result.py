@@ -134,7 +134,10 @@ class FitResult:
 
     ``estimate``: the fitted plant (``n`` as given); ``friction``: the Coulomb friction at the
     motor in N·m (``None``: not estimated, a frequency response); ``standard_error``;
-    ``cubic``: a log's cubic torque term (:mod:`srcdob.spectral`; 0 for a linear drive); the
+    ``cubic``: a log's cubic torque term (:mod:`srcdob.spectral`; 0 for a linear drive);
+    ``cubic_free``: a log's cubic term as first fitted and its standard error, when that was
+    not significant (:func:`srcdob.optimise.fit_summary.cubic_needed`) and the plant was fitted
+    again with ``cubic = 0`` (else ``None``); the
     ``correlation`` of the estimated quantities; ``delay`` (s), fitted or given;
     ``first``: the start of the winning refinement; ``residuals``; ``settings``; ``warnings``:
     the parameters the data do not determine and other remarks; ``check``: the self-check;
@@ -172,6 +175,7 @@ class FitResult:
     delay_scale: float = 1.0
     friction_scale: float = 1.0
     iterations: int = 0
+    cubic_free: tuple[float, float] | None = None
 
     @property
     def names(self) -> tuple[str, ...]:

@@ -54,7 +54,14 @@ from srcdob.params import TwoInertiaParams
 from srcdob.plant import antiresonance, resonance
 from srcdob.spectral import FEEDBACK_DB, FEEDBACK_DEG, FeedbackTest, feedback_test
 
-__all__ = ["LINEAR_LIMIT", "NOISY_DB", "NOISY_DEG", "POORLY_DETERMINED", "summarise"]
+__all__ = [
+    "LINEAR_LIMIT",
+    "NOISY_DB",
+    "NOISY_DEG",
+    "POORLY_DETERMINED",
+    "cubic_needed",
+    "summarise",
+]
 
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
@@ -104,7 +111,7 @@ def summarise(
         free.append(DELAY)
     if problem.has_friction:
         free.append(FRICTION)
-    if data.cubic_gain is not None:
+    if data.cubic_gain is not None and not fit.linear:
         free.append(CUBIC)
     lo, hi = fit.bounds(best.x)
     inside = [i for i in free if min(best.x[i] - lo[i], hi[i] - best.x[i]) > 1e-6]
@@ -121,7 +128,10 @@ def summarise(
     cov = _covariance(J, s2)
     sandwich = _sandwich(J, r, dof)
     sd = np.sqrt(np.maximum(np.maximum(np.diag(cov), np.diag(sandwich)), 0.0))
-    corr = cov / np.outer(np.maximum(sd, 1e-300), np.maximum(sd, 1e-300))
+    # the correlations of the Gauss–Newton covariance (unit diagonal); the standard errors
+    # take the larger variance of the two estimates, parameter by parameter
+    sd_cov = np.sqrt(np.maximum(np.diag(cov), 1e-300))
+    corr = np.clip(cov / np.outer(sd_cov, sd_cov), -1.0, 1.0)
     se_of = dict(zip(names, sd, strict=True))
     se = ParameterValues(
         **{key: float(getattr(p, key)) * float(se_of[key]) for key in FIT_KEYS},
@@ -204,6 +214,7 @@ def summarise(
         friction=friction if problem.has_friction else None,
         standard_error=se,
         cubic=cubic,
+        cubic_free=fit.cubic_free,
         correlation=Correlation(names, np.asarray(corr, dtype=float)),
         delay=tau,
         delay_estimated=fit.delay is None,
@@ -228,6 +239,19 @@ def summarise(
         friction_scale=problem.friction_scale,
         iterations=iterations,
     )
+
+
+def _significant(cubic: float, se: float) -> bool:
+    """A cubic torque term the data show: beyond 3 standard errors and :data:`LINEAR_LIMIT`."""
+    return abs(cubic) > 3 * se and abs(cubic) > LINEAR_LIMIT
+
+
+def cubic_needed(result: FitResult) -> bool:
+    """Whether ``result``'s cubic torque term is one the data show (a log's, fitted free):
+    otherwise :func:`srcdob.optimise.fit.fit_frequency_response` fits the plant again without
+    it."""
+    se = result.standard_error.cubic
+    return result.cubic is not None and se is not None and _significant(result.cubic, se)
 
 
 def _self_check(  # noqa: PLR0917  (the pieces of one result, in one place)
@@ -281,8 +305,18 @@ def _self_check(  # noqa: PLR0917  (the pieces of one result, in one place)
             )
         )  # fmt: skip
     cubic = float(best.x[CUBIC]) if data.cubic_gain is not None else None
-    if cubic is not None and se.cubic is not None:
-        linear = not (abs(cubic) > 3 * se.cubic and abs(cubic) > LINEAR_LIMIT)
+    if fit.linear and fit.cubic_free is not None:
+        free_value, free_se = fit.cubic_free
+        outcomes.append(
+            CheckOutcome(
+                "linear torque", True,
+                f"the torque's cubic distortion term, fitted, {free_value:.3g} ± {free_se:.2g} "
+                f"(of u³ less its part along u; at most {LINEAR_LIMIT:g} or within 3 standard "
+                "errors): a linear drive, the plant fitted again with a = 0",
+            )
+        )  # fmt: skip
+    elif cubic is not None and se.cubic is not None:
+        linear = not _significant(cubic, se.cubic)
         outcomes.append(
             CheckOutcome(
                 "linear torque", linear,

@@ -99,6 +99,8 @@ class FitState:
     delay: float | None
     bound: float
     reference: FloatArray | None = None  # the start of the winning refinement (the bounds)
+    linear: bool = False  # a log's cubic torque term tested and left out (fixed at 0)
+    cubic_free: tuple[float, float] | None = None  # that term fitted, and its standard error
 
     def delay_range(self) -> tuple[float, float]:
         if self.delay is not None:
@@ -109,7 +111,9 @@ class FitState:
         self, x0: FloatArray, delay: tuple[float, float] | None = None
     ) -> tuple[FloatArray, FloatArray]:
         ref = x0 if self.reference is None else self.reference
-        return self.problem.bounds(ref, delay=delay or self.delay_range(), fixed_friction=None)
+        return self.problem.bounds(
+            ref, delay=delay or self.delay_range(), fixed_friction=None, linear=self.linear
+        )
 
     def search_weights(self) -> Weights:
         if self.coherence is not None:

@@ -196,6 +196,7 @@ class Problem:
             "print_time": 0,
             "ipopt.sb": "yes",
             "ipopt.max_iter": 200,
+            "show_eval_warnings": False,  # IPOPT steps back from a NaN: no need to print it
             "ipopt.tol": 1e-9,
             "ipopt.acceptable_tol": 1e-7,
             # PID+DOB's objective is nearly flat (its steady-state error dominates): 5

@@ -174,6 +174,11 @@ def fit_json(result: FitResult, data_name: str) -> dict[str, Any]:
         "sample_time_s": result.sample_time,
         "friction_Nm": result.friction,
         "cubic_torque": result.cubic,
+        "cubic_torque_free": (
+            None
+            if result.cubic_free is None
+            else {"value": result.cubic_free[0], "standard_error": result.cubic_free[1]}
+        ),
         "estimator": result.estimator,
         "first_fit": {
             **{k: float(getattr(result.first.plant, k)) for k in FIT_KEYS},
@@ -263,6 +268,12 @@ def fit_text(result: FitResult) -> str:
         rows.append(f"  T_C  = {result.friction:.4g} N·m  ± {se.friction:.2g} (Coulomb friction)")
     if result.cubic is not None and se.cubic is not None:
         rows.append(f"  a    = {result.cubic:.3g}  ± {se.cubic:.2g} (cubic torque term; 0: linear)")
+    elif result.cubic is not None and result.cubic_free is not None:
+        value, error = result.cubic_free
+        rows.append(
+            f"  a    = 0 (cubic torque term; fitted {value:.3g} ± {error:.2g}, not significant: "
+            "the plant fitted again without it)"
+        )
     res = result.residuals
     verdict = (
         "self-check passed"
