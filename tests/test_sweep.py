@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from srcdob.cli import main
@@ -82,6 +83,29 @@ def test_serial_sweep_rows(serial: Sweep) -> None:
             assert row["omega_C"] > 0
         else:
             assert row["infeasible"]
+
+
+def test_the_front_is_of_the_objective_the_tasks_were_tuned_for(serial: Sweep) -> None:
+    """The Pareto figure plots the tuned objective's value (the study's: goals), not the
+    disturbance metric beside it: each controller's dots are its feasible tasks' values."""
+    from srcdob.reports.sweep import pareto_figure
+
+    assert {r.objective_kind for r in serial.rows} == {"goals"}
+    ax = pareto_figure(serial).axes[0]
+    assert ax.get_ylabel() == "largest normalised goal"
+    lines = {str(line.get_label()): line for line in ax.get_lines()}
+    dots = [
+        list(zip(np.asarray(line.get_xdata()), np.asarray(line.get_ydata()), strict=True))
+        for name, line in lines.items()
+        if name.startswith("_")
+    ]
+    for name, label in (("src+srcdob", "SRC+SRCDOB"), ("pid+dob", "PID+DOB")):
+        feasible = [r for r in serial.rows if r.controller == name and r.status == "feasible"]
+        expected = sorted((float(r.settings["max_Ms"]), float(r.objective or 0)) for r in feasible)
+        assert expected in dots, (name, expected)
+        front = np.asarray(lines[f"{label} front"].get_ydata(), dtype=float)
+        assert list(front) == list(np.minimum.accumulate([y for _, y in expected]))
+        assert [r.disturbance for r in feasible] != [y for _, y in expected]  # another quantity
 
 
 def test_two_local_processes_equal_serial(serial: Sweep, config: Path, tmp_path: Path) -> None:
@@ -243,8 +267,15 @@ def test_report_takes_a_finished_sweep(
     from srcdob.reports.sanitise import sanitise_svg  # a report's figures are sanitised
 
     assert figure["svg"] == sanitise_svg((folder / "fig_pareto_Ms.svg").read_text("utf-8"))
-    table = data["sections"][1]["blocks"][1]
+    (table,) = [b for b in data["sections"][1]["blocks"] if b["type"] == "table"]
     assert len(table["rows"]) == len(serial.rows)
+    # the tuned objective's value beside the disturbance, and what the figure plots
+    head = ["".join(map(str, h)) for h in table["head"]]
+    assert "tuned objective" in head
+    assert "worst-case disturbance (rad²·s)" in head
+    kinds = {r.objective_kind for r in serial.rows if r.status != "failed"}
+    assert len(kinds) == 1
+    assert f"tuned for ({kinds.pop()}:" in figure["caption"][0]
     html5lib = pytest.importorskip("html5lib")
     html5lib.HTMLParser(strict=True, namespaceHTMLElements=False).parse(to_html(data))
     assert with_sweep(base, None) is base

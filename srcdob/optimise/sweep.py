@@ -314,6 +314,7 @@ def run_task(payload: tuple[str, Mapping[str, Any], Study]) -> dict[str, Any]:
         "id": ident,
         "settings": dict(settings),
         "controller": spec.controller,
+        "objective_kind": spec.objective,
         "J_L_range": list(study.range_of("J_L")),
         "sample_time": study.implementation.sample_time,
         "max_Ms": spec.max_Ms,

@@ -55,7 +55,8 @@ def _text(record: Mapping[str, Any], key: str) -> str | None:
 class SweepRow:
     """One task of a sweep: its id and settings, ``status`` (``"feasible"``, ``"infeasible"``
     or ``"failed"``), how many ``attempts`` it took, and what the robust tuning found — the
-    tuned ``omega_C``, ``omega_Q``, the objective and worst-case disturbance, the worst-case
+    tuned ``omega_C``, ``omega_Q``, the value of the tuned objective (``objective_kind``, the
+    study's ``[tuning] objective``) and the worst-case disturbance, the worst-case
     margins (``worst``: the gain-table fields ``worst_*`` and ``*_J_L``) and what binds — or
     why it found nothing (``infeasible``: the tuner's first line; ``error``: a failed task's)."""
 
@@ -64,6 +65,7 @@ class SweepRow:
     status: Status
     attempts: int
     controller: str | None = None
+    objective_kind: str | None = None  # the tuned objective (the study's [tuning] objective)
     J_L_range: tuple[float, float] | None = None
     sample_time: float | None = None
     max_Ms: float | None = None
@@ -105,6 +107,7 @@ class SweepRow:
             "id": self.id,
             "settings": dict(self.settings),
             "controller": self.controller,
+            "objective_kind": self.objective_kind,
             "J_L_range": list(self.J_L_range) if self.J_L_range is not None else None,
             "feasible": self.status == "feasible",
             "infeasible": self.infeasible,
@@ -164,6 +167,7 @@ class SweepRow:
             status,
             attempts,
             controller=_text(record, "controller"),
+            objective_kind=_text(record, "objective_kind"),
             J_L_range=(float(lo or 0.0), float(hi or 0.0)),
             worst=worst,
             binding=_text(record, "binding"),

@@ -59,6 +59,7 @@ SWEEP_COLUMNS = (
     "min_disk_margin",
     "omega_C",
     "omega_Q",
+    "objective_kind",
     "objective",
     "disturbance",
     *WORST_KEYS,
@@ -97,18 +98,30 @@ def _number(value: Any) -> float:
     return float(value) if isinstance(value, int | float) else math.nan
 
 
+def _kinds(sweep: Sweep) -> list[str]:
+    """The tuned objectives of the sweep's tasks (one unless the grid sweeps ``objective``)."""
+    return sorted({str(r.objective_kind) for r in sweep.rows if r.status != "failed"})
+
+
+def _group(sweep: Sweep, row: SweepRow) -> str:
+    """A front's name: the controller, and the objective when the tasks tune several."""
+    name = _NAMES.get(str(row.controller), str(row.controller))
+    return name if len(_kinds(sweep)) <= 1 else f"{name}, {row.objective_kind}"
+
+
 def _fronts(sweep: Sweep, key: str) -> dict[str, tuple[list[float], list[float], list[float]]]:
-    """Per controller: the values of ``key`` (sorted), the best worst-case disturbance among
-    the feasible tasks at each, and its running minimum (the front: a looser limit can only
-    keep the best design feasible) — for ``max_Ms``; for ``sample_time`` the best per value."""
+    """Per controller (and objective, when the grid sweeps it): the values of ``key``
+    (sorted), the best value of the tuned objective among the feasible tasks at each, and its
+    running minimum (the front: a looser limit can only keep the best design feasible) — for
+    ``max_Ms``; for ``sample_time`` the best per value. Every objective is minimised."""
     out: dict[str, tuple[list[float], list[float], list[float]]] = {}
     best: dict[str, dict[float, float]] = {}
     for row in sweep.rows:
         if row.status != "feasible":
             continue
         x = float(row.settings[key]) if key in row.settings else float(row.value(key))
-        y = _number(row.disturbance)
-        per = best.setdefault(str(row.controller), {})
+        y = _number(row.objective)
+        per = best.setdefault(_group(sweep, row), {})
         per[x] = min(per.get(x, math.inf), y)
     for name in sorted(best):
         xs = sorted(best[name])
@@ -138,7 +151,28 @@ _COLOURS = {"src+srcdob": "tab:red", "pid+dob": "tab:blue"}
 
 
 _NAMES = {"src+srcdob": "SRC+SRCDOB", "pid+dob": "PID+DOB"}
-_OBJECTIVE = "worst-case disturbance objective [rad²·s]"
+# the tuned objective (the study's [tuning] objective): an axis label, and what it means
+_AXES = {
+    "goals": "largest normalised goal",
+    "disturbance": "worst-case disturbance [rad²·s]",
+    "bandwidth": "bandwidth objective −½ ln(ω_C ω_Q)",
+    "mix": "mixed objective",
+}
+_MEANINGS = {
+    "goals": "the largest normalised goal; 1: as good as the paper's gains of that controller",
+    "disturbance": "the worst-case disturbance objective, rad²·s",
+    "bandwidth": "−½ ln(ω_C ω_Q), ω in rad/s",
+    "mix": "(1 − w) ln J_v − w ½ ln(ω_C ω_Q), w the mix_weight",
+}
+
+
+def objective_label(kinds: Sequence[str], *, axis: bool = False) -> str:
+    """What the tuned objective ``kinds`` is (several: a generic text); ``axis``: the short
+    form of an axis label."""
+    if len(kinds) == 1:
+        table = _AXES if axis else _MEANINGS
+        return table.get(kinds[0], f"the {kinds[0]} objective")
+    return "tuned objective" + (" (each front its own)" if kinds else "")
 
 
 def _infeasible(sweep: Sweep, key: str, ax: Any, scale: Callable[[float], float]) -> None:
@@ -158,60 +192,85 @@ def _infeasible(sweep: Sweep, key: str, ax: Any, scale: Callable[[float], float]
                     label=f"{_NAMES.get(name, name)} infeasible")  # fmt: skip
 
 
+def _colour(name: str) -> str:
+    controller = name.split(",", maxsplit=1)[0]
+    inverse = {v: k for k, v in _NAMES.items()}
+    return _COLOURS.get(inverse.get(controller, controller), "tab:gray")
+
+
+def _log_if_positive(ax: Any, fronts: Mapping[str, tuple[list[float], ...]]) -> None:
+    values = [y for _, ys, *_ in fronts.values() for y in ys if math.isfinite(y)]
+    if values and min(values) > 0:  # "bandwidth" is a negative logarithm
+        ax.set_yscale("log")
+
+
 def pareto_figure(sweep: Sweep) -> Figure:
-    """Best worst-case disturbance objective against the ``max_Ms`` limit, per controller:
-    the feasible tasks as dots, the Pareto front (running minimum) as a line, the infeasible
+    """Best value of the tuned objective against the ``max_Ms`` limit, per controller: the
+    feasible tasks as dots, the Pareto front (running minimum) as a line, the infeasible
     tasks as crosses along the bottom."""
-    fig, ax = _axes("Robustness against disturbance rejection")
-    for name, (xs, ys, front) in _fronts(sweep, "max_Ms").items():
-        colour = _COLOURS.get(name, "tab:gray")
+    fig, ax = _axes("Robustness against performance: the best design a limit on Ms admits")
+    fronts = _fronts(sweep, "max_Ms")
+    for name, (xs, ys, front) in fronts.items():
+        colour = _colour(name)
         ax.plot(xs, ys, linestyle="none", marker="o", color=colour, alpha=0.5)
-        label = f"{_NAMES.get(name, name)} front"
-        ax.plot(xs, front, drawstyle="steps-post", color=colour, label=label)
+        ax.plot(xs, front, drawstyle="steps-post", color=colour, label=f"{name} front")
     _infeasible(sweep, "max_Ms", ax, float)
-    ax.set_yscale("log")
+    _log_if_positive(ax, fronts)
     ax.set_xlabel(r"limit on Ms, the worst-case |S| over the $J_L$ range")
-    ax.set_ylabel(_OBJECTIVE)
+    ax.set_ylabel(objective_label(_kinds(sweep), axis=True))
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
     return fig
 
 
 def sample_rate_figure(sweep: Sweep) -> Figure:
-    """Best achievable worst-case disturbance objective against the sampling rate; the
+    """Best achievable value of the tuned objective against the sampling rate; the
     infeasible tasks as crosses along the bottom."""
-    fig, ax = _axes("Achievable disturbance rejection against sampling rate")
-    for name, (xs, ys, _) in _fronts(sweep, "sample_time").items():
+    fig, ax = _axes("Achievable performance against sampling rate")
+    fronts = _fronts(sweep, "sample_time")
+    for name, (xs, ys, _) in fronts.items():
         rates = [1.0 / x for x in xs]
-        ax.plot(rates, ys, marker="o", color=_COLOURS.get(name, "tab:gray"),
-                label=_NAMES.get(name, name))  # fmt: skip
+        ax.plot(rates, ys, marker="o", color=_colour(name), label=name)
     _infeasible(sweep, "sample_time", ax, lambda x: 1.0 / x)
     ax.set_xscale("log")
-    ax.set_yscale("log")
+    _log_if_positive(ax, fronts)
     ax.set_xlabel(r"sampling rate $1/T_s$ [Hz]")
-    ax.set_ylabel("best " + _OBJECTIVE)
+    ax.set_ylabel("best " + objective_label(_kinds(sweep), axis=True))
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
     return fig
 
 
-# figure stem -> its caption (the figure is drawn when the grid sweeps its key)
-CAPTIONS = {
-    "fig_pareto_Ms": "Pareto front: the best worst-case disturbance objective (rad²·s) a "
-    "limit on Ms admits, per controller (dots: best feasible task at each limit over the "
-    "other grid keys; line: running minimum; crosses along the bottom: infeasible tasks).",
-    "fig_sample_rate": "Best achievable worst-case disturbance objective (rad²·s) against the "
-    "sampling rate, per controller (best feasible task over the other grid keys; crosses "
-    "along the bottom: infeasible tasks).",
-}
+def caption(stem: str, kinds: Sequence[str]) -> str:
+    """The caption of figure ``stem`` (the figure is drawn when the grid sweeps its key) for
+    the tuned objectives ``kinds``."""
+    what = (
+        f"value of the objective the tasks were tuned for ({', '.join(kinds)}: "
+        f"{objective_label(kinds)}; lower is better)"
+        if kinds
+        else "value of the tuned objective (lower is better)"
+    )
+    if stem == "fig_pareto_Ms":
+        return (
+            f"Pareto front: the best {what} a limit on Ms admits, per controller (dots: best "
+            "feasible task at each limit over the other grid keys; line: running minimum; "
+            "crosses along the bottom: infeasible tasks)."
+        )
+    return (
+        f"The best {what} against the sampling rate, per controller (best feasible task over "
+        "the other grid keys; crosses along the bottom: infeasible tasks)."
+    )
 
 
 def _figures(sweep: Sweep) -> list[tuple[str, str, Figure]]:
     out = []
+    kinds = _kinds(sweep)
     if "max_Ms" in sweep.plan.keys:
-        out.append(("fig_pareto_Ms", CAPTIONS["fig_pareto_Ms"], pareto_figure(sweep)))
+        out.append(("fig_pareto_Ms", caption("fig_pareto_Ms", kinds), pareto_figure(sweep)))
     if "sample_time" in sweep.plan.keys:
-        out.append(("fig_sample_rate", CAPTIONS["fig_sample_rate"], sample_rate_figure(sweep)))
+        out.append(
+            ("fig_sample_rate", caption("fig_sample_rate", kinds), sample_rate_figure(sweep))
+        )
     return out
 
 
@@ -237,13 +296,15 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
-_SHOWN = ("status", "omega_C", "omega_Q", "disturbance", "worst_Ms", "worst_disk_margin")
+_SHOWN = (
+    "status", "omega_C", "omega_Q", "objective", "disturbance", "worst_Ms", "worst_disk_margin",
+)  # fmt: skip
 # what a column means, with its unit (the key is the study file's or the CSV's)
 _HEADS = {
     "omega_C": "ω_C (rad/s)",
     "omega_Q": "ω_Q (rad/s)",
-    "disturbance": "disturbance objective (rad²·s)",
-    "objective": "objective (rad²·s)",
+    "disturbance": "worst-case disturbance (rad²·s)",
+    "objective": "tuned objective",
     "worst_Ms": "worst Ms",
     "worst_disk_margin": "worst disk margin α",
     "max_Ms": "Ms limit",
@@ -277,10 +338,28 @@ def _table(summary: Mapping[str, Any]) -> tuple[list[str], list[list[str]]]:
 def _lines(summary: Mapping[str, Any]) -> list[str]:
     c = summary["counts"]
     grid = "; ".join(axis["spec"] for axis in summary["grid"])
+    tasks = summary["tasks"]
     lines = [
-        f"{summary['tasks']} tasks over the grid {grid} on the study {summary['study']}: "
-        f"{c['feasible']} feasible, {c['infeasible']} infeasible, {c['failed']} failed.",
+        f"{tasks} task{'' if tasks == 1 else 's'} over the grid {grid} on the study "
+        f"{summary['study']}: {c['feasible']} feasible, {c['infeasible']} infeasible, "
+        f"{c['failed']} failed.",
     ]
+    kinds = sorted({str(r["objective_kind"]) for r in summary["rows"] if r.get("objective_kind")})
+    if kinds:
+        lines.append(
+            f"Each task is tuned for the objective {', '.join(kinds)}: the column 'tuned "
+            f"objective' is its value ({objective_label(kinds)}; lower is better); 'worst-case "
+            "disturbance' is the disturbance objective of the same design (rad²·s), for "
+            "comparison."
+        )
+    controllers = {r.get("controller") for r in summary["rows"] if r.get("controller")}
+    if "goals" in kinds and len(controllers) > 1:
+        lines.append(
+            "With objective goals each task's targets are the goals of its own controller's "
+            "paper gains (section IV for SRC+SRCDOB, V for PID+DOB): the tuned objective "
+            "compares designs of one controller, the worst-case disturbance compares the "
+            "controllers."
+        )
     for row in summary["rows"]:
         if row["status"] == "failed":
             lines.append(
@@ -334,7 +413,7 @@ def sweep_markdown(sweep: Sweep, figures: Sequence[tuple[str, str]] = ()) -> str
     cannot add a column or markup)."""
     head, rows = _table(sweep_summary(sweep))
     out = ["# Design sweep", "", *map(md_text, _lines(sweep_summary(sweep))), ""]
-    out.append("| " + " | ".join(map(md_text, head)) + " |")
+    out.append("| " + " | ".join(md_text(_head(h)) for h in head) + " |")
     out.append("|" + "|".join("---" for _ in head) + "|")
     out += ["| " + " | ".join(map(md_text, r)) + " |" for r in rows]
     out.append("")
@@ -365,11 +444,16 @@ def load_sweep_sections(folder: str | Path, field: str = "folder") -> list[dict[
     keys = ("study", "grid", "tasks", "counts", "rows")
     if not isinstance(summary, dict) or any(k not in summary for k in keys):
         raise InputError(field, path.as_posix(), "not a sweep.json of srcdob sweep")
+    rows = summary["rows"] if isinstance(summary["rows"], list) else []
+    kinds = sorted(
+        {str(r["objective_kind"]) for r in rows if isinstance(r, dict) and r.get("objective_kind")}
+    )
     figures = []
-    for stem, caption in CAPTIONS.items():
+    for stem in ("fig_pareto_Ms", "fig_sample_rate"):
         svg = root / f"{stem}.svg"
         if svg.is_file():
-            figures.append((stem, caption, read_text_file(svg, field, GAINS_FILE_LIMIT, "figure")))
+            text = read_text_file(svg, field, GAINS_FILE_LIMIT, "figure")
+            figures.append((stem, caption(stem, kinds), text))
     try:
         sections = sweep_sections(summary, figures, prefix="sweep-")
     except (KeyError, TypeError, AttributeError, ValueError) as err:
