@@ -11,6 +11,7 @@ proven, and is not a failure.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -110,5 +111,5 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         with staged_output(args.out) as stage:
             write_certificates(stage, certificates)
-        print(f"wrote certificates.json, certificates.md to {args.out}")
+        print(f"wrote certificates.json, certificates.md to {args.out}", file=sys.stderr)
     return 1 if certificates.unstable else 0

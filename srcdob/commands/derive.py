@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     derivation = derive_study(study_from_args(args))
     with staged_output(args.out) as stage:
         write_derivation(stage, derivation)
-    print(f"wrote {', '.join(stage.names)} to {args.out}")
+    print(f"wrote {', '.join(stage.names)} to {args.out}", file=sys.stderr)
     holds = all(c.holds for c in derivation.checks)
     if not holds:
         print("srcdob derive: a check failed (see the checks in derivation.md)", file=sys.stderr)

@@ -202,6 +202,7 @@ def run(args: argparse.Namespace) -> int:
     with staged_output(args.out) as stage:
         write_fit(stage, result, data_name, formats, study)
     print(fit_text(result))
+    print(f"wrote {', '.join(stage.names)} to {Path(args.out).as_posix()}", file=sys.stderr)
     for note in result.warnings:
         print(f"warning: {note}", file=sys.stderr)
     if unusable is not None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 from srcdob.commands import add_config, study_from_args
@@ -196,5 +197,5 @@ def run(args: argparse.Namespace) -> int:
         if not all(np.all(np.isfinite(c)) for c in (log.T_M, log.theta_M)):
             raise InputError("--amplitude", amplitude, "the simulated log is not finite")
     atomic_write_bytes(Path(args.out), text.encode("utf-8"))
-    print(f"wrote {args.out}")
+    print(f"wrote {args.out}", file=sys.stderr)
     return 0

@@ -278,7 +278,7 @@ def plan_sweep(study: Study, specs: Sequence[str | GridAxis]) -> SweepPlan:
             variant = _variant(study, settings)
             TuningSpec.from_study(variant)
         except InputError as err:
-            shown = ",".join(f"{k}={v!r}" for k, v in settings.items())
+            shown = ",".join(f"{k}={v}" for k, v in settings.items())  # the task's point
             raise _bad(shown, str(err)) from None
         tasks.append(SweepTask(task_id(settings, digest), index, settings, variant))
     return SweepPlan(study, axes, tuple(tasks), digest)

@@ -112,11 +112,13 @@ def study_toml(result: FitResult, data_name: str, name: str = "fit") -> str:
         "# the fitted J_L ± 3 standard errors; widen it to the payloads the joint will carry",
         "[uncertainty]",
         f"J_L = [{_g(lo)}, {_g(hi)}]",
-        "# the other fitted ranges (±3 standard errors), for a study that varies them too:",
+        "# the other fitted ranges (±3 standard errors, in ratio), for a study that varies them",
     ]
     for key in ("J_M", "B_M", "B_L", "K"):
         a, b = uncertainty_range(result, key)
-        lines.append(f"# {key} = [{_g(a)}, {_g(b)}]")
+        capped = 3 * result.relative_error(key) > _MAX_FACTOR
+        note = "  # capped at ×/÷ 10: the data do not bound it" if capped else ""
+        lines.append(f"# {key} = [{_g(a)}, {_g(b)}]{note}")
     if result.sample_time is not None:
         samples = max(round(result.delay / result.sample_time), 0)
         lines += [
