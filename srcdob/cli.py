@@ -57,7 +57,10 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _build_parser(name: str | None) -> tuple[argparse.ArgumentParser, dict[str, ModuleType]]:
+def _build_parser(
+    name: str | None,
+) -> tuple[argparse.ArgumentParser, dict[str, ModuleType], dict[str, argparse.ArgumentParser]]:
+    """The parser, the chosen command's module, and each command's own parser."""
     parser = _Parser(
         prog="srcdob",
         description="Robust resonance suppression for two-inertia servo joints: Self Resonance "
@@ -67,13 +70,15 @@ def _build_parser(name: str | None) -> tuple[argparse.ArgumentParser, dict[str, 
     parser.add_argument("--version", action="version", version=f"srcdob {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     modules: dict[str, ModuleType] = {}
+    parsers: dict[str, argparse.ArgumentParser] = {}
     for command, help_text in COMMANDS.items():
         command_parser = sub.add_parser(command, help=help_text, description=help_text)
+        parsers[command] = command_parser
         if command == name:  # only the chosen command's module is imported
             module = importlib.import_module(f"srcdob.commands.{command}")
             module.add_arguments(command_parser)
             modules[command] = module
-    return parser, modules
+    return parser, modules, parsers
 
 
 @contextlib.contextmanager
@@ -113,9 +118,11 @@ def _chosen(argv: Sequence[str]) -> str | None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     args_list = list(sys.argv[1:] if argv is None else argv)
-    parser, modules = _build_parser(_chosen(args_list))
+    parser, modules, parsers = _build_parser(_chosen(args_list))
     try:
-        args = parser.parse_args(args_list)
+        args, extra = parser.parse_known_args(args_list)
+        if extra:  # named by the command's own parser: `srcdob tune: error: …`
+            parsers[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as stop:
         return int(stop.code or 0)
     module = modules[args.command]

@@ -70,6 +70,20 @@ def test_unknown_command_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert "invalid choice" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    ("argv", "command"), [(["tune", "--quiet"], "tune"), (["verify", "-x"], "verify")]
+)
+def test_an_unknown_option_is_named_by_its_command(
+    argv: list[str], command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    assert main([*argv, "--out", str(out)] if command == "tune" else argv) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0] == f"srcdob {command}: error: unrecognized arguments: {argv[1]}"
+    assert not out.exists()
+
+
 def test_derive_exits_1_when_a_check_fails(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
