@@ -253,3 +253,26 @@ def test_loop_models_are_kept_per_thread() -> None:
     thread.join()
     assert there[0] is not here  # another thread builds its own
     assert loop_model("src+srcdob", STUDY.plant, IMPL, plants, **kw) is here
+
+
+def test_the_tuned_design_is_never_worse_than_its_reference() -> None:
+    """Objective goals on PID+DOB with Ms ≤ 1.3: the paper's PID+DOB gains (section V, ω_C =
+    30·2π, ω_Q = 25·2π) meet every hard goal and define the targets (objective 1); the ends
+    are ranked by the surrogate, which put one 0.02 % worse by the exact check. The exact
+    check keeps the reference then, and says so in the runs."""
+    from dataclasses import replace
+
+    base = default_study()
+    study = replace(base, tuning={**base.tuning, "controller": "pid+dob", "max_Ms": 1.3})
+    spec = TuningSpec.from_study(study)
+    result = tune_range(study, spec)
+    ev = result.evaluation
+    paper = make_controller("pid+dob", study.plant, 30 * 2 * math.pi, 25 * 2 * math.pi)
+    reference = evaluate(paper, study, spec)
+    assert reference.feasible
+    assert ev.objective <= reference.objective
+    assert ev.objective == pytest.approx(1.0, abs=1e-9)  # the reference's goals are the targets
+    assert (ev.controller.omega_C, ev.controller.omega_Q) == pytest.approx(
+        (paper.omega_C, paper.omega_Q), rel=1e-12
+    )
+    assert result.runs[-1][2] == "the reference design: better than the optimum found"

@@ -19,8 +19,10 @@ every channel at once:
 * when no factor meets the hard goals, the design the classical rule tunes (objective
   ``"disturbance"``: the best worst-case load-side rejection the hard goals allow).
 
-The baseline controller is tuned with the same targets, so that its
-normalised goals compare directly.
+The reference is a start of the tuner, and the tuned design is never worse than it by the
+exact check (:func:`srcdob.optimise.tune.tune_range` keeps the reference when the optimum the
+surrogate ranked first is a hair worse). The baseline controller is tuned with the same
+targets, so that its normalised goals compare directly.
 
 >>> from srcdob.params import default_study
 >>> from srcdob.pipeline import tuning_spec

@@ -323,6 +323,7 @@ def tune_range(
     inputs = None
     cycle = 0  # samples of the tracking cycle (objective "goals")
     first: list[tuple[float, float]] = list(starts)
+    reference = None
     if spec.objective == "goals":
         from srcdob.optimise.rule import goal_inputs, targets_and_reference
 
@@ -454,6 +455,16 @@ def tune_range(
                 problem, spec, best, rng, lambda s: _stable(design(s, problem), plants, study)
             )
         )
+    if reference is not None and anchor is None and best.objective > 1.0:
+        # the reference is one of the starts, but the ends are ranked by the surrogate (within
+        # ~0.3 % of the exact check): the optimum found can be a hair worse than the reference
+        # by the exact check, and the tuned design is never worse than the reference
+        ref = reference.controller
+        checked_ref = evaluate(ref, study, spec, rng, tracking=tracking, caps=caps)
+        if checked_ref.feasible and checked_ref.objective < best.objective:
+            best = checked_ref
+            omega = (float(ref.omega_C), float(ref.omega_Q or spec.omega_Q_bounds[0]))
+            runs.append((omega, omega, "the reference design: better than the optimum found"))
     binding, binding_J_L, active = _binding(best, spec)
     return TuningResult(
         best, (float(rng[0]), float(rng[1])), binding, binding_J_L, tuple(active), tuple(runs)
