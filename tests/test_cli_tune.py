@@ -96,7 +96,14 @@ def test_writes_every_table(tuned: tuple[int, Path, str]) -> None:
     scheduled = data["meta"]["scheduled"]  # the interpolating schedule beside the bins
     assert len(scheduled["table"]) == len((out / "schedule.csv").read_text().splitlines()) - 1
     assert scheduled["degree"] <= 2
-    assert "paper" in (out / "comparison.md").read_text(encoding="utf-8")
+    comparison = (out / "comparison.md").read_text(encoding="utf-8")
+    assert "paper" in comparison
+    # the objective of the table is the tuned one (goals: the largest normalised goal, no
+    # unit), and the rows' values are the gain table's objective
+    assert data["meta"]["objective"].startswith("goals: the largest of weight")
+    head = next(line for line in comparison.splitlines() if line.startswith("| design"))
+    assert "objective (normalised)" in head
+    assert "rad²·s" not in head
 
 
 def test_rows_recheckable_from_gains_json(tuned: tuple[int, Path, str]) -> None:

@@ -285,12 +285,13 @@ def test_markdown_writers_keep_their_columns() -> None:
         assert text.splitlines()[0].startswith("# Robot ")
         assert "<script>" not in text
     _one_width(
-        comparison_markdown([{"label": n, "controller": n, "infeasible": n} for n in ALL]),
+        comparison_markdown([{"label": n, "controller": n, "infeasible": n} for n in ALL], "goals"),
         exact=False,
     )
     _one_width(
         comparison_markdown(
-            [{"label": n, "controller": n, "omega_C": 1.0, "violated": [n]} for n in ALL]
+            [{"label": n, "controller": n, "omega_C": 1.0, "violated": [n]} for n in ALL],
+            "disturbance",
         )
     )
 

@@ -348,3 +348,30 @@ def test_block_simulation_with_shared_powers_is_the_step_by_step_recursion() -> 
             x = A @ x + B
         scale = np.max(np.abs(expected))
         assert np.max(np.abs(shared - expected)) <= 1e-12 * scale
+
+
+def test_losses_say_nothing_is_compared_when_no_goal_has_two_values(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A design without goal values (objective disturbance: the soft goals are "–") is not
+    "not worse on any goal": the sentence says there is nothing to compare."""
+    from srcdob.reports import goal_table
+    from srcdob.reports.goal_table import GoalColumn, GoalRow
+
+    rows = [
+        GoalRow("load step", "soft", "load_step", "mrad", "", False),
+        GoalRow("phase margin", "hard", "phase_margin_deg", "°", "≥ 30", True),
+    ]
+    monkeypatch.setattr(goal_table, "_rows", lambda tuning: rows)
+    empty = GoalColumn("tuned", "range", {})
+    paper = GoalColumn("paper", "range", {"load_step": 2.0, "phase_margin_deg": 40.0})
+    text = goal_table._losses(None, empty, paper)  # type: ignore[arg-type]
+    assert text == "No goal has a value for both it and paper: nothing to compare."
+    better = GoalColumn("tuned", "range", {"load_step": 1.0, "phase_margin_deg": 45.0})
+    assert goal_table._losses(None, better, paper) == (  # type: ignore[arg-type]
+        "Not worse than paper on any of the 2 goals with values."
+    )
+    worse = GoalColumn("tuned", "range", {"load_step": 3.0, "phase_margin_deg": 45.0})
+    assert goal_table._losses(None, worse, paper).startswith(  # type: ignore[arg-type]
+        "Worse than paper: load step 1.5×"
+    )

@@ -247,16 +247,20 @@ def _compared(columns: Sequence[GoalColumn]) -> list[GoalColumn]:
 def _losses(tuning: Tuning, mine: GoalColumn, other: GoalColumn) -> str:
     """The sentence naming every goal where ``mine`` is worse than ``other``."""
     worse = []
+    compared = 0
     for line in _rows(tuning):
         a, b = mine.values.get(line.key, math.nan), other.values.get(line.key, math.nan)
         if not (math.isfinite(a) and math.isfinite(b)) or b == 0:
             continue
+        compared += 1
         ratio = a / b
         if (ratio < 1 - 1e-3) if line.larger_better else (ratio > 1 + 1e-3):
             unit = f" {line.unit}" if line.unit else ""
             worse.append(f"{line.title} {ratio:.3g}× ({_fmt(a)} against {_fmt(b)}{unit})")
+    if not compared:
+        return f"No goal has a value for both it and {other.label}: nothing to compare."
     if not worse:
-        return f"Not worse than {other.label} on any goal."
+        return f"Not worse than {other.label} on any of the {compared} goals with values."
     return f"Worse than {other.label}: " + "; ".join(worse) + "."
 
 

@@ -326,13 +326,16 @@ def _fmt(value: Any, digits: int = 4) -> str:
     return "-" if value is None else str(value)
 
 
-def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
-    """The tuned designs beside the paper's points, as a Markdown table."""
+def comparison_markdown(comparison: Sequence[Mapping[str, Any]], objective: str) -> str:
+    """The tuned designs beside the paper's points, as a Markdown table; ``objective``: the
+    tuned objective's kind (the column's heading and unit)."""
+    from srcdob.reports.objectives import objective_heading
+
     heads = [
         "design",
         "ω_C (rad/s)",
         "ω_Q (rad/s)",
-        "objective (rad²·s)",
+        objective_heading(objective),
         "worst Ms",
         "worst disk margin",
         "worst GM (dB)",
@@ -376,11 +379,10 @@ def comparison_markdown(comparison: Sequence[Mapping[str, Any]]) -> str:
     lines.append("Values below 10⁻⁶ of their column's largest are shown as 0 (rounding).")
     return (
         "# Tuned designs and the paper's hand-picked values\n\nSame digital implementation, "
-        "same plant samples and constraints. PID+DOB feeds back θ_M only and keeps a "
-        "steady-state load-angle error under a load step, so its objective grows with the "
-        "horizon: compare on the finite horizon and read the steady-state column.\n\n"
-        + "\n".join(lines)
-        + "\n"
+        "same plant samples and constraints; lower objectives are better. PID+DOB feeds back "
+        "θ_M only and keeps a steady-state load-angle error under a load step: a goal or an "
+        "objective over a finite horizon counts that error only up to the horizon, so read "
+        "the steady-state column beside it.\n\n" + "\n".join(lines) + "\n"
     )
 
 
@@ -415,7 +417,9 @@ def write_tuning(stage: StagedOutput, tuning: Tuning) -> tuple[str, ...]:
     stage.write_text("gains.md", to_markdown(table))
     stage.write_text("gains.tex", to_latex(table))
     stage.write_text("gains.h", to_c_header(table))
-    stage.write_text("comparison.md", comparison_markdown(tuning.comparison.as_dicts()))
+    stage.write_text(
+        "comparison.md", comparison_markdown(tuning.comparison.as_dicts(), tuning.spec.objective)
+    )
     stage.write_text("goals.md", goals_markdown(tuning))
     dense = schedule_csv(table.meta.get("scheduled"))
     if dense:

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 from srcdob.optimise.metrics import WORST_KEYS
 from srcdob.reports.escape import md_text
 from srcdob.reports.figures import FORMATS, figure_bytes
+from srcdob.reports.objectives import objective_label
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -151,28 +152,6 @@ _COLOURS = {"src+srcdob": "tab:red", "pid+dob": "tab:blue"}
 
 
 _NAMES = {"src+srcdob": "SRC+SRCDOB", "pid+dob": "PID+DOB"}
-# the tuned objective (the study's [tuning] objective): an axis label, and what it means
-_AXES = {
-    "goals": "largest normalised goal",
-    "disturbance": "worst-case disturbance [rad²·s]",
-    "bandwidth": "bandwidth objective −½ ln(ω_C ω_Q)",
-    "mix": "mixed objective",
-}
-_MEANINGS = {
-    "goals": "the largest normalised goal; 1: as good as the paper's gains of that controller",
-    "disturbance": "the worst-case disturbance objective, rad²·s",
-    "bandwidth": "−½ ln(ω_C ω_Q), ω in rad/s",
-    "mix": "(1 − w) ln J_v − w ½ ln(ω_C ω_Q), w the mix_weight",
-}
-
-
-def objective_label(kinds: Sequence[str], *, axis: bool = False) -> str:
-    """What the tuned objective ``kinds`` is (several: a generic text); ``axis``: the short
-    form of an axis label."""
-    if len(kinds) == 1:
-        table = _AXES if axis else _MEANINGS
-        return table.get(kinds[0], f"the {kinds[0]} objective")
-    return "tuned objective" + (" (each front its own)" if kinds else "")
 
 
 def _infeasible(sweep: Sweep, key: str, ax: Any, scale: Callable[[float], float]) -> None:

@@ -244,7 +244,8 @@ def readme(
         "",
         "## Single precision",
         "",
-        "Margins on the true plant with the designed numbers / with every number rounded to "
+        "Margins of each row at the plant of the J_L in its line (the true plant of that "
+        "load inertia) with the designed numbers / with every number rounded to "
         "binary32 as the float build holds them (the rounded arithmetic adds noise of about "
         "2⁻²⁴ relative on every signal — at 100 rad of motor angle 7.6 µrad —, which srcdob's "
         "`simulate(..., single_precision=True)` runs in closed loop):",

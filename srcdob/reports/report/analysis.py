@@ -116,8 +116,16 @@ def build_analysis(ctx: Context) -> None:
     Ts = ctx.study.implementation.sample_time
     lo, hi = ctx.study.range_of("J_L")
     bode = {data.key: data for data in a.bode}
+    from srcdob.reports.report.summary import robust_recommended
+
+    row_name = (
+        "the recommended robust row"
+        if robust_recommended(ctx)
+        else "the robust row; the recommendation is the interpolating schedule, whose SRC "
+        "model follows J_L"
+    )
     tuned = (
-        f"{ctx.name(TUNED)} (the recommended robust row, ω_C = "
+        f"{ctx.name(TUNED)} ({row_name}, ω_C = "
         f"{fmt(ctx.r.tuned.controller.omega_C)}, ω_Q = "
         f"{fmt(ctx.r.tuned.controller.omega_Q or 0)} rad/s) and "
         if ctx.r.tuned is not None and ctx.r.tuned.controller is not None and ctx.tuned_apart

@@ -7,6 +7,7 @@ from typing import Any
 
 from srcdob.pipeline import TUNED
 from srcdob.reports.document import Block, Inline
+from srcdob.reports.objectives import objective_heading
 from srcdob.reports.report import text as t
 from srcdob.reports.report.context import Context
 from srcdob.reports.report.text import User, fmt
@@ -119,7 +120,7 @@ def build_summary(ctx: Context) -> None:
         )
         blocks.append(
             t.p(
-                {"b": "Margins, worst case over samples, refined. "},
+                {"b": "Margins of the robust row, worst case over samples, refined. "},
                 f"Over J_L ∈ {t.interval6(lo, hi)} kg·m² (worst case over "
                 f"{r.tuning.spec.grid_points} samples, refined between them, digital loop "
                 f"at T_s = {fmt(ctx.study.implementation.sample_time)} s): Ms ≤ "
@@ -153,8 +154,13 @@ def build_summary(ctx: Context) -> None:
                 level,
                 {"b": "Certificates: "},
                 f"{proven} of {len(certs)} LMI certificates proven — every row of the gain "
-                "table is stable for every constant J_L in its range, continuous and digital "
-                "loop"
+                "table (the robust row and the bins) is stable for every constant J_L in its "
+                "range, continuous and digital loop"
+                + (
+                    "; the schedule is checked at frozen J_L, not certified"
+                    if r.tuning is not None and r.tuning.table.meta.get("scheduled")
+                    else ""
+                )
                 if proven == len(certs)
                 else f"{proven} of {len(certs)} LMI certificates proven",
                 " (",
@@ -239,7 +245,7 @@ def comparison_table(ctx: Context) -> Block | None:
         src = f"gains:meta/comparison/{k}"
         label = t.design_name(design.controller, design.origin, t.paper_key(design.label))
         if design.origin == "tuned" and k == 0:
-            label += " (recommended)" if _robust_recommended(ctx) else " (robust row)"
+            label += " (recommended)" if robust_recommended(ctx) else " (robust row)"
         if "infeasible" in entry:
             rows.append([label, *["–"] * 7, "infeasible"])
             continue
@@ -278,7 +284,7 @@ def comparison_table(ctx: Context) -> Block | None:
             "design",
             ["ω_C (rad/s)"],
             ["ω_Q (rad/s)"],
-            "objective (rad²·s)",
+            objective_heading(r.tuning.spec.objective),
             "Ms",
             "disk α",
             "GM (dB)",
@@ -291,7 +297,7 @@ def comparison_table(ctx: Context) -> Block | None:
     )
 
 
-def _robust_recommended(ctx: Context) -> bool:
+def robust_recommended(ctx: Context) -> bool:
     """Whether the robust row is what the report recommends (the design goals may recommend
     the interpolating schedule instead)."""
     from srcdob.reports.goal_table import recommendation

@@ -6,6 +6,7 @@ from typing import Any
 
 from srcdob.reports.document import Block, Inline
 from srcdob.reports.maths import from_latex
+from srcdob.reports.objectives import objective_heading
 from srcdob.reports.report import text as t
 from srcdob.reports.report.context import Context
 from srcdob.reports.report.text import fmt
@@ -98,7 +99,7 @@ def build_tuning(ctx: Context) -> None:
                 "J_L range (kg·m²)",
                 "ω_C (rad/s)",
                 "ω_Q (rad/s)",
-                "objective (rad²·s)",
+                objective_heading(r.tuning.spec.objective),
                 "binding constraint (where)",
             ],
             rows,
@@ -117,7 +118,14 @@ def build_tuning(ctx: Context) -> None:
     blocks.append(
         t.p(
             {"b": "Optimality check. "},
-            f"IPOPT started from the {len(runs)} best points of a 7 × 7 scan of the box; "
+            f"IPOPT started from {len(runs)} point{'' if len(runs) == 1 else 's'}: "
+            + (
+                "the reference design that sets the goals' targets, then the best points of "
+                "a 7 × 7 scan of the box"
+                if r.tuning.spec.objective == "goals"
+                else "the best points of a 7 × 7 scan of the box"
+            )
+            + " (the runs stop once two of them end at the best point); "
             "the reported design is the best end point, re-evaluated exactly (eigenvalues "
             "and all margins over the range, worst case refined between samples). The end "
             f"points lie within {fmt(100 * spread, 2)} % of it (robust row):",
