@@ -786,6 +786,36 @@ def test_margins_say_which_loop_and_ms_covers_the_whole_axis(built: Built) -> No
     assert "min(GM+, −GM−)" in _caption(built, "margins-range")
 
 
+def test_the_margins_tables_hold_the_tuned_designs(built: Built) -> None:
+    """Both margins tables start with the tuned designs (the figures beside them show them):
+    on the true plant their digital loop's margins, equal to the margins of the same
+    controllers computed here; over the range the gain table's worst cases."""
+    from srcdob.margins import margins
+
+    doc = _parse(built.html)
+    for ident in ("margins-true", "margins-range"):
+        table = next(t for t in doc.iter("table") if t.get("id") == ident)
+        rows = [[_text(c) for c in tr.iter("td")] for tr in table.iter("tr")][1:]
+        names = [r[0] for r in rows]
+        assert names[:2] == ["SRC+SRCDOB, tuned", "PID+DOB, tuned"], (ident, names)
+        assert any(n.endswith("paper §IV") for n in names[2:]), names
+    tuning = built.results.tuning
+    analysis = built.results.analysis
+    assert tuning is not None
+    assert analysis is not None
+    ctrl = tuning.table.controller_of(tuning.table.rows[0])
+    m = margins(ctrl, analysis.true_plant, built.results.study.implementation)
+    table = next(t for t in doc.iter("table") if t.get("id") == "margins-true")
+    first = [_text(c) for c in next(tr for tr in table.iter("tr") if tr.find("td") is not None)]
+    assert first[1] == "digital"
+    assert float(first[7]) == pytest.approx(m.Ms, rel=5e-3)  # 3 digits shown
+    assert float(first[5]) == pytest.approx(m.phase_margin_deg, rel=5e-3)
+    rng = next(t for t in doc.iter("table") if t.get("id") == "margins-range")
+    row = [_text(c) for c in next(tr for tr in rng.iter("tr") if tr.find("td") is not None)]
+    assert float(row[2]) == pytest.approx(tuning.table.rows[0].worst_Ms, rel=5e-3)
+    assert "gain table's worst cases" in _caption(built, "margins-range")
+
+
 def test_the_true_plant_is_stated(built: Built) -> None:
     """The knee's range [0.05, 0.3] holds 2·J_Ln = 0.2: the paper's true plant, said where
     single-plant results are shown; no sentence quotes Table I's frequencies as the study's."""

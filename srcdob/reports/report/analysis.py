@@ -358,6 +358,28 @@ def _margins_table(ctx: Context) -> Block:
                     t.cell(t.number(m["phase_margin_freq"]) / t.TWO_PI, None, 4),
                 ]
             )
+    loops = ctx.r.tuned.loops if ctx.r.tuned is not None else None
+    tuned_rows = 0
+    for key, (_, whose) in (loops.designs if loops is not None else {}).items():
+        if whose != "tuned" or loops is None or key not in loops.margins:
+            continue
+        m = loops.margins[key]  # the loop views' margins: the digital loop on the true plant
+        tuned_rows += 1
+        rows.insert(
+            tuned_rows - 1,
+            [
+                ctx.name(key),
+                "digital",
+                "yes" if m.stable else "NO",
+                t.cell(m.gain_margin_upper_dB, None, 3),
+                t.cell(m.gain_margin_lower_dB, None, 3),
+                t.cell(m.phase_margin_deg, None, 3),
+                t.cell(m.disk_margin, None, 3),
+                t.cell(m.Ms, None, 3),
+                "∞" if math.isinf(m.Ms_freq) else fmt(m.Ms_freq / t.TWO_PI, 4),
+                t.cell(m.phase_margin_freq / t.TWO_PI, None, 4),
+            ],
+        )
     ends = any(
         math.isinf(t.number(per_loop[loop]["Ms_freq"]))
         for per_loop in ctx.summary["margins"].values()
@@ -378,7 +400,15 @@ def _margins_table(ctx: Context) -> Block:
             "much it may shrink (negative dB; a loop with integrators goes unstable at a "
             "lower gain) before the closed loop is unstable; the worst-case tables give "
             "GM = min(GM+, −GM−), the margin in either direction. Ms over the whole frequency "
-            "axis, its ends included, and the frequency of its peak." + why
+            "axis, its ends included, and the frequency of its peak."
+            + (
+                " The tuned designs (first rows) are shown in the digital loop, as the "
+                "compared loops of the figures below; the others come from the analyse "
+                "stage (analysis/summary.json)."
+                if tuned_rows
+                else ""
+            )
+            + why
         ],
         [
             "design",
@@ -418,6 +448,26 @@ def _range_blocks(ctx: Context) -> list[Block]:
         )
     ]
     rows = []
+    tuned = 0
+    if ctx.r.tuning is not None:  # the tuned designs: the gain table's worst cases
+        for k, (design, entry) in enumerate(
+            zip(ctx.r.tuning.comparison, ctx.r.tuning.comparison.as_dicts(), strict=True)
+        ):
+            if design.origin != "tuned" or "infeasible" in entry:
+                continue
+            tuned += 1
+            src = f"gains:meta/comparison/{k}"
+            keys = (
+                "worst_Ms", "worst_disk_margin", "worst_gain_margin_dB",
+                "worst_phase_margin_deg", "worst_decay_rate", "worst_damping",
+            )  # fmt: skip
+            rows.append(
+                [
+                    t.design_name(design.controller, design.origin, t.paper_key(design.label)),
+                    "meets every constraint" if not entry.get("violated") else "violates",
+                    *[t.cell(entry[key], f"{src}/{key}", 3) for key in keys],
+                ]
+            )
     reports = dict(ctx.summary["robustness_vs_J_L"])
     for name, rep in reports.items():
         w = rep["worst"]
@@ -447,7 +497,14 @@ def _range_blocks(ctx: Context) -> list[Block]:
                 f"{samples} samples, worst cases refined between them). GM is the gain margin "
                 "in either direction, min(GM+, −GM−): the numbers of ",
                 t.tab("margins-true"),
-                " at one plant, taken at the worst J_L.",
+                " at one plant, taken at the worst J_L."
+                + (
+                    f" The tuned designs (first rows) are the gain table's worst cases, over "
+                    f"its {ctx.r.tuning.spec.grid_points} samples refined between them "
+                    "(tuning/gains.json)."
+                    if tuned and ctx.r.tuning is not None
+                    else ""
+                ),
             ],
             ["design", "verdict", "Ms", "disk α", "GM (dB)", "PM (°)", "decay (1/s)", "ζ"],
             rows,
