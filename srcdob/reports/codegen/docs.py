@@ -104,6 +104,12 @@ def example_isr(prefix: str, design: Design) -> str:
         ]
     else:
         lines.append("    (void)load_inertia; /* one robust design: no schedule */")
+    if design.schedule is not None:
+        lines += [
+            "    /* or the interpolating schedule (goals.md says which one the tuning",
+            f"     * recommends): {b}_schedule(load_inertia(), &gains); then",
+            f"     * {b}_switch(&joint, &gains); when J_L has changed */",
+        ]
     lines += [f"    write_torque({b}_step(&joint, &in));", "}", ""]
     return "\n".join(lines)
 
