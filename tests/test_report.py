@@ -1022,3 +1022,23 @@ def test_goal_views_show_the_bounds_and_the_tuned_baseline(built: Built) -> None
     assert built.results.tuned.simulation is not None
     runs = built.results.tuned.simulation.runs
     assert [r.controller for r in runs[0][1]] == ["tuned src+srcdob", "tuned pid+dob"]
+
+
+def test_the_pareto_caption_counts_distinct_designs(built: Built) -> None:
+    """Points whose caps do not bind end at one design; the caption counts the designs."""
+    tuning = built.results.tuning
+    assert tuning is not None
+    assert tuning.pareto is not None
+    points = tuning.pareto.front()
+    distinct: list[tuple[float, float]] = []
+    for p in points:  # the same design: within 0.1 % on both goals
+        if not any(
+            math.isclose(p.x, x, rel_tol=1e-3) and math.isclose(p.y, y, rel_tol=1e-3)
+            for x, y in distinct
+        ):
+            distinct.append((p.x, p.y))
+    caption = _caption(built, "pareto")
+    if len(distinct) < len(points):
+        assert f"{len(distinct)} distinct designs ({len(points)} points:" in caption
+    else:
+        assert f"{len(points)} designs of one gain set" in caption

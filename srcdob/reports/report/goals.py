@@ -5,6 +5,8 @@ sentences as ``tuning/goals.md``), and the load/motor trade-off front with the d
 
 from __future__ import annotations
 
+import math
+
 from srcdob.reports.document import Block
 from srcdob.reports.report import text as t
 from srcdob.reports.report.context import Context
@@ -51,14 +53,29 @@ def goal_blocks(ctx: Context) -> list[Block]:
         from srcdob.reports.goal_figures import design_marks, pareto_figure
 
         front = tuning.pareto
-        shown = len(front.front())
+        points = front.front()
+        # points whose caps did not bind end at the same design (both goals within 0.1 %)
+        kept: list[tuple[float, float]] = []
+        for p in points:
+            if not any(
+                math.isclose(p.x, x, rel_tol=1e-3) and math.isclose(p.y, y, rel_tol=1e-3)
+                for x, y in kept
+            ):
+                kept.append((p.x, p.y))
+        distinct = len(kept)
+        shown = (
+            f"{distinct} distinct designs ({len(points)} points: {len(points) - distinct} "
+            f"cap{'s' if len(points) - distinct > 1 else ''} did not bind)"
+            if distinct < len(points)
+            else f"{len(points)} designs"
+        )
         blocks.append(
             t.fig(
                 "pareto",
                 pareto_figure(front, design_marks(tuning)),
                 [
                     f"The trade-off between {front.x_goal.replace('_', '-')} and "
-                    f"{front.y_goal.replace('_', '-')} rejection: {shown} designs of one gain "
+                    f"{front.y_goal.replace('_', '-')} rejection: {shown} of one gain "
                     "set for the whole J_L range, each the best on the first goal with the "
                     "second capped, every one meeting the hard goals (tuning/pareto.csv). A "
                     "design to the lower left of the line would be better on both; none under "
