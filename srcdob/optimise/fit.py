@@ -219,6 +219,8 @@ def fit_frequency_response(
     # a cubic torque term the data do not show: the plant fitted again without it
     fit.cubic_free = (result.cubic, error)
     linear = _linear_refit(fit, best, weights)
+    if delay is None:  # the criterion against the delay, of the model reported
+        profile, _ = _profile(fit, linear.x, weights, w_top)
     return summarise(
         fit, linear, weights, first=first, profile=profile,
         iterations=iterations + linear.iterations, settings=settings or FitSettings(),
