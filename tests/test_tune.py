@@ -256,7 +256,7 @@ def test_loop_models_are_kept_per_thread() -> None:
 
 
 def test_the_tuned_design_is_never_worse_than_its_reference() -> None:
-    """Objective goals on PID+DOB with Ms ≤ 1.3: the paper's PID+DOB gains (section V, ω_C =
+    """Objective goals on PID+DOB with Ms ≤ 1.3: the paper's PID+DOB gains (section IV, ω_C =
     30·2π, ω_Q = 25·2π) meet every hard goal and define the targets (objective 1); the ends
     are ranked by the surrogate, which put one 0.02 % worse by the exact check. The exact
     check keeps the reference then, and says so in the runs."""

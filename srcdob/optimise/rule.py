@@ -7,11 +7,11 @@ not give is the value of the **reference design**, so that 1 means "as good as t
 on this channel", and a tuned design below 1 on every goal is better than the reference on
 every channel at once:
 
-* the paper's hand-picked gains of the tuned controller (section IV: ω_C = 50π, ω_Q = 600·2π
-  rad/s for SRC+SRCDOB; section V: 30·2π and 25·2π for PID+DOB; each ω clipped to its search
-  bounds) when they are stable on every plant sample of the range — they need not meet the
-  hard goals (on the knee they do not: Ms = 2.4), they define what "as good as the paper"
-  means;
+* the paper's hand-picked gains of the tuned controller (section IV, which section V uses
+  too: ω_C = 50π, ω_Q = 600·2π rad/s for SRC+SRCDOB, 30·2π and 25·2π for PID+DOB; each ω
+  clipped to its search bounds) when they are stable on every plant sample of the range —
+  they need not meet the hard goals (on the knee they do not: Ms = 2.4), they define what "as
+  good as the paper" means;
 * otherwise those gains scaled by one common factor ``c`` (the paper's ratio ω_Q/ω_C kept),
   the largest that meets every hard goal (searched downward from 1 by factors of 0.8, then
   bisected, and upward when no smaller factor meets them); such a reference is also a start
@@ -138,7 +138,7 @@ def reference_design(study: Study, spec: TuningSpec) -> Reference:
 
     plants = _plants(study, spec)
     setting = paper_setting(spec.controller)
-    section = "IV" if spec.controller == "src+srcdob" else "V"
+    section = "IV"  # both designs' gains are printed there (section V uses the same)
 
     def ok(factor: float) -> bool:
         return _meets_hard_goals(_scaled(study, spec, factor), study, spec, plants)

@@ -335,7 +335,7 @@ def _lines(summary: Mapping[str, Any]) -> list[str]:
     if "goals" in kinds and len(controllers) > 1:
         lines.append(
             "With objective goals each task's targets are the goals of its own controller's "
-            "paper gains (section IV for SRC+SRCDOB, V for PID+DOB): the tuned objective "
+            "paper gains (section IV): the tuned objective "
             "compares designs of one controller, the worst-case disturbance compares the "
             "controllers."
         )
