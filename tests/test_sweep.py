@@ -108,6 +108,25 @@ def test_the_front_is_of_the_objective_the_tasks_were_tuned_for(serial: Sweep) -
         assert [r.disturbance for r in feasible] != [y for _, y in expected]  # another quantity
 
 
+def test_a_task_file_without_its_objective_still_loads_and_renders(serial: Sweep) -> None:
+    """Task files of an older srcdob record no objective_kind: they load, and the table and
+    the front say "tuned objective" rather than a kind they do not know."""
+    from dataclasses import replace
+
+    from srcdob.reports.sweep import pareto_figure, sweep_markdown
+
+    records = _records(serial.rows)
+    for record in records:
+        del record["objective_kind"]
+    rows = tuple(SweepRow.from_record(r) for r in records)
+    assert all(r.objective_kind is None for r in rows)
+    old = replace(serial, rows=rows)
+    assert pareto_figure(old).axes[0].get_ylabel() == "tuned objective"
+    text = sweep_markdown(old)
+    assert "None" not in text
+    assert "Each task is tuned for" not in text  # nothing known to say
+
+
 def test_two_local_processes_equal_serial(serial: Sweep, config: Path, tmp_path: Path) -> None:
     local = sweep_study(load_study(config), GRID, journal=TaskFiles(tmp_path), workers=2)
     assert _results(local.rows) == _results(serial.rows)

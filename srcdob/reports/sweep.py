@@ -100,14 +100,17 @@ def _number(value: Any) -> float:
 
 
 def _kinds(sweep: Sweep) -> list[str]:
-    """The tuned objectives of the sweep's tasks (one unless the grid sweeps ``objective``)."""
-    return sorted({str(r.objective_kind) for r in sweep.rows if r.status != "failed"})
+    """The tuned objectives of the sweep's tasks (one unless the grid sweeps ``objective``;
+    a task file of an older srcdob records none)."""
+    return sorted({str(r.objective_kind) for r in sweep.rows if r.objective_kind})
 
 
 def _group(sweep: Sweep, row: SweepRow) -> str:
     """A front's name: the controller, and the objective when the tasks tune several."""
     name = _NAMES.get(str(row.controller), str(row.controller))
-    return name if len(_kinds(sweep)) <= 1 else f"{name}, {row.objective_kind}"
+    if len(_kinds(sweep)) <= 1:
+        return name
+    return f"{name}, {row.objective_kind or 'objective not recorded'}"
 
 
 def _fronts(sweep: Sweep, key: str) -> dict[str, tuple[list[float], list[float], list[float]]]:
