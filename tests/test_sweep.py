@@ -109,8 +109,8 @@ def test_the_front_is_of_the_objective_the_tasks_were_tuned_for(serial: Sweep) -
 
 
 def test_a_task_file_without_its_objective_still_loads_and_renders(serial: Sweep) -> None:
-    """Task files of an older srcdob record no objective_kind: they load, and the table and
-    the front say "tuned objective" rather than a kind they do not know."""
+    """Task files of an older srcdob record no objective_kind: they load, and the front shows
+    their disturbance under that name, as that version did, never a kind it does not know."""
     from dataclasses import replace
 
     from srcdob.reports.sweep import pareto_figure, sweep_markdown
@@ -121,7 +121,19 @@ def test_a_task_file_without_its_objective_still_loads_and_renders(serial: Sweep
     rows = tuple(SweepRow.from_record(r) for r in records)
     assert all(r.objective_kind is None for r in rows)
     old = replace(serial, rows=rows)
-    assert pareto_figure(old).axes[0].get_ylabel() == "tuned objective"
+    ax = pareto_figure(old).axes[0]
+    assert ax.get_ylabel() == "worst-case disturbance [rad²·s]"  # what that version plotted
+    feasible = sorted(
+        (float(r.settings["max_Ms"]), float(r.disturbance or 0))
+        for r in rows
+        if r.controller == "src+srcdob" and r.status == "feasible"
+    )
+    dots = [
+        list(zip(np.asarray(line.get_xdata()), np.asarray(line.get_ydata()), strict=True))
+        for line in ax.get_lines()
+        if str(line.get_label()).startswith("_")
+    ]
+    assert feasible in dots
     text = sweep_markdown(old)
     assert "None" not in text
     assert "Each task is tuned for" not in text  # nothing known to say

@@ -18,6 +18,7 @@ from srcdob.optimise.objective import LoopModel, exact_disturbance
 from srcdob.optimise.problem import Problem
 from srcdob.optimise.robustness import Box, modes_meet, samples_of
 from srcdob.optimise.tune import (
+    REFERENCE_KEPT,
     TuningResult,
     _modes_pass,
     evaluate,
@@ -275,4 +276,4 @@ def test_the_tuned_design_is_never_worse_than_its_reference() -> None:
     assert (ev.controller.omega_C, ev.controller.omega_Q) == pytest.approx(
         (paper.omega_C, paper.omega_Q), rel=1e-12
     )
-    assert result.runs[-1][2] == "the reference design: better than the optimum found"
+    assert result.runs[-1][2] == REFERENCE_KEPT

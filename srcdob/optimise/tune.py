@@ -56,6 +56,7 @@ from srcdob.params import Implementation, Study, TwoInertiaParams
 from srcdob.plant import plant_ss, sampled_plant
 
 __all__ = [
+    "REFERENCE_KEPT",
     "Evaluation",
     "GoalTerms",
     "TuningResult",
@@ -289,6 +290,10 @@ def loop_model(
     )
 
 
+# the line of ``TuningResult.runs`` that says the reference design was kept (not an NLP run)
+REFERENCE_KEPT = "the reference design: better than the optimum found"
+
+
 @single_blas_thread
 def tune_range(
     study: Study,
@@ -324,9 +329,11 @@ def tune_range(
     cycle = 0  # samples of the tracking cycle (objective "goals")
     first: list[tuple[float, float]] = list(starts)
     reference = None
+    floor = 0.0  # at most the reference's objective: its normalised goals are w on its targets
     if spec.objective == "goals":
         from srcdob.optimise.rule import goal_inputs, targets_and_reference
 
+        floor = max((spec.weight(g) for g in spec.goals if spec.target(g) is None), default=0.0)
         spec, reference = targets_and_reference(study, spec)
         inputs, cycle = goal_inputs(study, spec)
         goal = GoalTerms.of(spec, study, len(plants), cycle)
@@ -455,7 +462,7 @@ def tune_range(
                 problem, spec, best, rng, lambda s: _stable(design(s, problem), plants, study)
             )
         )
-    if reference is not None and anchor is None and best.objective > 1.0:
+    if reference is not None and anchor is None and nominal_J_L is None and best.objective > floor:
         # the reference is one of the starts, but the ends are ranked by the surrogate (within
         # ~0.3 % of the exact check): the optimum found can be a hair worse than the reference
         # by the exact check, and the tuned design is never worse than the reference
@@ -464,7 +471,7 @@ def tune_range(
         if checked_ref.feasible and checked_ref.objective < best.objective:
             best = checked_ref
             omega = (float(ref.omega_C), float(ref.omega_Q or spec.omega_Q_bounds[0]))
-            runs.append((omega, omega, "the reference design: better than the optimum found"))
+            runs.append((omega, omega, REFERENCE_KEPT))
     binding, binding_J_L, active = _binding(best, spec)
     return TuningResult(
         best, (float(rng[0]), float(rng[1])), binding, binding_J_L, tuple(active), tuple(runs)

@@ -105,6 +105,13 @@ def _kinds(sweep: Sweep) -> list[str]:
     return sorted({str(r.objective_kind) for r in sweep.rows if r.objective_kind})
 
 
+def _ylabel(sweep: Sweep) -> str:
+    """The fronts' axis: the tuned objective, or the disturbance for task files of an older
+    srcdob (they record no objective; that version plotted the disturbance)."""
+    kinds = _kinds(sweep)
+    return objective_label(kinds or ["disturbance"], axis=True)
+
+
 def _group(sweep: Sweep, row: SweepRow) -> str:
     """A front's name: the controller, and the objective when the tasks tune several."""
     name = _NAMES.get(str(row.controller), str(row.controller))
@@ -124,7 +131,9 @@ def _fronts(sweep: Sweep, key: str) -> dict[str, tuple[list[float], list[float],
         if row.status != "feasible":
             continue
         x = float(row.settings[key]) if key in row.settings else float(row.value(key))
-        y = _number(row.objective)
+        # a sweep whose task files record no objective (an older srcdob's): its disturbance,
+        # as that version plotted
+        y = _number(row.objective if _kinds(sweep) else row.disturbance)
         per = best.setdefault(_group(sweep, row), {})
         per[x] = min(per.get(x, math.inf), y)
     for name in sorted(best):
@@ -199,7 +208,7 @@ def pareto_figure(sweep: Sweep) -> Figure:
     _infeasible(sweep, "max_Ms", ax, float)
     _log_if_positive(ax, fronts)
     ax.set_xlabel(r"limit on Ms, the worst-case |S| over the $J_L$ range")
-    ax.set_ylabel(objective_label(_kinds(sweep), axis=True))
+    ax.set_ylabel(_ylabel(sweep))
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
     return fig
@@ -217,7 +226,7 @@ def sample_rate_figure(sweep: Sweep) -> Figure:
     ax.set_xscale("log")
     _log_if_positive(ax, fronts)
     ax.set_xlabel(r"sampling rate $1/T_s$ [Hz]")
-    ax.set_ylabel("best " + objective_label(_kinds(sweep), axis=True))
+    ax.set_ylabel("best " + _ylabel(sweep))
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
     return fig
@@ -230,7 +239,7 @@ def caption(stem: str, kinds: Sequence[str]) -> str:
         f"value of the objective the tasks were tuned for ({', '.join(kinds)}: "
         f"{objective_label(kinds)}; lower is better)"
         if kinds
-        else "value of the tuned objective (lower is better)"
+        else "worst-case disturbance objective (rad²·s; the task files record no objective)"
     )
     if stem == "fig_pareto_Ms":
         return (
@@ -238,9 +247,14 @@ def caption(stem: str, kinds: Sequence[str]) -> str:
             "feasible task at each limit over the other grid keys; line: running minimum; "
             "crosses along the bottom: infeasible tasks)."
         )
+    per_rate = (
+        " With goals each point is normalised by the paper's gains at its own sample time."
+        if "goals" in kinds
+        else ""
+    )
     return (
         f"The best {what} against the sampling rate, per controller (best feasible task over "
-        "the other grid keys; crosses along the bottom: infeasible tasks)."
+        f"the other grid keys; crosses along the bottom: infeasible tasks).{per_rate}"
     )
 
 

@@ -121,8 +121,8 @@ def build_analysis(ctx: Context) -> None:
     row_name = (
         "the recommended robust row"
         if robust_recommended(ctx)
-        else "the robust row; the recommendation is the interpolating schedule, whose SRC "
-        "model follows J_L"
+        else "the robust row; the recommendation is the interpolating schedule, whose gains "
+        "follow J_L"
     )
     tuned = (
         f"{ctx.name(TUNED)} ({row_name}, ω_C = "
@@ -360,7 +360,8 @@ def _margins_table(ctx: Context) -> Block:
             )
     loops = ctx.r.tuned.loops if ctx.r.tuned is not None else None
     tuned_rows = 0
-    for key, (_, whose) in (loops.designs if loops is not None else {}).items():
+    designs = loops.designs if loops is not None and ctx.tuned_apart else {}
+    for key, (_, whose) in designs.items():
         if whose != "tuned" or loops is None or key not in loops.margins:
             continue
         m = loops.margins[key]  # the loop views' margins: the digital loop on the true plant
@@ -449,7 +450,7 @@ def _range_blocks(ctx: Context) -> list[Block]:
     ]
     rows = []
     tuned = 0
-    if ctx.r.tuning is not None:  # the tuned designs: the gain table's worst cases
+    if ctx.r.tuning is not None and ctx.tuned_apart:  # the tuned designs: the gain table's
         for k, (design, entry) in enumerate(
             zip(ctx.r.tuning.comparison, ctx.r.tuning.comparison.as_dicts(), strict=True)
         ):

@@ -109,32 +109,46 @@ def build_tuning(ctx: Context) -> None:
     )
     runs = r.tuning.results[0].runs
     best = r.tuning.results[0].evaluation.controller
+    from srcdob.optimise.tune import REFERENCE_KEPT
+
+    nlp = [run for run in runs if run[2] != REFERENCE_KEPT]
     rows = []
     for s0, s1, status in runs:
         rows.append([fmt(s0[0]), fmt(s0[1]), fmt(s1[0]), fmt(s1[1]), status.replace("_", " ")])
     spread = max(
-        max(abs(e[0] / best.omega_C - 1), abs(e[1] / (best.omega_Q or 1) - 1)) for _, e, _ in runs
+        (max(abs(e[0] / best.omega_C - 1), abs(e[1] / (best.omega_Q or 1) - 1)) for _, e, _ in nlp),
+        default=0.0,
     )
+    reference = r.tuning.spec.objective == "goals" and bool(r.tuning.table.meta.get("reference"))
     blocks.append(
         t.p(
             {"b": "Optimality check. "},
-            f"IPOPT started from {len(runs)} point{'' if len(runs) == 1 else 's'}: "
+            f"IPOPT started from {len(nlp)} point{'' if len(nlp) == 1 else 's'}: "
             + (
                 "the reference design that sets the goals' targets, then the best points of "
                 "a 7 × 7 scan of the box"
-                if r.tuning.spec.objective == "goals"
+                if reference
                 else "the best points of a 7 × 7 scan of the box"
             )
             + " (the runs stop once two of them end at the best point); "
-            "the reported design is the best end point, re-evaluated exactly (eigenvalues "
-            "and all margins over the range, worst case refined between samples). The end "
-            f"points lie within {fmt(100 * spread, 2)} % of it (robust row):",
+            + (
+                "the reference design itself was better by the exact check than every end "
+                "point and is the reported design (the last line of the table). "
+                if len(nlp) < len(runs)
+                else "the reported design is the best end point, re-evaluated exactly "
+                "(eigenvalues and all margins over the range, worst case refined between "
+                "samples). "
+            )
+            + f"The end points lie within {fmt(100 * spread, 2)} % of it (robust row):",
         )
     )
     blocks.append(
         t.table(
             "multistart",
-            ["Multistart of the robust row: start and end points of each NLP run."],
+            [
+                "Multistart of the robust row: start and end points of each NLP run (and the "
+                "reference design, when it was kept)."
+            ],
             [
                 "start ω_C (rad/s)",
                 "start ω_Q (rad/s)",
