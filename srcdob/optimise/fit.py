@@ -217,7 +217,7 @@ def fit_frequency_response(
     if result.cubic is None or error is None or cubic_needed(result):
         return result
     # a cubic torque term the data do not show: the plant fitted again without it
-    fit.cubic_free = (result.cubic, error)
+    fit.cubic_free = (result.cubic, error)  # from here on, fit.bounds fix the term at 0
     linear = _linear_refit(fit, best, weights)
     if delay is None:  # the criterion against the delay, of the model reported
         profile, _ = _profile(fit, linear.x, weights, w_top)
@@ -232,7 +232,6 @@ def _linear_refit(fit: FitState, best: Solution, weights: Weights) -> Solution:
     """The fit again from ``best`` with a log's cubic torque term fixed at 0 (``fit.linear``)."""
     x0 = best.x.copy()
     x0[CUBIC] = 0.0
-    fit.linear = True
     return fit.problem.solve(x0, weights, fit.bounds(x0))
 
 

@@ -305,7 +305,7 @@ def _self_check(  # noqa: PLR0917  (the pieces of one result, in one place)
             )
         )  # fmt: skip
     cubic = float(best.x[CUBIC]) if data.cubic_gain is not None else None
-    if fit.linear and fit.cubic_free is not None:
+    if fit.cubic_free is not None:  # tested and left out (fit.linear)
         free_value, free_se = fit.cubic_free
         outcomes.append(
             CheckOutcome(

@@ -99,8 +99,14 @@ class FitState:
     delay: float | None
     bound: float
     reference: FloatArray | None = None  # the start of the winning refinement (the bounds)
-    linear: bool = False  # a log's cubic torque term tested and left out (fixed at 0)
-    cubic_free: tuple[float, float] | None = None  # that term fitted, and its standard error
+    # a log's cubic torque term as first fitted and its standard error, when it was not
+    # significant and the plant is fitted again without it (``linear``)
+    cubic_free: tuple[float, float] | None = None
+
+    @property
+    def linear(self) -> bool:
+        """Whether a log's cubic torque term was tested and left out (fixed at 0)."""
+        return self.cubic_free is not None
 
     def delay_range(self) -> tuple[float, float]:
         if self.delay is not None:

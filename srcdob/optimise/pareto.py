@@ -72,6 +72,18 @@ class ParetoFront:
             sorted((p for p in self.points if p.feasible and not p.dominated), key=lambda p: p.y)
         )
 
+    def distinct(self, rel_tol: float = 1e-3) -> tuple[ParetoPoint, ...]:
+        """The points of :meth:`front` that are distinct designs: a cap that does not bind
+        ends at a design already on the front (both goals within ``rel_tol``), kept once."""
+        kept: list[ParetoPoint] = []
+        for p in self.front():
+            if not any(
+                math.isclose(p.x, q.x, rel_tol=rel_tol) and math.isclose(p.y, q.y, rel_tol=rel_tol)
+                for q in kept
+            ):
+                kept.append(p)
+        return tuple(kept)
+
 
 def _point(
     study: Study,

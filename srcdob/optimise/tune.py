@@ -32,6 +32,7 @@ worst-case Ms and disk margin inside the bounds.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable, Sequence
@@ -274,20 +275,11 @@ def loop_model(
     immutable, its arrays read-only): the Pareto front's points and the robust design share the
     range, the nominal plant and the goal inputs (the same object for the same inputs:
     :func:`optimise.rule.goal_inputs`; the key holds it, so its identity is never reused)."""
-    key = (controller, nominal, impl, plants, horizon, motor_weight, b_mn_zero, goals)
-    return _MODELS.get(
-        key,
-        lambda: LoopModel.build(
-            controller,
-            nominal,
-            impl,
-            plants,
-            horizon=horizon,
-            motor_weight=motor_weight,
-            b_mn_zero=b_mn_zero,
-            goals=goals,
-        ),
-    )
+    build = functools.partial(
+        LoopModel.build, controller, nominal, impl, plants,
+        horizon=horizon, motor_weight=motor_weight, b_mn_zero=b_mn_zero, goals=goals,
+    )  # fmt: skip
+    return _MODELS.get((*build.args, *sorted(build.keywords.items())), build)
 
 
 # the line of ``TuningResult.runs`` that says the reference design was kept (not an NLP run)
@@ -339,9 +331,10 @@ def tune_range(
         goal = GoalTerms.of(spec, study, len(plants), cycle)
         if caps:
             cap = caps_terms(spec, study, dict(caps), len(plants), cycle)
-        if reference is not None:  # a start at which every normalised goal is 1
+        if reference is not None:  # a start at which every normalised goal is its weight
             ref = reference.controller
-            first.append((ref.omega_C, float(ref.omega_Q or spec.omega_Q_bounds[0])))
+            ref_omega = (float(ref.omega_C), float(ref.omega_Q or spec.omega_Q_bounds[0]))
+            first.append(ref_omega)
     model = loop_model(
         spec.controller,
         nominal,
@@ -466,12 +459,10 @@ def tune_range(
         # the reference is one of the starts, but the ends are ranked by the surrogate (within
         # ~0.3 % of the exact check): the optimum found can be a hair worse than the reference
         # by the exact check, and the tuned design is never worse than the reference
-        ref = reference.controller
-        checked_ref = evaluate(ref, study, spec, rng, tracking=tracking, caps=caps)
+        checked_ref = evaluate(reference.controller, study, spec, rng, tracking=tracking, caps=caps)
         if checked_ref.feasible and checked_ref.objective < best.objective:
             best = checked_ref
-            omega = (float(ref.omega_C), float(ref.omega_Q or spec.omega_Q_bounds[0]))
-            runs.append((omega, omega, REFERENCE_KEPT))
+            runs.append((ref_omega, ref_omega, REFERENCE_KEPT))
     binding, binding_J_L, active = _binding(best, spec)
     return TuningResult(
         best, (float(rng[0]), float(rng[1])), binding, binding_J_L, tuple(active), tuple(runs)

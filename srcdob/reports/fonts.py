@@ -43,8 +43,9 @@ def shipped_fonts_first(manager: font_manager.FontManager) -> bool:
     missing = [path for path in files if _real(path) not in known]
     for path in missing:
         manager.addfont(str(path))
-    ours = [entry for entry in manager.ttflist if _real(entry.fname) in shipped]
-    rest = [entry for entry in manager.ttflist if _real(entry.fname) not in shipped]
+    mine = [_real(entry.fname) in shipped for entry in manager.ttflist]
+    ours = [entry for entry, own in zip(manager.ttflist, mine, strict=True) if own]
+    rest = [entry for entry, own in zip(manager.ttflist, mine, strict=True) if not own]
     if manager.ttflist == [*ours, *rest]:
         return bool(missing)
     manager.ttflist[:] = [*ours, *rest]

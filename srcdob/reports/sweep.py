@@ -99,9 +99,20 @@ def _number(value: Any) -> float:
     return float(value) if isinstance(value, int | float) else math.nan
 
 
+def _record_kinds(records: Sequence[Any]) -> list[str]:
+    """The tuned objectives of a sweep's task records (``sweep.json``'s rows; one unless the
+    grid sweeps ``objective``; a task file of an older srcdob records none)."""
+    return sorted(
+        {
+            str(r["objective_kind"])
+            for r in records
+            if isinstance(r, dict) and r.get("objective_kind")
+        }
+    )
+
+
 def _kinds(sweep: Sweep) -> list[str]:
-    """The tuned objectives of the sweep's tasks (one unless the grid sweeps ``objective``;
-    a task file of an older srcdob records none)."""
+    """The tuned objectives of the sweep's rows (as :func:`_record_kinds` of its records)."""
     return sorted({str(r.objective_kind) for r in sweep.rows if r.objective_kind})
 
 
@@ -112,10 +123,10 @@ def _ylabel(sweep: Sweep) -> str:
     return objective_label(kinds or ["disturbance"], axis=True)
 
 
-def _group(sweep: Sweep, row: SweepRow) -> str:
+def _group(row: SweepRow, kinds: Sequence[str]) -> str:
     """A front's name: the controller, and the objective when the tasks tune several."""
     name = _NAMES.get(str(row.controller), str(row.controller))
-    if len(_kinds(sweep)) <= 1:
+    if len(kinds) <= 1:
         return name
     return f"{name}, {row.objective_kind or 'objective not recorded'}"
 
@@ -127,14 +138,15 @@ def _fronts(sweep: Sweep, key: str) -> dict[str, tuple[list[float], list[float],
     ``max_Ms``; for ``sample_time`` the best per value. Every objective is minimised."""
     out: dict[str, tuple[list[float], list[float], list[float]]] = {}
     best: dict[str, dict[float, float]] = {}
+    kinds = _kinds(sweep)
     for row in sweep.rows:
         if row.status != "feasible":
             continue
         x = float(row.settings[key]) if key in row.settings else float(row.value(key))
         # a sweep whose task files record no objective (an older srcdob's): its disturbance,
         # as that version plotted
-        y = _number(row.objective if _kinds(sweep) else row.disturbance)
-        per = best.setdefault(_group(sweep, row), {})
+        y = _number(row.objective if kinds else row.disturbance)
+        per = best.setdefault(_group(row, kinds), {})
         per[x] = min(per.get(x, math.inf), y)
     for name in sorted(best):
         xs = sorted(best[name])
@@ -230,6 +242,10 @@ def sample_rate_figure(sweep: Sweep) -> Figure:
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
     return fig
+
+
+# the trade-off figures, each drawn when the grid sweeps its key (max_Ms, sample_time)
+FIGURES = ("fig_pareto_Ms", "fig_sample_rate")
 
 
 def caption(stem: str, kinds: Sequence[str]) -> str:
@@ -340,7 +356,7 @@ def _lines(summary: Mapping[str, Any]) -> list[str]:
         f"{summary['study']}: {c['feasible']} feasible, {c['infeasible']} infeasible, "
         f"{c['failed']} failed.",
     ]
-    kinds = sorted({str(r["objective_kind"]) for r in summary["rows"] if r.get("objective_kind")})
+    kinds = _record_kinds(summary["rows"])
     if kinds:
         lines.append(
             f"Each task is tuned for the objective {', '.join(kinds)}: the column 'tuned "
@@ -440,12 +456,9 @@ def load_sweep_sections(folder: str | Path, field: str = "folder") -> list[dict[
     keys = ("study", "grid", "tasks", "counts", "rows")
     if not isinstance(summary, dict) or any(k not in summary for k in keys):
         raise InputError(field, path.as_posix(), "not a sweep.json of srcdob sweep")
-    rows = summary["rows"] if isinstance(summary["rows"], list) else []
-    kinds = sorted(
-        {str(r["objective_kind"]) for r in rows if isinstance(r, dict) and r.get("objective_kind")}
-    )
+    kinds = _record_kinds(summary["rows"] if isinstance(summary["rows"], list) else [])
     figures = []
-    for stem in ("fig_pareto_Ms", "fig_sample_rate"):
+    for stem in FIGURES:
         svg = root / f"{stem}.svg"
         if svg.is_file():
             text = read_text_file(svg, field, GAINS_FILE_LIMIT, "figure")

@@ -5,8 +5,6 @@ sentences as ``tuning/goals.md``), and the load/motor trade-off front with the d
 
 from __future__ import annotations
 
-import math
-
 from srcdob.reports.document import Block
 from srcdob.reports.report import text as t
 from srcdob.reports.report.context import Context
@@ -54,15 +52,7 @@ def goal_blocks(ctx: Context) -> list[Block]:
 
         front = tuning.pareto
         points = front.front()
-        # points whose caps did not bind end at the same design (both goals within 0.1 %)
-        kept: list[tuple[float, float]] = []
-        for p in points:
-            if not any(
-                math.isclose(p.x, x, rel_tol=1e-3) and math.isclose(p.y, y, rel_tol=1e-3)
-                for x, y in kept
-            ):
-                kept.append((p.x, p.y))
-        distinct = len(kept)
+        distinct = len(front.distinct())  # a cap that does not bind: a design already shown
         shown = (
             f"{distinct} distinct designs ({len(points)} points: {len(points) - distinct} "
             f"cap{'s' if len(points) - distinct > 1 else ''} did not bind)"
