@@ -17,8 +17,23 @@ from srcdob.reports.maths.nodes import MINUS, Node, identifier, paren, row
 
 @functools.lru_cache(maxsize=256)
 def factored(expr: sp.Expr) -> sp.Expr:
-    """``factor(cancel(expr))``, remembered (the report asks for the same ones twice)."""
-    return sp.factor(sp.cancel(expr))
+    """``factor(cancel(expr))``, remembered (the report asks for the same ones twice).
+
+    sympy's multivariate factoring (Wang's algorithm) draws its evaluation points from
+    ``sympy.core.random.rng``, seeded afresh in every process: an unlucky draw can take many
+    minutes. The draw is made from a fixed seed here (the generator's state is restored
+    after), so that the time, like the result, is the same on every run."""
+    from sympy.core import random as sympy_random
+
+    state = sympy_random.rng.getstate()
+    sympy_random.rng.seed(_FACTOR_SEED)
+    try:
+        return sp.factor(sp.cancel(expr))
+    finally:
+        sympy_random.rng.setstate(state)
+
+
+_FACTOR_SEED = 0
 
 
 def number_node(value: sp.Expr) -> Node:
