@@ -23,17 +23,23 @@ def factored(expr: sp.Expr) -> sp.Expr:
     ``sympy.core.random.rng``, seeded afresh in every process: an unlucky draw can take many
     minutes. The draw is made from a fixed seed here (the generator's state is restored
     after), so that the time, like the result, is the same on every run."""
+    return seeded_factor(sp.cancel(expr))
+
+
+_FACTOR_SEED = 0
+
+
+def seeded_factor(expr: sp.Expr) -> sp.Expr:
+    """``sp.factor(expr)`` with sympy's generator seeded by :data:`_FACTOR_SEED` (its state
+    restored after): see :func:`factored`."""
     from sympy.core import random as sympy_random
 
     state = sympy_random.rng.getstate()
     sympy_random.rng.seed(_FACTOR_SEED)
     try:
-        return sp.factor(sp.cancel(expr))
+        return sp.factor(expr)
     finally:
         sympy_random.rng.setstate(state)
-
-
-_FACTOR_SEED = 0
 
 
 def number_node(value: sp.Expr) -> Node:
@@ -72,7 +78,7 @@ class Printer:
         poly = sp.Poly(expanded, self.var)
         terms: list[tuple[bool, Node]] = []
         for (k,), coeff in sorted(poly.terms(), key=lambda t: -t[0][0]):
-            grouped = sp.factor(coeff)
+            grouped = seeded_factor(coeff)
             power: Node | None = None
             if k == 1:
                 power = identifier(self.var.name)
