@@ -52,6 +52,7 @@ __all__ = [
     "h1_estimate",
     "load_data",
     "load_file",
+    "local_coherence",
     "log_csv",
     "model_response",
     "parse_frf_csv",
@@ -439,6 +440,35 @@ def load_file(path: str | Path, segment: int | None = None) -> tuple[FrequencyDa
     return parse_frf_csv(text, str(path)), None
 
 
+def local_coherence(data: FrequencyData) -> FloatArray:
+    """The coherence of each point with its own ``|H|`` replaced by its neighbours' (``ln|H|``
+    interpolated from the second and third points on each side, exact for a quadratic in
+    the point's index; the nearest are left out as well, since a Welch estimate's window
+    correlates the errors of neighbouring bins; at the ends a line through the second and
+    third points on one side): the measure :func:`select_band` leaves points out by.
+
+    A point's coherence ``γ² = |S_uy|²/(S_uu S_yy)`` holds its own estimate ``|H|²``
+    (``γ²/(1 − γ²) = |H|² S_uu/S_vv``): selected by it, the points where the noise happened to
+    raise ``|H|`` stay and those it lowered go, and the kept response leans high (on the
+    knee's multisine logs with 1 mrad of angle noise, J_M 0.1 % low, several standard
+    errors). With the neighbours' response in its place the measure still drops a point the
+    torque does not excite (``S_uu`` small) or the noise swamps (``S_vv`` large), and no longer
+    depends on the point's own error."""
+    if data.coherence is None:
+        raise ValueError("the data have no coherence")
+    g = np.clip(np.asarray(data.coherence, dtype=float), 0.0, 1.0)
+    ln = np.log(np.maximum(np.abs(data.H), 1e-300))
+    near = ln.copy()
+    m = ln.size
+    if m >= 7:
+        near[3:-3] = (9 * (ln[1:-5] + ln[5:-1]) - 4 * (ln[:-6] + ln[6:])) / 10
+        for k in (0, 1, 2):  # the ends: a line through the two points 2 and 3 further in
+            near[k] = 3 * ln[k + 2] - 2 * ln[k + 3]
+            near[m - 1 - k] = 3 * ln[m - 3 - k] - 2 * ln[m - 4 - k]
+    ratio = g / np.maximum(1.0 - g, 1e-300) * np.exp(2.0 * np.clip(near - ln, -50.0, 50.0))
+    return np.asarray(np.where(np.isfinite(ratio), ratio / (1.0 + ratio), 1.0), dtype=float)
+
+
 def select_band(
     data: FrequencyData,
     band: tuple[float, float] | None = None,
@@ -446,8 +476,8 @@ def select_band(
     min_coherence: float = 0.0,
 ) -> FrequencyData:
     """The points inside ``band`` (Hz, ends included), outside every ``exclude`` band, and
-    with coherence at least ``min_coherence``; an :class:`InputError` when fewer than
-    :data:`MIN_POINTS` are left."""
+    whose :func:`local_coherence` is at least ``min_coherence``; an :class:`InputError` when
+    fewer than :data:`MIN_POINTS` are left."""
     keep = np.ones(data.freq_Hz.size, dtype=bool)
     last: tuple[str, object] = ("data", data.source)
     if band is not None:
@@ -459,7 +489,7 @@ def select_band(
         keep &= ~((data.freq_Hz >= a) & (data.freq_Hz <= b))
         last = ("exclude", [a, b])
     if data.coherence is not None and min_coherence > 0:
-        keep &= data.coherence >= min_coherence
+        keep &= local_coherence(data) >= min_coherence
         last = ("min_coherence", min_coherence)
     count = int(keep.sum())
     if count < MIN_POINTS:

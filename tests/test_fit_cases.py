@@ -18,7 +18,7 @@ from srcdob import identify
 from srcdob.cli import main
 from srcdob.identify import FIT_KEYS, FrequencyData, TimeLog
 from srcdob.optimise.fit import FitResult, fit_frequency_response
-from srcdob.params import load_study
+from srcdob.params import TwoInertiaParams, load_study
 
 T = 1e-4
 PD = (
@@ -425,3 +425,90 @@ def test_a_long_delay_is_found_from_the_phase(delay: float) -> None:
     assert result.delay == pytest.approx(delay, rel=1e-3)
     assert result.delay_profile is not None
     assert result.delay_profile.bound_s > delay
+
+
+# ---------------------------------------------------------------------------------------------
+# a log's coherence holds its own |H|²: weights and the selection without it
+
+
+def _welch(log: fc.Log) -> dict[str, np.ndarray]:
+    """The log's spectra computed here with scipy (the settings of an eighth of the log)."""
+    import scipy.signal
+
+    nper = 2 ** round(math.log2(log.t.size / 8))
+    opts = {"fs": 1 / T, "nperseg": nper, "noverlap": nper // 2, "detrend": "linear"}
+    f, Suu = scipy.signal.welch(log.T_M, **opts)
+    _, Syy = scipy.signal.welch(log.theta_M, **opts)
+    _, Suy = scipy.signal.csd(log.T_M, log.theta_M, **opts)
+    return {"f": f, "Suu": Suu, "Syy": Syy, "Suy": Suy}
+
+
+def test_coherence_weights_take_the_models_response_not_the_datas() -> None:
+    """At the true plant the weight is ``|H_true|² S_uu/S_vv`` (``S_vv = S_yy − |S_uy|²/S_uu``,
+    spectra and response computed here): no longer the data's ``|H|²``, which the noise
+    raises where it weighs more."""
+    from srcdob.optimise.fit_problem import FitProblem
+    from srcdob.optimise.fit_weights import model_coherence_weight
+
+    u = fc.multisine(T, 4.0, (1.0, 1000.0), 0.2, seed=8)
+    log = fc.simulate(fc.KNEE, u, T=T, delay=1, angle_noise=1e-3, seed=9)
+    data, _ = _log_data(log)
+    s = _welch(log)
+    at = np.searchsorted(s["f"], data.freq_Hz)
+    np.testing.assert_allclose(s["f"][at], data.freq_Hz, rtol=1e-12)
+    Suu, Syy, Suy = s["Suu"][at], s["Syy"][at], s["Suy"][at]
+    H_true = fc.frf(fc.KNEE, data.freq_Hz, delay=T, sample_time=T)
+    expected = np.minimum(np.abs(H_true) ** 2 * Suu / (Syy - np.abs(Suy) ** 2 / Suu), 100.0)
+    expected /= expected.mean()
+    problem = FitProblem(data, n=fc.KNEE.n, sample_time=T, delay_scale=T, friction_scale=1.0)
+    x = problem.start(TwoInertiaParams(**{k: getattr(fc.KNEE, k) for k in (*FIT_KEYS, "n")}), T)
+    assert data.coherence is not None
+    w = model_coherence_weight(problem, x, data.coherence)
+    np.testing.assert_allclose(w, expected, rtol=1e-6)
+    # and the data's own weights lean on the points whose |H| the noise raised
+    own = np.minimum(np.abs(Suy / Suu) ** 2 * Suu / (Syy - np.abs(Suy) ** 2 / Suu), 100.0)
+    raised = np.abs(Suy / Suu) > np.abs(H_true)
+    assert np.mean((own / own.mean())[raised]) > np.mean(expected[raised])
+
+
+def test_the_coherence_selection_does_not_see_a_points_own_error() -> None:
+    """A point's |H| raised 1.5× (its coherence as an analyser computes it from the same
+    spectra: ``γ²/(1 − γ²)`` 2.25× larger): the measure the selection uses stays the same."""
+    f = np.geomspace(1.0, 1000.0, 200)
+    H = fc.frf(fc.KNEE, f)
+    ratio = np.full(f.size, 1.5)  # γ² = 0.6
+    before = FrequencyData(f, H, ratio / (1 + ratio))
+    k = 120
+    H2, r2 = H.copy(), ratio.copy()
+    H2[k] *= 1.5
+    r2[k] *= 2.25
+    after = FrequencyData(f, H2, r2 / (1 + r2))
+    assert after.coherence is not None
+    assert after.coherence[k] > 0.75  # its own: 0.6 → 0.77
+    assert identify.local_coherence(after)[k] == pytest.approx(
+        identify.local_coherence(before)[k], rel=1e-12
+    )
+    # the last three points unexcited (γ² = 0.02, a band's edge): dropped, their neighbours kept
+    edge = ratio.copy()
+    edge[-3:] = 0.02
+    kept = identify.select_band(FrequencyData(f, H, edge / (1 + edge)), min_coherence=0.5)
+    assert kept.freq_Hz.size == f.size - 3
+
+
+@pytest.mark.slow  # eight logs simulated and fitted (about 20 s)
+def test_angle_noise_does_not_bias_a_logs_fit() -> None:
+    """Eight multisine logs with 1 mrad of white angle noise and a 16-bit encoder: J_M's
+    errors average within 0.1 % of the truth (the data's own coherence for weights and
+    selection put it 0.34 % low, several times the spread of that mean), and J_M, J_L, K
+    each lie within ±3 reported standard errors."""
+    u = fc.multisine(T, 10.0, (1.0, 1000.0), 0.2, seed=4)
+    errors = []
+    for seed in range(1, 9):
+        log = fc.simulate(fc.KNEE, u, T=T, delay=1, angle_noise=1e-3, seed=seed)
+        data, _ = _log_data(log)
+        result = fit_frequency_response(data, fc.KNEE.n)
+        for key in ("J_M", "J_L", "K"):
+            true, est = getattr(fc.KNEE, key), float(getattr(result.estimate, key))
+            assert abs(est - true) <= 3 * result.standard_error[key], (seed, key, est)
+        errors.append(float(result.estimate.J_M) / fc.KNEE.J_M - 1)
+    assert abs(float(np.mean(errors))) < 1e-3, errors

@@ -62,7 +62,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument(
         "--min-coherence", type=float, default=0.5, metavar="C",
-        help="leave out points whose coherence is below C (default 0.5)",
+        help="leave out points whose coherence, with their neighbours' response in place of "
+        "their own (which holds their noise), is below C (default 0.5)",
     )  # fmt: skip
     parser.add_argument(
         "--segment", type=int, default=None, metavar="N",

@@ -14,7 +14,9 @@ Method (:func:`fit_frequency_response`):
    (the data's response for a friction is ``H/(1 − T_C G)``, :mod:`srcdob.spectral`); the
    model includes the zero-order hold of sampled data (:func:`srcdob.identify.model_response`;
    a log's sampling is its ``t`` column). Weights (:mod:`srcdob.optimise.fit_weights`):
-   ``γ²/(1 − γ²)`` from the (equivalent) coherence when the data have it, else one weight for
+   ``γ²/(1 − γ²)`` from the (equivalent) coherence when the data have it (after the first
+   refinement with the model's ``|H|²`` in place of the data's, which the coherence holds
+   and which would otherwise weigh the points the noise raised more), else one weight for
    the magnitude and one for the phase from the noise the data imply, then from the residuals'
    spread; a second pass without outliers.
 3. **The delay profile**: the criterion minimised over the plant at each delay of the scan's
@@ -75,7 +77,13 @@ from srcdob.optimise.fit_start import (
     scan_one,
 )
 from srcdob.optimise.fit_summary import POORLY_DETERMINED, cubic_needed, summarise
-from srcdob.optimise.fit_weights import FitState, coherence_weight, find_outliers, spread_weights
+from srcdob.optimise.fit_weights import (
+    FitState,
+    coherence_weight,
+    find_outliers,
+    model_coherence_weight,
+    spread_weights,
+)
 from srcdob.plant import antiresonance, resonance, resonance_damping
 
 __all__ = [
@@ -192,14 +200,17 @@ def fit_frequency_response(
     first, best = _search(fit, n, T)
     x = best.x
     iterations = best.iterations
-    # once more without the outliers, and with the spread of the refined residuals
+    if coherence is not None:  # the coherence's |H|² the refined model's, not the data's
+        assert data.coherence is not None
+        base = model_coherence_weight(problem, x, data.coherence) * factor
+        fit.base = fit.coherence = coherence = base
+    # once more without the outliers, with those weights or the spread of the residuals
     weights = (base, base) if coherence is not None else spread_weights(problem, x, base)
     outliers = find_outliers(problem, x, weights)
-    if outliers.any() or coherence is None:
-        keep = np.where(outliers, 0.0, base)
-        weights = (keep, keep) if coherence is not None else spread_weights(problem, x, keep)
-        best = problem.solve(x, weights, fit.bounds(x))
-        x, iterations = best.x, iterations + best.iterations
+    keep = np.where(outliers, 0.0, base)
+    weights = (keep, keep) if coherence is not None else spread_weights(problem, x, keep)
+    best = problem.solve(x, weights, fit.bounds(x))
+    x, iterations = best.x, iterations + best.iterations
     profile = None
     if delay is None:
         profile, better = _profile(fit, x, weights, w_top)

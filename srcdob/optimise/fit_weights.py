@@ -1,10 +1,12 @@
 """The weights of an identification fit, and the state of one fit while it runs.
 
 Weights: ``γ²/(1 − γ²)`` from the (equivalent) coherence when the data have it
-(:func:`coherence_weight`), else one weight for the magnitude and one for the phase from the
-residuals' spread (:func:`spread_weights`); :func:`find_outliers` marks the points the second
-pass leaves out. :class:`FitState` holds what :func:`srcdob.optimise.fit.fit_frequency_response`
-shares between its stages (not part of the result).
+(:func:`coherence_weight`; after the first refinement with the data's ``|H|²`` in it
+replaced by the model's, :func:`model_coherence_weight`), else one weight for the magnitude
+and one for the phase from the residuals' spread (:func:`spread_weights`);
+:func:`find_outliers` marks the points the second pass leaves out. :class:`FitState` holds
+what :func:`srcdob.optimise.fit.fit_frequency_response` shares between its stages (not part of
+the result).
 """
 
 from __future__ import annotations
@@ -18,7 +20,14 @@ from srcdob.identify import FrequencyData
 from srcdob.optimise.fit_problem import FitProblem
 from srcdob.optimise.fit_result import Weights
 
-__all__ = ["OUTLIER", "FitState", "coherence_weight", "find_outliers", "spread_weights"]
+__all__ = [
+    "OUTLIER",
+    "FitState",
+    "coherence_weight",
+    "find_outliers",
+    "model_coherence_weight",
+    "spread_weights",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -39,6 +48,23 @@ def coherence_weight(data: FrequencyData) -> FloatArray | None:
         return None
     g = np.clip(data.coherence, 0.0, 1.0)
     w = np.minimum(g / np.maximum(1.0 - g, 1e-300), _MAX_WEIGHT)
+    return np.asarray(w / max(float(np.mean(w)), 1e-300), dtype=float)
+
+
+def model_coherence_weight(problem: FitProblem, x: FloatArray, coherence: FloatArray) -> FloatArray:
+    """:func:`coherence_weight` with the data's ``|H|²`` in it replaced by the model's at ``x``.
+
+    The coherence is ``γ² = |S_uy|²/(S_uu S_yy)``, so ``γ²/(1 − γ²) = |H|² S_uu/S_vv`` holds
+    the estimate ``|H|²`` itself: where the noise happened to raise ``|H|``, the point weighs
+    more, and a fit weighted so leans toward a larger response (on white angle noise, J_M,
+    J_L and K came out 0.1–0.2 % low together, several standard errors). With the model's
+    ``|H_m|²`` in its place the weight is ``|H_m|² S_uu/S_vv``, whose noise is even in the
+    angle's noise and no longer correlated with the point's error."""
+    m = coherence.size
+    ln_ratio = problem.residuals(x, (np.ones(m), np.ones(m)))[:m]  # ln|H_m/H|
+    g = np.clip(coherence, 0.0, 1.0)
+    ratio = g / np.maximum(1.0 - g, 1e-300) * np.exp(2.0 * np.clip(ln_ratio, -50.0, 50.0))
+    w = np.minimum(np.nan_to_num(ratio, nan=0.0, posinf=_MAX_WEIGHT), _MAX_WEIGHT)
     return np.asarray(w / max(float(np.mean(w)), 1e-300), dtype=float)
 
 
