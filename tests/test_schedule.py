@@ -5,6 +5,7 @@ written to gains.json, schedule.csv and gains.h; binned rows that jump are flagg
 from __future__ import annotations
 
 import math
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -92,7 +93,12 @@ def _table_with(design: ScheduledDesign) -> GainTable:
 def test_schedule_csv_and_header_compile(design: ScheduledDesign, tmp_path: Path) -> None:
     table = _table_with(design)
     csv = schedule_csv(table.meta["scheduled"]).splitlines()
-    assert csv[0].startswith("J_L,omega_C,omega_Q,alpha")
+    # every head names its unit, in gains.csv's form (SRC's k_p acts on e_SRC: 1/s²)
+    heads = csv[0].split(",")
+    assert heads[:4] == ["J_L [kg*m^2]", "omega_C [rad/s]", "omega_Q [rad/s]", "alpha [kg*m^2]"]
+    assert "kp [1/s^2]" in heads
+    assert "worst_phase_margin_deg [deg]" in heads
+    assert all(re.fullmatch(r"\w+ \[[^\]]+\]", h) for h in heads), heads
     assert len(csv) == 1 + 200
     header = to_c_header(table)
     assert "#define SRCDOB_GAINS_SCHED_POINTS 200" in header

@@ -402,13 +402,33 @@ def _special(value: Any) -> Any:
     return float(value) if isinstance(value, str) and value in ("nan", "inf", "-inf") else value
 
 
+def _schedule_unit(key: str, controller: str) -> str:
+    """The ASCII unit of a column of ``schedule.csv`` (as in ``gains.csv``'s heads)."""
+    from srcdob.optimise.goals import GOALS
+
+    by_key = {c.key: c for c in _COLUMNS}
+    if key == "J_L":
+        return _UNITS["inertia"][0]
+    if key in by_key:
+        return _unit(by_key[key], controller)[0]
+    goals = {g.column: g for g in GOALS.values()}
+    if key in goals:
+        return goals[key].unit.replace("·", "*")
+    if key == "objective_ratio":
+        return "1"
+    raise KeyError(key)
+
+
 def schedule_csv(scheduled: object) -> str:
-    """``schedule.csv``: the interpolating schedule's dense table, one row per J_L."""
+    """``schedule.csv``: the interpolating schedule's dense table, one row per J_L; each head
+    the column's key and its unit, as ``gains.csv``'s (``omega_C [rad/s]``)."""
     rows = schedule_rows(scheduled)
     if not rows:
         return ""
+    assert isinstance(scheduled, Mapping)  # schedule_rows found its table
+    controller = str(scheduled.get("controller", ""))
     columns = list(rows[0])
-    lines = [",".join(columns)]
+    lines = [",".join(f"{c} [{_schedule_unit(c, controller)}]" for c in columns)]
     lines += [",".join(_csv_number(r[c]) for c in columns) for r in rows]
     return "\n".join(lines) + "\n"
 
