@@ -109,8 +109,33 @@ def test_matrix_study_runs(matrix_runs: dict[str, tuple[int, str, Path]], name: 
                 "omega_C"
             ]
         )
+        # the analysed designs are the tuned ones: the margins tables list each once
+        true, over = _report_table(out, "margins-true"), _report_table(out, "margins-range")
+        pairs = [(str(r[0]), str(r[1])) for r in true]
+        assert len(pairs) == len(set(pairs)) == 4, pairs
+        names = [str(r[0]) for r in over]
+        assert sorted(names) == ["['PID+DOB, tuned']", "['SRC+SRCDOB, tuned']"], names
     if name == "knee-20kHz-no-delay":  # the paper's gains fit: they are what is analysed
         assert "label" not in summary
+
+
+def _report_table(out: Path, table_id: str) -> list[list[object]]:
+    """The rows of the table ``table_id`` of the run's report data."""
+    found: list[list[list[object]]] = []
+
+    def walk(node: object) -> None:
+        if isinstance(node, dict):
+            if node.get("id") == table_id and "rows" in node:
+                found.append(node["rows"])
+            for value in node.values():
+                walk(value)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value)
+
+    walk(json.loads((out / "report" / "report.json").read_text(encoding="utf-8")))
+    assert len(found) == 1, (table_id, len(found))
+    return found[0]
 
 
 def _random_study(  # noqa: PLR0917 (the six numbers of a study)
