@@ -90,7 +90,13 @@ class FrequencyData:
     for a frequency response; ``estimator``: how ``H`` was obtained; ``whole``: for a log,
     its H1 estimate on every bin below Nyquist (the feedback test looks above the fitted band);
     ``cubic_gain``: for a log, ``S_zc/S_zu`` of the cube of the torque (a torque that does not
-    act linearly: a saturating drive), ``None`` for a frequency response.
+    act linearly: a saturating drive), ``None`` for a frequency response;
+    ``coherence_apart``: the coherence was not computed from the same averages as ``H``
+    (smoothed, theoretical, another run's) and is used as it is. By default it is taken to be
+    the coherence ``|S_uy|²/(S_uu S_yy)`` of the same averages, as analysers and
+    :func:`h1_estimate` compute it, which holds each point's own ``|H|²``: the fit's weights
+    and :func:`select_band` then take the model's or the neighbours' response in its place
+    (:func:`local_coherence`).
     """
 
     freq_Hz: FloatArray
@@ -104,6 +110,7 @@ class FrequencyData:
     estimator: str = "frequency response"
     whole: FrequencyData | None = None
     cubic_gain: ComplexArray | None = None
+    coherence_apart: bool = False
 
     @property
     def omega(self) -> FloatArray:
@@ -115,7 +122,7 @@ class FrequencyData:
         cubic = None if self.cubic_gain is None else self.cubic_gain[keep]
         return FrequencyData(
             self.freq_Hz[keep], self.H[keep], coh, self.averages, self.sample_time, self.source,
-            self.kind, gain, self.estimator, self.whole, cubic,
+            self.kind, gain, self.estimator, self.whole, cubic, self.coherence_apart,
         )  # fmt: skip
 
 
@@ -440,20 +447,27 @@ def load_file(path: str | Path, segment: int | None = None) -> tuple[FrequencyDa
     return parse_frf_csv(text, str(path)), None
 
 
+_NEIGHBOURS_LIMIT = math.log(2.0)  # ln of the largest factor the neighbours' |H| may change
+
+
 def local_coherence(data: FrequencyData) -> FloatArray:
     """The coherence of each point with its own ``|H|`` replaced by its neighbours' (``ln|H|``
     interpolated from the second and third points on each side, exact for a quadratic in
     the point's index; the nearest are left out as well, since a Welch estimate's window
     correlates the errors of neighbouring bins; at the ends a line through the second and
-    third points on one side): the measure :func:`select_band` leaves points out by.
+    third points on one side; the neighbours' ``|H|`` counts for at most a factor 2 against
+    the point's own, and a point without a finite coherence or response has none): the
+    measure :func:`select_band` leaves points out by, unless ``data.coherence_apart``.
 
     A point's coherence ``γ² = |S_uy|²/(S_uu S_yy)`` holds its own estimate ``|H|²``
     (``γ²/(1 − γ²) = |H|² S_uu/S_vv``): selected by it, the points where the noise happened to
     raise ``|H|`` stay and those it lowered go, and the kept response leans high (on the
-    knee's multisine logs with 1 mrad of angle noise, J_M 0.1 % low, several standard
-    errors). With the neighbours' response in its place the measure still drops a point the
-    torque does not excite (``S_uu`` small) or the noise swamps (``S_vv`` large), and no longer
-    depends on the point's own error."""
+    knee's multisine logs with 1 mrad of angle noise, J_M 0.07 % lower than with this measure,
+    the mean of 16 fits, five of its standard errors). With the neighbours' response in its
+    place the measure still drops a point the torque does not excite (``S_uu`` small) or the
+    noise swamps (``S_vv`` large), and no longer depends on the point's own error (a Welch
+    estimate's errors at neighbouring bins are correlated, about 0.45 at one bin's distance
+    and 0.04 at two: the measure still holds less than a tenth of the point's own)."""
     if data.coherence is None:
         raise ValueError("the data have no coherence")
     g = np.clip(np.asarray(data.coherence, dtype=float), 0.0, 1.0)
@@ -465,8 +479,12 @@ def local_coherence(data: FrequencyData) -> FloatArray:
         for k in (0, 1, 2):  # the ends: a line through the two points 2 and 3 further in
             near[k] = 3 * ln[k + 2] - 2 * ln[k + 3]
             near[m - 1 - k] = 3 * ln[m - 3 - k] - 2 * ln[m - 4 - k]
-    ratio = g / np.maximum(1.0 - g, 1e-300) * np.exp(2.0 * np.clip(near - ln, -50.0, 50.0))
-    return np.asarray(np.where(np.isfinite(ratio), ratio / (1.0 + ratio), 1.0), dtype=float)
+    # at most a factor NEIGHBOURS_LIMIT either way: noise that large is rare at the coherences
+    # the selection is about, and a mode narrower than the points' spacing keeps its peak
+    shift = np.clip(np.nan_to_num(near - ln, nan=0.0), -_NEIGHBOURS_LIMIT, _NEIGHBOURS_LIMIT)
+    ratio = g / np.maximum(1.0 - g, 1e-300) * np.exp(2.0 * shift)
+    local = np.where(np.isinf(ratio), 1.0, ratio / (1.0 + ratio))
+    return np.asarray(np.nan_to_num(local, nan=0.0), dtype=float)  # no coherence: dropped
 
 
 def select_band(
@@ -476,8 +494,9 @@ def select_band(
     min_coherence: float = 0.0,
 ) -> FrequencyData:
     """The points inside ``band`` (Hz, ends included), outside every ``exclude`` band, and
-    whose :func:`local_coherence` is at least ``min_coherence``; an :class:`InputError` when
-    fewer than :data:`MIN_POINTS` are left."""
+    whose :func:`local_coherence` (the coherence itself when ``data.coherence_apart``) is at
+    least ``min_coherence``; an :class:`InputError` when fewer than :data:`MIN_POINTS` are
+    left."""
     keep = np.ones(data.freq_Hz.size, dtype=bool)
     last: tuple[str, object] = ("data", data.source)
     if band is not None:
@@ -489,7 +508,8 @@ def select_band(
         keep &= ~((data.freq_Hz >= a) & (data.freq_Hz <= b))
         last = ("exclude", [a, b])
     if data.coherence is not None and min_coherence > 0:
-        keep &= local_coherence(data) >= min_coherence
+        measure = data.coherence if data.coherence_apart else local_coherence(data)
+        keep &= measure >= min_coherence
         last = ("min_coherence", min_coherence)
     count = int(keep.sum())
     if count < MIN_POINTS:

@@ -381,3 +381,45 @@ def test_real_imag_and_coherence_columns(tmp_path: Path) -> None:
     assert chosen.freq_Hz[0] == f[30]
     result = fit_frequency_response(chosen, KNEE.n)
     assert max(abs(e) for e in _errors(result, KNEE).values()) < 1e-3
+
+
+def test_coherence_apart_is_used_as_given_and_recorded(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--coherence-apart``: a frequency response's coherence column taken as it is (the
+    selection by the point's own coherence, the fit's weights from it), recorded in fit.json;
+    exit 2 for a log (its coherence is computed from the log) and for data without one."""
+    f = np.geomspace(1.0, 1000.0, 300)
+    H = identify.response(KNEE, 2 * np.pi * f)
+    coherence = np.full(f.size, 0.98)
+    coherence[:30] = 0.3
+    rows = [f"{float(a)!r},{float(h.real)!r},{float(h.imag)!r},{float(c)!r}"
+            for a, h, c in zip(f, H, coherence, strict=True)]  # fmt: skip
+    path = tmp_path / "ri.csv"
+    path.write_text("freq_Hz,real,imag,coherence\n" + "\n".join(rows) + "\n", "utf-8")
+    fit = ["fit", str(path), "--gear-ratio", "120", "--formats", "png"]
+    code, _, err = _run([*fit, "--coherence-apart", "--out", str(tmp_path / "a")], capsys)
+    assert code == 0, err
+    record = json.loads((tmp_path / "a" / "fit.json").read_text("utf-8"))
+    assert record["settings"]["coherence_apart"] is True
+    code, _, err = _run([*fit, "--out", str(tmp_path / "b")], capsys)
+    assert code == 0, err
+    record = json.loads((tmp_path / "b" / "fit.json").read_text("utf-8"))
+    assert record["settings"]["coherence_apart"] is False
+    bare = tmp_path / "bare.csv"
+    bare.write_text("\n".join(line.rsplit(",", 1)[0] for line in
+                              path.read_text("utf-8").splitlines()) + "\n", "utf-8")  # fmt: skip
+    code, _, err = _run(["fit", str(bare), "--gear-ratio", "120", "--coherence-apart",
+                         "--out", str(tmp_path / "c")], capsys)  # fmt: skip
+    assert code == 2
+    assert "--coherence-apart" in err
+    assert "has none" in err
+    assert "Traceback" not in err
+    log = tmp_path / "log.csv"
+    assert main(["synth", "log", "--out", str(log), "--duration", "1"]) == 0
+    capsys.readouterr()
+    code, _, err = _run(["fit", str(log), "--gear-ratio", "120", "--coherence-apart",
+                         "--out", str(tmp_path / "d")], capsys)  # fmt: skip
+    assert code == 2
+    assert "computed from the log" in err
+    assert not (tmp_path / "d").exists()

@@ -446,9 +446,9 @@ def _welch(log: fc.Log) -> dict[str, np.ndarray]:
 def test_coherence_weights_take_the_models_response_not_the_datas() -> None:
     """At the true plant the weight is ``|H_true|² S_uu/S_vv`` (``S_vv = S_yy − |S_uy|²/S_uu``,
     spectra and response computed here): no longer the data's ``|H|²``, which the noise
-    raises where it weighs more."""
-    from srcdob.optimise.fit_problem import FitProblem
-    from srcdob.optimise.fit_weights import model_coherence_weight
+    raises where it weighs more; and the fit weighs by it."""
+    from srcdob.optimise.fit_problem import CUBIC, FitProblem
+    from srcdob.optimise.fit_weights import coherence_weight, model_coherence_weight
 
     u = fc.multisine(T, 4.0, (1.0, 1000.0), 0.2, seed=8)
     log = fc.simulate(fc.KNEE, u, T=T, delay=1, angle_noise=1e-3, seed=9)
@@ -465,10 +465,18 @@ def test_coherence_weights_take_the_models_response_not_the_datas() -> None:
     assert data.coherence is not None
     w = model_coherence_weight(problem, x, data.coherence)
     np.testing.assert_allclose(w, expected, rtol=1e-6)
-    # and the data's own weights lean on the points whose |H| the noise raised
-    own = np.minimum(np.abs(Suy / Suu) ** 2 * Suu / (Syy - np.abs(Suy) ** 2 / Suu), 100.0)
-    raised = np.abs(Suy / Suu) > np.abs(H_true)
-    assert np.mean((own / own.mean())[raised]) > np.mean(expected[raised])
+    # the fit's weights are these at its estimate (computed at the search's, a step before:
+    # to 5 %), not the data's own, which differ from them by |H_m/H|² (tens of per cent here)
+    result = fit_frequency_response(data, fc.KNEE.n)
+    x_fit = problem.start(result.estimate, result.delay, result.friction or 0.0)
+    x_fit[CUBIC] = result.cubic or 0.0
+    at_fit = model_coherence_weight(problem, x_fit, data.coherence)
+    used = result.weights[0] > 0
+    assert used.sum() > 0.9 * used.size
+    np.testing.assert_allclose(result.weights[0][used], at_fit[used], rtol=0.05)
+    own = coherence_weight(data)
+    assert own is not None
+    assert np.max(np.abs(own[used] / at_fit[used] - 1)) > 0.2
 
 
 def test_the_coherence_selection_does_not_see_a_points_own_error() -> None:
@@ -488,6 +496,26 @@ def test_the_coherence_selection_does_not_see_a_points_own_error() -> None:
     assert identify.local_coherence(after)[k] == pytest.approx(
         identify.local_coherence(before)[k], rel=1e-12
     )
+    # select_band goes by it: points 160–180 (260–520 Hz, where |H| is smooth) below the
+    # threshold (γ² = 0.47), and point 170's |H| raised 1.5× by its noise, lifting its own γ²
+    # to 0.67: left out all the same
+    j = 170
+    low = ratio.copy()
+    low[160:181] = 0.9
+    lifted, H3 = low.copy(), H.copy()
+    lifted[j] *= 2.25
+    H3[j] *= 1.5
+    block = list(range(160, 181))
+    others = [i for i in block if i not in (j - 2, j + 2)]
+    for r, h, out in ((low, H, block), (lifted, H3, others)):
+        chosen = identify.select_band(FrequencyData(f, h, r / (1 + r)), min_coherence=0.5)
+        assert f[j] not in chosen.freq_Hz
+        # the whole block left out; with point 170 raised, 168 and 172 are kept: their measure
+        # interpolates its |H| (its error moves its neighbours' selection, not its own)
+        assert set(f) - set(chosen.freq_Hz) == set(f[out])
+    # ... unless the coherence was computed apart from the response: then as it is
+    apart = FrequencyData(f, H3, lifted / (1 + lifted), coherence_apart=True)
+    assert f[j] in identify.select_band(apart, min_coherence=0.5).freq_Hz
     # the last three points unexcited (γ² = 0.02, a band's edge): dropped, their neighbours kept
     edge = ratio.copy()
     edge[-3:] = 0.02

@@ -66,6 +66,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "their own (which holds their noise), is below C (default 0.5)",
     )  # fmt: skip
     parser.add_argument(
+        "--coherence-apart", action="store_true",
+        help="a frequency response's coherence column was not computed from the same "
+        "averages as its response (smoothed, theoretical, another run's): weight and select "
+        "by it as it is (default: it is the H1 coherence of the same averages, which holds "
+        "each point's own |H|, and srcdob takes that out)",
+    )  # fmt: skip
+    parser.add_argument(
         "--segment", type=int, default=None, metavar="N",
         help="samples per Welch segment of a log's H1 estimate (default: about an eighth)",
     )  # fmt: skip
@@ -157,6 +164,15 @@ def run(args: argparse.Namespace) -> int:
     data, log = load_file(args.data, args.segment)
     if log is not None and args.sample_time is not None:
         print("warning: --sample-time ignored: a log's own sampling is used", file=sys.stderr)
+    if args.coherence_apart:
+        if log is not None or data.coherence is None:
+            raise InputError(
+                "--coherence-apart", True,
+                "applies to a frequency response's coherence column, and "
+                + ("a log's coherence is computed from the log" if log is not None
+                   else f"{args.data} has none"),
+            )  # fmt: skip
+        data = replace(data, coherence_apart=True)
     band = None if args.band is None else (args.band[0], args.band[1])
     exclude = tuple((lo, hi) for lo, hi in args.exclude)
     chosen = _chosen(data, band, exclude, args.min_coherence)
@@ -167,6 +183,7 @@ def run(args: argparse.Namespace) -> int:
         exclude_Hz=exclude,
         down_weight=tuple((lo, hi, scale) for lo, hi, scale in args.down_weight),
         min_coherence=args.min_coherence,
+        coherence_apart=args.coherence_apart,
         delay_given_s=args.delay,
         sample_time_given_s=args.sample_time,
         points_read=int(data.freq_Hz.size),

@@ -200,7 +200,7 @@ def fit_frequency_response(
     first, best = _search(fit, n, T)
     x = best.x
     iterations = best.iterations
-    if coherence is not None:  # the coherence's |H|² the refined model's, not the data's
+    if coherence is not None and not data.coherence_apart:  # the model's |H|², not the data's
         assert data.coherence is not None
         base = model_coherence_weight(problem, x, data.coherence) * factor
         fit.base = fit.coherence = coherence = base

@@ -121,6 +121,7 @@ class FitSettings:
     exclude_Hz: tuple[tuple[float, float], ...] = ()
     down_weight: tuple[tuple[float, float, float], ...] = ()
     min_coherence: float = 0.0
+    coherence_apart: bool = False
     delay_given_s: float | None = None
     sample_time_given_s: float | None = None
     points_read: int | None = None

@@ -56,10 +56,15 @@ def model_coherence_weight(problem: FitProblem, x: FloatArray, coherence: FloatA
 
     The coherence is ``γ² = |S_uy|²/(S_uu S_yy)``, so ``γ²/(1 − γ²) = |H|² S_uu/S_vv`` holds
     the estimate ``|H|²`` itself: where the noise happened to raise ``|H|``, the point weighs
-    more, and a fit weighted so leans toward a larger response (on white angle noise, J_M,
-    J_L and K came out 0.1–0.2 % low together, several standard errors). With the model's
+    more, and a fit weighted so leans toward a larger response (on the knee's multisine logs
+    with 1 mrad of angle noise, these weights alone put J_M 0.24 % and J_L, K about 0.5 %
+    lower, the mean of 16 fits, many of its standard errors). With the model's
     ``|H_m|²`` in its place the weight is ``|H_m|² S_uu/S_vv``, whose noise is even in the
-    angle's noise and no longer correlated with the point's error."""
+    angle's noise and no longer correlated with the point's error. (For a log's
+    instrumental-variable estimate, :mod:`srcdob.spectral` computes ``S_vv`` with the estimate
+    itself, and ``S_vv`` keeps a term ``S_uu |H_IV − H_H1|²`` that depends on the point's error
+    wherever feedback biases the H1 estimate; in the closed-loop logs tested, the weights
+    there sit at their cap, where it does not matter.)"""
     m = coherence.size
     ln_ratio = problem.residuals(x, (np.ones(m), np.ones(m)))[:m]  # ln|H_m/H|
     g = np.clip(coherence, 0.0, 1.0)

@@ -243,6 +243,7 @@ def fit_json(result: FitResult, data_name: str) -> dict[str, Any]:
             "exclude_Hz": [list(b) for b in settings.exclude_Hz],
             "down_weight": [list(b) for b in settings.down_weight],
             "min_coherence": settings.min_coherence,
+            "coherence_apart": settings.coherence_apart,
             "delay_given_s": settings.delay_given_s,
             "sample_time_given_s": settings.sample_time_given_s,
             "points_read": settings.points_read,
