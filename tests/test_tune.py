@@ -277,3 +277,11 @@ def test_the_tuned_design_is_never_worse_than_its_reference() -> None:
         (paper.omega_C, paper.omega_Q), rel=1e-12
     )
     assert result.runs[-1][2] == REFERENCE_KEPT
+    # the kept evaluation (its margins computed once, its goals' values the reference's own)
+    # is the one evaluating the reference afresh gives, field for field
+    assert ev.disturbance == reference.disturbance
+    assert ev.steady_state_error == reference.steady_state_error
+    assert ev.report.worst_fields() == reference.report.worst_fields()
+    assert repr(ev.goals) == repr(reference.goals)
+    assert ev.normalised == reference.normalised
+    assert ev.violated == reference.violated

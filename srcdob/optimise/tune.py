@@ -37,7 +37,7 @@ import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.linalg
@@ -55,6 +55,9 @@ from srcdob.optimise.problem import GoalTerms, Problem, caps_terms
 from srcdob.optimise.robustness import _MARGINAL, Box, RobustnessReport, robustness, samples_of
 from srcdob.params import Implementation, Study, TwoInertiaParams
 from srcdob.plant import plant_ss, sampled_plant
+
+if TYPE_CHECKING:
+    from srcdob.optimise.rule import Reference
 
 __all__ = [
     "REFERENCE_KEPT",
@@ -136,11 +139,16 @@ def evaluate(
     goals: bool | None = None,
     tracking: bool = True,
     caps: Sequence[tuple[str, float]] = (),
+    report: RobustnessReport | None = None,
+    values: GoalValues | None = None,
 ) -> Evaluation:
     """Exact objective and robustness of ``ctrl`` over the range (default: the study's);
     ``goals`` (default: with objective ``"goals"``) adds the design goals' exact values, their
     normalised values (against ``spec``'s targets, which must then be complete) and the hard
-    goals on torque noise and peak torque among the violations."""
+    goals on torque noise and peak torque among the violations. ``report`` (the robustness of
+    ``ctrl`` over the range with ``spec.grid_points`` and ``refine``) and ``values`` (its goals
+    over the range's ``spec.grid_points`` samples, with ``tracking``): what the caller has
+    computed already, not computed again."""
     from srcdob.optimise.goals import goal_values
 
     if spec.objective == "goals" and any(spec.target(g) is None for g in spec.goals):
@@ -150,7 +158,8 @@ def evaluate(
     box = Box.from_study(study, J_L_range)
     impl = study.implementation
     weight = spec.effective_motor_weight(study.plant.n)
-    report = robustness(ctrl, box, impl, points=spec.grid_points, refine=refine)
+    if report is None:
+        report = robustness(ctrl, box, impl, points=spec.grid_points, refine=refine)
     plants = samples_of(box, spec.grid_points)
     worst, where, steady = -math.inf, math.nan, 0.0
     for p in plants:
@@ -164,10 +173,12 @@ def evaluate(
         else objective_value(spec, worst, ctrl.omega_C, float(ctrl.omega_Q or 1.0))
     )
     violated = list(spec.violated(report.worst_fields())) if report.stable else ["stability"]
-    values = None
     normalised: tuple[tuple[str, float], ...] = ()
-    if goals or (goals is None and spec.objective == "goals"):
+    if not (goals or (goals is None and spec.objective == "goals")):
+        values = None
+    elif values is None:
         values = goal_values(ctrl, study, spec, plants, tracking=tracking)
+    if values is not None:
         for goal, cap in caps:
             if values.shown(goal) > cap * (1 + 1e-6):
                 violated.append(f"cap on {goal}")
@@ -459,13 +470,41 @@ def tune_range(
         # the reference is one of the starts, but the ends are ranked by the surrogate (within
         # ~0.3 % of the exact check): the optimum found can be a hair worse than the reference
         # by the exact check, and the tuned design is never worse than the reference
-        checked_ref = evaluate(reference.controller, study, spec, rng, tracking=tracking, caps=caps)
-        if checked_ref.feasible and checked_ref.objective < best.objective:
-            best = checked_ref
+        ref_check = _checked_reference(reference, study, spec, rng, tracking=tracking, caps=caps)
+        if ref_check is not None and ref_check.feasible and ref_check.objective < best.objective:
+            best = ref_check
             runs.append((ref_omega, ref_omega, REFERENCE_KEPT))
     binding, binding_J_L, active = _binding(best, spec)
     return TuningResult(
         best, (float(rng[0]), float(rng[1])), binding, binding_J_L, tuple(active), tuple(runs)
+    )
+
+
+def _checked_reference(
+    reference: Reference,
+    study: Study,
+    spec: TuningSpec,
+    rng: tuple[float, float],
+    *,
+    tracking: bool,
+    caps: Sequence[tuple[str, float]],
+) -> Evaluation | None:
+    """The reference design's exact evaluation over ``rng``, as :func:`evaluate` gives it
+    (its goals' values taken from ``reference`` when they are over the same samples, with the
+    tracking cycle); ``None`` when its margins already break a hard constraint, so that it
+    cannot be kept."""
+    from srcdob.optimise.rule import reference_plants
+
+    ctrl = reference.controller
+    box = Box.from_study(study, rng)
+    report = robustness(ctrl, box, study.implementation, points=spec.grid_points, refine=True)
+    if not report.stable or any(True for _ in spec.violated(report.worst_fields())):
+        return None
+    ours = [p.J_L for p in samples_of(box, spec.grid_points)]
+    same = tracking and ours == [p.J_L for p in reference_plants(study, spec)]
+    values = reference.values if same else None
+    return evaluate(
+        ctrl, study, spec, rng, tracking=tracking, caps=caps, report=report, values=values
     )
 
 
