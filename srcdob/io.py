@@ -519,6 +519,7 @@ def clean_staging(root: Path) -> list[Path]:
     return removed
 
 
+_SWAP_TRIES = 3  # renames into a missing root before exchanging with what arrived there
 _AT_FDCWD = -100
 _RENAME_EXCHANGE = 2
 
@@ -544,10 +545,18 @@ def _swap(new: Path, root: Path) -> None:
     """Put the folder ``new`` where ``root`` is, ``root`` replaced as a whole: at every instant
     ``root`` is either the old set or the new one (an atomic exchange, then the old set
     removed from where ``new`` was). Without an atomic exchange (not Linux), two renames:
-    between them ``root`` is briefly missing, the old set beside it."""
-    if not root.exists():
-        os.rename(new, root)
-        return
+    between them ``root`` is briefly missing, the old set beside it. Another commit may put
+    its set at ``root`` between the look and the rename: then this one replaces it (the later
+    wins, whole)."""
+    for _ in range(_SWAP_TRIES):
+        if root.exists():
+            break
+        try:
+            os.rename(new, root)
+            return
+        except OSError as err:  # another commit's set arrived meanwhile: replace it
+            if err.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                raise
     if _exchange(new, root):
         shutil.rmtree(new, ignore_errors=True)  # the old set now
         return

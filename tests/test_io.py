@@ -408,3 +408,34 @@ def test_csv_text_gives_twelve_significant_digits_of_every_value() -> None:
     assert text == "\n".join(lines) + "\n"
     assert int(rows[7][1]) == b[6]  # integers print without a decimal point
     assert csv_text({"t": np.zeros(0)}) == "t\n"
+
+
+def test_a_set_arriving_between_the_look_and_the_rename_is_replaced(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Two first commits into one missing folder: both see no folder, the other one's set
+    arrives before this one's rename (which then fails: the folder is not empty). This one
+    replaces it whole, as the later commit does (the race the concurrent-runs test met)."""
+    from srcdob import io
+
+    root = tmp_path / "out"
+    (root / "d").mkdir(parents=True)
+    (root / "d" / "theirs.txt").write_text("theirs", "utf-8")
+    new = tmp_path / ".out.staged"
+    (new / "d").mkdir(parents=True)
+    (new / "d" / "mine.txt").write_text("mine", "utf-8")
+    real_exists = Path.exists
+    looks: list[Path] = []
+
+    def exists(self: Path, *args: object, **kwargs: object) -> bool:
+        if self == root and not looks:  # the first look: before their set arrived
+            looks.append(self)
+            return False
+        return real_exists(self)
+
+    monkeypatch.setattr(Path, "exists", exists)
+    io._swap(new, root)
+    monkeypatch.undo()
+    assert looks == [root]
+    assert sorted(p.name for p in root.rglob("*.txt")) == ["mine.txt"]
+    assert not new.exists()
