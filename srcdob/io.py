@@ -462,7 +462,7 @@ class StagedOutput:
                     folders[target.parent][target.name] = (hashlib.sha256(payload).hexdigest(),)
                 for folder, entries in folders.items():
                     (folder / MANIFEST).write_text(_manifest_text(entries), "utf-8")
-                _swap(tmp, root)
+                _swap(tmp, root, self.field)
             except BaseException:
                 shutil.rmtree(tmp, ignore_errors=True)
                 raise
@@ -519,7 +519,7 @@ def clean_staging(root: Path) -> list[Path]:
     return removed
 
 
-_SWAP_TRIES = 3  # renames into a missing root before exchanging with what arrived there
+_SWAP_TRIES = 8  # looks at the output's place while concurrent commits keep changing it
 _AT_FDCWD = -100
 _RENAME_EXCHANGE = 2
 
@@ -541,34 +541,71 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(err, os.strerror(err), str(b))
 
 
-def _swap(new: Path, root: Path) -> None:
+def _removable(moved: Path) -> bool:
+    """Whether ``moved``, just moved out of the output's place, may be removed: a real
+    folder, empty or holding only what srcdob wrote (:func:`foreign_entries`)."""
+    return moved.is_dir() and not moved.is_symlink() and not foreign_entries(moved)
+
+
+def _not_ours(root: Path, field: str) -> InputError:
+    return InputError(
+        field, str(root), "something srcdob did not write appeared there while the results "
+        "were staged; it is left as it was: move it out or choose a new or empty folder",
+    )  # fmt: skip
+
+
+def _swap(new: Path, root: Path, field: str = "out") -> None:
     """Put the folder ``new`` where ``root`` is, ``root`` replaced as a whole: at every instant
     ``root`` is either the old set or the new one (an atomic exchange, then the old set
     removed from where ``new`` was). Without an atomic exchange (not Linux), two renames:
-    between them ``root`` is briefly missing, the old set beside it. Another commit may put
-    its set at ``root`` between the look and the rename: then this one replaces it (the later
-    wins, whole)."""
+    between them ``root`` is briefly missing, the old set beside it.
+
+    Concurrent commits into one folder: another commit's set may arrive between the look and
+    the rename, or leave between the look and the exchange; this one looks again and replaces
+    what is there, whole (the later wins). What arrived is removed only when it is srcdob's
+    (:func:`_removable`): anything else is put back and an :class:`InputError` names
+    ``field``."""
     for _ in range(_SWAP_TRIES):
-        if root.exists():
-            break
+        if not (root.exists() or root.is_symlink()):
+            try:
+                os.rename(new, root)
+                return
+            except OSError as err:  # another commit's set arrived meanwhile: replace it
+                if err.errno == errno.ENOTDIR:  # a file arrived: not srcdob's
+                    raise _not_ours(root, field) from None
+                if err.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                    raise
+                continue
+        try:
+            exchanged = _exchange(new, root)
+        except FileNotFoundError:  # it went away meanwhile: look again
+            continue
+        if exchanged:
+            if not _removable(new):  # not srcdob's (it arrived after the folder's check)
+                _exchange(new, root)
+                raise _not_ours(root, field)
+            shutil.rmtree(new, ignore_errors=True)  # the old set now
+            return
+        old = Path(tempfile.mkdtemp(prefix=f".{root.name}{_STAGING}", dir=new.parent))
+        os.rmdir(old)
+        try:
+            os.rename(root, old)
+        except FileNotFoundError:  # it went away meanwhile: look again
+            continue
+        if not _removable(old):
+            os.rename(old, root)
+            raise _not_ours(root, field)
         try:
             os.rename(new, root)
-            return
-        except OSError as err:  # another commit's set arrived meanwhile: replace it
-            if err.errno not in (errno.ENOTEMPTY, errno.EEXIST):
-                raise
-    if _exchange(new, root):
-        shutil.rmtree(new, ignore_errors=True)  # the old set now
+        except OSError as err:
+            if err.errno in (errno.ENOTEMPTY, errno.EEXIST):  # a newer set arrived between
+                shutil.rmtree(old, ignore_errors=True)  # the two renames: replace it in turn
+                continue
+            os.rename(old, root)  # put the previous results back
+            raise
+        shutil.rmtree(old, ignore_errors=True)
         return
-    old = Path(tempfile.mkdtemp(prefix=f".{root.name}{_STAGING}", dir=new.parent))
-    os.rmdir(old)
-    os.rename(root, old)
-    try:
-        os.rename(new, root)
-    except BaseException:
-        os.rename(old, root)  # put the previous results back
-        raise
-    shutil.rmtree(old, ignore_errors=True)
+    raise OSError(errno.EBUSY, "other commits kept replacing it meanwhile", str(root))
 
 
 @contextmanager

@@ -410,32 +410,58 @@ def test_csv_text_gives_twelve_significant_digits_of_every_value() -> None:
     assert csv_text({"t": np.zeros(0)}) == "t\n"
 
 
-def test_a_set_arriving_between_the_look_and_the_rename_is_replaced(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+@pytest.mark.parametrize("exchange", [True, False], ids=["exchange", "two-renames"])
+@pytest.mark.parametrize("arrives", ["srcdob", "foreign", "file"])
+def test_what_arrives_between_the_look_and_the_rename(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, arrives: str, exchange: bool
 ) -> None:
-    """Two first commits into one missing folder: both see no folder, the other one's set
-    arrives before this one's rename (which then fails: the folder is not empty). This one
-    replaces it whole, as the later commit does (the race the concurrent-runs test met)."""
+    """Two first commits into one missing folder: both see no folder, and something arrives
+    before this one's rename (which then fails: the folder is not empty). Another commit's
+    set is replaced whole, as the later commit does (the race the concurrent-runs test met);
+    anything else is left as it was, with exit 2 naming the field; nothing is left beside
+    the folder either way; with the atomic exchange and without (two renames)."""
     from srcdob import io
 
     root = tmp_path / "out"
-    (root / "d").mkdir(parents=True)
-    (root / "d" / "theirs.txt").write_text("theirs", "utf-8")
-    new = tmp_path / ".out.staged"
-    (new / "d").mkdir(parents=True)
-    (new / "d" / "mine.txt").write_text("mine", "utf-8")
+    if arrives == "srcdob":
+        with staged_output(root) as stage:
+            stage.write_text("theirs.txt", "theirs")
+    elif arrives == "foreign":
+        root.mkdir()
+        (root / "thesis.tex").write_text("mine, not srcdob's", "utf-8")
+    else:
+        root.write_text("a file", "utf-8")
+    with staged_output(tmp_path / "staged") as stage:
+        stage.write_text("mine.txt", "mine")
+    new = tmp_path / "staged"
+    before = sorted(p.name for p in tmp_path.iterdir())
     real_exists = Path.exists
     looks: list[Path] = []
 
     def exists(self: Path, *args: object, **kwargs: object) -> bool:
-        if self == root and not looks:  # the first look: before their set arrived
+        if self == root and not looks:  # the first look: before it arrived
             looks.append(self)
             return False
         return real_exists(self)
 
     monkeypatch.setattr(Path, "exists", exists)
-    io._swap(new, root)
-    monkeypatch.undo()
+    if not exchange:
+        monkeypatch.setattr(io, "_exchange", lambda a, b: False)
+    if arrives == "srcdob":
+        io._swap(new, root)
+        monkeypatch.undo()
+        assert sorted(p.name for p in root.rglob("*.txt")) == ["mine.txt"]
+        assert not new.exists()
+        assert sorted(p.name for p in tmp_path.iterdir()) == [n for n in before if n != "staged"]
+    else:
+        with pytest.raises(InputError) as info:
+            io._swap(new, root)
+        monkeypatch.undo()
+        assert info.value.field == "out"
+        if arrives == "foreign":
+            assert (root / "thesis.tex").read_text("utf-8") == "mine, not srcdob's"
+        else:
+            assert root.read_text("utf-8") == "a file"
+        assert (new / "mine.txt").read_text("utf-8") == "mine"  # the commit removes its stage
+        assert sorted(p.name for p in tmp_path.iterdir()) == before
     assert looks == [root]
-    assert sorted(p.name for p in root.rglob("*.txt")) == ["mine.txt"]
-    assert not new.exists()

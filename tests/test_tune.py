@@ -285,3 +285,27 @@ def test_the_tuned_design_is_never_worse_than_its_reference() -> None:
     assert repr(ev.goals) == repr(reference.goals)
     assert ev.normalised == reference.normalised
     assert ev.violated == reference.violated
+
+
+def test_a_filled_specs_reference_is_its_own_studys() -> None:
+    """Two studies that differ at a J_L end where no soft goal's worst case lies fill their
+    specs with the same targets; each keeps its own reference design, its goals' values over
+    its own plants (the tuner's reference check reuses them: another study's would judge the
+    reference on plants that are not this study's)."""
+    from dataclasses import replace
+
+    from srcdob.optimise.rule import targets_and_reference
+
+    base = default_study()
+    tuning = {"controller": "pid+dob", "goals": ["load_step"], "grid_points": 9}
+    one = replace(base, tuning=tuning)
+    two = replace(base, tuning=tuning, uncertainty={"J_L": (0.03, 0.3)})
+    filled_one, ref_one = targets_and_reference(one, TuningSpec.from_study(one))
+    filled_two, ref_two = targets_and_reference(two, TuningSpec.from_study(two))
+    assert filled_one == filled_two  # the premise: the same targets
+    assert ref_one is not None
+    assert ref_two is not None
+    assert targets_and_reference(two, filled_two)[1] is ref_two
+    assert targets_and_reference(one, filled_one)[1] is ref_one
+    assert math.isclose(ref_two.plants[0].J_L, 0.03)
+    assert math.isclose(ref_one.plants[0].J_L, 0.05)

@@ -61,14 +61,15 @@ _BISECTIONS = 6
 
 @dataclass(frozen=True)
 class Reference:
-    """The reference design of the targets: the controller, its goals' exact values, the
-    factor applied to the paper's gains (``nan`` for the classical fallback) and a sentence
-    saying what it is."""
+    """The reference design of the targets: the controller, its goals' exact values (over
+    ``plants``, with the tracking cycle), the factor applied to the paper's gains (``nan`` for
+    the classical fallback) and a sentence saying what it is."""
 
     controller: Controller
     values: GoalValues
     factor: float
     how: str
+    plants: tuple[TwoInertiaParams, ...] = ()
 
 
 def goal_inputs(study: Study, spec: TuningSpec) -> tuple[Any, int]:
@@ -157,7 +158,7 @@ def reference_design(study: Study, spec: TuningSpec) -> Reference:
             f"the paper's section {section} gains, ω_C = {paper.omega_C:.4g}, ω_Q = "
             f"{float(paper.omega_Q or 0.0):.4g} rad/s (1 means as good as the paper's design)"
         )
-        return Reference(paper, values, 1.0, how)
+        return Reference(paper, values, 1.0, how, tuple(plants))
     found: float | None = None
     if ok(1.0):
         found = 1.0
@@ -197,7 +198,7 @@ def reference_design(study: Study, spec: TuningSpec) -> Reference:
                 else " (the largest factor at which every hard goal holds)"
             )
         )
-        return Reference(ctrl, goal_values(ctrl, study, spec, plants), found, how)
+        return Reference(ctrl, goal_values(ctrl, study, spec, plants), found, how, tuple(plants))
     from srcdob.optimise.tune import tune_range
 
     classical = replace(spec, objective="disturbance", goal_targets=())
@@ -212,14 +213,14 @@ def reference_design(study: Study, spec: TuningSpec) -> Reference:
             f"the paper's section {section} gains (no scaled version and no design of the "
             "classical rule meets the hard goals)"
         )
-        return Reference(paper, values, math.nan, how)
+        return Reference(paper, values, math.nan, how, tuple(plants))
     ctrl = result.evaluation.controller
     how = (
         "the design of the classical rule (best worst-case load-side rejection under the hard "
         f"goals): ω_C = {ctrl.omega_C:.4g}, ω_Q = {float(ctrl.omega_Q or 0.0):.4g} rad/s; no "
         "scaled version of the paper's gains meets the hard goals"
     )
-    return Reference(ctrl, goal_values(ctrl, study, spec, plants), math.nan, how)
+    return Reference(ctrl, goal_values(ctrl, study, spec, plants), math.nan, how, tuple(plants))
 
 
 _CACHE: dict[Any, tuple[TuningSpec, Reference]] = {}
@@ -236,17 +237,13 @@ def targets_and_reference(study: Study, spec: TuningSpec) -> tuple[TuningSpec, R
     """:func:`with_targets` and the reference design it took the targets from (``None`` when
     every target was given). The same study and spec give the same result without computing
     it again."""
+    where = (study.plant, tuple(sorted(study.uncertainty.items())), study.implementation)
     if all(spec.target(goal) is not None for goal in spec.goals):
-        for filled, reference in _CACHE.values():
-            if filled == spec:
+        for key, (filled, reference) in _CACHE.items():
+            if key[:3] == where and filled == spec:  # the targets this study's reference gave
                 return spec, reference
         return spec, None
-    key = (
-        study.plant,
-        tuple(sorted(study.uncertainty.items())),
-        study.implementation,
-        spec,
-    )
+    key = (*where, spec)
     if key not in _CACHE:
         if len(_CACHE) > 32:
             _CACHE.clear()

@@ -493,15 +493,12 @@ def _checked_reference(
     (its goals' values taken from ``reference`` when they are over the same samples, with the
     tracking cycle); ``None`` when its margins already break a hard constraint, so that it
     cannot be kept."""
-    from srcdob.optimise.rule import reference_plants
-
     ctrl = reference.controller
     box = Box.from_study(study, rng)
     report = robustness(ctrl, box, study.implementation, points=spec.grid_points, refine=True)
     if not report.stable or any(True for _ in spec.violated(report.worst_fields())):
         return None
-    ours = [p.J_L for p in samples_of(box, spec.grid_points)]
-    same = tracking and ours == [p.J_L for p in reference_plants(study, spec)]
+    same = tracking and tuple(samples_of(box, spec.grid_points)) == reference.plants
     values = reference.values if same else None
     return evaluate(
         ctrl, study, spec, rng, tracking=tracking, caps=caps, report=report, values=values
