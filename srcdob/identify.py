@@ -47,6 +47,7 @@ __all__ = [
     "FrequencyData",
     "TimeLog",
     "coefficients",
+    "coherence_ratio",
     "continuous_response",
     "frf_csv",
     "h1_estimate",
@@ -447,6 +448,13 @@ def load_file(path: str | Path, segment: int | None = None) -> tuple[FrequencyDa
     return parse_frf_csv(text, str(path)), None
 
 
+def coherence_ratio(coherence: ArrayLike) -> FloatArray:
+    """``γ²/(1 − γ²)`` of a coherence (clipped to [0, 1]; ``γ² = 1`` gives a huge finite
+    ratio): the signal-to-noise ratio ``|H|² S_uu/S_vv`` it stands for."""
+    g = np.clip(np.asarray(coherence, dtype=float), 0.0, 1.0)
+    return np.asarray(g / np.maximum(1.0 - g, 1e-300), dtype=float)
+
+
 _NEIGHBOURS_LIMIT = math.log(2.0)  # ln of the largest factor the neighbours' |H| may change
 
 
@@ -470,7 +478,6 @@ def local_coherence(data: FrequencyData) -> FloatArray:
     and 0.04 at two: the measure still holds less than a tenth of the point's own)."""
     if data.coherence is None:
         raise ValueError("the data have no coherence")
-    g = np.clip(np.asarray(data.coherence, dtype=float), 0.0, 1.0)
     ln = np.log(np.maximum(np.abs(data.H), 1e-300))
     near = ln.copy()
     m = ln.size
@@ -482,7 +489,7 @@ def local_coherence(data: FrequencyData) -> FloatArray:
     # at most a factor NEIGHBOURS_LIMIT either way: noise that large is rare at the coherences
     # the selection is about, and a mode narrower than the points' spacing keeps its peak
     shift = np.clip(np.nan_to_num(near - ln, nan=0.0), -_NEIGHBOURS_LIMIT, _NEIGHBOURS_LIMIT)
-    ratio = g / np.maximum(1.0 - g, 1e-300) * np.exp(2.0 * shift)
+    ratio = coherence_ratio(data.coherence) * np.exp(2.0 * shift)
     local = np.where(np.isinf(ratio), 1.0, ratio / (1.0 + ratio))
     return np.asarray(np.nan_to_num(local, nan=0.0), dtype=float)  # no coherence: dropped
 

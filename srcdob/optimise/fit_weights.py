@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from srcdob.identify import FrequencyData
+from srcdob.identify import FrequencyData, coherence_ratio
 from srcdob.optimise.fit_problem import FitProblem
 from srcdob.optimise.fit_result import Weights
 
@@ -46,8 +46,12 @@ def coherence_weight(data: FrequencyData) -> FloatArray | None:
     ``None`` when the data have no coherence."""
     if data.coherence is None:
         return None
-    g = np.clip(data.coherence, 0.0, 1.0)
-    w = np.minimum(g / np.maximum(1.0 - g, 1e-300), _MAX_WEIGHT)
+    return _normalised(coherence_ratio(data.coherence))
+
+
+def _normalised(ratio: FloatArray) -> FloatArray:
+    """``ratio`` capped at :data:`_MAX_WEIGHT` and normalised to a mean of one."""
+    w = np.minimum(ratio, _MAX_WEIGHT)
     return np.asarray(w / max(float(np.mean(w)), 1e-300), dtype=float)
 
 
@@ -67,10 +71,8 @@ def model_coherence_weight(problem: FitProblem, x: FloatArray, coherence: FloatA
     there sit at their cap, where it does not matter.)"""
     m = coherence.size
     ln_ratio = problem.residuals(x, (np.ones(m), np.ones(m)))[:m]  # ln|H_m/H|
-    g = np.clip(coherence, 0.0, 1.0)
-    ratio = g / np.maximum(1.0 - g, 1e-300) * np.exp(2.0 * np.clip(ln_ratio, -50.0, 50.0))
-    w = np.minimum(np.nan_to_num(ratio, nan=0.0, posinf=_MAX_WEIGHT), _MAX_WEIGHT)
-    return np.asarray(w / max(float(np.mean(w)), 1e-300), dtype=float)
+    ratio = coherence_ratio(coherence) * np.exp(2.0 * np.clip(ln_ratio, -50.0, 50.0))
+    return _normalised(np.nan_to_num(ratio, nan=0.0, posinf=_MAX_WEIGHT))
 
 
 def _pair(base: FloatArray, sm: float, sp: float) -> Weights:

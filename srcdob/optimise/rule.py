@@ -93,7 +93,7 @@ def _goal_inputs(impl: Implementation, horizon: float, encoder_counts: int) -> t
     return inputs, cycle.t.size
 
 
-def reference_plants(study: Study, spec: TuningSpec) -> list[TwoInertiaParams]:
+def _plants(study: Study, spec: TuningSpec) -> list[TwoInertiaParams]:
     """The plant samples the reference design's goal values are taken over: the study's
     range at ``spec.grid_points``."""
     from srcdob.optimise.robustness import Box, samples_of
@@ -139,7 +139,7 @@ def reference_design(study: Study, spec: TuningSpec) -> Reference:
     """The reference design of the targets (module docstring)."""
     from srcdob.paper import paper_setting
 
-    plants = reference_plants(study, spec)
+    plants = _plants(study, spec)
     setting = paper_setting(spec.controller)
     section = "IV"  # both designs' gains are printed there (section V uses the same)
 

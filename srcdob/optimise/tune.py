@@ -496,7 +496,7 @@ def _checked_reference(
     ctrl = reference.controller
     box = Box.from_study(study, rng)
     report = robustness(ctrl, box, study.implementation, points=spec.grid_points, refine=True)
-    if not report.stable or any(True for _ in spec.violated(report.worst_fields())):
+    if not report.stable or list(spec.violated(report.worst_fields())):
         return None
     same = tracking and tuple(samples_of(box, spec.grid_points)) == reference.plants
     values = reference.values if same else None
